@@ -1,0 +1,1 @@
+"""Starting, recording and summarising hybrid tests: the rtht command, the recorder and the reference loop."""

@@ -1,0 +1,195 @@
+"""rclpy helpers shared by the nodes: QoS, parameter declaration, stamps, spinning.
+
+Everything here is thin glue; the maths is in the pure cores.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from rtht_common.params import ParamSpec
+
+#: History depth of the loop topics. Reliable delivery with transient-local
+#: durability: a reader that matches late (start-up discovery races) still gets the
+#: samples it missed, and a slow reader (the recorder) can lag this many samples
+#: behind the loop before the writer would overwrite one.
+LOOP_DEPTH = 20000
+
+
+def loop_qos(depth: int = LOOP_DEPTH) -> QoSProfile:
+    """QoS of every lockstep topic: reliable, transient local, keep last ``depth``.
+
+    Reliable because lockstep must not lose samples (a loss stalls the loop, which
+    then aborts with a reason); on a lossy link each lost packet costs a Fast DDS
+    heartbeat period (~3 s, see ROS-FROM-PYPI.md), which the stall timeout must
+    exceed.
+    """
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
+
+
+def status_qos() -> QoSProfile:
+    """QoS of ``test_status``: reliable and transient local, so late joiners see the state."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=1000,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
+
+
+def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    descriptor = ParameterDescriptor(
+        name=spec.name,
+        description=spec.full_description(),
+        read_only=spec.read_only,
+    )
+    if spec.choices:
+        descriptor.additional_constraints = 'one of: ' + ', '.join(spec.choices)
+    bounded = (spec.minimum is not None and spec.maximum is not None
+               and not spec.exclusive_minimum and not isinstance(spec.default, (bool, str, list)))
+    if bounded:
+        assert spec.minimum is not None and spec.maximum is not None
+        if spec.integer:
+            descriptor.integer_range = [IntegerRange(
+                from_value=int(spec.minimum), to_value=int(spec.maximum), step=1)]
+        else:
+            descriptor.floating_point_range = [FloatingPointRange(
+                from_value=float(spec.minimum), to_value=float(spec.maximum), step=0.0)]
+    return descriptor
+
+
+def declare_parameters(
+    node: Node,
+    specs: Sequence[ParamSpec],
+    *,
+    on_change: Callable[[dict[str, Any]], None] | None = None,
+) -> dict[str, Any]:
+    """Declare ``specs`` on ``node`` with descriptors and validation; return the values.
+
+    The validating callback is registered before declaring, so an invalid override
+    given at start-up is rejected with the spec's reason (the node then fails to
+    start and says why). It answers ``successful=True`` for parameters it does not
+    own. ``on_change`` runs in the post-set callback with ``{name: value}`` of the
+    accepted changes of owned parameters.
+    """
+    by_name = {spec.name: spec for spec in specs}
+
+    def validate(parameters: list[Parameter]) -> SetParametersResult:
+        for parameter in parameters:
+            spec = by_name.get(parameter.name)
+            if spec is None:
+                continue
+            reason = spec.validate(parameter.value)
+            if reason is not None:
+                return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(validate)
+    if on_change is not None:
+        def post_set(parameters: list[Parameter]) -> None:
+            changed = {p.name: p.value for p in parameters if p.name in by_name}
+            if changed:
+                on_change(changed)
+        node.add_post_set_parameters_callback(post_set)
+
+    values: dict[str, Any] = {}
+    for spec in specs:
+        parameter = node.declare_parameter(spec.name, spec.default, _descriptor(spec))
+        values[spec.name] = spec.coerce(parameter.value)
+    return values
+
+
+def stamp_ns(epoch_ns: int, step: int, rate: float) -> int:
+    """Header time of ``step``: test start plus ``step / rate`` (integer ns)."""
+    return epoch_ns + round(step * 1e9 / rate)
+
+
+def to_time_msg(nanoseconds: int) -> Any:
+    """``builtin_interfaces/Time`` of an integer ns count."""
+    from builtin_interfaces.msg import Time
+
+    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+
+
+def from_time_msg(stamp: Any) -> int:
+    """Integer ns of a ``builtin_interfaces/Time``."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def make_executor() -> Any:
+    """Executor of our nodes.
+
+    The default is ``rclpy.experimental.EventsExecutor``, measured ~1.4x faster than
+    ``SingleThreadedExecutor`` on a four-process lockstep ring (bench/lockstep_ring.py).
+    ``RTHT_EXECUTOR=single`` selects the standard executor.
+    """
+    if os.environ.get('RTHT_EXECUTOR', 'events') == 'single':
+        from rclpy.executors import SingleThreadedExecutor
+
+        return SingleThreadedExecutor()
+    from rclpy.experimental import EventsExecutor
+
+    return EventsExecutor()
+
+
+def spin_until_done(node: Node, done: Callable[[], bool] | None = None) -> None:
+    """Spin ``node`` until shutdown (or ``done()``).
+
+    A loop of ``spin_once(timeout)`` rather than ``spin()``: the EventsExecutor of
+    this rclpy build hangs in ``spin()`` (ROS-FROM-PYPI.md); the timeout only bounds
+    how long a shutdown takes to be noticed, it is not a sleep.
+    """
+    executor = make_executor()
+    executor.add_node(node)
+    try:
+        while rclpy.ok() and not (done is not None and done()):
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
+
+
+def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
+    """Standard Jazzy ``main``: init, build, spin, destroy, shutdown.
+
+    A node whose start-up parameters are rejected prints the reason and exits 2.
+    """
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+
+    from rtht_common.errors import ConfigError
+
+    rclpy.init(args=args if args is not None else sys.argv)
+    node: Node | None = None
+    code = 0
+    try:
+        node = factory()
+        done = getattr(node, 'is_done', None)
+        spin_until_done(node, done)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (InvalidParameterValueException, InvalidParameterTypeException, ConfigError) as error:
+        print(f'error: {error}', file=sys.stderr, flush=True)
+        code = 2
+    finally:
+        if node is not None:
+            close = getattr(node, 'close', None)
+            if close is not None:
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

@@ -1,0 +1,20 @@
+"""Relative topic names of the hybrid-test graph (namespace with ``-r __ns:=/rig1``)."""
+
+DISPLACEMENT_DEMAND = 'displacement_demand'
+ACTUATOR_COMMAND = 'actuator_command'
+PHYSICAL_FEEDBACK = 'physical_feedback'
+NUMERICAL_STATE = 'numerical_state'
+PASSIVITY_DAMPING = 'passivity_damping'
+ENERGY = 'energy'
+TEST_STATUS = 'test_status'
+
+#: Topics carrying one message per loop step, with their message type name.
+LOOP_TOPICS: dict[str, str] = {
+    DISPLACEMENT_DEMAND: 'rtht_msgs/msg/DisplacementDemand',
+    ACTUATOR_COMMAND: 'rtht_msgs/msg/ActuatorCommand',
+    PHYSICAL_FEEDBACK: 'rtht_msgs/msg/PhysicalFeedback',
+    NUMERICAL_STATE: 'rtht_msgs/msg/NumericalState',
+    PASSIVITY_DAMPING: 'rtht_msgs/msg/PassivityDamping',
+    ENERGY: 'rtht_msgs/msg/Energy',
+}
+STATUS_TYPE = 'rtht_msgs/msg/TestStatus'

@@ -1,0 +1,1 @@
+"""Numerical substructure of the hybrid test (paper section 3.2)."""

@@ -1,0 +1,1 @@
+"""Energy observer and passivity controller (paper section 2.1)."""

@@ -1,0 +1,27 @@
+"""Parameters of the ``passivity`` node and the core they build (pure, no rclpy)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from rtht_common.params import ParamSpec, rate_spec
+from rtht_passivity.observer import PassivityController
+
+PARAMETERS: tuple[ParamSpec, ...] = (
+    rate_spec(),
+    ParamSpec('b', 1.0, 'Passivity controller gain b: c_D = b delta_e for delta_e > 0 (paper 2.1)',
+              'N s/(J m)', minimum=0.0, read_only=False),
+    ParamSpec('enabled', True, 'Passivity control on (c_D = b delta_e) or off (c_D = 0; energies still observed)',
+              read_only=False),
+    ParamSpec('velocity_cutoff', 0.0,
+              'Low-pass cut-off of the encoder differentiation for x_P dot (0 = backward difference only)',
+              'Hz', minimum=0.0),
+)
+
+
+def build_core(values: Mapping[str, Any]) -> PassivityController:
+    """The passivity controller of a resolved parameter set."""
+    return PassivityController(rate=float(values['rate']), gain=float(values['b']),
+                               enabled=bool(values['enabled']),
+                               velocity_cutoff=float(values['velocity_cutoff']))

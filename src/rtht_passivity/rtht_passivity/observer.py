@@ -1,0 +1,137 @@
+"""Energy observer and variable virtual damper of paper section 2.1.
+
+Energies (J)::
+
+    e_P = int f_P x_P' dt            (physical substructure)
+    e_N = int f_N x_N' dt = int (f_P + f_D) x_N' dt   (numerical substructure)
+    delta_e = e_P - e_N              (energy added by the transfer system)
+
+Damper rate (N s/m), with the user gain ``b`` (N s/(J m))::
+
+    c_D = b delta_e   if delta_e > 0,   else 0
+
+Discretisation (documented choice). ``x_P'`` is differentiated from the encoder
+position by the backward difference ``(x_P[j] - x_P[j-1]) / dt``, optionally through
+a first-order low-pass of cut-off ``velocity_cutoff`` Hz (exact ZOH pole
+``exp(-2 pi f_c dt)``; 0 = no filter, the default, since the default encoder is not
+quantised). The backward difference is the mean velocity over the last period, so
+``e_P`` uses the mean load-cell force over it: ``e_P += (f_P[j] + f_P[j-1]) / 2
+x_P' dt`` -- exactly the work ``int f dx`` on a linear spring along the sampled path.
+``e_N`` integrates the power ``(f_P + f_D) x_N'``, sampled at the same instants, by
+the trapezoidal rule over each period ``(t_{j-1}, t_j]``. The damper rate changes at
+the samples (``c_D[j-1]`` acts over that period), so both ends of the trapezoid use
+the damper force of the rate in force over the period: ``c_D[j-1] x_N'[j-1]`` at the
+start and the reported ``f_D[j] = c_D[j-1] x_N'[j]`` at the end. Using the previous
+period's rate at the start instead lags the damper's work by one sample, which at
+1 kHz with large ``b`` was enough to sustain a limit cycle (measured). With an ideal actuator (``x_P = x_N`` at the samples) the two
+agree to second order in ``dt``, so ``delta_e`` measures the transfer system,
+not the discretisation. The load-cell ``f_P`` is used in both integrals, as in the
+paper's second form of ``e_N``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from rtht_common.errors import ConfigError, NonFiniteError
+
+
+@dataclass(frozen=True)
+class EnergySample:
+    """Observer output at one step (SI units)."""
+
+    e_physical: float
+    e_numerical: float
+    delta_e: float
+    velocity_physical: float
+
+
+class EnergyObserver:
+    """Integrates ``e_P`` and ``e_N`` sample by sample (time enters as ``dt``)."""
+
+    def __init__(self, *, rate: float, velocity_cutoff: float = 0.0) -> None:
+        if not rate > 0.0:
+            raise ConfigError(f'rate must be > 0 Hz, got {rate!r}')
+        if not velocity_cutoff >= 0.0:
+            raise ConfigError(f'velocity_cutoff must be >= 0 Hz, got {velocity_cutoff!r}')
+        self.dt = 1.0 / rate
+        self._pole = math.exp(-2.0 * math.pi * velocity_cutoff * self.dt) if velocity_cutoff > 0.0 else 0.0
+        self.e_physical = 0.0
+        self.e_numerical = 0.0
+        self._started = False
+        self._x_prev = 0.0
+        self._f_prev = 0.0
+        self._v_filtered = 0.0
+        self._v_numerical_prev = 0.0
+        self._damper_rate_in_force = 0.0
+
+    def update(self, *, x_physical: float, f_physical: float, v_numerical: float,
+               f_damper: float) -> EnergySample:
+        """Add one sample: encoder ``x_P`` (m), load cell ``f_P`` (N), ``x_N'`` (m/s), ``f_D`` (N)."""
+        for name, value in (('x_P', x_physical), ('f_P', f_physical), ('x_N velocity', v_numerical),
+                            ('f_D', f_damper)):
+            if not math.isfinite(value):
+                raise NonFiniteError(f'energy observer input {name} is not finite ({value!r})')
+        p_numerical = (f_physical + f_damper) * v_numerical
+        if not self._started:
+            # First sample: the test starts at rest, nothing has been integrated yet.
+            self._started = True
+            velocity = 0.0
+        else:
+            raw = (x_physical - self._x_prev) / self.dt
+            velocity = self._pole * self._v_filtered + (1.0 - self._pole) * raw
+            self.e_physical += 0.5 * (f_physical + self._f_prev) * velocity * self.dt
+            v_prev = self._v_numerical_prev
+            p_start = (self._f_prev + self._damper_rate_in_force * v_prev) * v_prev
+            self.e_numerical += 0.5 * (p_start + p_numerical) * self.dt
+        self._v_filtered = velocity
+        self._x_prev = x_physical
+        self._f_prev = f_physical
+        self._v_numerical_prev = v_numerical
+        return EnergySample(e_physical=self.e_physical, e_numerical=self.e_numerical,
+                            delta_e=self.e_physical - self.e_numerical, velocity_physical=velocity)
+
+    def set_damper_rate(self, damper_rate: float) -> None:
+        """Tell the observer the ``c_D`` the numerical substructure will apply next period."""
+        self._damper_rate_in_force = damper_rate
+
+
+def damper_rate(delta_e: float, gain: float) -> float:
+    """Passivity law: ``c_D = b delta_e`` for ``delta_e > 0``, else 0 (N s/m)."""
+    return gain * delta_e if delta_e > 0.0 else 0.0
+
+
+class PassivityController:
+    """Observer plus damper law; the gain and the enable switch change at run time.
+
+    A change of ``gain`` or ``enabled`` takes effect at the next :meth:`update`.
+    The observer integrates whether or not the controller is enabled, so the energy
+    trace is recorded for uncontrolled tests too.
+    """
+
+    def __init__(self, *, rate: float, gain: float, enabled: bool = True,
+                 velocity_cutoff: float = 0.0) -> None:
+        self.observer = EnergyObserver(rate=rate, velocity_cutoff=velocity_cutoff)
+        self.set_gain(gain)
+        self.enabled = enabled
+
+    def set_gain(self, gain: float) -> None:
+        """Set ``b`` (N s/(J m)); must be finite and >= 0."""
+        if not (math.isfinite(gain) and gain >= 0.0):
+            raise ConfigError(f'b must be finite and >= 0 N s/(J m), got {gain!r}')
+        self.gain = gain
+
+    @property
+    def gain_in_force(self) -> float:
+        """The gain acting now: ``b`` when enabled, else 0."""
+        return self.gain if self.enabled else 0.0
+
+    def update(self, *, x_physical: float, f_physical: float, v_numerical: float,
+               f_damper: float) -> tuple[EnergySample, float]:
+        """One step of the observer; returns the energies and the new ``c_D``."""
+        sample = self.observer.update(x_physical=x_physical, f_physical=f_physical,
+                                      v_numerical=v_numerical, f_damper=f_damper)
+        rate = damper_rate(sample.delta_e, self.gain_in_force)
+        self.observer.set_damper_rate(rate)
+        return sample, rate

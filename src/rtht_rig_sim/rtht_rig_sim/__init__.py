@@ -1,0 +1,1 @@
+"""Simulated transfer system (actuator, friction, load cell, encoder) and physical specimen."""

@@ -1,0 +1,192 @@
+"""Actuator models of the transfer system, stepped at the rig's internal rate.
+
+Every model takes the position command (held over the loop period, as a sampled
+controller holds it), a feed-forward drive force, and the specimen, and returns
+the actuator (= specimen) position after one internal step ``h``.
+
+* ``ideal``: the position follows the command exactly.
+* ``delay``: a pure delay ``tau`` (paper section 4: 3 ms). The command is sampled
+  at the internal rate; fractional delays interpolate linearly between internal
+  samples.
+* ``tf2``: the paper's identified model (section 2.3)
+  ``G(s) = b0 / (s^2 + a1 s + a0)`` = 72590 / (s^2 + 223.8 s + 61660), stepped
+  exactly (ZOH) with :class:`rtht_common.second_order.SecondOrderZOH`.
+* ``servo``: a physical model of the Copley STA2508S rig (section 3.1, Fig. 1,
+  Table 1): a 2 kg armature driven by a force, a cascade position/velocity
+  servo with an integral term (unity static gain), Coulomb friction with
+  stick-slip, the peak force (625 N) and speed (4.7 m/s) limits, plus the
+  command's feed-forward force added to the drive force.
+
+The kinematic models (ideal, delay, tf2) impose the position: a force
+feed-forward has nothing to act on there and is ignored (the node warns once).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from typing import Protocol
+
+from rtht_common.errors import ConfigError
+from rtht_common.second_order import SecondOrderZOH
+from rtht_rig_sim.specimen import Specimen
+
+MODELS = ('ideal', 'delay', 'tf2', 'servo')
+
+
+class Actuator(Protocol):
+    """One internal step of an actuator model."""
+
+    x: float
+    v: float
+
+    def step(self, command: float, force_feedforward: float, h: float, specimen: Specimen) -> float:
+        """Advance by ``h`` with the command held; return the new position (m)."""
+        ...
+
+
+class IdealActuator:
+    """Perfect transfer system: ``x_P = command``."""
+
+    def __init__(self) -> None:
+        self.x = 0.0
+        self.v = 0.0
+
+    def step(self, command: float, force_feedforward: float, h: float, specimen: Specimen) -> float:
+        self.v = (command - self.x) / h
+        self.x = command
+        return command
+
+
+class DelayActuator:
+    """Pure delay ``x_P(t) = command(t - tau)``, sampled at the internal step ``h``."""
+
+    def __init__(self, *, delay: float, h: float) -> None:
+        if not delay >= 0.0:
+            raise ConfigError(f'actuator.delay must be >= 0 s, got {delay!r}')
+        samples = delay / h
+        self._whole = int(math.floor(samples + 1e-9))
+        self._fraction = max(0.0, samples - self._whole)
+        if self._fraction < 1e-9:
+            self._fraction = 0.0
+        # History of the command at internal samples, newest last; starts at rest.
+        self._history: deque[float] = deque([0.0] * (self._whole + 2), maxlen=self._whole + 2)
+        self.x = 0.0
+        self.v = 0.0
+
+    def step(self, command: float, force_feedforward: float, h: float, specimen: Specimen) -> float:
+        self._history.append(command)
+        newest = len(self._history) - 1
+        late = self._history[newest - self._whole]
+        if self._fraction:
+            older = self._history[newest - self._whole - 1]
+            late = late + (older - late) * self._fraction
+        self.v = (late - self.x) / h
+        self.x = late
+        return late
+
+
+class SecondOrderActuator:
+    """``x_P = G(s) command`` with ``G(s) = b0 / (s^2 + a1 s + a0)``, exact ZOH per step."""
+
+    def __init__(self, *, numerator: float, a1: float, a0: float, h: float) -> None:
+        if not (a0 > 0.0 and a1 >= 0.0 and math.isfinite(numerator)):
+            raise ConfigError(
+                f'actuator.tf2 needs a stable denominator s^2 + a1 s + a0 (a1 >= 0, a0 > 0); '
+                f'got a1={a1!r}, a0={a0!r}')
+        self._zoh = SecondOrderZOH(mass=1.0, damping=a1, stiffness=a0, h=h)
+        self._gain = numerator
+        self.x = 0.0
+        self.v = 0.0
+
+    def step(self, command: float, force_feedforward: float, h: float, specimen: Specimen) -> float:
+        self.x, self.v = self._zoh.step(self.x, self.v, self._gain * command)
+        return self.x
+
+
+@dataclass(frozen=True)
+class ServoGains:
+    """Cascade servo of the ``servo`` model: velocity demand ``Kp e + Ki int(e)``,
+    drive force ``Kv (v_demand - v)``.
+
+    The defaults place the dominant closed-loop poles of armature (2 kg) plus the
+    small-displacement cubic specimen (2.13 kN/m) near those of the paper's
+    identified G(s) (omega_n = 248 rad/s, zeta = 0.45): ``Kv = 2 * 2 kg * 223.8/2``
+    and ``Kv Kp ~ 2 kg * 61660``; the integral term gives unity static gain
+    against the specimen spring and friction, its zero at ``Ki/Kp`` = 20 rad/s.
+    """
+
+    kp: float = 275.0
+    ki: float = 5500.0
+    kv: float = 447.6
+
+
+class ServoActuator:
+    """Armature with cascade servo, Coulomb stick-slip friction and Table 1 limits.
+
+    Equation of motion of the armature (mass ``M``)::
+
+        M x'' = F_drive - F_friction - f_P(x)
+        F_drive = clamp(Kv (v_dem - v) + F_ff, +-F_peak)
+        v_dem = clamp(Kp e + Ki int(e), +-v_max),  e = command - x
+
+    Friction is Coulomb with a genuine stick phase: while the armature is at rest it
+    stays at rest as long as ``|F_drive - f_P| <= f_C`` (the static friction takes
+    whatever value in ``[-f_C, f_C]`` balances it, paper section 2.2); when the
+    velocity would change sign within a step the armature stops, and the stick
+    test decides on the next step. Without the stick phase a Coulomb model chatters
+    and cannot produce the friction limit cycles of paper Fig. 16a. The integral
+    term is frozen while the drive force saturates (anti-windup). Integration is
+    semi-implicit Euler at the internal step (>= 10 kHz).
+
+    The velocity loop uses the model's velocity; a real drive estimates it from
+    the encoder (this is a simplification of the simulation).
+    """
+
+    def __init__(self, *, mass: float, gains: ServoGains, coulomb: float,
+                 force_limit: float, speed_limit: float) -> None:
+        if not mass > 0.0:
+            raise ConfigError(f'actuator.mass must be > 0 kg, got {mass!r}')
+        if not coulomb >= 0.0:
+            raise ConfigError(f'friction.coulomb must be >= 0 N, got {coulomb!r}')
+        self.mass = mass
+        self.gains = gains
+        self.coulomb = coulomb
+        self.force_limit = force_limit
+        self.speed_limit = speed_limit
+        self.x = 0.0
+        self.v = 0.0
+        self._integral = 0.0
+        self.drive_force = 0.0
+        self.stuck = coulomb > 0.0
+
+    def step(self, command: float, force_feedforward: float, h: float, specimen: Specimen) -> float:
+        gains = self.gains
+        error = command - self.x
+        v_demand = gains.kp * error + gains.ki * self._integral
+        v_demand = max(-self.speed_limit, min(self.speed_limit, v_demand))
+        drive = gains.kv * (v_demand - self.v) + force_feedforward
+        saturated = abs(drive) > self.force_limit
+        if saturated:
+            drive = math.copysign(self.force_limit, drive)
+        else:
+            self._integral += error * h
+        self.drive_force = drive
+        net = drive - specimen.force(self.x)
+        coulomb = self.coulomb
+        v = self.v
+        if v == 0.0 and coulomb > 0.0:
+            if abs(net) <= coulomb:
+                self.stuck = True
+                return self.x  # static friction balances the net force
+            acceleration = (net - math.copysign(coulomb, net)) / self.mass
+        else:
+            acceleration = (net - math.copysign(coulomb, v)) / self.mass if v != 0.0 else net / self.mass
+        self.stuck = False
+        v_new = v + acceleration * h
+        if coulomb > 0.0 and v != 0.0 and (v_new > 0.0) != (v > 0.0):
+            v_new = 0.0  # velocity reversal: stop; the stick test runs next step
+        self.v = v_new
+        self.x += v_new * h
+        return self.x

@@ -1,0 +1,87 @@
+"""Parameters of the ``rig_sim`` node and the core they build (pure, no rclpy)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from rtht_common.errors import ConfigError
+from rtht_common.params import ParamSpec, rate_spec
+from rtht_rig_sim import actuator as act
+from rtht_rig_sim.rig import Rig, substeps_for
+from rtht_rig_sim.specimen import MODELS as SPECIMEN_MODELS
+from rtht_rig_sim.specimen import PAPER_CUBIC_K1, PAPER_CUBIC_K3, Specimen
+
+_GAINS = act.ServoGains()
+
+PARAMETERS: tuple[ParamSpec, ...] = (
+    rate_spec(),
+    ParamSpec('internal_rate', 20000.0, 'Internal integration rate of the rig (at least the loop rate)',
+              'Hz', minimum=10000.0, maximum=1.0e6),
+    ParamSpec('actuator.model', 'servo', 'Transfer-system model', choices=act.MODELS),
+    ParamSpec('actuator.delay', 0.003, 'Pure delay of the delay model (paper section 4)', 's',
+              minimum=0.0, maximum=1.0),
+    ParamSpec('actuator.tf2.numerator', 72590.0, 'b0 of G(s) = b0/(s^2 + a1 s + a0) (paper 2.3)', '1/s^2'),
+    ParamSpec('actuator.tf2.a1', 223.8, 'a1 of G(s)', '1/s', minimum=0.0),
+    ParamSpec('actuator.tf2.a0', 61660.0, 'a0 of G(s)', '1/s^2', minimum=0.0, exclusive_minimum=True),
+    ParamSpec('actuator.mass', 2.0, 'Armature mass of the servo model (Table 1)', 'kg',
+              minimum=0.0, exclusive_minimum=True),
+    ParamSpec('actuator.kp', _GAINS.kp, 'Servo position-loop gain (velocity demand per metre)', '1/s',
+              minimum=0.0),
+    ParamSpec('actuator.ki', _GAINS.ki, 'Servo integral gain on position error', '1/s^2', minimum=0.0),
+    ParamSpec('actuator.kv', _GAINS.kv, 'Servo velocity-loop gain (drive force per m/s)', 'N s/m',
+              minimum=0.0),
+    ParamSpec('actuator.force_limit', 625.0, 'Peak drive force (Table 1)', 'N',
+              minimum=0.0, exclusive_minimum=True),
+    ParamSpec('actuator.speed_limit', 4.7, 'Maximum speed (Table 1)', 'm/s',
+              minimum=0.0, exclusive_minimum=True),
+    ParamSpec('friction.coulomb', 0.0, 'Coulomb friction force on the armature (servo model)', 'N',
+              minimum=0.0),
+    ParamSpec('specimen.model', 'cubic', 'Physical substructure force law', choices=SPECIMEN_MODELS),
+    ParamSpec('specimen.stiffness', PAPER_CUBIC_K1,
+              'Linear stiffness k_L (linear) or linear term k1 (cubic, paper: 2.13 N/mm)', 'N/m',
+              minimum=0.0),
+    ParamSpec('specimen.cubic_stiffness', PAPER_CUBIC_K3,
+              'Cubic term k3 of f_P = k3 x^3 + k1 x (paper: 0.0014 N/mm^3)', 'N/m^3', minimum=0.0),
+    ParamSpec('encoder.resolution', 0.0, 'Encoder quantisation step (0 = off)', 'm', minimum=0.0),
+    ParamSpec('load_cell.noise', 0.0, 'Load-cell noise standard deviation (0 = off)', 'N', minimum=0.0),
+    ParamSpec('seed', 0, 'Seed of the load-cell noise generator', minimum=0, integer=True),
+    ParamSpec('limits.displacement', 0.05, 'Interlock: abort the test when |x_P| exceeds this', 'm',
+              minimum=0.0, exclusive_minimum=True),
+)
+
+
+def build_actuator(values: Mapping[str, Any], h: float) -> act.Actuator:
+    """Actuator model of a resolved parameter set (``h``: internal step, s)."""
+    model = values['actuator.model']
+    if model == 'ideal':
+        return act.IdealActuator()
+    if model == 'delay':
+        return act.DelayActuator(delay=float(values['actuator.delay']), h=h)
+    if model == 'tf2':
+        return act.SecondOrderActuator(numerator=float(values['actuator.tf2.numerator']),
+                                       a1=float(values['actuator.tf2.a1']),
+                                       a0=float(values['actuator.tf2.a0']), h=h)
+    if model == 'servo':
+        return act.ServoActuator(
+            mass=float(values['actuator.mass']),
+            gains=act.ServoGains(kp=float(values['actuator.kp']), ki=float(values['actuator.ki']),
+                                 kv=float(values['actuator.kv'])),
+            coulomb=float(values['friction.coulomb']),
+            force_limit=float(values['actuator.force_limit']),
+            speed_limit=float(values['actuator.speed_limit']),
+        )
+    raise ConfigError(f'unknown actuator.model {model!r}')
+
+
+def build_core(values: Mapping[str, Any]) -> Rig:
+    """The rig core of a resolved parameter set."""
+    rate = float(values['rate'])
+    internal_rate = max(float(values['internal_rate']), rate)
+    h = 1.0 / rate / substeps_for(rate, internal_rate)
+    specimen = Specimen(model=str(values['specimen.model']), stiffness=float(values['specimen.stiffness']),
+                        cubic_stiffness=float(values['specimen.cubic_stiffness']))
+    return Rig(rate=rate, internal_rate=internal_rate, actuator=build_actuator(values, h),
+               specimen=specimen, displacement_limit=float(values['limits.displacement']),
+               encoder_resolution=float(values['encoder.resolution']),
+               load_cell_noise=float(values['load_cell.noise']), seed=int(values['seed']))

@@ -1,0 +1,88 @@
+"""The simulated rig: actuator + specimen + sensors, stepped once per loop sample.
+
+One call of :meth:`Rig.step` is one loop period ``1/rate``: the command of step
+``j`` is held over ``(t_{j-1}, t_j]`` and the rig is integrated over that period in
+``n = ceil(internal_rate / rate)`` internal steps (>= 10 kHz whatever the loop
+rate). It returns what the sensors read at ``t_j``: the encoder position
+(quantised to ``encoder_resolution`` when > 0) and the load-cell force ``f_P``
+(plus Gaussian noise of ``load_cell_noise`` N when > 0, from a seeded generator so
+runs stay deterministic).
+
+A displacement limit protects the (simulated) hardware: when ``|x_P|`` exceeds
+``displacement_limit`` the rig raises :class:`TestAborted` with the reason, and a
+non-finite command is refused the same way, so it never moves the actuator.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass
+
+from rtht_common.errors import ConfigError, TestAborted
+from rtht_rig_sim.actuator import Actuator
+from rtht_rig_sim.specimen import Specimen
+
+
+@dataclass(frozen=True)
+class RigReading:
+    """Sensor readings of one loop sample: encoder ``x`` (m) and load cell ``f`` (N)."""
+
+    x: float
+    f: float
+
+
+def substeps_for(rate: float, internal_rate: float) -> int:
+    """Internal steps per loop period: ``ceil(internal_rate / rate)``, at least 1."""
+    return max(1, math.ceil(internal_rate / rate - 1e-9))
+
+
+class Rig:
+    """Stepping core of the simulated rig (no ROS, time enters as ``dt``)."""
+
+    def __init__(self, *, rate: float, internal_rate: float, actuator: Actuator, specimen: Specimen,
+                 displacement_limit: float, encoder_resolution: float = 0.0,
+                 load_cell_noise: float = 0.0, seed: int = 0) -> None:
+        if not (rate > 0.0 and internal_rate > 0.0):
+            raise ConfigError('rate and internal_rate must be > 0 Hz')
+        if not displacement_limit > 0.0:
+            raise ConfigError(f'limits.displacement must be > 0 m, got {displacement_limit!r}')
+        self.dt = 1.0 / rate
+        self.substeps = substeps_for(rate, internal_rate)
+        self.h = self.dt / self.substeps
+        self.actuator = actuator
+        self.specimen = specimen
+        self.displacement_limit = displacement_limit
+        self.encoder_resolution = encoder_resolution
+        self.load_cell_noise = load_cell_noise
+        self._random = random.Random(seed)
+        self.peak_displacement = 0.0
+
+    def step(self, step: int, command: float, force_feedforward: float = 0.0) -> RigReading:
+        """Integrate one loop period with ``command`` (m) held; return the readings.
+
+        Raises :class:`TestAborted` on a non-finite command or when the displacement
+        limit is exceeded; the actuator state is then left as it was before the
+        offending motion was reported.
+        """
+        if not (math.isfinite(command) and math.isfinite(force_feedforward)):
+            raise TestAborted(
+                f'non-finite actuator command at step {step} (x={command!r}, '
+                f'force_feedforward={force_feedforward!r}); refused, actuator held')
+        actuator, specimen, h = self.actuator, self.specimen, self.h
+        x = actuator.x
+        for _ in range(self.substeps):
+            x = actuator.step(command, force_feedforward, h, specimen)
+        magnitude = abs(x)
+        if magnitude > self.peak_displacement:
+            self.peak_displacement = magnitude
+        if not math.isfinite(x) or magnitude > self.displacement_limit:
+            raise TestAborted(
+                f'displacement limit {self.displacement_limit:g} m exceeded at step {step}: '
+                f'x_P = {x:.6g} m')
+        force = specimen.force(x)
+        resolution = self.encoder_resolution
+        x_read = round(x / resolution) * resolution if resolution > 0.0 else x
+        if self.load_cell_noise > 0.0:
+            force += self._random.gauss(0.0, self.load_cell_noise)
+        return RigReading(x=x_read, f=force)

@@ -1,0 +1,1 @@
+"""Transfer-system compensation between the numerical demand and the actuator command."""
