@@ -84,7 +84,7 @@ def declare_parameters(
     The validating callback is registered before declaring, so an invalid override
     given at start-up is rejected with the spec's reason (the node then fails to
     start and says why). It answers ``successful=True`` for parameters it does not
-    own. ``on_change`` runs in the post-set callback with ``{name: value}`` of the
+    own. ``on_change`` runs in the post-set callback (registered after the declarations) with ``{name: value}`` of the
     accepted changes of owned parameters.
     """
     by_name = {spec.name: spec for spec in specs}
@@ -100,17 +100,18 @@ def declare_parameters(
         return SetParametersResult(successful=True)
 
     node.add_on_set_parameters_callback(validate)
+    values: dict[str, Any] = {}
+    for spec in specs:
+        parameter = node.declare_parameter(spec.name, spec.default, _descriptor(spec))
+        values[spec.name] = spec.coerce(parameter.value)
+    # Registered after declaring: rclpy also calls post-set callbacks for the
+    # declarations, before the node has built its core from ``values``.
     if on_change is not None:
         def post_set(parameters: list[Parameter]) -> None:
             changed = {p.name: p.value for p in parameters if p.name in by_name}
             if changed:
                 on_change(changed)
         node.add_post_set_parameters_callback(post_set)
-
-    values: dict[str, Any] = {}
-    for spec in specs:
-        parameter = node.declare_parameter(spec.name, spec.default, _descriptor(spec))
-        values[spec.name] = spec.coerce(parameter.value)
     return values
 
 
@@ -193,3 +194,105 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+class LockstepNode(Node):
+    """Base of the loop nodes that react to their inputs (transfer, rig_sim, passivity).
+
+    Subclasses declare their streams (topic -> offset, see
+    :class:`rtht_common.lockstep.LockstepJoin`) and implement :meth:`on_step`, which
+    runs once per complete step, in step order. A fault -- a lost or repeated
+    sample, a rate mismatch, or an :class:`~rtht_common.errors.RthtError` from the
+    core -- publishes ``test_status`` ABORTED with this node's name and the reason,
+    and the node stops processing. The node also stops when any node reports the
+    end of the test.
+    """
+
+    def __init__(self, node_name: str, specs: Sequence[ParamSpec], streams: dict[str, int],
+                 **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        from rtht_msgs.msg import TestStatus
+
+        from rtht_common.lockstep import LockstepJoin
+        from rtht_common.topics import TEST_STATUS
+
+        self._test_status_type = TestStatus
+        self.values = declare_parameters(self, specs, on_change=self.on_parameters_changed)
+        self.rate = float(self.values['rate'])
+        self.join = LockstepJoin(streams)
+        self.qos = loop_qos()
+        self.stopped = False
+        self.last_step = -1
+        self._epoch_ns: int | None = None
+        self._status_publisher = self.create_publisher(TestStatus, TEST_STATUS, status_qos())
+        self.create_subscription(TestStatus, TEST_STATUS, self._on_status, status_qos())
+
+    def on_parameters_changed(self, changed: dict[str, Any]) -> None:
+        """Apply accepted run-time parameter changes (override where there are any)."""
+
+    def on_step(self, step: int, inputs: dict[str, Any]) -> None:
+        """Process one complete step (override)."""
+        raise NotImplementedError
+
+    def subscribe_stream(self, msg_type: Any, topic: str, stream: str) -> None:
+        """Subscribe ``topic`` as lockstep stream ``stream``."""
+        self.create_subscription(msg_type, topic, lambda msg: self._offer(stream, msg), self.qos)
+
+    def _offer(self, stream: str, msg: Any) -> None:
+        from rtht_common.errors import RthtError
+        from rtht_common.lockstep import LockstepError
+
+        if self.stopped:
+            return
+        try:
+            self.join.offer(stream, int(msg.step), msg)
+        except LockstepError as error:
+            self.fault(str(error))
+            return
+        while not self.stopped:
+            ready = self.join.pop_ready()
+            if ready is None:
+                return
+            step, inputs = ready
+            if not self._clock_agrees(step, inputs):
+                return
+            try:
+                self.on_step(step, inputs)
+            except RthtError as error:
+                self.fault(str(error))
+                return
+            self.last_step = step
+
+    def _clock_agrees(self, step: int, inputs: dict[str, Any]) -> bool:
+        """Check the inputs' stamps against this node's ``rate`` (they must agree)."""
+        msg = next(m for m in inputs.values() if m is not None)
+        stamp = from_time_msg(msg.header.stamp)
+        if self._epoch_ns is None:
+            self._epoch_ns = stamp - round(step * 1e9 / self.rate)
+            return True
+        expected = stamp_ns(self._epoch_ns, step, self.rate)
+        if abs(stamp - expected) > 1000:
+            period = (stamp - self._epoch_ns) / step * 1e-9 if step else float('nan')
+            self.fault(f'rate mismatch at step {step}: the samples are {1.0 / period:g} Hz apart, '
+                       f'this node runs at rate={self.rate:g} Hz (set the same rate on every node)')
+            return False
+        return True
+
+    def fault(self, reason: str) -> None:
+        """Report ``reason`` as an aborted test and stop processing."""
+        if self.stopped:
+            return
+        self.stopped = True
+        self.get_logger().error(f'aborting the test: {reason}')
+        status = self._test_status_type()
+        if self._epoch_ns is not None:
+            status.header.stamp = to_time_msg(stamp_ns(self._epoch_ns, max(self.last_step, 0), self.rate))
+        status.step = max(self.last_step + 1, 0)
+        status.state = self._test_status_type.STATE_ABORTED
+        status.node = self.get_name()
+        status.reason = reason
+        self._status_publisher.publish(status)
+
+    def _on_status(self, msg: Any) -> None:
+        if msg.state in (self._test_status_type.STATE_FINISHED, self._test_status_type.STATE_ABORTED):
+            self.stopped = True

@@ -1,0 +1,115 @@
+"""rosbag2 bags of hybrid tests, written and read with the pure-Python ``rosbags``.
+
+The recorder stores the CDR bytes exactly as they crossed DDS, timestamped with
+the header stamp (test start + step / rate), so a bag is an evenly sampled record
+of the loop. :func:`read_test_bag` returns numpy traces by topic and field, plus
+the ``test_status`` messages.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys.store import Typestore
+
+from rtht_bringup.reference import COLUMNS
+
+MSG_NAMES = ('DisplacementDemand', 'ActuatorCommand', 'PhysicalFeedback', 'NumericalState',
+             'PassivityDamping', 'Energy', 'TestStatus')
+
+
+def _msg_dir() -> Path:
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory('rtht_msgs')) / 'msg'
+
+
+@lru_cache(maxsize=1)
+def typestore() -> Typestore:
+    """The Jazzy typestore with the ``rtht_msgs`` types registered from their .msg files."""
+    store = get_typestore(Stores.ROS2_JAZZY)
+    types: dict[str, Any] = {}
+    directory = _msg_dir()
+    for name in MSG_NAMES:
+        types.update(get_types_from_msg((directory / f'{name}.msg').read_text(), f'rtht_msgs/msg/{name}'))
+    store.register(types)
+    return store
+
+
+@dataclass
+class TestBag:
+    """Content of a test bag: traces[topic][field] arrays (plus ``step`` and ``stamp``)."""
+
+    __test__ = False
+
+    path: Path
+    traces: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
+    statuses: list[dict[str, Any]] = field(default_factory=list)
+    counts: dict[str, int] = field(default_factory=dict)
+
+    def final_status(self) -> dict[str, Any] | None:
+        """The first FINISHED or ABORTED status, else None (test cut short)."""
+        for status in self.statuses:
+            if status['state'] in (2, 3):
+                return status
+        return None
+
+
+def _basename(topic: str) -> str:
+    return topic.rsplit('/', 1)[-1]
+
+
+def read_test_bag(path: Path) -> TestBag:
+    """Read a bag written by the recorder (any namespace)."""
+    store = typestore()
+    bag = TestBag(path=Path(path))
+    rows: dict[str, list[tuple[float, ...]]] = {topic: [] for topic in COLUMNS}
+    with Reader(path) as reader:
+        for connection in reader.connections:
+            bag.counts[_basename(connection.topic)] = connection.msgcount
+        for connection, timestamp, raw in reader.messages():
+            topic = _basename(connection.topic)
+            msg = store.deserialize_cdr(raw, connection.msgtype)
+            if topic == 'test_status':
+                bag.statuses.append({'state': int(msg.state), 'step': int(msg.step), 'node': msg.node,
+                                     'reason': msg.reason, 'total_steps': int(msg.total_steps),
+                                     'stamp': timestamp})
+            elif topic in rows:
+                rows[topic].append((float(msg.step), float(timestamp))
+                                   + tuple(float(getattr(msg, name)) for name in COLUMNS[topic]))
+    for topic, columns in COLUMNS.items():
+        names = ('step', 'stamp') + columns
+        table = np.array(rows[topic], dtype=float).reshape(-1, len(names))
+        order = np.argsort(table[:, 0], kind='stable')
+        table = table[order]
+        bag.traces[topic] = {name: table[:, i] for i, name in enumerate(names)}
+    return bag
+
+
+def summarise_bag(bag: TestBag) -> dict[str, Any]:
+    """Outcome, reason, completed steps, peak |x_P| and max delta_e of a test bag."""
+    final = bag.final_status()
+    x_p = bag.traces['physical_feedback']['x']
+    delta_e = bag.traces['energy']['delta_e']
+    if final is None:
+        outcome, reason = 'incomplete', 'the bag has no final test_status (recording cut short)'
+    else:
+        outcome = 'finished' if final['state'] == 2 else 'aborted'
+        reason = final['reason'] if outcome == 'aborted' else ''
+        if outcome == 'aborted' and final['node']:
+            reason = f'{final["node"]}: {reason}'
+    return {
+        'outcome': outcome,
+        'reason': reason,
+        'steps': int(delta_e.size),
+        'total_steps': int(final['total_steps']) if final and final['total_steps'] else None,
+        'peak_abs_x_physical': float(np.max(np.abs(x_p))) if x_p.size else 0.0,
+        'max_delta_e': float(np.max(delta_e)) if delta_e.size else 0.0,
+        'counts': dict(bag.counts),
+    }

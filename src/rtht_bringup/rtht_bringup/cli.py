@@ -1,0 +1,108 @@
+"""The ``rtht`` command: ``rtht run`` starts and records one hybrid test, ``rtht demo``
+runs the paper's stability experiment (section 5.1) with three gains.
+
+Exit codes: 0 test finished, 3 test aborted (for instance unstable), 2 bad
+configuration, 1 a node failed to start or died.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+from pathlib import Path
+
+from rtht_common.errors import ConfigError
+
+EXIT_FINISHED, EXIT_FAILURE, EXIT_CONFIG, EXIT_ABORTED = 0, 1, 2, 3
+
+
+def _share() -> Path:
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory('rtht_bringup'))
+
+
+def load_config(params: Path | None, sets: list[str]) -> dict[str, dict[str, object]]:
+    """Graph config from a params file and ``--set`` items, validated like the nodes do."""
+    from rtht_bringup.graph import LOOP_NODES, apply_sets, read_params_file, resolve_graph
+    from rtht_bringup.recorder import PARAMETERS as RECORDER_PARAMETERS
+
+    specs = dict(LOOP_NODES)
+    specs['recorder'] = RECORDER_PARAMETERS
+    config = read_params_file(params, specs) if params is not None else {}
+    config = apply_sets(config, sets, specs)
+    resolve_graph(config, LOOP_NODES)
+    return config
+
+
+def _print_summary(summary: dict[str, object]) -> None:
+    print(f"outcome: {summary['outcome']}" + (f" ({summary['reason']})" if summary['reason'] else ''))
+    print(f"steps: {summary['steps']}  peak |x_P|: {1e3 * float(summary['peak_abs_x_physical']):.3f} mm  "  # type: ignore[arg-type]
+          f"max delta_e: {float(summary['max_delta_e']):.4g} J  wall time: {summary['wall_time_s']} s")  # type: ignore[arg-type]
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from rtht_bringup.launcher import LaunchError, run_test
+
+    try:
+        config = load_config(args.params, args.set or [])
+    except ConfigError as error:
+        print(f'rtht run: {error}', file=sys.stderr)
+        return EXIT_CONFIG
+    try:
+        result = run_test(config, args.out, namespace=args.namespace, storage=args.storage,
+                          progress=None if args.quiet else sys.stderr, label=str(args.out))
+    except LaunchError as error:
+        print(f'rtht run: {error}', file=sys.stderr)
+        return EXIT_FAILURE
+    _print_summary(result.summary)
+    print(f'bag: {result.bag}\nsummary: {result.out / "summary.json"}')
+    return EXIT_FINISHED if result.summary['outcome'] == 'finished' else EXIT_ABORTED
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from rtht_bringup.demo import run_demo
+    from rtht_bringup.launcher import LaunchError
+
+    params = args.params if args.params is not None else _share() / 'config' / 'stability_sweep.yaml'
+    try:
+        return run_demo(params=params, out=Path(args.out), gains=args.gains, sets=args.set or [],
+                        clean=True)
+    except ConfigError as error:
+        print(f'rtht demo: {error}', file=sys.stderr)
+        return EXIT_CONFIG
+    except LaunchError as error:
+        print(f'rtht demo: {error}', file=sys.stderr)
+        return EXIT_FAILURE
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog='rtht', description='Real-time hybrid tests with passivity control.')
+    sub = parser.add_subparsers(dest='command', required=True)
+    run = sub.add_parser('run', help='start the five nodes, run and record one test')
+    run.add_argument('--params', type=Path, help='ROS params file (the same YAML --params-file takes)')
+    run.add_argument('--set', action='append', metavar='NODE.PARAM=VALUE',
+                     help='override one parameter, e.g. rig_sim.actuator.model=delay (NODE * = every node)')
+    run.add_argument('--out', type=Path, required=True, help='output directory (bag/, summary.json, logs/)')
+    run.add_argument('--namespace', default='', help='run the graph in this ROS namespace, e.g. /rig1')
+    run.add_argument('--storage', default='sqlite3', choices=('sqlite3', 'mcap'), help='bag storage')
+    run.add_argument('--quiet', action='store_true', help='no progress output')
+    run.set_defaults(func=cmd_run)
+    demo = sub.add_parser('demo', help="the paper's stability experiment (section 5.1) with b = 0, 1, 25")
+    demo.add_argument('--out', default='runs/demo', help='output directory (replaced)')
+    demo.add_argument('--params', type=Path, help='params file (default: rtht_bringup/config/stability_sweep.yaml)')
+    demo.add_argument('--gains', type=float, nargs='+', default=[0.0, 1.0, 25.0], help='passivity gains b')
+    demo.add_argument('--set', action='append', metavar='NODE.PARAM=VALUE', help='extra override')
+    demo.set_defaults(func=cmd_demo)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``rtht``."""
+    args = build_parser().parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

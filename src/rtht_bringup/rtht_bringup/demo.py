@@ -1,0 +1,75 @@
+"""``rtht demo``: the stability experiment of paper section 5.1 through the node graph.
+
+Cubic specimen, ``servo`` actuator, 15 N sweep 0.1 -> 50 Hz over 50 s, run once per
+passivity gain (default b = 0, 1, 25 N s/(J m)). Prints a table (outcome and
+reason, peak |x_P|, max delta_e, wall time) and writes the bags, the summaries and
+``stability.png`` (x_P and delta_e against time for each run) under ``--out``.
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+from rtht_bringup.bag import read_test_bag
+from rtht_bringup.launcher import RunResult, run_test
+
+
+def _label(gain: float) -> str:
+    return f'b_{gain:g}'.replace('.', 'p')
+
+
+def plot_runs(runs: list[tuple[float, RunResult]], path: Path) -> None:
+    """x_P and delta_e against time, one line per gain."""
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    figure, (top, bottom) = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
+    for gain, result in runs:
+        bag = read_test_bag(result.bag)
+        feedback, energy = bag.traces['physical_feedback'], bag.traces['energy']
+        t0 = feedback['stamp'][0] if feedback['stamp'].size else 0.0
+        outcome = result.summary['outcome']
+        label = f'b = {gain:g} N s/(J m) ({outcome})'
+        top.plot((feedback['stamp'] - t0) * 1e-9, feedback['x'] * 1e3, lw=0.6, label=label)
+        bottom.plot((energy['stamp'] - t0) * 1e-9, energy['delta_e'], lw=0.8, label=label)
+    top.set_ylabel('x_P (mm)')
+    top.set_title('Cubic specimen, servo actuator, 15 N sweep 0.1-50 Hz over 50 s (paper section 5.1)')
+    top.legend(loc='upper left', fontsize=8)
+    bottom.set_ylabel('delta_e = e_P - e_N (J)')
+    bottom.set_xlabel('time (s)')
+    bottom.legend(loc='upper left', fontsize=8)
+    for axis in (top, bottom):
+        axis.grid(True, alpha=0.3)
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+
+
+def run_demo(*, params: Path, out: Path, gains: list[float], sets: list[str], clean: bool = True) -> int:
+    """Run the demo; return 0 when every run produced a bag and a summary."""
+    from rtht_bringup.cli import load_config
+
+    runs: list[tuple[float, RunResult]] = []
+    out.mkdir(parents=True, exist_ok=True)
+    for gain in gains:
+        config = load_config(params, [*sets, f'passivity.b={gain!r}'])
+        run_dir = out / _label(gain)
+        if clean and run_dir.exists():
+            shutil.rmtree(run_dir)
+        print(f'running b = {gain:g} N s/(J m) -> {run_dir}', flush=True)
+        runs.append((gain, run_test(config, run_dir, label=f'b = {gain:g}')))
+    figure = out / 'stability.png'
+    plot_runs(runs, figure)
+    print()
+    print(f'{"b (N s/(J m))":>14} | {"outcome":8} | {"peak |x_P| (mm)":>15} | {"max delta_e (J)":>15} | '
+          f'{"wall (s)":>8} | reason')
+    print('-' * 100)
+    for gain, result in runs:
+        s = result.summary
+        print(f'{gain:>14g} | {s["outcome"]:8} | {1e3 * s["peak_abs_x_physical"]:>15.2f} | '
+              f'{s["max_delta_e"]:>15.4g} | {result.wall_time:>8.1f} | {s["reason"] or "-"}')
+    print(f'\nbags and summaries under {out}/, figure {figure}')
+    return 0

@@ -1,0 +1,204 @@
+"""Start a hybrid test as separate processes, without ``launch``, and wait for it.
+
+:func:`run_test` writes one ROS params file for the five nodes, starts the
+installed executables (found through the ament index, as ``ros2 run`` finds
+them), follows ``test_status`` for progress, and stops the nodes when the test
+has ended and the recorder has closed the bag. It then reads the bag back and
+writes ``summary.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+from rtht_bringup.bag import read_test_bag, summarise_bag
+from rtht_bringup.graph import GraphConfig, write_params_file
+
+#: Executables of the graph, in start order (the clock, numerical, last).
+NODES: tuple[tuple[str, str, str], ...] = (
+    ('recorder', 'rtht_bringup', 'recorder_node'),
+    ('rig_sim', 'rtht_rig_sim', 'rig_sim_node'),
+    ('passivity', 'rtht_passivity', 'passivity_node'),
+    ('transfer', 'rtht_transfer', 'transfer_node'),
+    ('numerical', 'rtht_numerical', 'numerical_node'),
+)
+
+
+class LaunchError(RuntimeError):
+    """A node could not be started or died; the message names it and says why."""
+
+
+@dataclass
+class RunResult:
+    """What :func:`run_test` leaves: the summary (also in ``summary.json``) and paths."""
+
+    summary: dict[str, Any]
+    out: Path
+    bag: Path
+    wall_time: float
+    logs: dict[str, Path] = field(default_factory=dict)
+
+
+def executable(package: str, name: str) -> Path:
+    """``<prefix>/lib/<package>/<name>`` of an installed package (what ``ros2 run`` runs)."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
+    try:
+        prefix = Path(get_package_prefix(package))
+    except PackageNotFoundError as error:
+        raise LaunchError(f'package {package} is not installed (is the workspace built and sourced?)') from error
+    path = prefix / 'lib' / package / name
+    if not os.access(path, os.X_OK):
+        raise LaunchError(f'{path} is missing or not executable')
+    return path
+
+
+def _tail(path: Path, lines: int = 15) -> str:
+    try:
+        text = path.read_text(errors='replace').splitlines()
+    except OSError:
+        return '(no log)'
+    return '\n'.join('    ' + line for line in text[-lines:])
+
+
+class _Progress:
+    """Progress line on a terminal, every ~10 % otherwise."""
+
+    def __init__(self, stream: IO[str] | None, label: str) -> None:
+        self.stream = stream
+        self.label = label
+        self.tty = bool(stream is not None and stream.isatty())
+        self._last_decile = -1
+
+    def update(self, step: int, total: int) -> None:
+        if self.stream is None or total <= 0:
+            return
+        fraction = step / total
+        if self.tty:
+            self.stream.write(f'\r{self.label}: step {step}/{total} ({100 * fraction:5.1f} %)')
+            self.stream.flush()
+        elif int(10 * fraction) > self._last_decile:
+            self._last_decile = int(10 * fraction)
+            self.stream.write(f'{self.label}: step {step}/{total} ({100 * fraction:.0f} %)\n')
+            self.stream.flush()
+
+    def done(self) -> None:
+        if self.stream is not None and self.tty:
+            self.stream.write('\n')
+            self.stream.flush()
+
+
+def _stop(processes: dict[str, subprocess.Popen[bytes]], grace: float = 10.0) -> None:
+    for process in processes.values():
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + grace
+    for process in processes.values():
+        remaining = max(0.1, deadline - time.monotonic())
+        try:
+            process.wait(timeout=remaining)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+
+
+def run_test(config: GraphConfig, out: Path, *, namespace: str = '', progress: IO[str] | None = sys.stderr,
+             label: str = 'test', storage: str = 'sqlite3', timeout: float | None = None,
+             on_running: Callable[[], None] | None = None) -> RunResult:
+    """Run the graph of ``config`` as five processes; leave ``out/bag`` and ``out/summary.json``.
+
+    ``on_running`` (tests) is called once the test runs. Raises :class:`LaunchError`
+    when a node fails to start or dies before the end, naming it and quoting its log.
+    """
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from rtht_common.ros import status_qos
+    from rtht_msgs.msg import TestStatus
+
+    out = Path(out)
+    bag = out / 'bag'
+    if bag.exists():
+        raise LaunchError(f'{bag} exists already: choose another --out or remove it')
+    logs_dir = out / 'logs'
+    logs_dir.mkdir(parents=True, exist_ok=True)
+    full: GraphConfig = {node: dict(values) for node, values in config.items()}
+    full.setdefault('recorder', {}).update({'output': str(bag.resolve()), 'storage': storage})
+    full.setdefault('numerical', {}).setdefault(
+        'start.required_nodes', ['transfer', 'rig_sim', 'passivity', 'recorder'])
+    params = out / 'params.yaml'
+    write_params_file(params, full)
+
+    paths = {name: executable(package, exe) for name, package, exe in NODES}
+    ros_args = ['--ros-args', '--params-file', str(params.resolve())]
+    if namespace:
+        ros_args += ['-r', f'__ns:={namespace}']
+    processes: dict[str, subprocess.Popen[bytes]] = {}
+    logs: dict[str, Path] = {}
+    context = rclpy.Context()
+    rclpy.init(args=['--ros-args'], context=context)
+    started = time.monotonic()
+    final: Any = None
+    try:
+        for name, _, _ in NODES:
+            logs[name] = logs_dir / f'{name}.log'
+            with open(logs[name], 'wb') as log:
+                processes[name] = subprocess.Popen([str(paths[name]), *ros_args], stdout=log,
+                                                   stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+        node = rclpy.create_node(f'rtht_run_{os.getpid()}', namespace=namespace or '/', context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        bar = _Progress(progress, label)
+        running_seen = False
+
+        def on_status(msg: TestStatus) -> None:
+            nonlocal final, running_seen
+            if msg.state == TestStatus.STATE_RUNNING:
+                if not running_seen and on_running is not None:
+                    on_running()
+                running_seen = True
+                bar.update(int(msg.step), int(msg.total_steps))
+            elif final is None:
+                final = msg
+                if msg.total_steps:
+                    bar.update(int(msg.step), int(msg.total_steps))
+
+        node.create_subscription(TestStatus, 'test_status', on_status, status_qos())
+        while final is None:
+            executor.spin_once(timeout_sec=0.1)
+            for name, process in processes.items():
+                code = process.poll()
+                if code is not None:
+                    raise LaunchError(f'node {name} exited with code {code} before the test ended; '
+                                      f'its log ({logs[name]}):\n{_tail(logs[name])}')
+            if timeout is not None and time.monotonic() - started > timeout:
+                raise LaunchError(f'the test did not end within {timeout:g} s')
+        bar.done()
+        recorder = processes['recorder']
+        try:
+            recorder.wait(timeout=60.0)
+        except subprocess.TimeoutExpired as error:
+            raise LaunchError(f'the recorder did not close the bag; its log:\n{_tail(logs["recorder"])}') from error
+        if recorder.returncode != 0:
+            raise LaunchError(f'the recorder exited with code {recorder.returncode}; its log:\n'
+                              f'{_tail(logs["recorder"])}')
+        executor.remove_node(node)
+        node.destroy_node()
+    finally:
+        _stop(processes)
+        rclpy.try_shutdown(context=context)
+    wall = time.monotonic() - started
+    summary = summarise_bag(read_test_bag(bag))
+    summary['wall_time_s'] = round(wall, 3)
+    summary['bag'] = str(bag)
+    (out / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
+    return RunResult(summary=summary, out=out, bag=bag, wall_time=wall, logs=logs)

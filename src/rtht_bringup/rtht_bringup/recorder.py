@@ -1,0 +1,115 @@
+"""``recorder`` node: writes every loop topic and ``test_status`` to a rosbag2 bag.
+
+Messages are stored as the serialized CDR they arrived in (raw subscriptions: no
+deserialisation on the hot path), timestamped with their header stamp. The bag
+is closed -- ``metadata.yaml`` written, readable by ``ros2 bag info`` -- when the
+test ends (a FINISHED or ABORTED ``test_status``, then ``drain_timeout`` without a
+new message) and on shutdown (Ctrl-C, SIGTERM), so an aborted test leaves a
+readable bag. With ``stop_on_end`` the node then exits.
+"""
+
+from __future__ import annotations
+
+import struct
+import time
+from pathlib import Path
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.serialization import deserialize_message
+from rosbags.rosbag2 import StoragePlugin, Writer
+
+from rtht_bringup.bag import typestore
+from rtht_common.params import ParamSpec
+from rtht_common.ros import declare_parameters, loop_qos, run_node, status_qos
+from rtht_common.topics import LOOP_TOPICS, STATUS_TYPE, TEST_STATUS
+from rtht_msgs import msg as rtht_msg
+
+PARAMETERS: tuple[ParamSpec, ...] = (
+    ParamSpec('output', '', 'Directory of the bag to write (must not exist yet)'),
+    ParamSpec('storage', 'sqlite3', 'rosbag2 storage plugin', choices=('sqlite3', 'mcap')),
+    ParamSpec('drain_timeout', 0.5, 'After the test ends, close the bag once no message came for this long',
+              's', minimum=0.0, exclusive_minimum=True),
+    ParamSpec('stop_on_end', True, 'Exit once the bag is closed after the end of the test'),
+)
+
+_STAMP = struct.Struct('<iI')
+_STORAGE = {'sqlite3': StoragePlugin.SQLITE3, 'mcap': StoragePlugin.MCAP}
+
+
+def _stamp_of(raw: bytes) -> int:
+    """Header stamp (ns) of a serialized message: it follows the 4-byte CDR encapsulation."""
+    sec, nanosec = _STAMP.unpack_from(raw, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+class RecorderNode(Node):
+    """Raw subscriptions to the loop topics, written to a bag with rosbags."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('recorder', **kwargs)
+        self.values = declare_parameters(self, PARAMETERS)
+        output = str(self.values['output'])
+        if not output:
+            from rtht_common.errors import ConfigError
+
+            raise ConfigError('recorder: parameter output (bag directory) is required')
+        self.path = Path(output)
+        self._writer: Writer | None = Writer(self.path, version=9,
+                                             storage_plugin=_STORAGE[str(self.values['storage'])])
+        self._writer.open()
+        store = typestore()
+        self.counts: dict[str, int] = {}
+        self._ended_at: float | None = None
+        self._last_message = time.monotonic()
+        self.closed = False
+        qos = loop_qos()
+        topics = dict(LOOP_TOPICS)
+        topics[TEST_STATUS] = STATUS_TYPE
+        for topic, msgtype in topics.items():
+            msg_class = getattr(rtht_msg, msgtype.rsplit('/', 1)[-1])
+            connection = self._writer.add_connection(self.resolve_topic_name(topic), msgtype, typestore=store)
+            self.create_subscription(msg_class, topic, self._make_callback(topic, connection),
+                                     status_qos() if topic == TEST_STATUS else qos, raw=True)
+            self.counts[topic] = 0
+        self.create_timer(0.1, self._tick)
+        self.get_logger().info(f'recording to {self.path}')
+
+    def _make_callback(self, topic: str, connection: Any) -> Any:
+        is_status = topic == TEST_STATUS
+
+        def callback(raw: bytes) -> None:
+            if self._writer is None:
+                return
+            self._writer.write(connection, _stamp_of(raw), raw)
+            self.counts[topic] += 1
+            self._last_message = time.monotonic()
+            if is_status and self._ended_at is None:
+                status = deserialize_message(raw, rtht_msg.TestStatus)
+                if status.state in (rtht_msg.TestStatus.STATE_FINISHED, rtht_msg.TestStatus.STATE_ABORTED):
+                    self._ended_at = self._last_message
+        return callback
+
+    def _tick(self) -> None:
+        if self._ended_at is not None and self._writer is not None:
+            if time.monotonic() - self._last_message > float(self.values['drain_timeout']):
+                self.close()
+
+    def close(self) -> None:
+        """Close the bag (idempotent); the bag is complete and readable afterwards."""
+        if self._writer is None:
+            return
+        writer, self._writer = self._writer, None
+        writer.close()
+        self.closed = True
+        counts = ', '.join(f'{topic} {count}' for topic, count in self.counts.items())
+        self.get_logger().info(f'bag closed: {self.path} ({counts})')
+
+    def is_done(self) -> bool:
+        """True once the bag is closed and ``stop_on_end`` asks the node to exit."""
+        return self.closed and bool(self.values['stop_on_end'])
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run rtht_bringup recorder_node``."""
+    return run_node(RecorderNode, args)

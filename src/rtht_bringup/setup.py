@@ -1,0 +1,29 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'rtht_bringup'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('bin', ['bin/rtht']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='RtHT toolkit maintainers',
+    maintainer_email='maintainers@rtht-toolkit.org',
+    description='Starting and recording hybrid tests: the rtht command, the recorder node, parameter files, the reference loop.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'recorder_node = rtht_bringup.recorder:main',
+            'rtht = rtht_bringup.cli:main',
+        ],
+    },
+)

@@ -1,0 +1,174 @@
+"""``numerical`` node: the numerical substructure and the clock of the lockstep loop.
+
+Publishes ``displacement_demand`` and ``numerical_state`` for step j, waits for
+``physical_feedback`` and ``passivity_damping`` of step j, advances to j+1, and so
+on for ``round(duration * rate)`` steps. It publishes ``test_status``: RUNNING at
+the start and every ``status_interval`` steps, then FINISHED, or ABORTED with a
+reason when a step stalls longer than ``lockstep.timeout``, an input is not
+finite, or the graph is incomplete at start-up. Step 0 is sent once the nodes of
+``start.required_nodes`` are up and every loop topic of this node is matched.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from rclpy.node import Node
+
+from rtht_common.errors import NonFiniteError
+from rtht_common.lockstep import LockstepError, LockstepJoin
+from rtht_common.ros import declare_parameters, loop_qos, run_node, stamp_ns, status_qos, to_time_msg
+from rtht_common.topics import (DISPLACEMENT_DEMAND, NUMERICAL_STATE, PASSIVITY_DAMPING, PHYSICAL_FEEDBACK,
+                                TEST_STATUS)
+from rtht_msgs.msg import DisplacementDemand, NumericalState, PassivityDamping, PhysicalFeedback, TestStatus
+from rtht_numerical.config import PARAMETERS, build_core, total_steps
+
+_SOURCES = {'feedback': f'{PHYSICAL_FEEDBACK} (from rig_sim)',
+            'damping': f'{PASSIVITY_DAMPING} (from passivity)'}
+
+
+class NumericalNode(Node):
+    """Thin node around :class:`rtht_numerical.substructure.NumericalSubstructure`."""
+
+    WAITING, RUNNING, FINISHED, ABORTED = 'waiting', 'running', 'finished', 'aborted'
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('numerical', **kwargs)
+        self.values = declare_parameters(self, PARAMETERS)
+        self.rate = float(self.values['rate'])
+        self.core = build_core(self.values)
+        self.total_steps = total_steps(self.values)
+        self.join = LockstepJoin({'feedback': 0, 'damping': 0})
+        self.state = self.WAITING
+        self.reason = ''
+        qos = loop_qos()
+        self._demand_publisher = self.create_publisher(DisplacementDemand, DISPLACEMENT_DEMAND, qos)
+        self._state_publisher = self.create_publisher(NumericalState, NUMERICAL_STATE, qos)
+        self._status_publisher = self.create_publisher(TestStatus, TEST_STATUS, status_qos())
+        self.create_subscription(PhysicalFeedback, PHYSICAL_FEEDBACK,
+                                 lambda msg: self._offer('feedback', msg), qos)
+        self.create_subscription(PassivityDamping, PASSIVITY_DAMPING,
+                                 lambda msg: self._offer('damping', msg), qos)
+        self.create_subscription(TestStatus, TEST_STATUS, self._on_status, status_qos())
+        self._epoch_ns = 0
+        self._created = time.monotonic()
+        self._last_progress = self._created
+        self._timer = self.create_timer(0.05, self._tick)
+        self.get_logger().info(
+            f'{self.total_steps} steps at {self.rate:g} Hz, excitation {self.values["excitation.type"]}; '
+            f'waiting for {", ".join(self.values["start.required_nodes"]) or "no node"}')
+
+    # -- start-up ---------------------------------------------------------------
+    def _missing_for_start(self) -> list[str]:
+        namespace = self.get_namespace()
+        present = {name for name, ns in self.get_node_names_and_namespaces() if ns == namespace}
+        missing = [f'node {name}' for name in self.values['start.required_nodes'] if name not in present]
+        if self._demand_publisher.get_subscription_count() < 1:
+            missing.append(f'a subscriber of {DISPLACEMENT_DEMAND}')
+        if self._state_publisher.get_subscription_count() < 1:
+            missing.append(f'a subscriber of {NUMERICAL_STATE}')
+        for topic in (PHYSICAL_FEEDBACK, PASSIVITY_DAMPING):
+            if self.count_publishers(topic) < 1:
+                missing.append(f'a publisher of {topic}')
+        return missing
+
+    def _tick(self) -> None:
+        now = time.monotonic()
+        if self.state == self.WAITING:
+            missing = self._missing_for_start()
+            if not missing:
+                self._start()
+            elif now - self._created > float(self.values['start.timeout']):
+                self._abort(f'graph incomplete after {self.values["start.timeout"]:g} s: missing '
+                            + ', '.join(missing))
+        elif self.state == self.RUNNING:
+            timeout = float(self.values['lockstep.timeout'])
+            if now - self._last_progress > timeout:
+                waiting = ', '.join(_SOURCES[name] for name in self.join.waiting_for())
+                self._abort(f'stalled at step {self.join.next_step}: no {waiting} for {timeout:g} s')
+
+    def _start(self) -> None:
+        self._epoch_ns = self.get_clock().now().nanoseconds
+        self.state = self.RUNNING
+        self._last_progress = time.monotonic()
+        self.get_logger().info('graph complete: test running')
+        self._publish_status(TestStatus.STATE_RUNNING, 0)
+        self._publish_step()
+
+    # -- loop -------------------------------------------------------------------
+    def _publish_step(self) -> None:
+        sample = self.core.sample()
+        stamp = to_time_msg(stamp_ns(self._epoch_ns, sample.step, self.rate))
+        demand = DisplacementDemand()
+        demand.header.stamp = stamp
+        demand.step = sample.step
+        demand.x = sample.x
+        demand.v = sample.v
+        state = NumericalState()
+        state.header.stamp = stamp
+        state.step = sample.step
+        state.x = sample.x
+        state.v = sample.v
+        state.excitation = sample.excitation
+        state.interface_force = sample.interface_force
+        state.damper_force = sample.damper_force
+        self._state_publisher.publish(state)
+        self._demand_publisher.publish(demand)
+        if sample.step and sample.step % int(self.values['status_interval']) == 0:
+            self._publish_status(TestStatus.STATE_RUNNING, sample.step)
+
+    def _offer(self, stream: str, msg: Any) -> None:
+        if self.state != self.RUNNING:
+            return
+        try:
+            self.join.offer(stream, int(msg.step), msg)
+        except LockstepError as error:
+            self._abort(str(error))
+            return
+        ready = self.join.pop_ready()
+        if ready is None:
+            return
+        step, inputs = ready
+        try:
+            self.core.advance(inputs['feedback'].f, inputs['damping'].damper_rate)
+        except NonFiniteError as error:
+            self._abort(f'step {step}: {error}')
+            return
+        self._last_progress = time.monotonic()
+        if self.core.step_index >= self.total_steps:
+            self.state = self.FINISHED
+            self._publish_status(TestStatus.STATE_FINISHED, self.core.step_index)
+            self.get_logger().info(f'test finished after {self.core.step_index} steps')
+        else:
+            self._publish_step()
+
+    # -- status -----------------------------------------------------------------
+    def _publish_status(self, state: int, step: int, reason: str = '') -> None:
+        status = TestStatus()
+        status.header.stamp = to_time_msg(stamp_ns(self._epoch_ns, step, self.rate)) if self._epoch_ns \
+            else self.get_clock().now().to_msg()
+        status.step = step
+        status.total_steps = self.total_steps
+        status.state = state
+        status.node = self.get_name()
+        status.reason = reason
+        self._status_publisher.publish(status)
+
+    def _abort(self, reason: str) -> None:
+        self.state = self.ABORTED
+        self.reason = reason
+        self.get_logger().error(f'test aborted: {reason}')
+        self._publish_status(TestStatus.STATE_ABORTED, self.core.step_index, reason)
+
+    def _on_status(self, msg: TestStatus) -> None:
+        if msg.node != self.get_name() and msg.state == TestStatus.STATE_ABORTED \
+                and self.state in (self.WAITING, self.RUNNING):
+            self.state = self.ABORTED
+            self.reason = f'{msg.node}: {msg.reason}'
+            self.get_logger().error(f'test aborted by {self.reason}')
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run rtht_numerical numerical_node``."""
+    return run_node(NumericalNode, args)

@@ -1,0 +1,62 @@
+"""``passivity`` node: energy observer and variable virtual damper (paper section 2.1).
+
+Subscribes ``physical_feedback`` and ``numerical_state`` (step j), publishes
+``passivity_damping`` (``c_D[j]``) and ``energy`` (step j). ``b`` and ``enabled``
+can be changed while a test runs (``ros2 param set passivity b 25.0``); the change
+takes effect at the next step and the ``energy`` messages carry the gain in force.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rtht_common.ros import LockstepNode, run_node
+from rtht_common.topics import ENERGY, NUMERICAL_STATE, PASSIVITY_DAMPING, PHYSICAL_FEEDBACK
+from rtht_msgs.msg import Energy, NumericalState, PassivityDamping, PhysicalFeedback
+from rtht_passivity.config import PARAMETERS, build_core
+
+
+class PassivityNode(LockstepNode):
+    """Thin node around :class:`rtht_passivity.observer.PassivityController`."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('passivity', PARAMETERS, {'feedback': 0, 'state': 0}, **kwargs)
+        self.core = build_core(self.values)
+        self._damping_publisher = self.create_publisher(PassivityDamping, PASSIVITY_DAMPING, self.qos)
+        self._energy_publisher = self.create_publisher(Energy, ENERGY, self.qos)
+        self.subscribe_stream(PhysicalFeedback, PHYSICAL_FEEDBACK, 'feedback')
+        self.subscribe_stream(NumericalState, NUMERICAL_STATE, 'state')
+
+    def on_parameters_changed(self, changed: dict[str, Any]) -> None:
+        if 'b' in changed:
+            self.core.set_gain(float(changed['b']))
+            self.get_logger().info(f'gain b = {changed["b"]:g} N s/(J m) from the next step')
+        if 'enabled' in changed:
+            self.core.enabled = bool(changed['enabled'])
+            self.get_logger().info(f'passivity control {"enabled" if changed["enabled"] else "disabled"}')
+
+    def on_step(self, step: int, inputs: dict[str, Any]) -> None:
+        feedback = inputs['feedback']
+        state = inputs['state']
+        energy, damper_rate = self.core.update(x_physical=feedback.x, f_physical=feedback.f,
+                                               v_numerical=state.v, f_damper=state.damper_force)
+        damping = PassivityDamping()
+        damping.header.stamp = state.header.stamp
+        damping.step = step
+        damping.damper_rate = damper_rate
+        self._damping_publisher.publish(damping)
+        msg = Energy()
+        msg.header.stamp = state.header.stamp
+        msg.step = step
+        msg.e_physical = energy.e_physical
+        msg.e_numerical = energy.e_numerical
+        msg.delta_e = energy.delta_e
+        msg.damper_rate = damper_rate
+        msg.damper_force = state.damper_force
+        msg.gain = self.core.gain_in_force
+        self._energy_publisher.publish(msg)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run rtht_passivity passivity_node``."""
+    return run_node(PassivityNode, args)

@@ -1,0 +1,44 @@
+"""``transfer`` node: displacement demand -> actuator command, through the compensator slot.
+
+Subscribes ``displacement_demand`` (step j) and ``physical_feedback`` (step j-1),
+publishes ``actuator_command`` (step j). A non-finite demand or command is never
+published: the node reports the test aborted with the reason instead.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rtht_common.ros import LockstepNode, run_node
+from rtht_common.topics import ACTUATOR_COMMAND, DISPLACEMENT_DEMAND, PHYSICAL_FEEDBACK
+from rtht_msgs.msg import ActuatorCommand, DisplacementDemand, PhysicalFeedback
+from rtht_transfer.config import PARAMETERS, build_core
+
+
+class TransferNode(LockstepNode):
+    """Thin node around :class:`rtht_transfer.compensator.TransferSystem`."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('transfer', PARAMETERS, {'demand': 0, 'feedback': -1}, **kwargs)
+        self.core = build_core(self.values)
+        self._publisher = self.create_publisher(ActuatorCommand, ACTUATOR_COMMAND, self.qos)
+        self.subscribe_stream(DisplacementDemand, DISPLACEMENT_DEMAND, 'demand')
+        self.subscribe_stream(PhysicalFeedback, PHYSICAL_FEEDBACK, 'feedback')
+
+    def on_step(self, step: int, inputs: dict[str, Any]) -> None:
+        demand = inputs['demand']
+        feedback = inputs['feedback']
+        command = self.core.step(step=step, x_demand=demand.x, v_demand=demand.v,
+                                 x_feedback=None if feedback is None else feedback.x,
+                                 f_feedback=None if feedback is None else feedback.f)
+        msg = ActuatorCommand()
+        msg.header.stamp = demand.header.stamp
+        msg.step = step
+        msg.x = command.x
+        msg.force_feedforward = command.force_feedforward
+        self._publisher.publish(msg)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run rtht_transfer transfer_node``."""
+    return run_node(TransferNode, args)
