@@ -28,17 +28,27 @@ from dataclasses import dataclass
 from rtht_common.errors import ConfigError
 
 
-def _c_s(q: float, h: float) -> tuple[float, float]:
-    """Return ``(C, S)`` = (cosh(r h), sinh(r h)/r) with r = sqrt(q), any sign of q."""
+def _decayed_c_s(sigma: float, w0sq: float, h: float) -> tuple[float, float]:
+    """Return ``exp(-sigma h) * (C, S)``, C = cosh(r h), S = sinh(r h) / r, r = sqrt(sigma^2 - w0^2).
+
+    Overdamped (``q > 0``) it is written with the two real exponentials
+    ``exp(-(sigma -+ r) h)``, ``sigma - r = w0^2 / (sigma + r)``, so that a very large
+    damping (a big passivity damper rate) neither overflows nor loses precision.
+    """
+    q = sigma * sigma - w0sq
     z = q * h * h
     if abs(z) < 1e-6:
         # Series in z: C = 1 + z/2 + z^2/24, S = h (1 + z/6 + z^2/120).
-        return 1.0 + z / 2.0 + z * z / 24.0, h * (1.0 + z / 6.0 + z * z / 120.0)
+        decay = math.exp(-sigma * h)
+        return decay * (1.0 + z / 2.0 + z * z / 24.0), decay * h * (1.0 + z / 6.0 + z * z / 120.0)
     if q > 0.0:
         r = math.sqrt(q)
-        return math.cosh(r * h), math.sinh(r * h) / r
+        slow = math.exp(-w0sq / (sigma + r) * h)
+        fast = math.exp(-(sigma + r) * h)
+        return 0.5 * (slow + fast), (slow - fast) / (2.0 * r)
     w = math.sqrt(-q)
-    return math.cos(w * h), math.sin(w * h) / w
+    decay = math.exp(-sigma * h)
+    return decay * math.cos(w * h), decay * math.sin(w * h) / w
 
 
 @dataclass(frozen=True)
@@ -55,14 +65,13 @@ def transition(*, mass: float, damping: float, stiffness: float, h: float) -> St
     """State-transition matrix ``expm(A h)`` of ``m x'' + c x' + k x = 0``."""
     sigma = damping / (2.0 * mass)
     w0sq = stiffness / mass
-    cc, ss = _c_s(sigma * sigma - w0sq, h)
-    decay = math.exp(-sigma * h)
-    # expm(A h) = decay * [C I + S (A + sigma I)], A + sigma I = [[sigma, 1], [-w0^2, -sigma]].
+    cc, ss = _decayed_c_s(sigma, w0sq, h)
+    # expm(A h) = exp(-sigma h) [C I + S (A + sigma I)], A + sigma I = [[sigma, 1], [-w0^2, -sigma]].
     return StepMatrices(
-        p11=decay * (cc + ss * sigma),
-        p12=decay * ss,
-        p21=-decay * ss * w0sq,
-        p22=decay * (cc - ss * sigma),
+        p11=cc + ss * sigma,
+        p12=ss,
+        p21=-ss * w0sq,
+        p22=cc - ss * sigma,
     )
 
 
