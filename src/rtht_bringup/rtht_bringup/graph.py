@@ -112,6 +112,10 @@ def resolve_graph(config: GraphConfig, node_specs: Mapping[str, tuple[ParamSpec,
 
 
 def write_params_file(path: Path, config: GraphConfig) -> None:
-    """Write ``config`` as a ROS params file (flat dotted names)."""
-    document = {node: {'ros__parameters': dict(values)} for node, values in config.items() if values}
+    """Write ``config`` as a ROS params file (flat dotted names).
+
+    Sections are keyed ``/**/NODE`` so that they apply in any namespace
+    (``-r __ns:=/rig1``).
+    """
+    document = {f'/**/{node}': {'ros__parameters': dict(values)} for node, values in config.items() if values}
     Path(path).write_text(yaml.safe_dump(document, sort_keys=True))

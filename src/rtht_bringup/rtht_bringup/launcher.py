@@ -173,13 +173,22 @@ def run_test(config: GraphConfig, out: Path, *, namespace: str = '', progress: I
                     bar.update(int(msg.step), int(msg.total_steps))
 
         node.create_subscription(TestStatus, 'test_status', on_status, status_qos())
-        while final is None:
+        recorder_done = False
+        while final is None and not recorder_done:
             executor.spin_once(timeout_sec=0.1)
+            if final is not None:
+                break
             for name, process in processes.items():
                 code = process.poll()
-                if code is not None:
-                    raise LaunchError(f'node {name} exited with code {code} before the test ended; '
-                                      f'its log ({logs[name]}):\n{_tail(logs[name])}')
+                if code is None:
+                    continue
+                if name == 'recorder' and code == 0:
+                    # The recorder exits cleanly only after it saw the end of the test
+                    # (it can beat this process to the final status under load).
+                    recorder_done = True
+                    break
+                raise LaunchError(f'node {name} exited with code {code} before the test ended; '
+                                  f'its log ({logs[name]}):\n{_tail(logs[name])}')
             if timeout is not None and time.monotonic() - started > timeout:
                 raise LaunchError(f'the test did not end within {timeout:g} s')
         bar.done()

@@ -1,0 +1,160 @@
+"""Integration: the five installed executables as separate processes, launch-free.
+
+Each test starts the graph with :func:`rtht_bringup.launcher.run_test` (what
+``rtht run`` does) and judges it by its bag.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from rtht_bringup.bag import read_test_bag
+from rtht_bringup.launcher import LaunchError, run_test
+from rtht_bringup.reference import COLUMNS, run_reference, summarise
+
+pytestmark = pytest.mark.graph
+
+SWEEP = {'excitation.type': 'sweep', 'excitation.amplitude': 15.0, 'excitation.f_start': 5.0,
+         'excitation.f_end': 15.0, 'excitation.sweep_duration': 1.5, 'duration': 1.5}
+
+
+def _assert_bag_equals_reference(bag_path: Path, config: dict) -> None:
+    reference = run_reference(config)
+    bag = read_test_bag(bag_path)
+    for topic, columns in COLUMNS.items():
+        recorded = bag.traces[topic]
+        expected = reference.traces[topic]
+        assert recorded['step'].tolist() == list(range(len(expected[columns[0]]))), topic
+        for name in columns:
+            assert np.array_equal(recorded[name], expected[name]), f'{topic}.{name} differs from the reference'
+    summary = summarise(reference)
+    assert bag.final_status() is not None
+    assert summary['outcome'] == ('finished' if bag.final_status()['state'] == 2 else 'aborted')
+
+
+def test_graph_reproduces_the_monolithic_reference_sample_for_sample(tmp_path: Path) -> None:
+    """Servo with stick-slip friction, cubic specimen, noisy sensors, passivity on: bit-identical."""
+    config = {
+        'numerical': SWEEP,
+        'rig_sim': {'actuator.model': 'servo', 'friction.coulomb': 3.0, 'encoder.resolution': 1e-6,
+                    'load_cell.noise': 0.05, 'seed': 11},
+        'passivity': {'b': 25.0, 'velocity_cutoff': 200.0},
+    }
+    result = run_test(config, tmp_path / 'run', progress=None)
+    assert result.summary['outcome'] == 'finished'
+    assert result.summary['steps'] == 1500
+    assert all(result.summary['counts'][topic] == 1500 for topic in COLUMNS)
+    _assert_bag_equals_reference(result.bag, config)
+    assert (tmp_path / 'run' / 'summary.json').exists()
+
+
+def test_graph_runs_at_10_khz(tmp_path: Path) -> None:
+    config = {'numerical': {'excitation.type': 'impulse', 'excitation.amplitude': 50.0, 'duration': 0.4},
+              'rig_sim': {'actuator.model': 'tf2'}, 'passivity': {'b': 1.0}}
+    for node in ('numerical', 'transfer', 'rig_sim', 'passivity'):
+        config.setdefault(node, {})['rate'] = 10000.0
+    result = run_test(config, tmp_path / 'run', progress=None)
+    assert result.summary['outcome'] == 'finished' and result.summary['steps'] == 4000
+    _assert_bag_equals_reference(result.bag, config)
+
+
+def test_paper_section_4_unstable_without_passivity_stable_with_it(tmp_path: Path) -> None:
+    base = {'numerical': {'excitation.type': 'step', 'excitation.amplitude': 10.0, 'duration': 2.0},
+            'rig_sim': {'actuator.model': 'delay', 'actuator.delay': 0.003, 'specimen.model': 'linear',
+                        'specimen.stiffness': 20000.0}}
+    unstable = run_test({**base, 'passivity': {'b': 0.0}}, tmp_path / 'b0', progress=None)
+    assert unstable.summary['outcome'] == 'aborted'
+    assert unstable.summary['reason'].startswith('rig_sim: displacement limit 0.05 m exceeded at step')
+    # The bag of the aborted test is closed and readable, up to the abort.
+    bag = read_test_bag(unstable.bag)
+    assert bag.counts['energy'] == unstable.summary['steps'] > 0
+    stable = run_test({**base, 'passivity': {'b': 100.0}}, tmp_path / 'b100', progress=None)
+    assert stable.summary['outcome'] == 'finished'
+    assert stable.summary['peak_abs_x_physical'] < 0.03
+
+
+def test_bag_metadata_is_rosbag2_and_mcap_and_namespace_work(tmp_path: Path) -> None:
+    config = {'numerical': {'excitation.type': 'sine', 'excitation.amplitude': 5.0, 'duration': 0.5},
+              'rig_sim': {'actuator.model': 'ideal'}}
+    result = run_test(config, tmp_path / 'run', progress=None, storage='mcap', namespace='/rig1')
+    info = yaml.safe_load((result.bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['version'] == 9 and info['storage_identifier'] == 'mcap'
+    topics = {entry['topic_metadata']['name']: entry['message_count'] for entry in info['topics_with_message_count']}
+    assert topics['/rig1/energy'] == 500 and topics['/rig1/physical_feedback'] == 500
+    assert info['message_count'] == sum(topics.values())
+    assert read_test_bag(result.bag).traces['energy']['step'].size == 500
+
+
+def test_b_changes_through_the_parameter_service_while_the_test_runs(tmp_path: Path) -> None:
+    import rclpy
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.executors import SingleThreadedExecutor
+
+    outcome: dict[str, object] = {}
+
+    def set_gain() -> None:
+        context = rclpy.Context()
+        rclpy.init(args=['--ros-args'], context=context)
+        try:
+            node = rclpy.create_node('tuner', context=context)
+            client = node.create_client(SetParameters, '/passivity/set_parameters')
+            assert client.wait_for_service(timeout_sec=10.0)
+            value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=25.0)
+            future = client.call_async(SetParameters.Request(parameters=[Parameter(name='b', value=value)]))
+            executor = SingleThreadedExecutor(context=context)
+            executor.add_node(node)
+            executor.spin_until_future_complete(future, timeout_sec=10.0)
+            executor.shutdown()
+            outcome['result'] = future.result().results[0].successful
+            node.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=context)
+
+    threads: list[threading.Thread] = []
+
+    def on_running() -> None:
+        thread = threading.Thread(target=set_gain)
+        thread.start()
+        threads.append(thread)
+
+    config = {'numerical': {'excitation.type': 'sine', 'excitation.amplitude': 10.0, 'duration': 3.0},
+              'rig_sim': {'actuator.model': 'delay', 'specimen.model': 'linear'}, 'passivity': {'b': 1.0}}
+    result = run_test(config, tmp_path / 'run', progress=None, on_running=on_running)
+    for thread in threads:
+        thread.join()
+    assert outcome.get('result') is True
+    gain = read_test_bag(result.bag).traces['energy']['gain']
+    switch = int(np.argmax(gain == 25.0))
+    assert gain[0] == 1.0 and 0 < switch < gain.size
+    assert np.all(gain[:switch] == 1.0) and np.all(gain[switch:] == 25.0)
+
+
+def test_a_node_that_fails_to_start_is_named_with_its_reason(tmp_path: Path) -> None:
+    with pytest.raises(LaunchError, match=r'node passivity exited with code 2[\s\S]*b must be >= 0'):
+        run_test({'passivity': {'b': -1.0}, 'numerical': {'duration': 1.0}}, tmp_path / 'run', progress=None)
+
+
+def test_rtht_command_line_exit_codes_and_summary(tmp_path: Path) -> None:
+    rtht = ['rtht']
+    env = dict(os.environ)
+    bad = subprocess.run([*rtht, 'run', '--set', 'passivity.b=-1', '--out', str(tmp_path / 'bad')],
+                         capture_output=True, text=True, env=env, timeout=60)
+    assert bad.returncode == 2 and 'passivity: b must be >= 0' in bad.stderr
+    aborted = subprocess.run(
+        [*rtht, 'run', '--quiet', '--set', 'rig_sim.actuator.model=delay', '--set', 'rig_sim.specimen.model=linear',
+         '--set', 'rig_sim.specimen.stiffness=20000.0', '--set', 'passivity.b=0.0',
+         '--set', 'numerical.excitation.type=step', '--set', 'numerical.excitation.amplitude=10.0',
+         '--set', 'numerical.duration=1.0', '--out', str(tmp_path / 'run')],
+        capture_output=True, text=True, env=env, timeout=120)
+    assert aborted.returncode == 3, aborted.stderr
+    assert 'outcome: aborted (rig_sim: displacement limit' in aborted.stdout
+    summary = yaml.safe_load((tmp_path / 'run' / 'summary.json').read_text())
+    assert summary['outcome'] == 'aborted' and summary['max_delta_e'] > 0.0

@@ -1,0 +1,107 @@
+"""The passivity node in one process: descriptors, the standard parameter service, run-time b."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from typing import Any
+
+import pytest
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.exceptions import InvalidParameterValueException
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+
+from rtht_common.ros import loop_qos
+from rtht_common.testing import isolated_context, spin_until
+from rtht_msgs.msg import Energy, NumericalState, PhysicalFeedback
+from rtht_passivity.node import PassivityNode
+
+
+@pytest.fixture
+def graph() -> Iterator[dict[str, Any]]:
+    with isolated_context() as context:
+        node = PassivityNode(context=context, parameter_overrides=[Parameter('b', value=2.0)])
+        import rclpy
+
+        peer = rclpy.create_node('peer', context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        executor.add_node(peer)
+        energies: list[Energy] = []
+        peer.create_subscription(Energy, 'energy', energies.append, loop_qos())
+        yield {'node': node, 'peer': peer, 'executor': executor, 'energies': energies,
+               'feedback': peer.create_publisher(PhysicalFeedback, 'physical_feedback', loop_qos()),
+               'state': peer.create_publisher(NumericalState, 'numerical_state', loop_qos()),
+               'client': peer.create_client(SetParameters, '/passivity/set_parameters')}
+        executor.shutdown()
+        node.destroy_node()
+        peer.destroy_node()
+
+
+def _set(graph: dict[str, Any], name: str, value: ParameterValue) -> Any:
+    client = graph['client']
+    assert client.wait_for_service(timeout_sec=10.0)
+    future = client.call_async(SetParameters.Request(parameters=[ParameterMsg(name=name, value=value)]))
+    assert spin_until(graph['executor'], future.done)
+    return future.result().results[0]
+
+
+def _double(value: float) -> ParameterValue:
+    return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+
+
+def _send_step(graph: dict[str, Any], step: int, x: float, f: float, v: float) -> None:
+    feedback = PhysicalFeedback(step=step, x=x, f=f)
+    feedback.header.stamp.nanosec = step * 1_000_000
+    state = NumericalState(step=step, v=v)
+    state.header.stamp.nanosec = step * 1_000_000
+    graph['feedback'].publish(feedback)
+    graph['state'].publish(state)
+    assert spin_until(graph['executor'], lambda: len(graph['energies']) > step)
+
+
+def test_descriptors_document_units_ranges_and_read_only(graph: dict[str, Any]) -> None:
+    node = graph['node']
+    gain = node.describe_parameter('b')
+    assert 'N s/(J m)' in gain.description and not gain.read_only
+    assert node.describe_parameter('rate').read_only
+    assert node.get_parameter('b').value == 2.0
+
+
+@pytest.mark.parametrize('value, reason', [(-1.0, 'b must be >= 0'), (math.nan, 'b must be finite'),
+                                           (math.inf, 'b must be finite')])
+def test_bad_gain_is_rejected_through_the_parameter_service(graph: dict[str, Any], value: float,
+                                                            reason: str) -> None:
+    result = _set(graph, 'b', _double(value))
+    assert not result.successful and reason in result.reason
+    assert graph['node'].get_parameter('b').value == 2.0
+
+
+def test_read_only_parameter_is_rejected(graph: dict[str, Any]) -> None:
+    result = _set(graph, 'rate', _double(2000.0))
+    assert not result.successful and 'read-only' in result.reason
+
+
+def test_gain_change_takes_effect_at_the_next_step(graph: dict[str, Any]) -> None:
+    # A 3-sample lag of x_P behind x_N on a spring: positive delta_e builds up.
+    for step in range(3):
+        _send_step(graph, step, x=0.0, f=0.0, v=0.1)
+    _send_step(graph, 3, x=0.001, f=2.13, v=0.0)
+    energies = graph['energies']
+    assert energies[3].gain == 2.0 and energies[3].damper_rate == pytest.approx(2.0 * energies[3].delta_e)
+    assert _set(graph, 'b', _double(25.0)).successful
+    _send_step(graph, 4, x=0.002, f=4.26, v=0.0)
+    assert energies[4].gain == 25.0
+    assert energies[4].damper_rate == pytest.approx(25.0 * energies[4].delta_e)
+    assert _set(graph, 'enabled', ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=False)).successful
+    _send_step(graph, 5, x=0.003, f=6.39, v=0.0)
+    assert energies[5].gain == 0.0 and energies[5].damper_rate == 0.0 and energies[5].delta_e > 0.0
+
+
+def test_invalid_start_up_override_fails_with_the_reason() -> None:
+    with isolated_context() as context:
+        with pytest.raises(InvalidParameterValueException, match='b must be >= 0'):
+            PassivityNode(context=context, parameter_overrides=[Parameter('b', value=-3.0)])
