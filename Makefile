@@ -1,5 +1,5 @@
 # Two commands for a fresh clone: `make demo` and `make test`.
-PYTHON ?= python3.11
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
 VENV := .venv
 DEPS := $(VENV)/.deps-installed
 BUILT := install/.built
@@ -25,7 +25,7 @@ demo: build
 	scripts/env.sh rtht demo --out runs/demo
 
 test: build
-	scripts/env.sh python -m pytest
+	scripts/env.sh python -m pytest $(PYTEST_ARGS)
 
 clean:
 	rm -rf build install log runs

@@ -8,7 +8,6 @@ configuration, 1 a node failed to start or died.
 from __future__ import annotations
 
 import argparse
-import shutil
 import sys
 from pathlib import Path
 
@@ -26,7 +25,7 @@ def _share() -> Path:
 def load_config(params: Path | None, sets: list[str]) -> dict[str, dict[str, object]]:
     """Graph config from a params file and ``--set`` items, validated like the nodes do."""
     from rtht_bringup.graph import LOOP_NODES, apply_sets, read_params_file, resolve_graph
-    from rtht_bringup.recorder import PARAMETERS as RECORDER_PARAMETERS
+    from rtht_bringup.recorder_params import PARAMETERS as RECORDER_PARAMETERS
 
     specs = dict(LOOP_NODES)
     specs['recorder'] = RECORDER_PARAMETERS

@@ -20,18 +20,10 @@ from rclpy.serialization import deserialize_message
 from rosbags.rosbag2 import StoragePlugin, Writer
 
 from rtht_bringup.bag import typestore
-from rtht_common.params import ParamSpec
+from rtht_bringup.recorder_params import PARAMETERS
 from rtht_common.ros import declare_parameters, loop_qos, run_node, status_qos
 from rtht_common.topics import LOOP_TOPICS, STATUS_TYPE, TEST_STATUS
 from rtht_msgs import msg as rtht_msg
-
-PARAMETERS: tuple[ParamSpec, ...] = (
-    ParamSpec('output', '', 'Directory of the bag to write (must not exist yet)'),
-    ParamSpec('storage', 'sqlite3', 'rosbag2 storage plugin', choices=('sqlite3', 'mcap')),
-    ParamSpec('drain_timeout', 0.5, 'After the test ends, close the bag once no message came for this long',
-              's', minimum=0.0, exclusive_minimum=True),
-    ParamSpec('stop_on_end', True, 'Exit once the bag is closed after the end of the test'),
-)
 
 _STAMP = struct.Struct('<iI')
 _STORAGE = {'sqlite3': StoragePlugin.SQLITE3, 'mcap': StoragePlugin.MCAP}

@@ -1,0 +1,13 @@
+"""Parameters of the ``recorder`` node (pure, no rclpy)."""
+
+from __future__ import annotations
+
+from rtht_common.params import ParamSpec
+
+PARAMETERS: tuple[ParamSpec, ...] = (
+    ParamSpec('output', '', 'Directory of the bag to write (must not exist yet)'),
+    ParamSpec('storage', 'sqlite3', 'rosbag2 storage plugin', choices=('sqlite3', 'mcap')),
+    ParamSpec('drain_timeout', 0.5, 'After the test ends, close the bag once no message came for this long',
+              's', minimum=0.0, exclusive_minimum=True),
+    ParamSpec('stop_on_end', True, 'Exit once the bag is closed after the end of the test'),
+)

@@ -1,0 +1,63 @@
+"""Bag round trip: messages published over DDS, recorded, read back equal (sqlite3 and mcap)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rosbags.rosbag2 import Reader
+
+from rtht_bringup.bag import read_test_bag, typestore
+from rtht_bringup.recorder import RecorderNode
+from rtht_common.ros import loop_qos, status_qos
+from rtht_common.testing import isolated_context, spin_until
+from rtht_msgs import msg
+
+
+@pytest.mark.parametrize('storage', ['sqlite3', 'mcap'])
+def test_recorded_messages_read_back_equal(tmp_path: Path, storage: str) -> None:
+    with isolated_context() as context:
+        recorder = RecorderNode(context=context, parameter_overrides=[
+            Parameter('output', value=str(tmp_path / 'bag')), Parameter('storage', value=storage),
+            Parameter('drain_timeout', value=0.2)])
+        peer = rclpy.create_node('peer', context=context)
+        energy = peer.create_publisher(msg.Energy, 'energy', loop_qos())
+        status = peer.create_publisher(msg.TestStatus, 'test_status', status_qos())
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(recorder)
+        executor.add_node(peer)
+        assert spin_until(executor, lambda: energy.get_subscription_count() > 0)
+        sent = []
+        for step in range(100):
+            sample = msg.Energy(step=step, e_physical=0.1 * step, e_numerical=0.05 * step, delta_e=0.05 * step,
+                                damper_rate=1.25 * step, damper_force=-0.5, gain=25.0)
+            sample.header.stamp.sec = 1000
+            sample.header.stamp.nanosec = step * 1_000_000
+            energy.publish(sample)
+            sent.append(sample)
+        final = msg.TestStatus(step=100, total_steps=100, state=msg.TestStatus.STATE_FINISHED, node='numerical')
+        final.header.stamp.sec = 1000
+        final.header.stamp.nanosec = 100_000_000
+        assert spin_until(executor, lambda: recorder.counts['energy'] == 100)
+        status.publish(final)
+        assert spin_until(executor, lambda: recorder.closed)
+        executor.shutdown()
+        recorder.destroy_node()
+        peer.destroy_node()
+
+    store = typestore()
+    with Reader(tmp_path / 'bag') as reader:
+        assert reader.message_count == 101
+        connection = next(c for c in reader.connections if c.topic == '/energy')
+        messages = list(reader.messages(connections=[connection]))
+    for (_, timestamp, raw), original in zip(messages, sent, strict=True):
+        decoded = store.deserialize_cdr(raw, 'rtht_msgs/msg/Energy')
+        assert timestamp == 1000 * 10**9 + original.step * 1_000_000  # stamped with the header time
+        for name in ('step', 'e_physical', 'e_numerical', 'delta_e', 'damper_rate', 'damper_force', 'gain'):
+            assert getattr(decoded, name) == getattr(original, name)
+    bag = read_test_bag(tmp_path / 'bag')
+    assert bag.final_status() == {'state': 2, 'step': 100, 'node': 'numerical', 'reason': '', 'total_steps': 100,
+                                  'stamp': 1000 * 10**9 + 100_000_000}
