@@ -34,3 +34,12 @@ def test_sets_override_the_file_and_are_validated(tmp_path: Path) -> None:
         load_config(None, ['rig.actuator.model=ideal'])
     with pytest.raises(ConfigError, match='NODE.PARAM=VALUE'):
         load_config(None, ['b=1'])
+
+
+def test_readme_documents_every_parameter() -> None:
+    from rtht_bringup.recorder_params import PARAMETERS as RECORDER
+
+    readme = (Path(__file__).resolve().parents[3] / 'README.md').read_text()
+    for node, specs in {**LOOP_NODES, 'recorder': RECORDER}.items():
+        for spec in specs:
+            assert f'`{spec.name}`' in readme, f'README lacks {node}.{spec.name}'

@@ -135,8 +135,8 @@ def from_time_msg(stamp: Any) -> int:
 def make_executor() -> Any:
     """Executor of our nodes.
 
-    The default is ``rclpy.experimental.EventsExecutor``, measured ~1.4x faster than
-    ``SingleThreadedExecutor`` on a four-process lockstep ring (bench/lockstep_ring.py).
+    The default is ``rclpy.experimental.EventsExecutor``, measured 1.5x faster than
+    ``SingleThreadedExecutor`` on a four-process lockstep ring (``bench/executors.py``).
     ``RTHT_EXECUTOR=single`` selects the standard executor.
     """
     if os.environ.get('RTHT_EXECUTOR', 'events') == 'single':
