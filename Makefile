@@ -5,7 +5,7 @@ DEPS := $(VENV)/.deps-installed
 BUILT := install/.built
 SOURCES := $(shell find src -type f -not -path '*/__pycache__/*' -not -name '*.pyc')
 
-.PHONY: all build demo test clean
+.PHONY: all build demo test lint clean
 
 all: build
 
@@ -26,6 +26,17 @@ demo: build
 
 test: build
 	scripts/env.sh python -m pytest $(PYTEST_ARGS)
+
+CORES := src/rtht_common/rtht_common/second_order.py src/rtht_common/rtht_common/lockstep.py \
+	src/rtht_common/rtht_common/params.py src/rtht_numerical/rtht_numerical/substructure.py \
+	src/rtht_numerical/rtht_numerical/excitation.py src/rtht_rig_sim/rtht_rig_sim/actuator.py \
+	src/rtht_rig_sim/rtht_rig_sim/rig.py src/rtht_rig_sim/rtht_rig_sim/specimen.py \
+	src/rtht_passivity/rtht_passivity/observer.py src/rtht_transfer/rtht_transfer/compensator.py
+
+lint: $(DEPS)
+	$(VENV)/bin/pip install --quiet -r requirements-dev.txt
+	$(VENV)/bin/ruff check src bench conftest.py
+	$(VENV)/bin/mypy --ignore-missing-imports $(CORES)
 
 clean:
 	rm -rf build install log runs

@@ -18,7 +18,9 @@ setup(
     zip_safe=True,
     maintainer='RtHT toolkit maintainers',
     maintainer_email='maintainers@rtht-toolkit.org',
-    description='Starting and recording hybrid tests: the rtht command, the recorder node, parameter files, the reference loop.',
+    description=(
+        'Starting and recording hybrid tests: the rtht command, the recorder node, parameter files, the reference loop.'
+    ),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -14,7 +14,9 @@ setup(
     zip_safe=True,
     maintainer='RtHT toolkit maintainers',
     maintainer_email='maintainers@rtht-toolkit.org',
-    description='Simulated rig: actuator models (ideal, delay, tf2, servo with stick-slip friction), specimen and sensors.',
+    description=(
+        'Simulated rig: actuator models (ideal, delay, tf2, servo with stick-slip friction), specimen and sensors.'
+    ),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

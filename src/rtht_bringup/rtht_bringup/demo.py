@@ -80,8 +80,7 @@ def _print_linear_boundary(params: Path, sets: list[str]) -> None:
     """Where the linearised loop of this configuration loses stability (paper: 2.4 N/mm, 8 mm)."""
     from rtht_bringup.cli import load_config
     from rtht_bringup.graph import LOOP_NODES, resolve_graph
-    from rtht_bringup.linear import (critical_stiffness, cubic_displacement_at, fixed_transfer,
-                                     servo_transfer)
+    from rtht_bringup.linear import critical_stiffness, cubic_displacement_at, fixed_transfer, servo_transfer
 
     values = resolve_graph(load_config(params, sets), LOOP_NODES)
     rig, numerical = values['rig_sim'], values['numerical']

@@ -211,10 +211,9 @@ class LockstepNode(Node):
     def __init__(self, node_name: str, specs: Sequence[ParamSpec], streams: dict[str, int],
                  **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
-        from rtht_msgs.msg import TestStatus
-
         from rtht_common.lockstep import LockstepJoin
         from rtht_common.topics import TEST_STATUS
+        from rtht_msgs.msg import TestStatus
 
         self._test_status_type = TestStatus
         self.values = declare_parameters(self, specs, on_change=self.on_parameters_changed)

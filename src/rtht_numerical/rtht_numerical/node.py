@@ -19,8 +19,7 @@ from rclpy.node import Node
 from rtht_common.errors import NonFiniteError
 from rtht_common.lockstep import LockstepError, LockstepJoin
 from rtht_common.ros import declare_parameters, loop_qos, run_node, stamp_ns, status_qos, to_time_msg
-from rtht_common.topics import (DISPLACEMENT_DEMAND, NUMERICAL_STATE, PASSIVITY_DAMPING, PHYSICAL_FEEDBACK,
-                                TEST_STATUS)
+from rtht_common.topics import DISPLACEMENT_DEMAND, NUMERICAL_STATE, PASSIVITY_DAMPING, PHYSICAL_FEEDBACK, TEST_STATUS
 from rtht_msgs.msg import DisplacementDemand, NumericalState, PassivityDamping, PhysicalFeedback, TestStatus
 from rtht_numerical.config import PARAMETERS, build_core, total_steps
 

@@ -77,7 +77,7 @@ def test_runs_every_step_and_finishes(context: Any) -> None:
     assert [d.step for d in fake.demands] == list(range(20))
     # Header stamps advance by exactly 1/rate.
     stamps = [d.header.stamp.sec * 10**9 + d.header.stamp.nanosec for d in fake.demands]
-    assert {b - a for a, b in zip(stamps, stamps[1:])} == {1_000_000}
+    assert {b - a for a, b in zip(stamps, stamps[1:], strict=False)} == {1_000_000}
     node.destroy_node()
 
 

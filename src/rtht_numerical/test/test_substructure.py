@@ -7,8 +7,8 @@ import math
 import pytest
 
 from rtht_common.errors import ConfigError, NonFiniteError
-from rtht_numerical.config import PARAMETERS, build_core, total_steps
 from rtht_common.params import resolve
+from rtht_numerical.config import PARAMETERS, build_core, total_steps
 from rtht_numerical.excitation import Excitation
 from rtht_numerical.substructure import NumericalSubstructure
 

@@ -23,7 +23,8 @@ the samples (``c_D[j-1]`` acts over that period), so both ends of the trapezoid 
 the damper force of the rate in force over the period: ``c_D[j-1] x_N'[j-1]`` at the
 start and the reported ``f_D[j] = c_D[j-1] x_N'[j]`` at the end. Using the previous
 period's rate at the start instead lags the damper's work by one sample, which at
-1 kHz with large ``b`` was enough to sustain a limit cycle (measured). With an ideal actuator (``x_P = x_N`` at the samples) the two
+1 kHz with large ``b`` was enough to sustain a limit cycle (measured). With an ideal
+actuator (``x_P = x_N`` at the samples) the two
 agree to second order in ``dt``, so ``delta_e`` measures the transfer system,
 not the discretisation. The load-cell ``f_P`` is used in both integrals, as in the
 paper's second form of ``e_N``.

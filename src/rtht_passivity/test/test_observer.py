@@ -34,7 +34,7 @@ def test_a_lagging_actuator_shows_positive_delta_e() -> None:
     omega = 2 * math.pi * 5.0
     for j in range(2000):
         t = j / rate
-        x_n, v_n = 0.005 * math.sin(omega * t), 0.005 * omega * math.cos(omega * t)
+        v_n = 0.005 * omega * math.cos(omega * t)
         x_p = 0.005 * math.sin(omega * (t - delay / rate))
         sample = observer.update(x_physical=x_p, f_physical=k * x_p, v_numerical=v_n, f_damper=0.0)
     # Mean injected power of a delayed spring: 1/2 k A^2 omega sin(omega tau) per second.

@@ -69,7 +69,7 @@ def test_servo_has_unity_static_gain_against_the_spring() -> None:
 def test_friction_sticks_while_the_drive_force_is_below_coulomb() -> None:
     """A command whose servo force stays below f_C must not move the armature at all."""
     servo, specimen = _servo(coulomb=50.0), Specimen(model='linear', stiffness=2130.0)
-    for j in range(200):  # 10 ms: the integral term has not built up 50 N yet
+    for _ in range(200):  # 10 ms: the integral term has not built up 50 N yet
         servo.step(1e-5, 0.0, 5e-5, specimen)
     assert servo.x == 0.0 and servo.v == 0.0 and servo.stuck
 
@@ -87,7 +87,7 @@ def test_stick_slip_on_a_slow_sine_stops_at_reversals_without_chatter() -> None:
     stuck_fraction = sum(v == 0.0 for v in velocities) / len(velocities)
     assert 0.005 < stuck_fraction < 0.5
     signs = [v > 0 for v in velocities if v != 0.0]
-    reversals = sum(a != b for a, b in zip(signs, signs[1:]))
+    reversals = sum(a != b for a, b in zip(signs, signs[1:], strict=False))
     assert reversals <= 4 * 3  # at most a couple per reversal over 3 cycles
     # Friction costs tracking: without it the servo follows much closer.
     free = _servo(coulomb=0.0)
