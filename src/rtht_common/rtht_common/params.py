@@ -11,7 +11,7 @@ file, ``ros2 param set`` or a test.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -39,7 +39,7 @@ class ParamSpec:
     choices: tuple[str, ...] = ()
     read_only: bool = True
     integer: bool = False
-    extra: dict[str, Any] = field(default_factory=dict)
+    check: Callable[[Any], str | None] | None = field(default=None, compare=False)
 
     def full_description(self) -> str:
         """Description with unit and constraints, as shown by ``ros2 param describe``."""
@@ -54,6 +54,12 @@ class ParamSpec:
 
     def validate(self, value: Any) -> str | None:
         """Return ``None`` when ``value`` is acceptable, else the reason it is not."""
+        reason = self._validate_type_and_range(value)
+        if reason is None and self.check is not None:
+            reason = self.check(value)
+        return reason
+
+    def _validate_type_and_range(self, value: Any) -> str | None:
         default = self.default
         if isinstance(default, bool):
             if not isinstance(value, bool):

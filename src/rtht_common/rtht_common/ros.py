@@ -78,6 +78,7 @@ def declare_parameters(
     specs: Sequence[ParamSpec],
     *,
     on_change: Callable[[dict[str, Any]], None] | None = None,
+    check_all: Callable[[dict[str, Any]], str | None] | None = None,
 ) -> dict[str, Any]:
     """Declare ``specs`` on ``node`` with descriptors and validation; return the values.
 
@@ -89,7 +90,10 @@ def declare_parameters(
     """
     by_name = {spec.name: spec for spec in specs}
 
+    current: dict[str, Any] = {}
+
     def validate(parameters: list[Parameter]) -> SetParametersResult:
+        proposed = dict(current)
         for parameter in parameters:
             spec = by_name.get(parameter.name)
             if spec is None:
@@ -97,6 +101,12 @@ def declare_parameters(
             reason = spec.validate(parameter.value)
             if reason is not None:
                 return SetParametersResult(successful=False, reason=reason)
+            proposed[spec.name] = spec.coerce(parameter.value)
+        if check_all is not None and len(proposed) == len(by_name):
+            reason = check_all(proposed)
+            if reason is not None:
+                return SetParametersResult(successful=False, reason=reason)
+        current.update(proposed)
         return SetParametersResult(successful=True)
 
     node.add_on_set_parameters_callback(validate)
@@ -104,6 +114,12 @@ def declare_parameters(
     for spec in specs:
         parameter = node.declare_parameter(spec.name, spec.default, _descriptor(spec))
         values[spec.name] = spec.coerce(parameter.value)
+    if check_all is not None:
+        reason = check_all(values)
+        if reason is not None:
+            from rtht_common.errors import ConfigError
+
+            raise ConfigError(reason)
     # Registered after declaring: rclpy also calls post-set callbacks for the
     # declarations, before the node has built its core from ``values``.
     if on_change is not None:
@@ -216,7 +232,7 @@ class LockstepNode(Node):
         from rtht_msgs.msg import TestStatus
 
         self._test_status_type = TestStatus
-        self.values = declare_parameters(self, specs, on_change=self.on_parameters_changed)
+        self.values = declare_parameters(self, specs, on_change=self._on_change, check_all=self.check_parameters)
         self.rate = float(self.values['rate'])
         self.join = LockstepJoin(streams)
         self.qos = loop_qos()
@@ -226,8 +242,16 @@ class LockstepNode(Node):
         self._status_publisher = self.create_publisher(TestStatus, TEST_STATUS, status_qos())
         self.create_subscription(TestStatus, TEST_STATUS, self._on_status, status_qos())
 
+    def _on_change(self, changed: dict[str, Any]) -> None:
+        self.values.update(changed)
+        self.on_parameters_changed(changed)
+
+    def check_parameters(self, values: dict[str, Any]) -> str | None:
+        """Reason to reject a combination of parameter values (override where needed)."""
+        return None
+
     def on_parameters_changed(self, changed: dict[str, Any]) -> None:
-        """Apply accepted run-time parameter changes (override where there are any)."""
+        """Apply accepted run-time parameter changes; ``self.values`` is up to date (override)."""
 
     def on_step(self, step: int, inputs: dict[str, Any]) -> None:
         """Process one complete step (override)."""

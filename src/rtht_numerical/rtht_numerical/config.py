@@ -7,10 +7,14 @@ from typing import Any
 
 from rtht_common.params import ParamSpec, rate_spec
 from rtht_numerical.excitation import KINDS, Excitation
-from rtht_numerical.substructure import NumericalSubstructure
+from rtht_numerical.substructure import DisplacementDrive, NumericalSubstructure
 
 PARAMETERS: tuple[ParamSpec, ...] = (
     rate_spec(),
+    ParamSpec('mode', 'hybrid',
+              'hybrid: numerical substructure driven by the excitation force; displacement: the demand is the '
+              'excitation itself, amplitude in m (transfer-system characterisation, paper 3.3)',
+              choices=('hybrid', 'displacement')),
     ParamSpec('mass', 1.0, 'Numerical substructure mass m (paper Table 2)', 'kg',
               minimum=0.0, exclusive_minimum=True),
     ParamSpec('damping', 10.0, 'Numerical substructure damper rate c (Table 2)', 'N s/m', minimum=0.0),
@@ -20,7 +24,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               minimum=0.0, exclusive_minimum=True),
     ParamSpec('excitation.type', 'none', 'Excitation force f on the numerical mass', choices=KINDS),
     ParamSpec('excitation.amplitude', 0.0,
-              'Excitation amplitude (step level, pulse height, sine/sweep amplitude)', 'N'),
+              'Excitation amplitude (step level, pulse height, sine/sweep amplitude); m in displacement mode',
+              'N'),
     ParamSpec('excitation.frequency', 1.0, 'Sine frequency', 'Hz', minimum=0.0),
     ParamSpec('excitation.f_start', 0.1, 'Sweep start frequency', 'Hz', minimum=0.0),
     ParamSpec('excitation.f_end', 50.0, 'Sweep end frequency', 'Hz', minimum=0.0),
@@ -59,8 +64,10 @@ def build_excitation(values: Mapping[str, Any]) -> Excitation:
     )
 
 
-def build_core(values: Mapping[str, Any]) -> NumericalSubstructure:
-    """The numerical substructure core of a resolved parameter set."""
+def build_core(values: Mapping[str, Any]) -> NumericalSubstructure | DisplacementDrive:
+    """The numerical substructure core (or the displacement drive) of a resolved parameter set."""
+    if values['mode'] == 'displacement':
+        return DisplacementDrive(rate=float(values['rate']), excitation=build_excitation(values))
     return NumericalSubstructure(
         mass=float(values['mass']),
         damping=float(values['damping']),

@@ -51,6 +51,17 @@ class Excitation:
             return self.amplitude * math.sin(2.0 * math.pi * self.frequency * t)
         return self.amplitude * math.sin(self.sweep_phase(t))
 
+    def derivative(self, t: float) -> float:
+        """Time derivative of :meth:`value` at ``t`` (0 for the piecewise-constant kinds)."""
+        kind = self.kind
+        if kind == 'sine':
+            omega = 2.0 * math.pi * self.frequency
+            return self.amplitude * omega * math.cos(omega * t)
+        if kind == 'sweep':
+            return (self.amplitude * math.cos(self.sweep_phase(t))
+                    * 2.0 * math.pi * self.instantaneous_frequency(t))
+        return 0.0
+
     def sweep_phase(self, t: float) -> float:
         """Phase of the linear chirp at ``t`` (rad)."""
         f0, f1, duration = self.f_start, self.f_end, self.sweep_duration

@@ -96,3 +96,36 @@ class NumericalSubstructure:
         self._f_physical = f_physical
         self._damper_rate = damper_rate
         self.step_index += 1
+
+
+class DisplacementDrive:
+    """Displacement-controlled mode: the demand *is* the excitation signal, in metres.
+
+    Used to characterise the transfer system (paper section 3.3: the actuator with
+    the specimen swept 0.1-50 Hz over 50 s at 2 mm) through the same graph, without
+    the numerical substructure: ``x_N(t) = excitation(t)``, ``x_N' = d excitation/dt``.
+    The loop still runs in lockstep and the feedback is still checked for
+    finiteness; it does not act on the demand.
+    """
+
+    def __init__(self, *, rate: float, excitation: Excitation) -> None:
+        self.dt = 1.0 / rate
+        self.rate = rate
+        self.excitation = excitation
+        self.step_index = 0
+
+    def time(self) -> float:
+        """Time of the current step (s)."""
+        return self.step_index * self.dt
+
+    def sample(self) -> NumericalSample:
+        """The demand of the current step (no forces: there is no numerical mass)."""
+        t = self.time()
+        return NumericalSample(step=self.step_index, x=self.excitation.value(t), v=self.excitation.derivative(t),
+                               excitation=0.0, interface_force=0.0, damper_force=0.0)
+
+    def advance(self, f_physical: float, damper_rate: float) -> None:
+        """Next step; the feedback must still be finite."""
+        require_finite('physical feedback force f_P', f_physical)
+        require_finite('passivity damper rate c_D', damper_rate)
+        self.step_index += 1

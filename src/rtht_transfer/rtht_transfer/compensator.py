@@ -1,20 +1,32 @@
-"""The compensator slot of the transfer node (pure, no rclpy).
+"""The transfer system: demand -> actuator command through a selectable compensator.
 
-The transfer system turns the numerical substructure's displacement demand into
-the actuator command. Compensators (friction feed-forward, model inversion,
-delay extrapolation, adaptive; paper sections 2.2-2.3) implement
-:class:`Compensator`; this issue provides the pass-through. Whatever the
-compensator, :class:`TransferSystem` refuses a non-finite demand or command, so a
-bad sample never reaches the actuator.
+Position compensators (paper sections 2.3 and 1: model inversion, polynomial
+extrapolation, adaptive) implement :class:`PositionCompensator`; the Coulomb
+friction compensation (section 2.2) adds a feed-forward force and combines with
+any of them. :class:`TransferSystem`
+
+* steps *every* compensator each sample, so that each one's history is warm and a
+  switch can happen at any step;
+* switches bumplessly: at the switch the command stays on the old compensator's
+  value and the difference to the new one decays with ``switch_time_constant``;
+  a re-tuned compensator is warmed by replaying the recent samples, then handed
+  over the same way;
+* refuses a non-finite demand or command, so a bad sample never reaches the
+  actuator.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Protocol
 
-from rtht_common.errors import NonFiniteError
+from rtht_common.errors import ConfigError, NonFiniteError
+from rtht_transfer.friction import FrictionCompensator
+
+NAMES = ('none', 'polynomial', 'inverse_model', 'adaptive')
 
 
 @dataclass(frozen=True)
@@ -25,37 +37,94 @@ class Command:
     force_feedforward: float = 0.0
 
 
-class Compensator(Protocol):
-    """Maps the demand (and the previous feedback) to an actuator command."""
+class PositionCompensator(Protocol):
+    """Maps the demand (and the previous step's feedback) to a position command."""
 
-    def step(self, *, x_demand: float, v_demand: float, x_feedback: float | None,
-             f_feedback: float | None) -> Command:
-        """One loop step; feedback is of the previous step (None at step 0)."""
+    def step(self, *, x_demand: float, v_demand: float, x_feedback: float | None) -> float:
+        """One loop step; ``x_feedback`` is the encoder position of the previous step."""
+        ...
+
+    def record_command(self, command: float) -> None:
+        """The command applied at this step (for compensators that learn from it)."""
         ...
 
 
 class PassThrough:
-    """No compensation: the command is the demand, no feed-forward force."""
+    """No compensation: the command is the demand."""
 
-    def step(self, *, x_demand: float, v_demand: float, x_feedback: float | None,
-             f_feedback: float | None) -> Command:
-        return Command(x=x_demand)
+    def step(self, *, x_demand: float, v_demand: float, x_feedback: float | None) -> float:
+        return x_demand
+
+    def record_command(self, command: float) -> None:
+        """Nothing to learn."""
 
 
 class TransferSystem:
-    """Guards a compensator: non-finite inputs or outputs raise :class:`NonFiniteError`."""
+    """Selection, bumpless switching, friction feed-forward and guards (time enters as ``rate``)."""
 
-    def __init__(self, compensator: Compensator | None = None) -> None:
-        self.compensator: Compensator = compensator if compensator is not None else PassThrough()
+    def __init__(self, *, rate: float, compensators: Mapping[str, PositionCompensator] | None = None,
+                 selected: str = 'none', friction: FrictionCompensator | None = None,
+                 friction_enabled: bool = False, switch_time_constant: float = 0.05,
+                 warmup: float = 1.0) -> None:
+        self.rate = rate
+        self.compensators: dict[str, PositionCompensator] = {'none': PassThrough()}
+        self.compensators.update(compensators or {})
+        if selected not in self.compensators:
+            raise ConfigError(f'compensator must be one of {", ".join(self.compensators)}; got {selected!r}')
+        if not switch_time_constant > 0.0:
+            raise ConfigError(f'switch_time_constant must be > 0 s, got {switch_time_constant!r}')
+        self.selected = selected
+        self.friction = friction
+        self.friction_enabled = friction_enabled
+        self._decay = math.exp(-1.0 / (rate * switch_time_constant))
+        self._offset = 0.0
+        self._last_outputs: dict[str, float] = {}
+        self._history: deque[tuple[float, float, float | None, float]] = deque(
+            maxlen=max(1, int(warmup * rate)))
+
+    def select(self, name: str) -> None:
+        """Use compensator ``name`` from the next step, bumplessly.
+
+        The offset takes up the difference of the two compensators' outputs at the
+        last step, so the command continues from where the old one was.
+        """
+        if name not in self.compensators:
+            raise ConfigError(f'compensator must be one of {", ".join(self.compensators)}; got {name!r}')
+        if name != self.selected and self._last_outputs:
+            self._offset += self._last_outputs[self.selected] - self._last_outputs[name]
+        self.selected = name
+
+    def replace(self, name: str, compensator: PositionCompensator) -> None:
+        """Swap in a re-tuned compensator, warmed on the recent samples, handed over bumplessly."""
+        output = None
+        for x_demand, v_demand, x_feedback, command in self._history:
+            output = compensator.step(x_demand=x_demand, v_demand=v_demand, x_feedback=x_feedback)
+            compensator.record_command(command)
+        if output is not None:
+            if name == self.selected:
+                self._offset += self._last_outputs[name] - output
+            self._last_outputs[name] = output
+        self.compensators[name] = compensator
 
     def step(self, *, step: int, x_demand: float, v_demand: float,
              x_feedback: float | None = None, f_feedback: float | None = None) -> Command:
-        """Compute the command of ``step``; raise rather than output a non-finite value."""
+        """Command of ``step`` from its demand and the previous step's feedback."""
         if not (math.isfinite(x_demand) and math.isfinite(v_demand)):
             raise NonFiniteError(
                 f'non-finite displacement demand at step {step} (x={x_demand!r}, v={v_demand!r})')
-        command = self.compensator.step(x_demand=x_demand, v_demand=v_demand,
-                                        x_feedback=x_feedback, f_feedback=f_feedback)
-        if not (math.isfinite(command.x) and math.isfinite(command.force_feedforward)):
-            raise NonFiniteError(f'compensator produced a non-finite command at step {step}: {command}')
-        return command
+        outputs = self._last_outputs
+        for name, compensator in self.compensators.items():
+            outputs[name] = compensator.step(x_demand=x_demand, v_demand=v_demand, x_feedback=x_feedback)
+        x_command = outputs[self.selected] + self._offset
+        self._offset *= self._decay
+        force = 0.0
+        if self.friction is not None:
+            friction_force = self.friction.step(v_demand=v_demand, x_feedback=x_feedback)
+            force = friction_force if self.friction_enabled else 0.0
+        if not (math.isfinite(x_command) and math.isfinite(force)):
+            raise NonFiniteError(f'compensator {self.selected} produced a non-finite command at step {step}: '
+                                 f'x={x_command!r}, force_feedforward={force!r}')
+        for compensator in self.compensators.values():
+            compensator.record_command(x_command)
+        self._history.append((x_demand, v_demand, x_feedback, x_command))
+        return Command(x=x_command, force_feedforward=force)

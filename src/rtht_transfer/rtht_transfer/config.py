@@ -1,7 +1,8 @@
-"""Parameters of the ``transfer`` node (pure, no rclpy).
+"""Parameters of the ``transfer`` node and the transfer system they build (pure, no rclpy).
 
-Only the loop rate for now: the pass-through has nothing to tune, and there is
-no ``compensator`` switch until there is more than one compensator.
+Every compensator parameter can be changed while a test runs (``ros2 param set``):
+the changed compensator is rebuilt, warmed on the recent samples and handed over
+bumplessly.
 """
 
 from __future__ import annotations
@@ -10,11 +11,100 @@ from collections.abc import Mapping
 from typing import Any
 
 from rtht_common.params import ParamSpec, rate_spec
-from rtht_transfer.compensator import TransferSystem
+from rtht_transfer.adaptive import AdaptiveCompensator
+from rtht_transfer.compensator import NAMES, PositionCompensator, TransferSystem
+from rtht_transfer.friction import FrictionCompensator
+from rtht_transfer.inverse_model import InverseModelCompensator, design_inverse
 
-PARAMETERS: tuple[ParamSpec, ...] = (rate_spec(),)
+
+def _length(expected: int, form: str) -> Any:
+    def check(value: Any) -> str | None:
+        if len(value) != expected:
+            return f'must be {form} ({expected} number{"s" if expected > 1 else ""}), got {list(value)!r}'
+        return None
+    return check
+
+
+PARAMETERS: tuple[ParamSpec, ...] = (
+    rate_spec(),
+    ParamSpec('compensator', 'none', 'Position compensator (bumpless switch at run time)', choices=NAMES,
+              read_only=False),
+    ParamSpec('switch_time_constant', 0.05,
+              'Time constant of the bumpless hand-over between compensators', 's',
+              minimum=0.0, exclusive_minimum=True),
+    ParamSpec('friction_compensation.enabled', False,
+              'Add the Coulomb friction feed-forward force f_C sign(x_P dot) (paper 2.2)', read_only=False),
+    ParamSpec('friction_compensation.coulomb', 0.0, 'Coulomb friction force f_C to cancel', 'N',
+              minimum=0.0, read_only=False),
+    ParamSpec('friction_compensation.velocity_threshold', 0.0005,
+              'Below this |x_P dot| the demand velocity decides the sign, through a linear ramp', 'm/s',
+              minimum=0.0, exclusive_minimum=True, read_only=False),
+    ParamSpec('polynomial.order', 2, 'Order of the polynomial extrapolation (Horiuchi)', minimum=1, maximum=3,
+              integer=True, read_only=False),
+    ParamSpec('polynomial.delay', 0.003, 'Delay compensated by the extrapolation (any real value)', 's',
+              minimum=0.0, maximum=0.1, read_only=False),
+    ParamSpec('inverse_model.numerator', [72590.0], 'b0 of the actuator model G(s) = b0/(s^2 + a1 s + a0)',
+              '1/s^2', read_only=False, check=_length(1, '[b0]')),
+    ParamSpec('inverse_model.denominator', [1.0, 223.8, 61660.0], 'Denominator [1, a1, a0] of G(s) (paper 2.3)',
+              read_only=False, check=_length(3, '[1, a1, a0]')),
+    ParamSpec('inverse_model.pole_factor', 10.0, 'How many times faster the added conjugate poles are',
+              minimum=1.0, exclusive_minimum=True, read_only=False),
+    ParamSpec('adaptive.forgetting', 0.999, 'RLS forgetting factor lambda (memory ~ 1/(1 - lambda) samples)',
+              minimum=0.9, maximum=1.0, read_only=False),
+)
+
+#: Which compensator each parameter belongs to (for rebuilding on a change).
+_OWNER = {'polynomial.order': 'polynomial', 'polynomial.delay': 'polynomial',
+          'inverse_model.numerator': 'inverse_model', 'inverse_model.denominator': 'inverse_model',
+          'inverse_model.pole_factor': 'inverse_model', 'adaptive.forgetting': 'adaptive'}
+
+
+def build_compensator(name: str, values: Mapping[str, Any]) -> PositionCompensator:
+    """One position compensator of a resolved parameter set."""
+    rate = float(values['rate'])
+    if name == 'polynomial':
+        from rtht_transfer.polynomial import PolynomialCompensator
+
+        return PolynomialCompensator(order=int(values['polynomial.order']), delay=float(values['polynomial.delay']),
+                                     rate=rate)
+    if name == 'inverse_model':
+        return InverseModelCompensator(numerator=list(values['inverse_model.numerator']),
+                                       denominator=list(values['inverse_model.denominator']),
+                                       pole_factor=float(values['inverse_model.pole_factor']), rate=rate)
+    if name == 'adaptive':
+        return AdaptiveCompensator(rate=rate, forgetting=float(values['adaptive.forgetting']))
+    raise ValueError(name)
+
+
+def check_model(values: Mapping[str, Any]) -> None:
+    """Raise ConfigError when the inverse-model parameters cannot be inverted."""
+    design_inverse(numerator=list(values['inverse_model.numerator']),
+                   denominator=list(values['inverse_model.denominator']),
+                   pole_factor=float(values['inverse_model.pole_factor']), rate=float(values['rate']))
 
 
 def build_core(values: Mapping[str, Any]) -> TransferSystem:
     """The transfer system of a resolved parameter set."""
-    return TransferSystem()
+    return TransferSystem(
+        rate=float(values['rate']),
+        compensators={name: build_compensator(name, values) for name in NAMES if name != 'none'},
+        selected=str(values['compensator']),
+        friction=FrictionCompensator(rate=float(values['rate']),
+                                     coulomb=float(values['friction_compensation.coulomb']),
+                                     velocity_threshold=float(values['friction_compensation.velocity_threshold'])),
+        friction_enabled=bool(values['friction_compensation.enabled']),
+        switch_time_constant=float(values['switch_time_constant']),
+    )
+
+
+def apply_changes(core: TransferSystem, values: Mapping[str, Any], changed: Mapping[str, Any]) -> None:
+    """Apply run-time parameter changes (``values`` already holds the new values)."""
+    for name in sorted({_OWNER[n] for n in changed if n in _OWNER}):
+        core.replace(name, build_compensator(name, values))
+    if 'compensator' in changed:
+        core.select(str(values['compensator']))
+    if 'friction_compensation.enabled' in changed:
+        core.friction_enabled = bool(values['friction_compensation.enabled'])
+    if core.friction is not None:
+        core.friction.coulomb = float(values['friction_compensation.coulomb'])
+        core.friction.velocity_threshold = float(values['friction_compensation.velocity_threshold'])

@@ -1,4 +1,4 @@
-"""``transfer`` node: displacement demand -> actuator command, through the compensator slot.
+"""``transfer`` node: displacement demand -> actuator command through the selected compensator.
 
 Subscribes ``displacement_demand`` (step j) and ``physical_feedback`` (step j-1),
 publishes ``actuator_command`` (step j). A non-finite demand or command is never
@@ -12,7 +12,8 @@ from typing import Any
 from rtht_common.ros import LockstepNode, run_node
 from rtht_common.topics import ACTUATOR_COMMAND, DISPLACEMENT_DEMAND, PHYSICAL_FEEDBACK
 from rtht_msgs.msg import ActuatorCommand, DisplacementDemand, PhysicalFeedback
-from rtht_transfer.config import PARAMETERS, build_core
+from rtht_common.errors import ConfigError
+from rtht_transfer.config import PARAMETERS, apply_changes, build_core, check_model
 
 
 class TransferNode(LockstepNode):
@@ -24,6 +25,17 @@ class TransferNode(LockstepNode):
         self._publisher = self.create_publisher(ActuatorCommand, ACTUATOR_COMMAND, self.qos)
         self.subscribe_stream(DisplacementDemand, DISPLACEMENT_DEMAND, 'demand')
         self.subscribe_stream(PhysicalFeedback, PHYSICAL_FEEDBACK, 'feedback')
+
+    def check_parameters(self, values: dict[str, Any]) -> str | None:
+        try:
+            check_model(values)
+        except ConfigError as error:
+            return str(error)
+        return None
+
+    def on_parameters_changed(self, changed: dict[str, Any]) -> None:
+        apply_changes(self.core, self.values, changed)
+        self.get_logger().info('changed: ' + ', '.join(f'{k}={v}' for k, v in changed.items()))
 
     def on_step(self, step: int, inputs: dict[str, Any]) -> None:
         demand = inputs['demand']
