@@ -44,7 +44,7 @@ def typestore() -> Typestore:
 
 @dataclass
 class TestBag:
-    """Content of a test bag: traces[topic][field] arrays (plus ``step`` and ``stamp``)."""
+    """Content of a test bag: traces[topic][field] arrays (plus ``step`` and ``stamp``, int ns)."""
 
     __test__ = False
 
@@ -70,6 +70,7 @@ def read_test_bag(path: Path) -> TestBag:
     store = typestore()
     bag = TestBag(path=Path(path))
     rows: dict[str, list[tuple[float, ...]]] = {topic: [] for topic in COLUMNS}
+    stamps: dict[str, list[int]] = {topic: [] for topic in COLUMNS}
     with Reader(path) as reader:
         for connection in reader.connections:
             bag.counts[_basename(connection.topic)] = connection.msgcount
@@ -81,14 +82,16 @@ def read_test_bag(path: Path) -> TestBag:
                                      'reason': msg.reason, 'total_steps': int(msg.total_steps),
                                      'stamp': timestamp})
             elif topic in rows:
-                rows[topic].append((float(msg.step), float(timestamp))
-                                   + tuple(float(getattr(msg, name)) for name in COLUMNS[topic]))
+                rows[topic].append((float(msg.step),) + tuple(float(getattr(msg, name)) for name in COLUMNS[topic]))
+                stamps[topic].append(timestamp)
     for topic, columns in COLUMNS.items():
-        names = ('step', 'stamp') + columns
+        names = ('step',) + columns
         table = np.array(rows[topic], dtype=float).reshape(-1, len(names))
         order = np.argsort(table[:, 0], kind='stable')
         table = table[order]
         bag.traces[topic] = {name: table[:, i] for i, name in enumerate(names)}
+        # Integer ns: an epoch stamp (~1.8e18 ns) does not fit a float64 exactly.
+        bag.traces[topic]['stamp'] = np.array(stamps[topic], dtype=np.int64).reshape(-1)[order]
     return bag
 
 

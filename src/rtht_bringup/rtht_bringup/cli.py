@@ -1,5 +1,6 @@
 """The ``rtht`` command: ``rtht run`` starts and records one hybrid test, ``rtht demo``
-runs the paper's stability experiment (section 5.1) with three gains.
+runs the paper's stability experiment (section 5.1) with three gains, ``rtht identify``
+fits the actuator model to a recorded sweep.
 
 Exit codes: 0 test finished, 3 test aborted (for instance unstable), 2 bad
 configuration, 1 a node failed to start or died.
@@ -10,6 +11,8 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+
+import numpy as np
 
 from rtht_common.errors import ConfigError
 
@@ -76,6 +79,58 @@ def cmd_demo(args: argparse.Namespace) -> int:
         return EXIT_FAILURE
 
 
+def cmd_identify(args: argparse.Namespace) -> int:
+    from rtht_bringup.bag import read_test_bag
+    from rtht_bringup.graph import write_params_file
+    from rtht_bringup.identify import identify, inverse_model_parameters
+
+    bag = read_test_bag(args.bag)
+    command = bag.traces['actuator_command']
+    feedback = bag.traces['physical_feedback']
+    steps = min(command['x'].size, feedback['x'].size)
+    if steps < 100:
+        print(f'rtht identify: {args.bag} has only {steps} loop samples', file=sys.stderr)
+        return EXIT_FAILURE
+    period_ns = int(np.median(np.diff(feedback['stamp'][:steps])))
+    rate = 1e9 / period_ns
+    result = identify(command['x'][:steps], feedback['x'][:steps], rate, with_delay=args.delay,
+                      band=(args.band[0], args.band[1]))
+    print(f'{args.bag}: {steps} samples at {rate:g} Hz, command -> measured position')
+    print(result.model.describe())
+    print(f'fit over {args.band[0]:g}-{args.band[1]:g} Hz: max amplitude error {result.max_amplitude_error_db:.2f} dB, '
+          f'max phase error {result.max_phase_error_deg:.2f} deg; time-domain NRMSE {100 * result.nrmse:.2f} %')
+    if args.params_out is not None:
+        write_params_file(args.params_out, {'transfer': inverse_model_parameters(result.model)})
+        print(f'inverse-model parameters for the transfer node: {args.params_out}')
+    if args.plot is not None:
+        _plot_identification(result, args.plot)
+        print(f'figure: {args.plot}')
+    return EXIT_FINISHED
+
+
+def _plot_identification(result: object, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    f = result.frequencies  # type: ignore[attr-defined]
+    figure, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for label, values in (('measured', result.measured), ('fitted model', result.fitted)):  # type: ignore[attr-defined]
+        top.semilogx(f, 20 * np.log10(np.abs(values)), label=label)
+        bottom.semilogx(f, np.degrees(np.unwrap(np.angle(values))), label=label)
+    top.set_ylabel('amplitude ratio (dB)')
+    bottom.set_ylabel('phase (deg)')
+    bottom.set_xlabel('frequency (Hz)')
+    top.set_title(result.model.describe().split('   ')[0])  # type: ignore[attr-defined]
+    top.legend()
+    for axis in (top, bottom):
+        axis.grid(True, which='both', alpha=0.3)
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='rtht', description='Real-time hybrid tests with passivity control.')
     sub = parser.add_subparsers(dest='command', required=True)
@@ -94,6 +149,14 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument('--gains', type=float, nargs='+', default=[0.0, 1.0, 25.0], help='passivity gains b')
     demo.add_argument('--set', action='append', metavar='NODE.PARAM=VALUE', help='extra override')
     demo.set_defaults(func=cmd_demo)
+    ident = sub.add_parser('identify', help='fit G(s) = b0/(s^2 + a1 s + a0) to a recorded sweep')
+    ident.add_argument('bag', type=Path, help='bag of the sweep (e.g. rtht run --params identify_sweep.yaml)')
+    ident.add_argument('--delay', action='store_true', help='fit a pure delay too')
+    ident.add_argument('--band', type=float, nargs=2, default=[0.1, 50.0], metavar=('LOW', 'HIGH'),
+                       help='band of the fit-error report (Hz)')
+    ident.add_argument('--params-out', type=Path, help='write the inverse-model parameters as a params file')
+    ident.add_argument('--plot', type=Path, help='PNG of measured and fitted frequency responses')
+    ident.set_defaults(func=cmd_identify)
     return parser
 
 

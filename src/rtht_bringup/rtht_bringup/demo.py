@@ -30,7 +30,7 @@ def plot_runs(runs: list[tuple[float, RunResult]], path: Path) -> None:
     for gain, result in runs:
         bag = read_test_bag(result.bag)
         feedback, energy = bag.traces['physical_feedback'], bag.traces['energy']
-        t0 = feedback['stamp'][0] if feedback['stamp'].size else 0.0
+        t0 = int(feedback['stamp'][0]) if feedback['stamp'].size else 0
         outcome = result.summary['outcome']
         label = f'b = {gain:g} N s/(J m) ({outcome})'
         top.plot((feedback['stamp'] - t0) * 1e-9, feedback['x'] * 1e3, lw=0.6, label=label)

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import os
 import subprocess
-import threading
 from pathlib import Path
 
 import numpy as np
@@ -93,47 +92,18 @@ def test_bag_metadata_is_rosbag2_and_mcap_and_namespace_work(tmp_path: Path) -> 
 
 
 def test_b_changes_through_the_parameter_service_while_the_test_runs(tmp_path: Path) -> None:
-    import rclpy
-    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-    from rcl_interfaces.srv import SetParameters
-    from rclpy.executors import SingleThreadedExecutor
+    from rtht_common.testing import ParameterChanger
 
-    outcome: dict[str, object] = {}
-
-    def set_gain() -> None:
-        context = rclpy.Context()
-        rclpy.init(args=['--ros-args'], context=context)
-        try:
-            node = rclpy.create_node('tuner', context=context)
-            client = node.create_client(SetParameters, '/passivity/set_parameters')
-            assert client.wait_for_service(timeout_sec=10.0)
-            value = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=25.0)
-            future = client.call_async(SetParameters.Request(parameters=[Parameter(name='b', value=value)]))
-            executor = SingleThreadedExecutor(context=context)
-            executor.add_node(node)
-            executor.spin_until_future_complete(future, timeout_sec=10.0)
-            executor.shutdown()
-            outcome['result'] = future.result().results[0].successful
-            node.destroy_node()
-        finally:
-            rclpy.try_shutdown(context=context)
-
-    threads: list[threading.Thread] = []
-
-    def on_running() -> None:
-        thread = threading.Thread(target=set_gain)
-        thread.start()
-        threads.append(thread)
-
-    config = {'numerical': {'excitation.type': 'sine', 'excitation.amplitude': 10.0, 'duration': 3.0},
+    tuner = ParameterChanger(node='passivity', name='b', value=25.0, at_step=1000)
+    config = {'numerical': {'excitation.type': 'sine', 'excitation.amplitude': 10.0, 'duration': 3.0,
+                            'status_interval': 100,
+                            'start.required_nodes': ['transfer', 'rig_sim', 'passivity', 'recorder', 'tuner']},
               'rig_sim': {'actuator.model': 'delay', 'specimen.model': 'linear'}, 'passivity': {'b': 1.0}}
-    result = run_test(config, tmp_path / 'run', progress=None, on_running=on_running)
-    for thread in threads:
-        thread.join()
-    assert outcome.get('result') is True
+    result = run_test(config, tmp_path / 'run', progress=None)
+    assert tuner.join().successful
     gain = read_test_bag(result.bag).traces['energy']['gain']
     switch = int(np.argmax(gain == 25.0))
-    assert gain[0] == 1.0 and 0 < switch < gain.size
+    assert gain[0] == 1.0 and 1000 <= switch < gain.size
     assert np.all(gain[:switch] == 1.0) and np.all(gain[switch:] == 25.0)
 
 

@@ -110,16 +110,20 @@ class ServoGains:
     """Cascade servo of the ``servo`` model: velocity demand ``Kp e + Ki int(e)``,
     drive force ``Kv (v_demand - v)``.
 
-    The defaults place the dominant closed-loop poles of armature (2 kg) plus the
-    small-displacement cubic specimen (2.13 kN/m) near those of the paper's
-    identified G(s) (omega_n = 248 rad/s, zeta = 0.45): ``Kv = 2 * 2 kg * 223.8/2``
-    and ``Kv Kp ~ 2 kg * 61660``; the integral term gives unity static gain
-    against the specimen spring and friction, its zero at ``Ki/Kp`` = 20 rad/s.
+    Defaults tuned (Nelder-Mead over the three gains) so that the second-order
+    model identified from the paper's characterisation sweep (2 mm, 0.1-50 Hz over
+    50 s, cubic specimen; ``rtht identify``) is close to the paper's
+    ``G(s) = 72590 / (s^2 + 223.8 s + 61660)``: the linear servo identifies as
+    ``69129 / (s^2 + 219.8 s + 63196)`` (b0 -4.8 %, a1 -1.8 %, a0 +2.5 %), fit error
+    0.78 dB / 3.8 degrees over 0.1-50 Hz. The integral term gives unity static gain
+    against the specimen spring and friction; the servo is third order, which is
+    why the identified second-order model's static gain exceeds one (1.09; the
+    paper's rig identified 1.18).
     """
 
-    kp: float = 275.0
-    ki: float = 5500.0
-    kv: float = 447.6
+    kp: float = 255.0
+    ki: float = 11000.0
+    kv: float = 572.0
 
 
 class ServoActuator:

@@ -37,7 +37,8 @@ _MIN_MOTION = 1.0e-7  # m: below this regressor norm the step carries no informa
 class AdaptiveCompensator:
     """RLS-identified inverse of the actuator, applied to the demand."""
 
-    def __init__(self, *, rate: float, forgetting: float, initial: tuple[float, float, float] = (1.0, 0.0, 0.0)) -> None:
+    def __init__(self, *, rate: float, forgetting: float,
+                 initial: tuple[float, float, float] = (1.0, 0.0, 0.0)) -> None:
         if not 0.9 <= forgetting <= 1.0:
             raise ConfigError(f'adaptive.forgetting must be in [0.9, 1], got {forgetting!r}')
         self.dt = 1.0 / rate

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 from typing import Any
 
+from rtht_common.errors import ConfigError
 from rtht_common.ros import LockstepNode, run_node
 from rtht_common.topics import ACTUATOR_COMMAND, DISPLACEMENT_DEMAND, PHYSICAL_FEEDBACK
 from rtht_msgs.msg import ActuatorCommand, DisplacementDemand, PhysicalFeedback
-from rtht_common.errors import ConfigError
 from rtht_transfer.config import PARAMETERS, apply_changes, build_core, check_model
 
 

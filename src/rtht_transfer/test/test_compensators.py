@@ -165,14 +165,14 @@ def _phase_lag(demand: np.ndarray, response: np.ndarray, frequency: float, rate:
 def test_friction_compensation_reduces_the_low_amplitude_phase_lag_of_the_servo() -> None:
     """Paper Fig. 7: at 0.5 mm friction makes the actuator lag; the feed-forward removes most of it."""
     def slow(t: float) -> tuple[float, float]:
-        omega = 2 * math.pi * 2.0
+        omega = 2 * math.pi * 5.0
         return 0.0005 * math.sin(omega * t), 0.0005 * omega * math.cos(omega * t)
 
     rig = {'actuator.model': 'servo', 'friction.coulomb': 20.0}
     plain = _drive(build_core(resolve(PARAMETERS, {})), rig, slow, 4000)
     compensated = _drive(build_core(resolve(PARAMETERS, {'friction_compensation.enabled': True,
                                                          'friction_compensation.coulomb': 20.0})), rig, slow, 4000)
-    lag_plain = _phase_lag(plain[0][2000:], plain[1][2000:], 2.0, 1000.0)
-    lag_compensated = _phase_lag(compensated[0][2000:], compensated[1][2000:], 2.0, 1000.0)
-    assert lag_plain > 5.0
+    lag_plain = _phase_lag(plain[0][2000:], plain[1][2000:], 5.0, 1000.0)
+    lag_compensated = _phase_lag(compensated[0][2000:], compensated[1][2000:], 5.0, 1000.0)
+    assert lag_plain > 8.0
     assert lag_compensated < 0.3 * lag_plain
