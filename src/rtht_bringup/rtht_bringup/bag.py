@@ -107,10 +107,13 @@ def summarise_bag(bag: TestBag) -> dict[str, Any]:
         reason = final['reason'] if outcome == 'aborted' else ''
         if outcome == 'aborted' and final['node']:
             reason = f'{final["node"]}: {reason}'
+    steps = int(delta_e.size)
+    complete = all(bag.counts.get(topic, 0) >= steps for topic in COLUMNS)
     return {
+        'bag_complete': complete,
         'outcome': outcome,
         'reason': reason,
-        'steps': int(delta_e.size),
+        'steps': steps,
         'total_steps': int(final['total_steps']) if final and final['total_steps'] else None,
         'peak_abs_x_physical': float(np.max(np.abs(x_p))) if x_p.size else 0.0,
         'max_delta_e': float(np.max(delta_e)) if delta_e.size else 0.0,

@@ -25,14 +25,18 @@ def _share() -> Path:
     return Path(get_package_share_directory('rtht_bringup'))
 
 
-def load_config(params: Path | None, sets: list[str]) -> dict[str, dict[str, object]]:
-    """Graph config from a params file and ``--set`` items, validated like the nodes do."""
+def load_config(params: Path | list[Path] | None, sets: list[str]) -> dict[str, dict[str, object]]:
+    """Graph config from params files (later ones win) and ``--set`` items, validated like the nodes do."""
     from rtht_bringup.graph import LOOP_NODES, apply_sets, read_params_file, resolve_graph
     from rtht_bringup.recorder_params import PARAMETERS as RECORDER_PARAMETERS
 
     specs = dict(LOOP_NODES)
     specs['recorder'] = RECORDER_PARAMETERS
-    config = read_params_file(params, specs) if params is not None else {}
+    files = [params] if isinstance(params, Path) else list(params or [])
+    config: dict[str, dict[str, object]] = {}
+    for path in files:
+        for node, values in read_params_file(path, specs).items():
+            config.setdefault(node, {}).update(values)
     config = apply_sets(config, sets, specs)
     resolve_graph(config, LOOP_NODES)
     return config
@@ -131,11 +135,61 @@ def _plot_identification(result: object, path: Path) -> None:
     plt.close(figure)
 
 
+def cmd_analyze(args: argparse.Namespace) -> int:
+    import json
+
+    from rtht_bringup.analyze import analyse, format_summary, plot
+
+    try:
+        result, signals = analyse(args.bag, args.params)
+    except ConfigError as error:
+        print(f'rtht analyze: {error}', file=sys.stderr)
+        return EXIT_CONFIG
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        print(format_summary(result))
+    if args.plots is not None:
+        for path in plot(result, signals, args.plots):
+            print(f'figure: {path}', file=sys.stderr if args.json else sys.stdout)
+    return EXIT_FINISHED
+
+
+def cmd_margins(args: argparse.Namespace) -> int:
+    from rtht_bringup.margins import margins_table, plot_margins
+
+    try:
+        config = load_config(args.params, args.set or [])
+    except ConfigError as error:
+        print(f'rtht margins: {error}', file=sys.stderr)
+        return EXIT_CONFIG
+    table = margins_table(config, low=args.range[0] * 1e3, high=args.range[1] * 1e3, points=args.points,
+                          lag=args.lag)
+    print(table.describe())
+    if args.plot is not None:
+        plot_margins(table, args.plot)
+        print(f'figure: {args.plot}')
+    return EXIT_FINISHED
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from rtht_bringup.launcher import LaunchError
+    from rtht_bringup.report import write_report
+
+    try:
+        write_report(args.out, quick=args.quick)
+    except LaunchError as error:
+        print(f'rtht report: {error}', file=sys.stderr)
+        return EXIT_FAILURE
+    return EXIT_FINISHED
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='rtht', description='Real-time hybrid tests with passivity control.')
     sub = parser.add_subparsers(dest='command', required=True)
     run = sub.add_parser('run', help='start the five nodes, run and record one test')
-    run.add_argument('--params', type=Path, help='ROS params file (the same YAML --params-file takes)')
+    run.add_argument('--params', type=Path, action='append',
+                     help='ROS params file (the same YAML --params-file takes); repeat to merge, later wins')
     run.add_argument('--set', action='append', metavar='NODE.PARAM=VALUE',
                      help='override one parameter, e.g. rig_sim.actuator.model=delay (NODE * = every node)')
     run.add_argument('--out', type=Path, required=True, help='output directory (bag/, summary.json, logs/)')
@@ -149,6 +203,10 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument('--gains', type=float, nargs='+', default=[0.0, 1.0, 25.0], help='passivity gains b')
     demo.add_argument('--set', action='append', metavar='NODE.PARAM=VALUE', help='extra override')
     demo.set_defaults(func=cmd_demo)
+    report = sub.add_parser('report', help="re-run the paper's experiments and write REPORT.md")
+    report.add_argument('--out', type=Path, default=Path('report'), help='output directory (default report/)')
+    report.add_argument('--quick', action='store_true', help='shortened runs (smoke test)')
+    report.set_defaults(func=cmd_report)
     ident = sub.add_parser('identify', help='fit G(s) = b0/(s^2 + a1 s + a0) to a recorded sweep')
     ident.add_argument('bag', type=Path, help='bag of the sweep (e.g. rtht run --params identify_sweep.yaml)')
     ident.add_argument('--delay', action='store_true', help='fit a pure delay too')
@@ -157,6 +215,23 @@ def build_parser() -> argparse.ArgumentParser:
     ident.add_argument('--params-out', type=Path, help='write the inverse-model parameters as a params file')
     ident.add_argument('--plot', type=Path, help='PNG of measured and fitted frequency responses')
     ident.set_defaults(func=cmd_identify)
+    analyze = sub.add_parser('analyze', help='figures of merit of a recorded test')
+    analyze.add_argument('bag', type=Path)
+    analyze.add_argument('--params', type=Path, action='append',
+                         help='params of the run (default: params.yaml beside the bag)')
+    analyze.add_argument('--json', action='store_true', help='machine-readable summary')
+    analyze.add_argument('--plots', type=Path, metavar='DIR', help='write PNG figures to DIR')
+    analyze.set_defaults(func=cmd_analyze)
+    margins = sub.add_parser('margins', help='delay margin of the linearised loop against physical stiffness')
+    margins.add_argument('--params', type=Path, action='append', help='params files (actuator model, numerical)')
+    margins.add_argument('--set', action='append', metavar='NODE.PARAM=VALUE')
+    margins.add_argument('--range', type=float, nargs=2, default=[0.5, 5.0], metavar=('LOW', 'HIGH'),
+                         help='physical stiffness range (N/mm)')
+    margins.add_argument('--points', type=int, default=91)
+    margins.add_argument('--lag', type=float, default=None,
+                         help='hold lag of the sampled loop (s); default half a loop period')
+    margins.add_argument('--plot', type=Path, help='PNG of delay margin against stiffness')
+    margins.set_defaults(func=cmd_margins)
     return parser
 
 

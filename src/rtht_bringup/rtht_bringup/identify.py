@@ -39,7 +39,7 @@ class SecondOrderModel:
 
     def describe(self) -> str:
         text = f'G(s) = {self.b0:.6g} / (s^2 + {self.a1:.6g} s + {self.a0:.6g})'
-        if self.delay:
+        if self.delay > 1e-7:
             text += f' * exp(-{1e3 * self.delay:.4g} ms s)'
         omega = math.sqrt(self.a0)
         return (f'{text}   [static gain {self.b0 / self.a0:.4g}, natural frequency {omega / (2 * math.pi):.4g} Hz, '

@@ -207,6 +207,8 @@ def run_test(config: GraphConfig, out: Path, *, namespace: str = '', progress: I
         rclpy.try_shutdown(context=context)
     wall = time.monotonic() - started
     summary = summarise_bag(read_test_bag(bag))
+    if not summary['bag_complete']:
+        raise LaunchError(f'the bag {bag} is incomplete ({summary["counts"]}); see {logs["recorder"]}')
     summary['wall_time_s'] = round(wall, 3)
     summary['bag'] = str(bag)
     (out / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')

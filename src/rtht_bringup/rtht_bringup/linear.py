@@ -62,3 +62,35 @@ def critical_stiffness(actuator: Transfer, *, mass: float, damping: float, stiff
 def cubic_displacement_at(stiffness: float, *, k1: float, k3: float) -> float:
     """Displacement (m) where the cubic specimen's tangent stiffness 3 k3 x^2 + k1 reaches ``stiffness``."""
     return math.sqrt(max(0.0, (stiffness - k1) / (3.0 * k3)))
+
+
+def delay_margin(actuator: Transfer, k_p: float, *, mass: float, damping: float, stiffness: float,
+                 lag: float = 0.0, omega: np.ndarray | None = None) -> float:
+    """Delay margin (s) of the open loop ``L(s) = k_P T(s) exp(-s lag) / (m s^2 + c s + k)``.
+
+    Paper Fig. 10: the phase margin at each gain crossover divided by its frequency,
+    the smallest over the crossovers; ``inf`` when ``|L| < 1`` everywhere. It turns
+    negative where the closed loop loses stability. The hold lag enters as an exact
+    delay here (no Pade needed in the frequency domain).
+    """
+    if omega is None:
+        omega = np.geomspace(0.1, 2.0e4, 40000)
+    num, den = actuator(k_p)
+    s = 1j * omega
+    loop = k_p * np.polyval(num, s) / np.polyval(den, s) * np.exp(-s * lag) / (mass * s * s + damping * s + stiffness)
+    magnitude = np.abs(loop)
+    crossings = np.nonzero(np.diff(np.sign(magnitude - 1.0)) != 0)[0]
+    if crossings.size == 0:
+        return math.inf
+    margins = []
+    for index in crossings:
+        # Interpolate the crossover in log frequency.
+        m0, m1 = math.log(magnitude[index]), math.log(magnitude[index + 1])
+        fraction = -m0 / (m1 - m0) if m1 != m0 else 0.0
+        w = math.exp(math.log(omega[index]) + fraction * (math.log(omega[index + 1]) - math.log(omega[index])))
+        value = k_p * np.polyval(num, 1j * w) / np.polyval(den, 1j * w) * np.exp(-1j * w * lag) / (
+            mass * (1j * w) ** 2 + damping * 1j * w + stiffness)
+        phase_margin = math.pi + float(np.angle(value))
+        phase_margin = (phase_margin + math.pi) % (2 * math.pi) - math.pi
+        margins.append(phase_margin / w)
+    return min(margins)

@@ -53,6 +53,7 @@ class RecorderNode(Node):
         store = typestore()
         self.counts: dict[str, int] = {}
         self._ended_at: float | None = None
+        self._final_step = 0
         self._last_message = time.monotonic()
         self.closed = False
         qos = loop_qos()
@@ -80,12 +81,27 @@ class RecorderNode(Node):
                 status = deserialize_message(raw, rtht_msg.TestStatus)
                 if status.state in (rtht_msg.TestStatus.STATE_FINISHED, rtht_msg.TestStatus.STATE_ABORTED):
                     self._ended_at = self._last_message
+                    self._final_step = int(status.step)
         return callback
 
+    def missing(self) -> dict[str, int]:
+        """Loop topics with fewer messages than the steps the test completed, and how many short."""
+        return {topic: self._final_step - count for topic, count in self.counts.items()
+                if topic != TEST_STATUS and count < self._final_step}
+
     def _tick(self) -> None:
-        if self._ended_at is not None and self._writer is not None:
-            if time.monotonic() - self._last_message > float(self.values['drain_timeout']):
-                self.close()
+        if self._ended_at is None or self._writer is None:
+            return
+        now = time.monotonic()
+        quiet = now - self._last_message > float(self.values['drain_timeout'])
+        # Late-matched readers get the samples they missed (transient-local history), so wait
+        # for every loop topic to be complete; give up after complete_timeout and say so.
+        if quiet and not self.missing():
+            self.close()
+        elif now - self._ended_at > float(self.values['complete_timeout']):
+            self.get_logger().error('closing an incomplete bag: missing ' + ', '.join(
+                f'{count} {topic}' for topic, count in self.missing().items()))
+            self.close()
 
     def close(self) -> None:
         """Close the bag (idempotent); the bag is complete and readable afterwards."""

@@ -9,5 +9,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('storage', 'sqlite3', 'rosbag2 storage plugin', choices=('sqlite3', 'mcap')),
     ParamSpec('drain_timeout', 0.5, 'After the test ends, close the bag once no message came for this long',
               's', minimum=0.0, exclusive_minimum=True),
+    ParamSpec('complete_timeout', 15.0,
+              'After the test ends, wait at most this long for every loop topic to have all its samples', 's',
+              minimum=0.0, exclusive_minimum=True),
     ParamSpec('stop_on_end', True, 'Exit once the bag is closed after the end of the test'),
 )

@@ -26,6 +26,10 @@ def test_sets_override_the_file_and_are_validated(tmp_path: Path) -> None:
     config = load_config(path, ['passivity.b=25', 'rig_sim.actuator.model=tf2', '*.rate=5000'])
     assert config['passivity']['b'] == 25 and config['rig_sim']['actuator.model'] == 'tf2'
     assert {config[n]['rate'] for n in LOOP_NODES} == {5000}
+    second = tmp_path / 'q.yaml'
+    write_params_file(second, {'passivity': {'b': 3.0, 'enabled': False}})
+    merged = load_config([path, second], [])
+    assert merged['passivity'] == {'b': 3.0, 'enabled': False}
     with pytest.raises(ConfigError, match='passivity: b must be >= 0'):
         load_config(None, ['passivity.b=-1'])
     with pytest.raises(ConfigError, match='must run at one rate'):

@@ -41,6 +41,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               minimum=0.0, exclusive_minimum=True),
     ParamSpec('start.required_nodes', ['transfer', 'rig_sim', 'passivity'],
               'Nodes (names, in this namespace) that must be up before step 0 is sent'),
+    ParamSpec('start.all_topics', True,
+              'Before step 0, also require a publisher and a subscriber on every loop topic (the whole graph)'),
     ParamSpec('status_interval', 1000, 'Publish a RUNNING test_status every this many steps',
               minimum=1, integer=True),
 )

@@ -19,7 +19,14 @@ from rclpy.node import Node
 from rtht_common.errors import NonFiniteError
 from rtht_common.lockstep import LockstepError, LockstepJoin
 from rtht_common.ros import declare_parameters, loop_qos, run_node, stamp_ns, status_qos, to_time_msg
-from rtht_common.topics import DISPLACEMENT_DEMAND, NUMERICAL_STATE, PASSIVITY_DAMPING, PHYSICAL_FEEDBACK, TEST_STATUS
+from rtht_common.topics import (
+    DISPLACEMENT_DEMAND,
+    LOOP_TOPICS,
+    NUMERICAL_STATE,
+    PASSIVITY_DAMPING,
+    PHYSICAL_FEEDBACK,
+    TEST_STATUS,
+)
 from rtht_msgs.msg import DisplacementDemand, NumericalState, PassivityDamping, PhysicalFeedback, TestStatus
 from rtht_numerical.config import PARAMETERS, build_core, total_steps
 
@@ -70,6 +77,11 @@ class NumericalNode(Node):
         for topic in (PHYSICAL_FEEDBACK, PASSIVITY_DAMPING):
             if self.count_publishers(topic) < 1:
                 missing.append(f'a publisher of {topic}')
+        # Every loop topic known to the graph must have a reader and a writer, the recorder's
+        # included, before step 0: discovery on a loaded machine can take seconds.
+        for topic in LOOP_TOPICS if self.values['start.all_topics'] else ():
+            if self.count_publishers(topic) < 1 or self.count_subscribers(topic) < 1:
+                missing.append(f'a publisher and a subscriber of {topic}')
         return missing
 
     def _tick(self) -> None:

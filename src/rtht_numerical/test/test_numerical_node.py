@@ -54,7 +54,8 @@ def context() -> Iterator[Any]:
 
 
 def _run(context: Any, fake: FakeLoop, **overrides: Any) -> NumericalNode:
-    parameters = {'start.required_nodes': ['fake_loop'], 'lockstep.timeout': 0.5, 'duration': 0.02,
+    parameters = {'start.required_nodes': ['fake_loop'], 'start.all_topics': False, 'lockstep.timeout': 0.5,
+                  'duration': 0.02,
                   'excitation.type': 'step', 'excitation.amplitude': 5.0} | overrides
     node = NumericalNode(context=context,
                          parameter_overrides=[Parameter(k, value=v) for k, v in parameters.items()])

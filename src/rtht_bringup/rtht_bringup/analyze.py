@@ -1,0 +1,187 @@
+"""``rtht analyze``: the figures of merit of one recorded test (see :mod:`rtht_bringup.metrics`)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rtht_bringup import metrics
+from rtht_bringup.bag import TestBag, read_test_bag, summarise_bag
+from rtht_bringup.emulated import emulated_displacement
+from rtht_bringup.identify import band_response
+
+
+def _values_for(bag_path: Path, params: list[Path] | None) -> dict[str, dict[str, Any]]:
+    from rtht_bringup.cli import load_config
+    from rtht_bringup.graph import LOOP_NODES, resolve_graph
+
+    files = params if params else [p for p in [Path(bag_path).parent / 'params.yaml'] if p.exists()]
+    return resolve_graph(load_config(files, []), LOOP_NODES)
+
+
+def analyse(bag_path: Path, params: list[Path] | None = None) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """Summary dict (JSON-able) and the signals the plots need."""
+    bag = read_test_bag(bag_path)
+    values = _values_for(bag_path, params)
+    numerical = values['numerical']
+    rate = float(numerical['rate'])
+    summary = summarise_bag(bag)
+    steps = int(summary['steps'])
+    x_n = bag.traces['numerical_state']['x'][:steps]
+    x_p = bag.traces['physical_feedback']['x'][:steps]
+    force = bag.traces['numerical_state']['excitation'][:steps]
+    emulated = emulated_displacement(values, steps) if steps > 1 else np.zeros(steps)
+    signals = {'t': np.arange(steps) / rate, 'x_N': x_n, 'x_P': x_p, 'emulated': emulated, 'f': force}
+    result: dict[str, Any] = {
+        'bag': str(bag_path), 'rate': rate, 'outcome': summary['outcome'], 'reason': summary['reason'],
+        'steps': steps, 'stable': summary['outcome'] == 'finished' and bool(np.all(np.isfinite(x_p))),
+        'excitation': numerical['excitation.type'], 'mode': numerical['mode'],
+    }
+    if steps > 10 and np.std(x_n) > 0:
+        fei = metrics.frequency_evaluation_index(x_n, x_p, rate)
+        result['tracking'] = {
+            'J1_delay_s': metrics.tracking_delay(x_n, x_p, rate),
+            'J2_normalised_rms_error': metrics.normalised_rms_error(x_n, x_p),
+            'J3_normalised_peak_error': metrics.normalised_peak_error(x_n, x_p),
+            'fei_amplitude': fei.amplitude, 'fei_phase_deg': fei.phase_deg, 'fei_delay_s': fei.delay,
+        }
+    kind = numerical['excitation.type']
+    if kind == 'sine' and steps > 10:
+        frequency = float(numerical['excitation.frequency'])
+        window = slice(steps // 2, steps)  # steady state: the second half
+        ratio_e, lag_e = metrics.sine_response(emulated[window], x_p[window], frequency, rate)
+        ratio_n, lag_n = metrics.sine_response(x_n[window], x_p[window], frequency, rate)
+        result['sine'] = {
+            'frequency_hz': frequency, 'window_s': [window.start / rate, steps / rate],
+            'amplitude_ratio_vs_emulated': ratio_e, 'phase_lag_vs_emulated_deg': lag_e,
+            'amplitude_ratio_vs_numerical': ratio_n, 'phase_lag_vs_numerical_deg': lag_n,
+            'limit_cycle_amplitude_m': metrics.limit_cycle_amplitude(x_p[window], frequency, rate),
+            'emulated_limit_cycle_amplitude_m': metrics.limit_cycle_amplitude(emulated[window], frequency, rate),
+        }
+    if kind == 'step' and steps > 10:
+        hybrid = metrics.step_metrics(x_p, rate)
+        ideal = metrics.step_metrics(emulated, rate)
+        result['step'] = {
+            'settling_time_s': hybrid.settling_time, 'overshoot': hybrid.overshoot, 'final_m': hybrid.final,
+            'emulated_settling_time_s': ideal.settling_time, 'emulated_overshoot': ideal.overshoot,
+            'steady_state_error_m': hybrid.final - ideal.final,
+        }
+    if kind == 'sweep' and steps > 100:
+        band = (max(float(numerical['excitation.f_start']), 0.1), float(numerical['excitation.f_end']))
+        frequencies, hybrid_h = band_response(force, x_p, rate, band)
+        _, ideal_h = band_response(force, emulated, rate, band)
+        signals.update({'frequency': frequencies, 'H_hybrid': hybrid_h, 'H_emulated': ideal_h})
+        peak = int(np.argmax(np.abs(hybrid_h)))
+        peak_e = int(np.argmax(np.abs(ideal_h)))
+        result['sweep'] = {
+            'band_hz': list(band),
+            'peak_db': float(20 * np.log10(np.abs(hybrid_h[peak]))), 'peak_hz': float(frequencies[peak]),
+            'emulated_peak_db': float(20 * np.log10(np.abs(ideal_h[peak_e]))),
+            'emulated_peak_hz': float(frequencies[peak_e]),
+            'frequency_hz': frequencies.tolist(),
+            'amplitude_db': (20 * np.log10(np.abs(hybrid_h))).tolist(),
+            'phase_deg': np.degrees(np.unwrap(np.angle(hybrid_h))).tolist(),
+        }
+    result['energy'] = _energies(bag, steps)
+    return result, signals
+
+
+def _energies(bag: TestBag, steps: int) -> dict[str, Any]:
+    energy = bag.traces['energy']
+    state = bag.traces['numerical_state']
+    if energy['delta_e'].size == 0:
+        return {}
+    peak_f_n = float(np.max(np.abs(state['interface_force'][:steps]))) if steps else 0.0
+    peak_f_d = float(np.max(np.abs(energy['damper_force'])))
+    return {
+        'final_e_physical_J': float(energy['e_physical'][-1]), 'peak_e_physical_J': float(np.max(energy['e_physical'])),
+        'final_e_numerical_J': float(energy['e_numerical'][-1]),
+        'peak_e_numerical_J': float(np.max(energy['e_numerical'])),
+        'final_delta_e_J': float(energy['delta_e'][-1]), 'peak_delta_e_J': float(np.max(energy['delta_e'])),
+        'peak_damper_rate_Ns_per_m': float(np.max(energy['damper_rate'])),
+        'peak_damper_force_N': peak_f_d, 'peak_interface_force_N': peak_f_n,
+        # Paper 5.1: a damper force much larger than the numerical substructure force means b is excessive.
+        'damper_to_interface_force_ratio': peak_f_d / peak_f_n if peak_f_n > 0 else math.nan,
+    }
+
+
+def format_summary(result: dict[str, Any]) -> str:
+    """Readable text of :func:`analyse`'s summary."""
+    lines = [f"{result['bag']}: {result['outcome']}" + (f" ({result['reason']})" if result['reason'] else ''),
+             f"  {result['steps']} steps at {result['rate']:g} Hz, {result['mode']} mode, "
+             f"excitation {result['excitation']}, stable: {'yes' if result['stable'] else 'no'}"]
+    tracking = result.get('tracking')
+    if tracking:
+        lines.append(f"  tracking x_P vs x_N: J1 delay {1e3 * tracking['J1_delay_s']:.3f} ms, "
+                     f"J2 {100 * tracking['J2_normalised_rms_error']:.2f} %, "
+                     f"J3 {100 * tracking['J3_normalised_peak_error']:.2f} %; FEI amplitude "
+                     f"{tracking['fei_amplitude']:.3f}, phase {tracking['fei_phase_deg']:.2f} deg, "
+                     f"delay {1e3 * tracking['fei_delay_s']:.3f} ms")
+    sine = result.get('sine')
+    if sine:
+        lines.append(f"  sine {sine['frequency_hz']:g} Hz: x_P/emulated {sine['amplitude_ratio_vs_emulated']:.3f}, "
+                     f"lag {sine['phase_lag_vs_emulated_deg']:.2f} deg; x_P/x_N "
+                     f"{sine['amplitude_ratio_vs_numerical']:.3f}, lag {sine['phase_lag_vs_numerical_deg']:.2f} deg; "
+                     f"limit cycle {1e3 * sine['limit_cycle_amplitude_m']:.4f} mm")
+    step = result.get('step')
+    if step:
+        lines.append(f"  step: 2 % settling {step['settling_time_s']:.3f} s (emulated "
+                     f"{step['emulated_settling_time_s']:.3f} s), overshoot {100 * step['overshoot']:.1f} % "
+                     f"(emulated {100 * step['emulated_overshoot']:.1f} %), steady-state error "
+                     f"{1e3 * step['steady_state_error_m']:.3f} mm")
+    sweep = result.get('sweep')
+    if sweep:
+        lines.append(f"  sweep x_P/f: peak {sweep['peak_db']:.1f} dB at {sweep['peak_hz']:.2f} Hz (emulated "
+                     f"{sweep['emulated_peak_db']:.1f} dB at {sweep['emulated_peak_hz']:.2f} Hz)")
+    energy = result.get('energy')
+    if energy:
+        lines.append(f"  energy: e_P final {energy['final_e_physical_J']:.4g} J "
+                     f"(peak {energy['peak_e_physical_J']:.4g}),"
+                     f" e_N final {energy['final_e_numerical_J']:.4g} J, delta_e final "
+                     f"{energy['final_delta_e_J']:.4g} J (peak {energy['peak_delta_e_J']:.4g}); peak c_D "
+                     f"{energy['peak_damper_rate_Ns_per_m']:.4g} N s/m, peak f_D {energy['peak_damper_force_N']:.4g} N"
+                     f" = {energy['damper_to_interface_force_ratio']:.3g} x peak f_N")
+    return '\n'.join(lines)
+
+
+def plot(result: dict[str, Any], signals: dict[str, np.ndarray], directory: Path) -> list[Path]:
+    """PNG figures of one test: displacements against time (and the sweep's frequency response)."""
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    directory.mkdir(parents=True, exist_ok=True)
+    paths = []
+    figure, axis = plt.subplots(figsize=(10, 4))
+    axis.plot(signals['t'], 1e3 * signals['emulated'], lw=1.0, label='emulated (perfect actuator)')
+    axis.plot(signals['t'], 1e3 * signals['x_N'], lw=0.7, label='x_N')
+    axis.plot(signals['t'], 1e3 * signals['x_P'], lw=0.7, label='x_P')
+    axis.set_xlabel('time (s)')
+    axis.set_ylabel('displacement (mm)')
+    axis.set_title(f"{result['excitation']} - {result['outcome']}")
+    axis.legend(fontsize=8)
+    axis.grid(True, alpha=0.3)
+    figure.tight_layout()
+    paths.append(directory / 'displacement.png')
+    figure.savefig(paths[-1], dpi=110)
+    plt.close(figure)
+    if 'frequency' in signals:
+        figure, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+        for label, values in (('emulated', signals['H_emulated']), ('hybrid x_P/f', signals['H_hybrid'])):
+            top.semilogx(signals['frequency'], 20 * np.log10(np.abs(values)), label=label)
+            bottom.semilogx(signals['frequency'], np.degrees(np.unwrap(np.angle(values))), label=label)
+        top.set_ylabel('x_P / f (dB re 1 m/N)')
+        bottom.set_ylabel('phase (deg)')
+        bottom.set_xlabel('frequency (Hz)')
+        top.legend()
+        for each in (top, bottom):
+            each.grid(True, which='both', alpha=0.3)
+        figure.tight_layout()
+        paths.append(directory / 'frequency_response.png')
+        figure.savefig(paths[-1], dpi=110)
+        plt.close(figure)
+    return paths

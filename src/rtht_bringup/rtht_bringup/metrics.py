@@ -1,0 +1,131 @@
+"""Figures of merit of a hybrid test (pure numpy/scipy), each with its formula.
+
+Tracking of ``x_P`` against ``x_N`` (Silva et al. 2020, "A real-time hybrid
+simulation benchmark", evaluation criteria J1-J3, written with standard
+deviations)::
+
+    J1 = time delay of x_P behind x_N: the lag maximising their cross-correlation,
+         refined to a fraction of a sample by a parabola through the peak (s)
+    J2 = std(x_P - x_N) / std(x_N)            (normalised RMS error)
+    J3 = max|x_P - x_N| / max|x_N|            (normalised peak error)
+
+Frequency evaluation index (Guo et al. 2014): ``FEI = sum_k X_P(f_k) X_N*(f_k) /
+sum_k |X_N(f_k)|^2`` over the FFT bins; its modulus is the amplitude ratio, its
+angle the phase, and ``-angle / (2 pi f_eq)`` the equivalent delay with ``f_eq``
+the power-weighted mean frequency of ``x_N``.
+
+Limit-cycle amplitude (paper Fig. 16a): the least-squares fit of the drive
+frequency, its second and third harmonics and an offset is removed from ``x_P``
+over the analysis window; what is left is the spurious response, and its
+amplitude is that of the sinusoid of equal RMS, ``sqrt(2) rms(residual)``.
+
+Step response: 2 % settling time (the last time ``|x - x_final| > 0.02 |x_final -
+x_0|``, with ``x_final`` the mean of the last 10 % of the record), overshoot
+``(max - x_final)/(x_final - x_0)`` and steady-state error ``x_final - x_final,emulated``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def tracking_delay(reference: np.ndarray, response: np.ndarray, rate: float, max_lag: float = 0.1) -> float:
+    """J1: delay (s) of ``response`` behind ``reference`` by cross-correlation (sub-sample)."""
+    a = reference - reference.mean()
+    b = response - response.mean()
+    lags = int(min(max_lag * rate, a.size - 1))
+    n = a.size
+    values = np.array([np.dot(a[:n - k], b[k:]) if k >= 0 else np.dot(a[-k:], b[:n + k])
+                       for k in range(-lags, lags + 1)])
+    peak = int(np.argmax(values))
+    shift = float(peak - lags)
+    if 0 < peak < values.size - 1:
+        left, centre, right = values[peak - 1], values[peak], values[peak + 1]
+        denominator = left - 2 * centre + right
+        if denominator != 0.0:
+            shift += 0.5 * (left - right) / denominator
+    return shift / rate
+
+
+def normalised_rms_error(reference: np.ndarray, response: np.ndarray) -> float:
+    """J2 = std(x_P - x_N) / std(x_N)."""
+    return float(np.std(response - reference) / np.std(reference))
+
+
+def normalised_peak_error(reference: np.ndarray, response: np.ndarray) -> float:
+    """J3 = max|x_P - x_N| / max|x_N|."""
+    return float(np.max(np.abs(response - reference)) / np.max(np.abs(reference)))
+
+
+@dataclass(frozen=True)
+class FrequencyIndex:
+    """Guo et al.'s frequency evaluation index: amplitude ratio, phase (deg), equivalent delay (s)."""
+
+    amplitude: float
+    phase_deg: float
+    delay: float
+
+
+def frequency_evaluation_index(reference: np.ndarray, response: np.ndarray, rate: float) -> FrequencyIndex:
+    """FEI of ``response`` against ``reference`` (see module doc)."""
+    x_n = np.fft.rfft(reference - reference.mean())
+    x_p = np.fft.rfft(response - response.mean())
+    frequency = np.fft.rfftfreq(reference.size, 1.0 / rate)
+    power = np.abs(x_n) ** 2
+    index = np.sum(x_p * np.conj(x_n)) / np.sum(power)
+    f_eq = float(np.sum(frequency * power) / np.sum(power))
+    phase = float(np.angle(index))
+    return FrequencyIndex(amplitude=float(abs(index)), phase_deg=math.degrees(phase),
+                          delay=-phase / (2 * math.pi * f_eq) if f_eq > 0 else 0.0)
+
+
+def _harmonic_basis(size: int, frequency: float, rate: float, harmonics: int) -> np.ndarray:
+    t = np.arange(size) / rate
+    columns = [np.ones(size)]
+    for n in range(1, harmonics + 1):
+        columns += [np.sin(2 * np.pi * n * frequency * t), np.cos(2 * np.pi * n * frequency * t)]
+    return np.column_stack(columns)
+
+
+def sine_response(reference: np.ndarray, response: np.ndarray, frequency: float,
+                  rate: float) -> tuple[float, float]:
+    """Amplitude ratio and phase lag (deg, positive = behind) of ``response`` at the drive frequency."""
+    basis = _harmonic_basis(reference.size, frequency, rate, 1)
+    a = np.linalg.lstsq(basis, reference, rcond=None)[0]
+    b = np.linalg.lstsq(basis, response, rcond=None)[0]
+    ratio = math.hypot(b[1], b[2]) / math.hypot(a[1], a[2])
+    lag = math.degrees(math.atan2(a[2], a[1]) - math.atan2(b[2], b[1]))
+    return ratio, (lag + 180.0) % 360.0 - 180.0
+
+
+def limit_cycle_amplitude(response: np.ndarray, frequency: float, rate: float, harmonics: int = 3) -> float:
+    """Amplitude of what is left of ``response`` after removing the drive and its harmonics."""
+    basis = _harmonic_basis(response.size, frequency, rate, harmonics)
+    fit = basis @ np.linalg.lstsq(basis, response, rcond=None)[0]
+    return float(math.sqrt(2.0) * np.sqrt(np.mean((response - fit) ** 2)))
+
+
+@dataclass(frozen=True)
+class StepMetrics:
+    """2 % settling time (s), overshoot (fraction) and final value (m)."""
+
+    settling_time: float
+    overshoot: float
+    final: float
+
+
+def step_metrics(response: np.ndarray, rate: float, band: float = 0.02) -> StepMetrics:
+    """Settling time, overshoot and final value of a step response starting at sample 0."""
+    tail = max(1, response.size // 10)
+    final = float(np.mean(response[-tail:]))
+    start = float(response[0])
+    span = final - start
+    if span == 0.0:
+        return StepMetrics(settling_time=0.0, overshoot=0.0, final=final)
+    outside = np.nonzero(np.abs(response - final) > band * abs(span))[0]
+    settling = (int(outside[-1]) + 1) / rate if outside.size else 0.0
+    overshoot = float(max(0.0, (np.max(response * np.sign(span)) - final * np.sign(span)) / abs(span)))
+    return StepMetrics(settling_time=settling, overshoot=overshoot, final=final)
