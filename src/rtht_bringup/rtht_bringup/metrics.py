@@ -4,8 +4,8 @@ Tracking of ``x_P`` against ``x_N`` (Silva et al. 2020, "A real-time hybrid
 simulation benchmark", evaluation criteria J1-J3, written with standard
 deviations)::
 
-    J1 = time delay of x_P behind x_N: the lag maximising their cross-correlation,
-         refined to a fraction of a sample by a parabola through the peak (s)
+    J1 = time delay of x_P behind x_N: the lag maximising their (unbiased)
+         cross-correlation, refined to a fraction of a sample by least squares (s)
     J2 = std(x_P - x_N) / std(x_N)            (normalised RMS error)
     J3 = max|x_P - x_N| / max|x_N|            (normalised peak error)
 
@@ -33,21 +33,34 @@ import numpy as np
 
 
 def tracking_delay(reference: np.ndarray, response: np.ndarray, rate: float, max_lag: float = 0.1) -> float:
-    """J1: delay (s) of ``response`` behind ``reference`` by cross-correlation (sub-sample)."""
+    """J1: delay (s) of ``response`` behind ``reference``.
+
+    The whole-sample lag maximising the (unbiased) cross-correlation, then refined
+    within +-1 sample by least squares on the fractionally shifted (linearly
+    interpolated) reference. A parabola through the correlation peak would be
+    biased here: over a finite window the correlation of sinusoids carries a term
+    that does not average out, which skews the peak by a fraction of a sample.
+    """
     a = reference - reference.mean()
     b = response - response.mean()
     lags = int(min(max_lag * rate, a.size - 1))
     n = a.size
-    values = np.array([np.dot(a[:n - k], b[k:]) if k >= 0 else np.dot(a[-k:], b[:n + k])
+    values = np.array([(np.dot(a[:n - k], b[k:]) if k >= 0 else np.dot(a[-k:], b[:n + k])) / (n - abs(k))
                        for k in range(-lags, lags + 1)])
-    peak = int(np.argmax(values))
-    shift = float(peak - lags)
-    if 0 < peak < values.size - 1:
-        left, centre, right = values[peak - 1], values[peak], values[peak + 1]
-        denominator = left - 2 * centre + right
-        if denominator != 0.0:
-            shift += 0.5 * (left - right) / denominator
-    return shift / rate
+    coarse = int(np.argmax(values)) - lags
+    index = np.arange(n, dtype=float)
+    margin = abs(coarse) + 2
+    valid = slice(margin, n - margin)
+
+    def misfit(shift: float) -> float:
+        shifted = np.interp(index[valid] - shift, index, reference)
+        return float(np.sum((response[valid] - shifted) ** 2))
+
+    from scipy.optimize import minimize_scalar
+
+    best = minimize_scalar(misfit, bounds=(coarse - 1.0, coarse + 1.0), method='bounded',
+                           options={'xatol': 1e-6})
+    return float(best.x) / rate
 
 
 def normalised_rms_error(reference: np.ndarray, response: np.ndarray) -> float:

@@ -326,6 +326,46 @@ def _comparison_rows(named: dict[str, Experiment], servo_critical: float | None,
     return rows
 
 
+def _discussion(named: dict[str, Experiment], rows: list[tuple[str, str, str, str, str]], tables: list[Any],
+                quick: bool) -> list[str]:
+    """Discussion bullets written from the measured outcomes (never from expectations)."""
+    bullets = []
+    if quick:
+        bullets.append('- This is a `--quick` report: every run was cut to 1-2 s, so sweeps do not reach the '
+                       'resonance, steps do not settle and 0.1 Hz sines do not complete a cycle. Only the pipeline '
+                       'is exercised; run `rtht report` for the comparison.')
+    stability = [row for row in rows if row[0] in ('Fig. 8', 'Fig. 11')]
+    agreeing = [row for row in stability if row[4] == 'agrees']
+    if len(agreeing) == len(stability):
+        bullets.append('- Stability (Fig. 8, 11) is reproduced: the stiff 20 kN/m specimen behind a 3 ms delay and '
+                       'the stiffening cubic specimen under the 15 N sweep are unstable without passivity control '
+                       '(the rig interlock aborts them) and stable with it.')
+    else:
+        bullets.append('- Stability (Fig. 8, 11): ' + '; '.join(f'{row[1]}: paper {row[2]}, ours {row[3]}'
+                                                                for row in stability if row[4] != 'agrees')
+                       + ' -- the rows that differ.')
+    servo, tf2 = tables[0].critical, tables[1].critical
+    if servo and tf2:
+        bullets.append(f'- Fig. 10: the `servo` model, tuned so that its identified second-order model matches the '
+                       f"paper's G(s), loses its delay margin at {servo / 1e3:.2f} N/mm against the paper's 2.4 N/mm. "
+                       f'It is a third-order servo with unity static gain; the paper\'s fitted G(s) has a static gain '
+                       f'of 1.18, which multiplies the loop stiffness, and plugged in directly (`tf2`) it gives '
+                       f'{tf2 / 1e3:.2f} N/mm with the half-sample hold lag of the 1 kHz loop.')
+    lc = {case: named[f'fig16_0.1Hz_{case}'].result.get('sine', {}).get('limit_cycle_amplitude_m', math.nan)
+          for case in ('uncompensated', 'friction', 'friction+lag', 'passivity')}
+    bullets.append(f"- Fig. 16a: measured limit-cycle amplitudes at 0.1 Hz: uncompensated "
+                   f"{1e3 * lc['uncompensated']:.3f} mm, friction compensation {1e3 * lc['friction']:.3f} mm, "
+                   f"friction + lag compensation {1e3 * lc['friction+lag']:.3f} mm, passivity control (b = 25, no "
+                   f"friction compensation) {1e3 * lc['passivity']:.3f} mm. The paper's limit cycles come from the "
+                   'real actuator\'s friction; our Coulomb stick-slip model under a servo with strong integral '
+                   'action is where the simulation departs from the rig, so these reductions are reported as '
+                   'measured, not fitted to the paper.')
+    bullets.append('- Settling and phase (Fig. 13, 17): the emulated response is computed exactly from each run\'s '
+                   'parameters; the hybrid numbers depend on b, which the paper does not state (b = 25 here). '
+                   'Passivity control leaves the actuator lag, lag compensation removes most of it (Fig. 17c row).')
+    return bullets
+
+
 def _report_text(runs: list[Experiment], rows: list[tuple[str, str, str, str, str]], tables: list[Any],
                  quick: bool, wall: float) -> list[str]:
     named = _by_name(runs)
@@ -336,20 +376,8 @@ def _report_text(runs: list[Experiment], rows: list[tuple[str, str, str, str, st
              '## Our figures beside the paper\'s', '',
              '| figure | quantity | paper | ours | agreement |', '|---|---|---|---|---|']
     lines += [f'| {a} | {b} | {c} | {d} | {e} |' for a, b, c, d, e in rows]
-    lines += ['', '### Where the simulation agrees and where it does not, and why', '',
-              '- Stability (Fig. 8, 11): the simulation reproduces the qualitative result: a stiff specimen behind a '
-              '3 ms delay, and the stiffening cubic specimen at large sweep amplitude, are unstable without passivity '
-              'control and stable with it.',
-              '- Fig. 10: our `servo` model was tuned so that its *identified* second-order model matches the paper\'s '
-              'G(s) (issue 3); its stability boundary sits somewhat above the paper\'s 2.4 N/mm because the servo is '
-              'third order with unity static gain, while the paper\'s fitted G(s) has a static gain of 1.18, which '
-              'acts as extra loop stiffness (plugged in directly, G(s) gives the `tf2` row).',
-              '- Limit cycles (Fig. 16): the paper\'s limit cycles come from the real actuator\'s friction, which a '
-              'Coulomb model with a strong integral servo reproduces only partly; the reductions are reported as '
-              'measured, uncompensated amplitude included.',
-              '- Settling and phase (Fig. 13, 17): the emulated response is computed exactly from the run\'s '
-              'parameters; the hybrid numbers depend on the gain b, chosen here (b = 25) since the paper does not '
-              'state it.', '']
+    lines += ['', '### Where the simulation agrees and where it does not, and why', '']
+    lines += _discussion(named, rows, tables, quick)
     sections = [('Fig. 8: linear specimens, frequency response', 'fig8_frf.png'),
                 ('Fig. 9a: step, linear 20 kN/m', 'fig9a_step_linear.png'),
                 ('Fig. 9b: step, cubic specimen', 'fig9b_step_cubic.png'),

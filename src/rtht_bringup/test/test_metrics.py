@@ -1,0 +1,87 @@
+"""Figures of merit on synthetic signals with known answers (no ROS)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from rtht_bringup import metrics
+from rtht_bringup.emulated import emulated_displacement
+from rtht_bringup.graph import LOOP_NODES, resolve_graph
+from rtht_bringup.linear import delay_margin, fixed_transfer, servo_transfer
+
+RATE = 1000.0
+T = np.arange(6000) / RATE
+
+
+def test_known_delay_by_cross_correlation_sub_sample() -> None:
+    reference = np.sin(2 * np.pi * 1.7 * T) + 0.3 * np.sin(2 * np.pi * 4.1 * T)
+    response = np.sin(2 * np.pi * 1.7 * (T - 0.0123)) + 0.3 * np.sin(2 * np.pi * 4.1 * (T - 0.0123))
+    assert metrics.tracking_delay(reference, response, RATE) == pytest.approx(0.0123, abs=5e-5)
+
+
+def test_j2_j3_are_the_normalised_std_and_peak_errors() -> None:
+    reference = 2.0 * np.sin(2 * np.pi * T)
+    response = reference + 0.1 * np.sin(2 * np.pi * 7 * T)
+    assert metrics.normalised_rms_error(reference, response) == pytest.approx(0.05, rel=1e-3)
+    assert metrics.normalised_peak_error(reference, response) == pytest.approx(0.05, rel=1e-3)
+
+
+def test_frequency_evaluation_index_of_a_scaled_delayed_sine() -> None:
+    reference = np.sin(2 * np.pi * 2.0 * T)
+    response = 0.8 * np.sin(2 * np.pi * 2.0 * (T - 0.01))
+    index = metrics.frequency_evaluation_index(reference, response, RATE)
+    assert index.amplitude == pytest.approx(0.8, rel=1e-6)
+    assert index.phase_deg == pytest.approx(-7.2, abs=1e-6)
+    assert index.delay == pytest.approx(0.01, rel=1e-6)
+
+
+def test_sine_response_known_phase_and_ratio() -> None:
+    reference = np.sin(2 * np.pi * 5.0 * T)
+    response = 0.25 * np.sin(2 * np.pi * 5.0 * T - math.radians(35.3)) + 0.002
+    ratio, lag = metrics.sine_response(reference, response, 5.0, RATE)
+    assert ratio == pytest.approx(0.25, rel=1e-9) and lag == pytest.approx(35.3, abs=1e-9)
+
+
+def test_limit_cycle_amplitude_is_what_remains_besides_the_drive() -> None:
+    drive = 0.005 * np.sin(2 * np.pi * 0.5 * T) + 0.0004 * np.sin(2 * np.pi * 1.5 * T)  # drive + 3rd harmonic
+    spurious = 0.0007 * np.sin(2 * np.pi * 9.3 * T + 0.4)
+    assert metrics.limit_cycle_amplitude(drive, 0.5, RATE) == pytest.approx(0.0, abs=1e-12)
+    assert metrics.limit_cycle_amplitude(drive + spurious, 0.5, RATE) == pytest.approx(0.0007, rel=0.01)
+
+
+def test_step_metrics_of_a_known_second_order_response() -> None:
+    zeta, omega = 0.1, 50.0
+    t = np.arange(20000) / 10000.0
+    sigma, omega_d = zeta * omega, omega * math.sqrt(1 - zeta ** 2)
+    x = 0.01 * (1 - np.exp(-sigma * t) * (np.cos(omega_d * t) + sigma / omega_d * np.sin(omega_d * t)))
+    result = metrics.step_metrics(x, 10000.0)
+    assert result.overshoot == pytest.approx(math.exp(-math.pi * zeta / math.sqrt(1 - zeta ** 2)), rel=1e-3)
+    # Brute force on the same signal: the last sample outside the 2 % band.
+    outside = np.nonzero(np.abs(x - 0.01) > 0.02 * 0.01)[0]
+    assert result.settling_time == pytest.approx((outside[-1] + 1) / 10000.0, abs=1e-9)
+    assert 0.6 < result.settling_time < 4.0 / sigma
+
+
+def test_emulated_linear_step_is_the_analytic_response() -> None:
+    values = resolve_graph({'numerical': {'excitation.type': 'step', 'excitation.amplitude': 15.0},
+                            'rig_sim': {'specimen.model': 'linear', 'specimen.stiffness': 2130.0}}, LOOP_NODES)
+    x = emulated_displacement(values, 2000)
+    stiffness, sigma = 3130.0, 5.0
+    omega_d = math.sqrt(stiffness - sigma ** 2)
+    t = np.arange(2000) / 1000.0
+    analytic = 15.0 / stiffness * (1 - np.exp(-sigma * t) * (np.cos(omega_d * t) + sigma / omega_d * np.sin(omega_d * t)))
+    assert np.max(np.abs(x - analytic)) < 1e-9
+
+
+def test_delay_margin_is_the_extra_delay_the_loop_tolerates() -> None:
+    """Adding exactly the delay margin as lag brings the margin to zero (|L| does not change with delay)."""
+    kwargs = dict(mass=1.0, damping=10.0, stiffness=1000.0)
+    servo = servo_transfer(mass=2.0, kp=255.0, ki=11000.0, kv=572.0)
+    margin = delay_margin(servo, 2130.0, lag=0.0005, **kwargs)
+    assert margin > 0
+    assert delay_margin(servo, 2130.0, lag=0.0005 + margin, **kwargs) == pytest.approx(0.0, abs=2e-5)
+    assert math.isinf(delay_margin(fixed_transfer([1.0], [1.0]), 100.0, **kwargs))  # |L| < 1 everywhere
+    assert delay_margin(fixed_transfer([1.0], [1.0]), 20000.0, lag=0.003, **kwargs) < 0  # paper section 4
