@@ -12,6 +12,9 @@
   <exec_depend>rtht_common</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-numpy</test_depend>
+  <test_depend>python3-scipy</test_depend>
+  <test_depend>rtht_rig_sim</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -12,6 +12,7 @@ from rtht_bringup import metrics
 from rtht_bringup.bag import TestBag, read_test_bag, summarise_bag
 from rtht_bringup.emulated import emulated_displacement
 from rtht_bringup.identify import band_response
+from rtht_bringup.plotting import bode, pyplot, save
 
 
 def _values_for(bag_path: Path, params: list[Path] | None) -> dict[str, dict[str, Any]]:
@@ -149,11 +150,7 @@ def format_summary(result: dict[str, Any]) -> str:
 
 def plot(result: dict[str, Any], signals: dict[str, np.ndarray], directory: Path) -> list[Path]:
     """PNG figures of one test: displacements against time (and the sweep's frequency response)."""
-    import matplotlib
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     directory.mkdir(parents=True, exist_ok=True)
     paths = []
     figure, axis = plt.subplots(figsize=(10, 4))
@@ -164,24 +161,16 @@ def plot(result: dict[str, Any], signals: dict[str, np.ndarray], directory: Path
     axis.set_ylabel('displacement (mm)')
     axis.set_title(f"{result['excitation']} - {result['outcome']}")
     axis.legend(fontsize=8)
-    axis.grid(True, alpha=0.3)
-    figure.tight_layout()
     paths.append(directory / 'displacement.png')
-    figure.savefig(paths[-1], dpi=110)
-    plt.close(figure)
+    save(figure, [axis], paths[-1])
     if 'frequency' in signals:
         figure, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
         for label, values in (('emulated', signals['H_emulated']), ('hybrid x_P/f', signals['H_hybrid'])):
-            top.semilogx(signals['frequency'], 20 * np.log10(np.abs(values)), label=label)
-            bottom.semilogx(signals['frequency'], np.degrees(np.unwrap(np.angle(values))), label=label)
+            bode(top, bottom, signals['frequency'], values, label=label)
         top.set_ylabel('x_P / f (dB re 1 m/N)')
         bottom.set_ylabel('phase (deg)')
         bottom.set_xlabel('frequency (Hz)')
         top.legend()
-        for each in (top, bottom):
-            each.grid(True, which='both', alpha=0.3)
-        figure.tight_layout()
         paths.append(directory / 'frequency_response.png')
-        figure.savefig(paths[-1], dpi=110)
-        plt.close(figure)
+        save(figure, [top, bottom], paths[-1])
     return paths

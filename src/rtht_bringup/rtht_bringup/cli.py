@@ -113,26 +113,18 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
 
 def _plot_identification(result: object, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    from rtht_bringup.plotting import bode, pyplot, save
 
     f = result.frequencies  # type: ignore[attr-defined]
-    figure, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    figure, (top, bottom) = pyplot().subplots(2, 1, figsize=(8, 6), sharex=True)
     for label, values in (('measured', result.measured), ('fitted model', result.fitted)):  # type: ignore[attr-defined]
-        top.semilogx(f, 20 * np.log10(np.abs(values)), label=label)
-        bottom.semilogx(f, np.degrees(np.unwrap(np.angle(values))), label=label)
+        bode(top, bottom, f, values, label=label)
     top.set_ylabel('amplitude ratio (dB)')
     bottom.set_ylabel('phase (deg)')
     bottom.set_xlabel('frequency (Hz)')
     top.set_title(result.model.describe().split('   ')[0])  # type: ignore[attr-defined]
     top.legend()
-    for axis in (top, bottom):
-        axis.grid(True, which='both', alpha=0.3)
-    figure.tight_layout()
-    figure.savefig(path, dpi=120)
-    plt.close(figure)
+    save(figure, [top, bottom], path, dpi=120)
 
 
 def cmd_analyze(args: argparse.Namespace) -> int:

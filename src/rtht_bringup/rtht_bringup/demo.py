@@ -21,12 +21,9 @@ def _label(gain: float) -> str:
 
 def plot_runs(runs: list[tuple[float, RunResult]], path: Path) -> None:
     """x_P and delta_e against time, one line per gain."""
-    import matplotlib
+    from rtht_bringup.plotting import pyplot, save
 
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
-    figure, (top, bottom) = plt.subplots(2, 1, figsize=(10, 7), sharex=True)
+    figure, (top, bottom) = pyplot().subplots(2, 1, figsize=(10, 7), sharex=True)
     for gain, result in runs:
         bag = read_test_bag(result.bag)
         feedback, energy = bag.traces['physical_feedback'], bag.traces['energy']
@@ -41,11 +38,7 @@ def plot_runs(runs: list[tuple[float, RunResult]], path: Path) -> None:
     bottom.set_ylabel('delta_e = e_P - e_N (J)')
     bottom.set_xlabel('time (s)')
     bottom.legend(loc='upper left', fontsize=8)
-    for axis in (top, bottom):
-        axis.grid(True, alpha=0.3)
-    figure.tight_layout()
-    figure.savefig(path, dpi=120)
-    plt.close(figure)
+    save(figure, [top, bottom], path, dpi=120)
 
 
 def run_demo(*, params: Path, out: Path, gains: list[float], sets: list[str], clean: bool = True) -> int:

@@ -2,8 +2,8 @@
 
 Paper section 3.2: with ``T(s) = 1`` the numerical mass carries the specimen
 directly, ``m x'' + c x' + k x + f_P(x) = f(t)``. It is integrated from rest with
-``scipy.integrate.solve_ivp`` (DOP853, rtol 1e-10, steps of at most a quarter
-sample so that steps and pulses are resolved) and sampled at the loop instants,
+``scipy.integrate.solve_ivp`` (DOP853, rtol 1e-10; for an impulse, steps of at
+most a quarter sample so that the end of the pulse is resolved) and sampled at the loop instants,
 from the run's own parameters, so any bag can be compared with its ideal. In
 displacement mode the ideal is the demand itself.
 """
@@ -36,6 +36,9 @@ def emulated_displacement(values: Mapping[str, Mapping[str, Any]], steps: int) -
         x, v = state
         return [v, (excitation.value(t) - damping * v - stiffness * x - specimen.force(x)) / mass]
 
+    # Adaptive steps suit the smooth drives; the pulse's end is a discontinuity the
+    # step control must not jump over, hence the cap for impulses.
+    max_step = 0.25 / rate if excitation.kind == 'impulse' else np.inf
     solution = solve_ivp(rhs, (0.0, float(times[-1]) if steps > 1 else 0.0), [0.0, 0.0], method='DOP853',
-                         t_eval=times, rtol=1e-10, atol=1e-13, max_step=0.25 / rate)
+                         t_eval=times, rtol=1e-10, atol=1e-13, max_step=max_step)
     return np.asarray(solution.y[0])

@@ -103,12 +103,9 @@ def margins_table(config: dict[str, dict[str, Any]], *, low: float, high: float,
 
 def plot_margins(table: MarginsTable, path: Any, *, others: list[MarginsTable] | None = None) -> None:
     """Delay margin (ms) against stiffness (N/mm), like the paper's Fig. 10."""
-    import matplotlib
+    from rtht_bringup.plotting import pyplot, save
 
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
-    figure, axis = plt.subplots(figsize=(8, 4.5))
+    figure, axis = pyplot().subplots(figsize=(8, 4.5))
     for each in [table, *(others or [])]:
         finite = np.where(np.isinf(each.margin), np.nan, each.margin)
         label = f'{each.model} (+{1e3 * each.lag:g} ms hold)'
@@ -121,7 +118,4 @@ def plot_margins(table: MarginsTable, path: Any, *, others: list[MarginsTable] |
     axis.set_ylabel('delay margin (ms)')
     axis.set_title('Linearised hybrid loop (paper Fig. 10)')
     axis.legend(fontsize=8)
-    axis.grid(True, alpha=0.3)
-    figure.tight_layout()
-    figure.savefig(path, dpi=120)
-    plt.close(figure)
+    save(figure, [axis], path, dpi=120)

@@ -22,6 +22,7 @@ import numpy as np
 from rtht_bringup.analyze import analyse
 from rtht_bringup.bag import read_test_bag
 from rtht_bringup.launcher import run_test
+from rtht_bringup.plotting import bode, pyplot, save
 
 DELAY_RIG = {'actuator.model': 'delay', 'actuator.delay': 0.003}
 SERVO_FRICTION = 10.0
@@ -136,11 +137,7 @@ def _by_name(runs: list[Experiment]) -> dict[str, Experiment]:
 
 def _plot_time(runs: list[Experiment], path: Path, title: str, *, emulated: bool = True,
                window: tuple[float, float] | None = None) -> None:
-    import matplotlib
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     figure, axis = plt.subplots(figsize=(10, 4))
     if emulated and runs:
         signals = runs[0].signals
@@ -154,18 +151,11 @@ def _plot_time(runs: list[Experiment], path: Path, title: str, *, emulated: bool
     axis.set_ylabel('x_P (mm)')
     axis.set_title(title)
     axis.legend(fontsize=7)
-    axis.grid(True, alpha=0.3)
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    save(figure, [axis], path)
 
 
 def _plot_frf(runs: list[Experiment], path: Path, title: str) -> None:
-    import matplotlib
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     figure, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     drawn_emulated = False
     for run in runs:
@@ -173,31 +163,21 @@ def _plot_frf(runs: list[Experiment], path: Path, title: str) -> None:
         if 'frequency' not in signals:
             continue
         if not drawn_emulated:
-            top.semilogx(signals['frequency'], 20 * np.log10(np.abs(signals['H_emulated'])), 'k--', label='emulated')
-            bottom.semilogx(signals['frequency'], np.degrees(np.unwrap(np.angle(signals['H_emulated']))), 'k--')
+            bode(top, bottom, signals['frequency'], signals['H_emulated'], 'k--', label='emulated')
             drawn_emulated = True
         if run.result['outcome'] != 'finished':
             continue
-        top.semilogx(signals['frequency'], 20 * np.log10(np.abs(signals['H_hybrid'])), label=run.name.split('_', 1)[1])
-        bottom.semilogx(signals['frequency'], np.degrees(np.unwrap(np.angle(signals['H_hybrid']))))
+        bode(top, bottom, signals['frequency'], signals['H_hybrid'], label=run.name.split('_', 1)[1])
     top.set_ylabel('x_P / f (dB re 1 m/N)')
     bottom.set_ylabel('phase (deg)')
     bottom.set_xlabel('frequency (Hz)')
     top.set_title(title)
     top.legend(fontsize=7)
-    for axis in (top, bottom):
-        axis.grid(True, which='both', alpha=0.3)
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    save(figure, [top, bottom], path)
 
 
 def _plot_energy(runs: list[Experiment], path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     figure, axis = plt.subplots(figsize=(9, 4))
     for run in runs:
         axis.plot(run.energy['t'], run.energy['delta_e'], label=run.name.split('_', 1)[1])
@@ -206,10 +186,7 @@ def _plot_energy(runs: list[Experiment], path: Path) -> None:
     axis.set_ylabel('net actuator energy delta_e (J)')
     axis.set_title('Net energy added by the actuator (paper Fig. 12)')
     axis.legend(fontsize=8)
-    axis.grid(True, alpha=0.3)
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    save(figure, [axis], path)
 
 
 def _reduction(uncompensated: float, compensated: float) -> float:

@@ -72,7 +72,8 @@ def test_emulated_linear_step_is_the_analytic_response() -> None:
     stiffness, sigma = 3130.0, 5.0
     omega_d = math.sqrt(stiffness - sigma ** 2)
     t = np.arange(2000) / 1000.0
-    analytic = 15.0 / stiffness * (1 - np.exp(-sigma * t) * (np.cos(omega_d * t) + sigma / omega_d * np.sin(omega_d * t)))
+    envelope = np.exp(-sigma * t) * (np.cos(omega_d * t) + sigma / omega_d * np.sin(omega_d * t))
+    analytic = 15.0 / stiffness * (1 - envelope)
     assert np.max(np.abs(x - analytic)) < 1e-9
 
 
