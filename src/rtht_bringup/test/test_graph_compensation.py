@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rtht_bringup.analysis import phase_lag_deg
 from rtht_bringup.bag import read_test_bag
 from rtht_bringup.graph import LOOP_NODES, read_params_file, resolve_graph
 from rtht_bringup.launcher import run_test
+from rtht_bringup.metrics import sine_response
 
 pytestmark = pytest.mark.graph
 
@@ -25,7 +25,7 @@ def _lag(bag_path: Path, frequency: float, skip: int) -> float:
     bag = read_test_bag(bag_path)
     demand = bag.traces['displacement_demand']['x'][skip:]
     response = bag.traces['physical_feedback']['x'][skip:]
-    return phase_lag_deg(demand, response, frequency, 1000.0)
+    return sine_response(demand, response, frequency, 1000.0)[1]
 
 
 def test_lag_compensation_reduces_the_phase_lag_at_20_hz(tmp_path: Path) -> None:
@@ -71,7 +71,7 @@ def test_compensator_switch_through_the_parameter_service_is_bumpless(tmp_path: 
     increments = np.abs(np.diff(command))
     assert increments[switched - 5:switched + 20].max() < 1.2 * increments[:switched - 5].max()
     # After the hand-over the command leads the demand by the extrapolated 10 ms.
-    lead = phase_lag_deg(demand[switched + 500:], command[switched + 500:], 2.0, 1000.0)
+    lead = sine_response(demand[switched + 500:], command[switched + 500:], 2.0, 1000.0)[1]
     assert lead == pytest.approx(-360 * 2.0 * 0.01, abs=1.0)
 
 

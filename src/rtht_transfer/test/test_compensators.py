@@ -112,11 +112,7 @@ def test_inverse_model_removes_most_of_the_tf2_phase_lag_at_20_hz() -> None:
     leading = _drive(compensated, {'actuator.model': 'tf2'}, sine, 5000, rate=10000.0)
 
     def phase_lag(demand: np.ndarray, response: np.ndarray) -> float:
-        t = np.arange(demand.size)[2500:] / 10000.0
-        basis = np.column_stack([np.sin(2 * np.pi * 20 * t), np.cos(2 * np.pi * 20 * t)])
-        a = np.linalg.lstsq(basis, demand[2500:], rcond=None)[0]
-        b = np.linalg.lstsq(basis, response[2500:], rcond=None)[0]
-        return math.degrees(math.atan2(a[1], a[0]) - math.atan2(b[1], b[0]))
+        return _phase_lag(demand[2500:], response[2500:], 20.0, 10000.0)
 
     assert phase_lag(*lagging[:2]) > 30.0
     assert abs(phase_lag(*leading[:2])) < 0.2 * phase_lag(*lagging[:2])
