@@ -11,7 +11,6 @@ import numpy as np
 from rtht_bringup import metrics
 from rtht_bringup.bag import TestBag, read_test_bag, summarise_bag
 from rtht_bringup.emulated import emulated_displacement
-from rtht_bringup.identify import band_response
 from rtht_bringup.plotting import bode, pyplot, save
 
 
@@ -71,9 +70,11 @@ def analyse(bag_path: Path, params: list[Path] | None = None) -> tuple[dict[str,
             'steady_state_error_m': hybrid.final - ideal.final,
         }
     if kind == 'sweep' and steps > 100:
-        band = (max(float(numerical['excitation.f_start']), 0.1), float(numerical['excitation.f_end']))
-        frequencies, hybrid_h = band_response(force, x_p, rate, band)
-        _, ideal_h = band_response(force, emulated, rate, band)
+        sweep_law = dict(f_start=float(numerical['excitation.f_start']), f_end=float(numerical['excitation.f_end']),
+                         duration=float(numerical['excitation.sweep_duration']))
+        band = (max(sweep_law['f_start'], 0.1), sweep_law['f_end'])
+        frequencies, hybrid_h = metrics.sweep_response(force, x_p, rate, band=band, **sweep_law)
+        _, ideal_h = metrics.sweep_response(force, emulated, rate, band=band, **sweep_law)
         signals.update({'frequency': frequencies, 'H_hybrid': hybrid_h, 'H_emulated': ideal_h})
         peak = int(np.argmax(np.abs(hybrid_h)))
         peak_e = int(np.argmax(np.abs(ideal_h)))

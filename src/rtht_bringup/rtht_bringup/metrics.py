@@ -19,6 +19,13 @@ frequency, its second and third harmonics and an offset is removed from ``x_P``
 over the analysis window; what is left is the spurious response, and its
 amplitude is that of the sinusoid of equal RMS, ``sqrt(2) rms(residual)``.
 
+Sweep frequency response (x_P / f): for a linear sweep each frequency band is
+visited during a known time window, so the response in a band is estimated only
+from that window, by least squares of the output on the input and its quadrature
+(Hilbert transform): ``y ~ alpha u + beta H[u]`` gives ``H = alpha - j beta``. A
+whole-record FFT ratio would credit the band with harmonics the cubic spring
+generated while the sweep was elsewhere (at 3x the resonance, for instance).
+
 Step response: 2 % settling time (the last time ``|x - x_final| > 0.02 |x_final -
 x_0|``, with ``x_final`` the mean of the last 10 % of the record), overshoot
 ``(max - x_final)/(x_final - x_0)`` and steady-state error ``x_final - x_final,emulated``.
@@ -142,3 +149,24 @@ def step_metrics(response: np.ndarray, rate: float, band: float = 0.02) -> StepM
     settling = (int(outside[-1]) + 1) / rate if outside.size else 0.0
     overshoot = float(max(0.0, (np.max(response * np.sign(span)) - final * np.sign(span)) / abs(span)))
     return StepMetrics(settling_time=settling, overshoot=overshoot, final=final)
+
+
+def sweep_response(excitation: np.ndarray, response: np.ndarray, rate: float, *, f_start: float, f_end: float,
+                   duration: float, band: tuple[float, float], bands: int = 40) -> tuple[np.ndarray, np.ndarray]:
+    """Frequency response of a linear-sweep test, band by band from the sweep's own time windows."""
+    from scipy.signal import hilbert
+
+    quadrature = np.imag(hilbert(excitation))
+    edges = np.geomspace(band[0], band[1], bands + 1)
+    centres, values = [], []
+    for low, high in zip(edges[:-1], edges[1:], strict=True):
+        start = int(max(0.0, (low - f_start) / (f_end - f_start) * duration) * rate)
+        stop = int(min(duration, (high - f_start) / (f_end - f_start) * duration) * rate)
+        stop = min(stop, excitation.size, response.size)
+        if stop - start < 4:
+            continue
+        basis = np.column_stack([excitation[start:stop], quadrature[start:stop]])
+        (alpha, beta), *_ = np.linalg.lstsq(basis, response[start:stop], rcond=None)
+        centres.append(math.sqrt(low * high))
+        values.append(complex(alpha, -beta))
+    return np.array(centres), np.array(values)

@@ -86,3 +86,21 @@ def test_delay_margin_is_the_extra_delay_the_loop_tolerates() -> None:
     assert delay_margin(servo, 2130.0, lag=0.0005 + margin, **kwargs) == pytest.approx(0.0, abs=2e-5)
     assert math.isinf(delay_margin(fixed_transfer([1.0], [1.0]), 100.0, **kwargs))  # |L| < 1 everywhere
     assert delay_margin(fixed_transfer([1.0], [1.0]), 20000.0, lag=0.003, **kwargs) < 0  # paper section 4
+
+
+def test_sweep_response_of_a_known_linear_system() -> None:
+    """x'' + 2 zeta w x' + w^2 x = w^2 f: the estimate follows the analytic response in every band."""
+    from scipy import signal
+
+    from rtht_bringup.metrics import sweep_response
+
+    rate, duration = 1000.0, 40.0
+    t = np.arange(int(duration * rate)) / rate
+    f = np.sin(2 * np.pi * (0.5 * t + (30.0 - 0.5) * t * t / (2 * duration)))
+    omega, zeta = 2 * np.pi * 8.0, 0.2
+    system = signal.lti([omega ** 2], [1.0, 2 * zeta * omega, omega ** 2])
+    _, x, _ = signal.lsim(system, f, t)
+    frequencies, response = sweep_response(f, x, rate, f_start=0.5, f_end=30.0, duration=duration, band=(1.0, 25.0))
+    _, analytic = signal.freqresp(system, 2 * np.pi * frequencies)
+    assert np.max(np.abs(20 * np.log10(np.abs(response / analytic)))) < 0.5
+    assert np.max(np.abs(np.degrees(np.angle(response / analytic)))) < 3.0
