@@ -95,7 +95,7 @@ def test_b_changes_through_the_parameter_service_while_the_test_runs(tmp_path: P
     from rtht_common.testing import ParameterChanger
 
     tuner = ParameterChanger(node='passivity', name='b', value=25.0, at_step=1000)
-    config = {'numerical': {'excitation.type': 'sine', 'excitation.amplitude': 10.0, 'duration': 3.0,
+    config = {'numerical': {'excitation.type': 'sine', 'excitation.amplitude': 10.0, 'duration': 6.0,
                             'status_interval': 100,
                             'start.required_nodes': ['transfer', 'rig_sim', 'passivity', 'recorder', 'tuner']},
               'rig_sim': {'actuator.model': 'delay', 'specimen.model': 'linear'}, 'passivity': {'b': 1.0}}

@@ -58,7 +58,7 @@ def test_compensator_switch_through_the_parameter_service_is_bumpless(tmp_path: 
     from rtht_common.testing import ParameterChanger
 
     tuner = ParameterChanger(node='transfer', name='compensator', value='polynomial', at_step=500)
-    numerical = {**_displacement_sine(2.0, 0.005, 3.0), 'status_interval': 100,
+    numerical = {**_displacement_sine(2.0, 0.005, 6.0), 'status_interval': 100,
                  'start.required_nodes': ['transfer', 'rig_sim', 'passivity', 'recorder', 'tuner']}
     config = {'numerical': numerical, 'rig_sim': {'actuator.model': 'delay'}, 'transfer': {'polynomial.delay': 0.01}}
     result = run_test(config, tmp_path / 'run', progress=None)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import pytest
 import rclpy
@@ -17,36 +18,49 @@ from rtht_common.testing import isolated_context, spin_until
 from rtht_msgs import msg
 
 
+def _exchange(executor: SingleThreadedExecutor, recorder: RecorderNode, energy: Any, status: Any,
+              sent: list[msg.Energy]) -> None:
+    """Publish 100 energy samples and the end of the test; wait for the bag to close.
+
+    Only ``energy`` is published, so the recorder finds the other loop topics
+    incomplete and closes after ``complete_timeout``, as it does for a broken graph.
+    """
+    assert spin_until(executor, lambda: energy.get_subscription_count() > 0)
+    for step in range(100):
+        sample = msg.Energy(step=step, e_physical=0.1 * step, e_numerical=0.05 * step, delta_e=0.05 * step,
+                            damper_rate=1.25 * step, damper_force=-0.5, gain=25.0)
+        sample.header.stamp.sec = 1000
+        sample.header.stamp.nanosec = step * 1_000_000
+        energy.publish(sample)
+        sent.append(sample)
+    final = msg.TestStatus(step=100, total_steps=100, state=msg.TestStatus.STATE_FINISHED, node='numerical')
+    final.header.stamp.sec = 1000
+    final.header.stamp.nanosec = 100_000_000
+    assert spin_until(executor, lambda: recorder.counts['energy'] == 100)
+    status.publish(final)
+    assert spin_until(executor, lambda: recorder.closed)
+    assert recorder.missing()['physical_feedback'] == 100
+
+
 @pytest.mark.parametrize('storage', ['sqlite3', 'mcap'])
 def test_recorded_messages_read_back_equal(tmp_path: Path, storage: str) -> None:
     with isolated_context() as context:
         recorder = RecorderNode(context=context, parameter_overrides=[
             Parameter('output', value=str(tmp_path / 'bag')), Parameter('storage', value=storage),
-            Parameter('drain_timeout', value=0.2)])
+            Parameter('drain_timeout', value=0.2), Parameter('complete_timeout', value=1.0)])
         peer = rclpy.create_node('peer', context=context)
         energy = peer.create_publisher(msg.Energy, 'energy', loop_qos())
         status = peer.create_publisher(msg.TestStatus, 'test_status', status_qos())
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(recorder)
         executor.add_node(peer)
-        assert spin_until(executor, lambda: energy.get_subscription_count() > 0)
-        sent = []
-        for step in range(100):
-            sample = msg.Energy(step=step, e_physical=0.1 * step, e_numerical=0.05 * step, delta_e=0.05 * step,
-                                damper_rate=1.25 * step, damper_force=-0.5, gain=25.0)
-            sample.header.stamp.sec = 1000
-            sample.header.stamp.nanosec = step * 1_000_000
-            energy.publish(sample)
-            sent.append(sample)
-        final = msg.TestStatus(step=100, total_steps=100, state=msg.TestStatus.STATE_FINISHED, node='numerical')
-        final.header.stamp.sec = 1000
-        final.header.stamp.nanosec = 100_000_000
-        assert spin_until(executor, lambda: recorder.counts['energy'] == 100)
-        status.publish(final)
-        assert spin_until(executor, lambda: recorder.closed)
-        executor.shutdown()
-        recorder.destroy_node()
-        peer.destroy_node()
+        sent: list[msg.Energy] = []
+        try:
+            _exchange(executor, recorder, energy, status, sent)
+        finally:
+            executor.shutdown()
+            recorder.destroy_node()
+            peer.destroy_node()
 
     store = typestore()
     with Reader(tmp_path / 'bag') as reader:

@@ -44,7 +44,8 @@ class FakeLoop:
         self.damping.publish(PassivityDamping(header=demand.header, step=step, damper_rate=0.0))
 
     def final(self) -> TestStatus | None:
-        return next((s for s in self.statuses if s.state != TestStatus.STATE_RUNNING), None)
+        # Only this test's statuses: 20 steps (a late-joining reader also sees transient-local history).
+        return next((s for s in self.statuses if s.state != TestStatus.STATE_RUNNING and s.total_steps == 20), None)
 
 
 @pytest.fixture
