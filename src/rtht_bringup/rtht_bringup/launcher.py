@@ -120,7 +120,7 @@ def run_test(config: GraphConfig, out: Path, *, namespace: str = '', progress: I
     when a node fails to start or dies before the end, naming it and quoting its log.
     """
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
     from rtht_common.ros import status_qos
     from rtht_msgs.msg import TestStatus
@@ -202,6 +202,15 @@ def run_test(config: GraphConfig, out: Path, *, namespace: str = '', progress: I
                               f'{_tail(logs["recorder"])}')
         executor.remove_node(node)
         node.destroy_node()
+    except (KeyboardInterrupt, ExternalShutdownException) as interrupt:
+        _stop(processes)  # SIGINT: the recorder closes the bag on its way out
+        summary = summarise_bag(read_test_bag(bag)) if (bag / 'metadata.yaml').exists() else None
+        if summary is not None:
+            summary.update({'outcome': 'interrupted', 'reason': 'interrupted by the user',
+                            'wall_time_s': round(time.monotonic() - started, 3), 'bag': str(bag)})
+            (out / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
+        raise LaunchError(f'interrupted; the bag recorded so far is {bag}' if summary is not None
+                          else 'interrupted before the bag was written') from interrupt
     finally:
         _stop(processes)
         rclpy.try_shutdown(context=context)

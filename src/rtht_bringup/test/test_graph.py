@@ -128,3 +128,28 @@ def test_rtht_command_line_exit_codes_and_summary(tmp_path: Path) -> None:
     assert 'outcome: aborted (rig_sim: displacement limit' in aborted.stdout
     summary = yaml.safe_load((tmp_path / 'run' / 'summary.json').read_text())
     assert summary['outcome'] == 'aborted' and summary['max_delta_e'] > 0.0
+
+
+def test_an_interrupted_run_leaves_a_readable_bag(tmp_path: Path) -> None:
+    """Ctrl-C on rtht run: the nodes stop, the recorder closes the bag, the command says where it is."""
+    import re
+    import signal
+    import time
+
+    process = subprocess.Popen(
+        ['rtht', 'run', '--set', 'numerical.duration=60.0', '--set', 'numerical.excitation.type=sine',
+         '--set', 'numerical.excitation.amplitude=5.0', '--set', 'numerical.status_interval=100',
+         '--out', str(tmp_path / 'run')], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        start_new_session=True)
+    deadline = time.monotonic() + 60.0
+    progress = ''
+    while not re.search(r'step [1-9]', progress) and time.monotonic() < deadline:  # the test is running
+        progress += process.stderr.readline() if process.stderr else ''
+    os.killpg(process.pid, signal.SIGINT)  # like Ctrl-C in a terminal: the whole process group
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 1
+    assert 'interrupted; the bag recorded so far is' in stderr
+    bag = read_test_bag(tmp_path / 'run' / 'bag')
+    assert 0 < bag.counts['energy'] < 60000
+    summary = yaml.safe_load((tmp_path / 'run' / 'summary.json').read_text())
+    assert summary['outcome'] == 'interrupted' and summary['steps'] == bag.counts['energy']
