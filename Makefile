@@ -31,7 +31,11 @@ CORES := src/rtht_common/rtht_common/second_order.py src/rtht_common/rtht_common
 	src/rtht_common/rtht_common/params.py src/rtht_numerical/rtht_numerical/substructure.py \
 	src/rtht_numerical/rtht_numerical/excitation.py src/rtht_rig_sim/rtht_rig_sim/actuator.py \
 	src/rtht_rig_sim/rtht_rig_sim/rig.py src/rtht_rig_sim/rtht_rig_sim/specimen.py \
-	src/rtht_passivity/rtht_passivity/observer.py src/rtht_transfer/rtht_transfer/compensator.py
+	src/rtht_passivity/rtht_passivity/observer.py src/rtht_transfer/rtht_transfer/compensator.py \
+	src/rtht_transfer/rtht_transfer/adaptive.py src/rtht_transfer/rtht_transfer/friction.py \
+	src/rtht_transfer/rtht_transfer/inverse_model.py src/rtht_transfer/rtht_transfer/polynomial.py \
+	src/rtht_bringup/rtht_bringup/metrics.py src/rtht_bringup/rtht_bringup/identify.py \
+	src/rtht_bringup/rtht_bringup/linear.py src/rtht_bringup/rtht_bringup/emulated.py
 
 lint: $(DEPS)
 	$(VENV)/bin/pip install --quiet -r requirements-dev.txt
