@@ -18,7 +18,7 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
-from rtht_bringup.reference import COLUMNS
+from rtht_bringup.reference import COLUMNS, peak_figures
 
 MSG_NAMES = ('DisplacementDemand', 'ActuatorCommand', 'PhysicalFeedback', 'NumericalState',
              'PassivityDamping', 'Energy', 'TestStatus')
@@ -98,8 +98,6 @@ def read_test_bag(path: Path) -> TestBag:
 def summarise_bag(bag: TestBag) -> dict[str, Any]:
     """Outcome, reason, completed steps, peak |x_P| and max delta_e of a test bag."""
     final = bag.final_status()
-    x_p = bag.traces['physical_feedback']['x']
-    delta_e = bag.traces['energy']['delta_e']
     if final is None:
         outcome, reason = 'incomplete', 'the bag has no final test_status (recording cut short)'
     else:
@@ -107,7 +105,7 @@ def summarise_bag(bag: TestBag) -> dict[str, Any]:
         reason = final['reason'] if outcome == 'aborted' else ''
         if outcome == 'aborted' and final['node']:
             reason = f'{final["node"]}: {reason}'
-    steps = int(delta_e.size)
+    steps = int(bag.traces['energy']['delta_e'].size)
     complete = all(bag.counts.get(topic, 0) >= steps for topic in COLUMNS)
     return {
         'bag_complete': complete,
@@ -115,7 +113,6 @@ def summarise_bag(bag: TestBag) -> dict[str, Any]:
         'reason': reason,
         'steps': steps,
         'total_steps': int(final['total_steps']) if final and final['total_steps'] else None,
-        'peak_abs_x_physical': float(np.max(np.abs(x_p))) if x_p.size else 0.0,
-        'max_delta_e': float(np.max(delta_e)) if delta_e.size else 0.0,
+        **peak_figures(bag.traces),
         'counts': dict(bag.counts),
     }

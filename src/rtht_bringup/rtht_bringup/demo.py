@@ -70,30 +70,16 @@ def run_demo(*, params: Path, out: Path, gains: list[float], sets: list[str], cl
 
 
 def _print_linear_boundary(params: Path, sets: list[str]) -> None:
-    """Where the linearised loop of this configuration loses stability (paper: 2.4 N/mm, 8 mm)."""
+    """Where the linearised loop of this configuration loses stability (``rtht margins``; paper: 2.4 N/mm, 8 mm)."""
     from rtht_bringup.cli import load_config
-    from rtht_bringup.graph import LOOP_NODES, resolve_graph
-    from rtht_bringup.linear import critical_stiffness, cubic_displacement_at, fixed_transfer, servo_transfer
+    from rtht_bringup.margins import margins_table
 
-    values = resolve_graph(load_config(params, sets), LOOP_NODES)
-    rig, numerical = values['rig_sim'], values['numerical']
-    model = rig['actuator.model']
-    if model == 'servo':
-        actuator = servo_transfer(mass=rig['actuator.mass'], kp=rig['actuator.kp'], ki=rig['actuator.ki'],
-                                  kv=rig['actuator.kv'])
-    elif model == 'tf2':
-        actuator = fixed_transfer([rig['actuator.tf2.numerator']], [1.0, rig['actuator.tf2.a1'],
-                                                                    rig['actuator.tf2.a0']])
-    else:
+    table = margins_table(load_config(params, sets), low=100.0, high=20000.0, points=200)
+    if table.critical is None:
         return
-    lag = 0.5 / float(numerical['rate'])
-    critical = critical_stiffness(actuator, mass=numerical['mass'], damping=numerical['damping'],
-                                  stiffness=numerical['stiffness'], lag=lag)
-    if critical is None:
-        return
-    line = (f'\nlinearised loop ({model} actuator, {1e3 * lag:g} ms hold lag, b = 0) turns unstable above '
-            f'k_P = {critical / 1000:.2f} N/mm')
-    if rig['specimen.model'] == 'cubic':
-        x = cubic_displacement_at(critical, k1=rig['specimen.stiffness'], k3=rig['specimen.cubic_stiffness'])
-        line += f', i.e. |x_P| > {1e3 * x:.1f} mm on the cubic specimen (paper: 2.4 N/mm, 8 mm)'
+    line = (f'\nlinearised loop ({table.model} actuator, {1e3 * table.lag:g} ms hold lag, b = 0) turns unstable '
+            f'above k_P = {table.critical / 1000:.2f} N/mm')
+    if table.critical_displacement is not None and table.critical > table.k1:
+        line += (f', i.e. |x_P| > {1e3 * table.critical_displacement:.1f} mm on the cubic specimen '
+                 '(paper: 2.4 N/mm, 8 mm)')
     print(line)

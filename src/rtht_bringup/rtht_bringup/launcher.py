@@ -111,6 +111,14 @@ def _stop(processes: dict[str, subprocess.Popen[bytes]], grace: float = 10.0) ->
             process.wait()
 
 
+def _write_summary(out: Path, bag: Path, wall: float, **overrides: Any) -> dict[str, Any]:
+    """Summarise ``bag`` into ``out/summary.json`` (``overrides`` replace computed fields)."""
+    summary = summarise_bag(read_test_bag(bag))
+    summary.update(overrides, wall_time_s=round(wall, 3), bag=str(bag))
+    (out / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
+    return summary
+
+
 def run_test(config: GraphConfig, out: Path, *, namespace: str = '', progress: IO[str] | None = sys.stderr,
              label: str = 'test', storage: str = 'sqlite3', timeout: float | None = None,
              on_running: Callable[[], None] | None = None) -> RunResult:
@@ -204,21 +212,15 @@ def run_test(config: GraphConfig, out: Path, *, namespace: str = '', progress: I
         node.destroy_node()
     except (KeyboardInterrupt, ExternalShutdownException) as interrupt:
         _stop(processes)  # SIGINT: the recorder closes the bag on its way out
-        summary = summarise_bag(read_test_bag(bag)) if (bag / 'metadata.yaml').exists() else None
-        if summary is not None:
-            summary.update({'outcome': 'interrupted', 'reason': 'interrupted by the user',
-                            'wall_time_s': round(time.monotonic() - started, 3), 'bag': str(bag)})
-            (out / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
-        raise LaunchError(f'interrupted; the bag recorded so far is {bag}' if summary is not None
-                          else 'interrupted before the bag was written') from interrupt
+        if not (bag / 'metadata.yaml').exists():
+            raise LaunchError('interrupted before the bag was written') from interrupt
+        _write_summary(out, bag, time.monotonic() - started, outcome='interrupted', reason='interrupted by the user')
+        raise LaunchError(f'interrupted; the bag recorded so far is {bag}') from interrupt
     finally:
         _stop(processes)
         rclpy.try_shutdown(context=context)
     wall = time.monotonic() - started
-    summary = summarise_bag(read_test_bag(bag))
+    summary = _write_summary(out, bag, wall)
     if not summary['bag_complete']:
         raise LaunchError(f'the bag {bag} is incomplete ({summary["counts"]}); see {logs["recorder"]}')
-    summary['wall_time_s'] = round(wall, 3)
-    summary['bag'] = str(bag)
-    (out / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
     return RunResult(summary=summary, out=out, bag=bag, wall_time=wall, logs=logs)

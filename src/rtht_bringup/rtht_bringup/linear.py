@@ -1,12 +1,11 @@
 """Linearised stability of the hybrid loop against the physical stiffness (paper section 5.1).
 
 Without passivity control the loop closes ``x_N -> T(s) -> k_P -> N(s)``, so its
-characteristic polynomial is ``(m s^2 + c s + k) den_T(s) + k_P num_T(s)``. The
-sampled loop adds a lag: the numerical substructure holds the load-cell force over
-a period (zero-order hold, about half a sample), modelled here by a first-order
-Pade delay. :func:`critical_stiffness` bisects for the stiffness at which a root
-crosses into the right half plane -- the stiffness where the paper's delay margin
-(Fig. 10) becomes negative.
+open loop is ``L(s) = k_P T(s) / (m s^2 + c s + k)``. The sampled loop adds a lag:
+the numerical substructure holds the load-cell force over a period (zero-order
+hold, about half a sample), an exact delay ``exp(-s lag)`` in the frequency domain.
+:func:`delay_margin` is the paper's Fig. 10 quantity; :func:`critical_stiffness`
+bisects for the stiffness where it turns negative.
 """
 
 from __future__ import annotations
@@ -35,22 +34,19 @@ def fixed_transfer(numerator: list[float], denominator: list[float]) -> Transfer
 
 def critical_stiffness(actuator: Transfer, *, mass: float, damping: float, stiffness: float,
                        lag: float, low: float = 1.0, high: float = 1e6) -> float | None:
-    """Smallest physical stiffness (N/m) that makes the linearised loop unstable, or None."""
-    numerical = np.array([mass, damping, stiffness])
-    pade = (np.array([-lag / 2.0, 1.0]), np.array([lag / 2.0, 1.0]))
+    """Smallest physical stiffness (N/m) in ``[low, high]`` whose delay margin is negative, or None.
 
+    Bisection (geometric) on the sign of :func:`delay_margin`, so the lag is an exact
+    delay; ``low`` is taken as stable.
+    """
     def unstable(k_p: float) -> bool:
-        num, den = actuator(k_p)
-        num_total = np.polymul(num, pade[0])
-        den_total = np.polymul(den, pade[1])
-        characteristic = np.polyadd(np.polymul(numerical, den_total), k_p * num_total)
-        return bool(np.max(np.roots(characteristic).real) > 0.0)
+        return delay_margin(actuator, k_p, mass=mass, damping=damping, stiffness=stiffness, lag=lag) < 0.0
 
     if not unstable(high):
         return None
     if unstable(low):
         return low
-    for _ in range(80):
+    for _ in range(60):
         middle = math.sqrt(low * high)
         if unstable(middle):
             high = middle
@@ -79,6 +75,9 @@ def delay_margin(actuator: Transfer, k_p: float, *, mass: float, damping: float,
     s = 1j * omega
     loop = k_p * np.polyval(num, s) / np.polyval(den, s) * np.exp(-s * lag) / (mass * s * s + damping * s + stiffness)
     magnitude = np.abs(loop)
+    # Unwrapped from the static end (L(0) > 0, phase 0): a lag beyond a full turn must not
+    # wrap back into a positive margin.
+    phase = np.unwrap(np.angle(loop))
     crossings = np.nonzero(np.diff(np.sign(magnitude - 1.0)) != 0)[0]
     if crossings.size == 0:
         return math.inf
@@ -87,10 +86,7 @@ def delay_margin(actuator: Transfer, k_p: float, *, mass: float, damping: float,
         # Interpolate the crossover in log frequency.
         m0, m1 = math.log(magnitude[index]), math.log(magnitude[index + 1])
         fraction = -m0 / (m1 - m0) if m1 != m0 else 0.0
-        w = math.exp(math.log(omega[index]) + fraction * (math.log(omega[index + 1]) - math.log(omega[index])))
-        value = k_p * np.polyval(num, 1j * w) / np.polyval(den, 1j * w) * np.exp(-1j * w * lag) / (
-            mass * (1j * w) ** 2 + damping * 1j * w + stiffness)
-        phase_margin = math.pi + float(np.angle(value))
-        phase_margin = (phase_margin + math.pi) % (2 * math.pi) - math.pi
-        margins.append(phase_margin / w)
+        log_w = math.log(omega[index]) + fraction * (math.log(omega[index + 1]) - math.log(omega[index]))
+        crossing_phase = phase[index] + fraction * (phase[index + 1] - phase[index])
+        margins.append((math.pi + crossing_phase) / math.exp(log_w))
     return min(margins)

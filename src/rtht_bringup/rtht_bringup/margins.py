@@ -15,7 +15,14 @@ from typing import Any
 import numpy as np
 
 from rtht_bringup.graph import LOOP_NODES, resolve_graph
-from rtht_bringup.linear import Transfer, cubic_displacement_at, delay_margin, fixed_transfer, servo_transfer
+from rtht_bringup.linear import (
+    Transfer,
+    critical_stiffness,
+    cubic_displacement_at,
+    delay_margin,
+    fixed_transfer,
+    servo_transfer,
+)
 
 
 @dataclass
@@ -82,17 +89,10 @@ def margins_table(config: dict[str, dict[str, Any]], *, low: float, high: float,
     negative = np.nonzero(margin < 0)[0]
     critical = None
     if negative.size:
-        # Refine the first sign change by bisection on the (exact, frequency-domain) margin.
+        # Refine the first sign change of the grid.
         first = int(negative[0])
-        lower = float(stiffness[first - 1]) if first > 0 else 1.0
-        upper = float(stiffness[first])
-        for _ in range(50):
-            middle = 0.5 * (lower + upper)
-            if delay_margin(transfer, middle, lag=hold, **kwargs) < 0:
-                upper = middle
-            else:
-                lower = middle
-        critical = upper
+        critical = critical_stiffness(transfer, lag=hold, low=float(stiffness[first - 1]) if first > 0 else 1.0,
+                                      high=float(stiffness[first]), **kwargs)
     displacement = None
     if critical is not None and rig['specimen.model'] == 'cubic':
         displacement = cubic_displacement_at(critical, k1=float(rig['specimen.stiffness']),

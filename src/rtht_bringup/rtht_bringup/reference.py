@@ -67,7 +67,7 @@ def run_reference(config: GraphConfig, *, gains: Mapping[int, float] | None = No
     total = numerical_config.total_steps(values['numerical'])
     rows: dict[str, list[tuple[float, ...]]] = {topic: [] for topic in COLUMNS}
     outcome, reason = 'finished', ''
-    feedback_prev: tuple[float, float] | None = None
+    x_feedback: float | None = None  # encoder position of the previous step
     step = 0
     for step in range(total):
         if gains and step in gains:
@@ -78,8 +78,7 @@ def run_reference(config: GraphConfig, *, gains: Mapping[int, float] | None = No
                                         sample.interface_force, sample.damper_force))
         try:
             command = transfer.step(step=step, x_demand=sample.x, v_demand=sample.v,
-                                    x_feedback=None if feedback_prev is None else feedback_prev[0],
-                                    f_feedback=None if feedback_prev is None else feedback_prev[1])
+                                    x_feedback=x_feedback)
         except NonFiniteError as error:
             outcome, reason = 'aborted', f'transfer: {error}'
             break
@@ -100,7 +99,7 @@ def run_reference(config: GraphConfig, *, gains: Mapping[int, float] | None = No
         except NonFiniteError as error:
             outcome, reason = 'aborted', f'numerical: {error}'
             break
-        feedback_prev = (reading.x, reading.f)
+        x_feedback = reading.x
     else:
         step = total
     traces = {}
@@ -111,14 +110,14 @@ def run_reference(config: GraphConfig, *, gains: Mapping[int, float] | None = No
                         rate=float(values['numerical']['rate']), traces=traces)
 
 
+def peak_figures(traces: dict[str, dict[str, np.ndarray]]) -> dict[str, float]:
+    """Peak |x_P| (m) and max delta_e (J) of a run's traces (reference or bag)."""
+    x_p = traces['physical_feedback']['x']
+    delta_e = traces['energy']['delta_e']
+    return {'peak_abs_x_physical': float(np.max(np.abs(x_p))) if x_p.size else 0.0,
+            'max_delta_e': float(np.max(delta_e)) if delta_e.size else 0.0}
+
+
 def summarise(run: ReferenceRun) -> dict[str, Any]:
     """The summary figures ``rtht run`` reports, from a reference run."""
-    x_p = run.traces['physical_feedback']['x']
-    delta_e = run.traces['energy']['delta_e']
-    return {
-        'outcome': run.outcome,
-        'reason': run.reason,
-        'steps': run.steps,
-        'peak_abs_x_physical': float(np.max(np.abs(x_p))) if x_p.size else 0.0,
-        'max_delta_e': float(np.max(delta_e)) if delta_e.size else 0.0,
-    }
+    return {'outcome': run.outcome, 'reason': run.reason, 'steps': run.steps, **peak_figures(run.traces)}

@@ -148,6 +148,17 @@ def from_time_msg(stamp: Any) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
+def test_status(*, node: str, state: int, step: int, stamp_nanoseconds: int | None, total_steps: int = 0,
+                reason: str = '') -> Any:
+    """A ``rtht_msgs/TestStatus`` message (stamp in ns; None leaves it zero)."""
+    from rtht_msgs.msg import TestStatus
+
+    status = TestStatus(step=step, total_steps=total_steps, state=state, node=node, reason=reason)
+    if stamp_nanoseconds is not None:
+        status.header.stamp = to_time_msg(stamp_nanoseconds)
+    return status
+
+
 def make_executor() -> Any:
     """Executor of our nodes.
 
@@ -307,14 +318,10 @@ class LockstepNode(Node):
             return
         self.stopped = True
         self.get_logger().error(f'aborting the test: {reason}')
-        status = self._test_status_type()
-        if self._epoch_ns is not None:
-            status.header.stamp = to_time_msg(stamp_ns(self._epoch_ns, max(self.last_step, 0), self.rate))
-        status.step = max(self.last_step + 1, 0)
-        status.state = self._test_status_type.STATE_ABORTED
-        status.node = self.get_name()
-        status.reason = reason
-        self._status_publisher.publish(status)
+        stamp = None if self._epoch_ns is None else stamp_ns(self._epoch_ns, max(self.last_step, 0), self.rate)
+        self._status_publisher.publish(test_status(
+            node=self.get_name(), state=self._test_status_type.STATE_ABORTED, step=max(self.last_step + 1, 0),
+            stamp_nanoseconds=stamp, reason=reason))
 
     def _on_status(self, msg: Any) -> None:
         if msg.state in (self._test_status_type.STATE_FINISHED, self._test_status_type.STATE_ABORTED):

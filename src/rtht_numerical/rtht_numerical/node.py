@@ -18,7 +18,7 @@ from rclpy.node import Node
 
 from rtht_common.errors import NonFiniteError
 from rtht_common.lockstep import LockstepError, LockstepJoin
-from rtht_common.ros import declare_parameters, loop_qos, run_node, stamp_ns, status_qos, to_time_msg
+from rtht_common.ros import declare_parameters, loop_qos, run_node, stamp_ns, status_qos, test_status, to_time_msg
 from rtht_common.topics import (
     DISPLACEMENT_DEMAND,
     LOOP_TOPICS,
@@ -156,15 +156,10 @@ class NumericalNode(Node):
 
     # -- status -----------------------------------------------------------------
     def _publish_status(self, state: int, step: int, reason: str = '') -> None:
-        status = TestStatus()
-        status.header.stamp = to_time_msg(stamp_ns(self._epoch_ns, step, self.rate)) if self._epoch_ns \
-            else self.get_clock().now().to_msg()
-        status.step = step
-        status.total_steps = self.total_steps
-        status.state = state
-        status.node = self.get_name()
-        status.reason = reason
-        self._status_publisher.publish(status)
+        stamp = stamp_ns(self._epoch_ns, step, self.rate) if self._epoch_ns else self.get_clock().now().nanoseconds
+        self._status_publisher.publish(test_status(node=self.get_name(), state=state, step=step,
+                                                   stamp_nanoseconds=stamp, total_steps=self.total_steps,
+                                                   reason=reason))
 
     def _abort(self, reason: str) -> None:
         self.state = self.ABORTED

@@ -107,7 +107,7 @@ class TransferSystem:
         self.compensators[name] = compensator
 
     def step(self, *, step: int, x_demand: float, v_demand: float,
-             x_feedback: float | None = None, f_feedback: float | None = None) -> Command:
+             x_feedback: float | None = None) -> Command:
         """Command of ``step`` from its demand and the previous step's feedback."""
         if not (math.isfinite(x_demand) and math.isfinite(v_demand)):
             raise NonFiniteError(

@@ -41,8 +41,7 @@ class TransferNode(LockstepNode):
         demand = inputs['demand']
         feedback = inputs['feedback']
         command = self.core.step(step=step, x_demand=demand.x, v_demand=demand.v,
-                                 x_feedback=None if feedback is None else feedback.x,
-                                 f_feedback=None if feedback is None else feedback.f)
+                                 x_feedback=None if feedback is None else feedback.x)
         msg = ActuatorCommand()
         msg.header.stamp = demand.header.stamp
         msg.step = step
