@@ -148,19 +148,21 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 
 
 def cmd_margins(args: argparse.Namespace) -> int:
+    import json
+
     from rtht_bringup.margins import margins_table, plot_margins
 
     try:
         config = load_config(args.params, args.set or [])
+        table = margins_table(config, low=args.range[0] * 1e3, high=args.range[1] * 1e3, points=args.points,
+                              latency=args.latency)
     except ConfigError as error:
         print(f'rtht margins: {error}', file=sys.stderr)
         return EXIT_CONFIG
-    table = margins_table(config, low=args.range[0] * 1e3, high=args.range[1] * 1e3, points=args.points,
-                          lag=args.lag)
-    print(table.describe())
+    print(json.dumps(table.as_dict(), indent=2) if args.json else table.describe())
     if args.plot is not None:
         plot_margins(table, args.plot)
-        print(f'figure: {args.plot}')
+        print(f'figure: {args.plot}', file=sys.stderr if args.json else sys.stdout)
     return EXIT_FINISHED
 
 
@@ -214,14 +216,16 @@ def build_parser() -> argparse.ArgumentParser:
     analyze.add_argument('--json', action='store_true', help='machine-readable summary')
     analyze.add_argument('--plots', type=Path, metavar='DIR', help='write PNG figures to DIR')
     analyze.set_defaults(func=cmd_analyze)
-    margins = sub.add_parser('margins', help='delay margin of the linearised loop against physical stiffness')
+    margins = sub.add_parser('margins', help='stability boundary of the sampled loop against physical stiffness')
     margins.add_argument('--params', type=Path, action='append', help='params files (actuator model, numerical)')
     margins.add_argument('--set', action='append', metavar='NODE.PARAM=VALUE')
     margins.add_argument('--range', type=float, nargs=2, default=[0.5, 5.0], metavar=('LOW', 'HIGH'),
                          help='physical stiffness range (N/mm)')
-    margins.add_argument('--points', type=int, default=91)
-    margins.add_argument('--lag', type=float, default=None,
-                         help='hold lag of the sampled loop (s); default half a loop period')
+    margins.add_argument('--points', type=int, default=91, help='stiffness points of the delay-margin table')
+    margins.add_argument('--latency', type=float, default=0.0,
+                         help='command latency (s) beyond the lockstep timing: the command reaches the actuator '
+                              'this much later')
+    margins.add_argument('--json', action='store_true', help='machine-readable output (SI units)')
     margins.add_argument('--plot', type=Path, help='PNG of delay margin against stiffness')
     margins.set_defaults(func=cmd_margins)
     return parser

@@ -70,16 +70,9 @@ def run_demo(*, params: Path, out: Path, gains: list[float], sets: list[str], cl
 
 
 def _print_linear_boundary(params: Path, sets: list[str]) -> None:
-    """Where the linearised loop of this configuration loses stability (``rtht margins``; paper: 2.4 N/mm, 8 mm)."""
+    """Where the sampled loop of this configuration loses stability (``rtht margins``; paper: 2.4 N/mm, 8 mm)."""
     from rtht_bringup.cli import load_config
     from rtht_bringup.margins import margins_table
 
-    table = margins_table(load_config(params, sets), low=100.0, high=20000.0, points=200)
-    if table.critical is None:
-        return
-    line = (f'\nlinearised loop ({table.model} actuator, {1e3 * table.lag:g} ms hold lag, b = 0) turns unstable '
-            f'above k_P = {table.critical / 1000:.2f} N/mm')
-    if table.critical_displacement is not None and table.critical > table.k1:
-        line += (f', i.e. |x_P| > {1e3 * table.critical_displacement:.1f} mm on the cubic specimen '
-                 '(paper: 2.4 N/mm, 8 mm)')
-    print(line)
+    table = margins_table(load_config(params, sets), low=100.0, high=20000.0, points=2)
+    print(f'\nstability boundary of the sampled loop (b = 0, rtht margins): {table.boundary_sentence()}')

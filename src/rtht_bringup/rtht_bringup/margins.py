@@ -1,9 +1,11 @@
-"""``rtht margins``: delay margin of the linearised hybrid loop against physical stiffness.
+"""``rtht margins``: stability boundary of the loop the graph runs, against physical stiffness.
 
-Paper section 5.1 and Fig. 10, for the actuator model of a configuration: ``servo``
-(its closed-loop position response, which depends on the specimen stiffness),
-``tf2`` (the identified G(s)), ``delay`` (a pure delay) or ``ideal``. The sampled
-loop adds half a loop period of hold lag by default.
+Paper section 5.1 and Fig. 10, computed from the exact sampled loop of
+:mod:`rtht_bringup.linear` for the configuration's actuator model (``ideal``,
+``delay``, ``tf2``, ``servo``), loop rate, internal rate and numerical substructure:
+the critical stiffness where the spectral radius of the closed loop reaches one, and
+the delay margin of the open loop against stiffness. ``latency`` adds a command
+latency (the command reaches the actuator that much later than in lockstep).
 """
 
 from __future__ import annotations
@@ -16,89 +18,132 @@ import numpy as np
 
 from rtht_bringup.graph import LOOP_NODES, resolve_graph
 from rtht_bringup.linear import (
-    Transfer,
-    critical_stiffness,
+    ActuatorStep,
+    SampledLoop,
     cubic_displacement_at,
-    delay_margin,
-    fixed_transfer,
-    servo_transfer,
+    delay_step,
+    ideal_step,
+    servo_step,
+    tf2_step,
 )
+from rtht_common.errors import ConfigError
+from rtht_rig_sim.rig import substeps_for
+
+#: The paper's boundary (section 5.1): 2.4 N/mm, reached at 8 mm on the cubic specimen.
+PAPER_CRITICAL_STIFFNESS = 2400.0
+PAPER_CRITICAL_DISPLACEMENT = 0.008
+
+
+def actuator_step(rig: dict[str, Any], h: float) -> ActuatorStep:
+    """The linear internal step of the configured actuator model (friction and limits left out)."""
+    model = rig['actuator.model']
+    if model == 'servo':
+        return servo_step(mass=float(rig['actuator.mass']), kp=float(rig['actuator.kp']),
+                          ki=float(rig['actuator.ki']), kv=float(rig['actuator.kv']), h=h)
+    if model == 'tf2':
+        return tf2_step(numerator=float(rig['actuator.tf2.numerator']), a1=float(rig['actuator.tf2.a1']),
+                        a0=float(rig['actuator.tf2.a0']), h=h)
+    if model == 'delay':
+        return delay_step(delay=float(rig['actuator.delay']), h=h)
+    return ideal_step()
+
+
+def sampled_loop(config: dict[str, dict[str, Any]], *, latency: float = 0.0) -> SampledLoop:
+    """The linearised sampled loop of a graph configuration (b = 0).
+
+    Raises :class:`ConfigError` for a configuration the linear model does not describe
+    (a compensator, the displacement mode), rather than give a boundary of another loop.
+    """
+    values = resolve_graph(config, LOOP_NODES)
+    rig, numerical, transfer = values['rig_sim'], values['numerical'], values['transfer']
+    if numerical['mode'] != 'hybrid':
+        raise ConfigError('margins: numerical.mode is displacement: there is no hybrid loop to analyse')
+    if transfer['compensator'] != 'none' or transfer['friction_compensation.enabled']:
+        raise ConfigError('margins: the linearised loop is derived for transfer.compensator=none without '
+                          'friction compensation (the loop of the paper\'s Fig. 10); set those to analyse it')
+    if not (math.isfinite(latency) and latency >= 0.0):
+        raise ConfigError(f'margins: latency must be >= 0 s, got {latency!r}')
+    rate = float(numerical['rate'])
+    substeps = substeps_for(rate, max(float(rig['internal_rate']), rate))
+    h = 1.0 / rate / substeps
+    return SampledLoop(actuator=actuator_step(rig, h), mass=float(numerical['mass']),
+                       damping=float(numerical['damping']), stiffness=float(numerical['stiffness']),
+                       rate=rate, substeps=substeps, latency_steps=round(latency / h))
 
 
 @dataclass
 class MarginsTable:
-    """Delay margin (s) against stiffness (N/m) and the stiffness where it turns negative."""
+    """Delay margin (s) against stiffness (N/m) and the critical stiffness of one configuration."""
 
     model: str
-    lag: float
+    timing: str
+    rate: float
+    latency: float
     stiffness: np.ndarray
     margin: np.ndarray
     critical: float | None
     critical_displacement: float | None
+    specimen: str
     k1: float
 
+    def label(self) -> str:
+        """Actuator model and timing, e.g. ``servo, lockstep 1000 Hz``."""
+        text = f'{self.model}, {self.timing} {self.rate:g} Hz'
+        return text + (f', +{1e3 * self.latency:g} ms latency' if self.latency else '')
+
+    def as_dict(self) -> dict[str, Any]:
+        """The figures for programs (``rtht margins --json``), SI units."""
+        return {
+            'actuator_model': self.model, 'timing': self.timing, 'rate_hz': self.rate, 'latency_s': self.latency,
+            'critical_stiffness_N_per_m': self.critical,
+            'specimen_model': self.specimen,
+            'critical_displacement_m': self.critical_displacement,
+            'paper_critical_stiffness_N_per_m': PAPER_CRITICAL_STIFFNESS,
+            'delay_margin_s': [None if math.isinf(m) else float(m) for m in self.margin],
+            'stiffness_N_per_m': [float(k) for k in self.stiffness],
+        }
+
+    def boundary_sentence(self) -> str:
+        """One line: where the loop loses stability, and the cubic amplitude that reaches it."""
+        if self.critical is None:
+            return f'{self.label()}: stable over the whole stiffness range'
+        line = f'{self.label()}: unstable above k_P = {self.critical / 1e3:.3f} N/mm'
+        if self.critical_displacement is not None:
+            if self.critical > self.k1:
+                line += f', i.e. |x_P| > {1e3 * self.critical_displacement:.1f} mm on the cubic specimen'
+            else:
+                line += f'; below the cubic specimen at rest ({self.k1 / 1e3:g} N/mm): unstable at any amplitude'
+        return line + ' (paper: 2.4 N/mm, 8 mm)'
+
     def describe(self) -> str:
-        lines = [f'actuator model {self.model}, hold lag {1e3 * self.lag:g} ms',
+        """The table ``rtht margins`` prints."""
+        lines = [f'actuator model {self.label()} (exact sampled loop, b = 0)',
                  f'{"k_P (N/mm)":>11} | {"delay margin (ms)":>17}']
         step = max(1, self.stiffness.size // 15)
         for k, margin in list(zip(self.stiffness, self.margin, strict=True))[::step]:
             text = 'no crossover' if math.isinf(margin) else f'{1e3 * margin:17.3f}'
             lines.append(f'{k / 1e3:11.3f} | {text:>17}')
-        if self.critical is None:
-            lines.append('the delay margin stays positive over the range')
-        else:
-            line = f'delay margin negative above k_P = {self.critical / 1e3:.3f} N/mm'
-            if self.critical_displacement is not None and self.critical > self.k1:
-                line += (f'; on the cubic specimen (k_P = 0.0042 x^2 + 2.13 N/mm) that is |x_P| > '
-                         f'{1e3 * self.critical_displacement:.1f} mm')
-            elif self.critical_displacement is not None:
-                line += f'; below the cubic specimen at rest ({self.k1 / 1e3:g} N/mm): unstable at any amplitude'
-            lines.append(line + ' (paper: 2.4 N/mm, 8 mm)')
+        lines.append(self.boundary_sentence())
         return '\n'.join(lines)
 
 
-def actuator_transfer(rig: dict[str, Any]) -> Transfer:
-    """Linear transfer function of the configured actuator model (Pade for a pure delay)."""
-    model = rig['actuator.model']
-    if model == 'servo':
-        return servo_transfer(mass=rig['actuator.mass'], kp=rig['actuator.kp'], ki=rig['actuator.ki'],
-                              kv=rig['actuator.kv'])
-    if model == 'tf2':
-        return fixed_transfer([rig['actuator.tf2.numerator']], [1.0, rig['actuator.tf2.a1'], rig['actuator.tf2.a0']])
-    if model == 'delay':
-        tau = float(rig['actuator.delay'])
-        return fixed_transfer([-tau / 2.0, 1.0], [tau / 2.0, 1.0])
-    return fixed_transfer([1.0], [1.0])
-
-
 def margins_table(config: dict[str, dict[str, Any]], *, low: float, high: float, points: int,
-                  lag: float | None = None) -> MarginsTable:
-    """Delay margins over ``[low, high]`` N/m for the configuration's actuator and numerical substructure."""
+                  latency: float = 0.0, timing: str = 'lockstep') -> MarginsTable:
+    """Delay margins over ``[low, high]`` N/m and the critical stiffness of the configuration's loop."""
     values = resolve_graph(config, LOOP_NODES)
-    rig, numerical = values['rig_sim'], values['numerical']
-    hold = 0.5 / float(numerical['rate']) if lag is None else lag
-    transfer = actuator_transfer(rig)
-    if rig['actuator.model'] == 'delay':
-        # The pure delay is exact in the frequency domain: fold it into the lag.
-        hold += float(rig['actuator.delay'])
-        transfer = fixed_transfer([1.0], [1.0])
+    rig = values['rig_sim']
+    loop = sampled_loop(config, latency=latency)
     stiffness = np.linspace(low, high, points)
-    kwargs = dict(mass=float(numerical['mass']), damping=float(numerical['damping']),
-                  stiffness=float(numerical['stiffness']))
-    margin = np.array([delay_margin(transfer, k, lag=hold, **kwargs) for k in stiffness])
-    negative = np.nonzero(margin < 0)[0]
-    critical = None
-    if negative.size:
-        # Refine the first sign change of the grid.
-        first = int(negative[0])
-        critical = critical_stiffness(transfer, lag=hold, low=float(stiffness[first - 1]) if first > 0 else 1.0,
-                                      high=float(stiffness[first]), **kwargs)
+    margin = np.array([loop.delay_margin(float(k)) for k in stiffness])
+    critical = loop.critical_stiffness()
     displacement = None
     if critical is not None and rig['specimen.model'] == 'cubic':
         displacement = cubic_displacement_at(critical, k1=float(rig['specimen.stiffness']),
                                              k3=float(rig['specimen.cubic_stiffness']))
-    return MarginsTable(model=str(rig['actuator.model']), lag=hold, stiffness=stiffness, margin=margin,
-                        critical=critical, critical_displacement=displacement, k1=float(rig['specimen.stiffness']))
+    return MarginsTable(model=str(rig['actuator.model']), timing=timing, rate=loop.rate, latency=latency,
+                        stiffness=stiffness, margin=margin, critical=critical,
+                        critical_displacement=displacement, specimen=str(rig['specimen.model']),
+                        k1=float(rig['specimen.stiffness']))
 
 
 def plot_margins(table: MarginsTable, path: Any, *, others: list[MarginsTable] | None = None) -> None:
@@ -108,14 +153,14 @@ def plot_margins(table: MarginsTable, path: Any, *, others: list[MarginsTable] |
     figure, axis = pyplot().subplots(figsize=(8, 4.5))
     for each in [table, *(others or [])]:
         finite = np.where(np.isinf(each.margin), np.nan, each.margin)
-        label = f'{each.model} (+{1e3 * each.lag:g} ms hold)'
+        label = each.label()
         if each.critical is not None:
             label += f': 0 at {each.critical / 1e3:.2f} N/mm'
         axis.plot(each.stiffness / 1e3, 1e3 * finite, label=label)
     axis.axhline(0.0, color='k', lw=0.8)
-    axis.axvline(2.4, color='grey', ls='--', lw=0.8, label='paper: 2.4 N/mm')
+    axis.axvline(PAPER_CRITICAL_STIFFNESS / 1e3, color='grey', ls='--', lw=0.8, label='paper: 2.4 N/mm')
     axis.set_xlabel('physical substructure stiffness k_P (N/mm)')
     axis.set_ylabel('delay margin (ms)')
-    axis.set_title('Linearised hybrid loop (paper Fig. 10)')
+    axis.set_title('Sampled hybrid loop, b = 0 (paper Fig. 10)')
     axis.legend(fontsize=8)
     save(figure, [axis], path, dpi=120)

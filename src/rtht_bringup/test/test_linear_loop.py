@@ -1,0 +1,163 @@
+"""The stability boundary of the sampled loop, checked against runs of the loop it describes.
+
+The linear model (``rtht_bringup.linear``) is written from the cores' conventions; here
+it is held to independent truths: time-domain runs of the reference loop (the same
+cores the nodes run) bisected on the growth of an impulse response, the continuous
+root locus of the paper's G(s), and the definition of the delay margin.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from rtht_bringup.margins import margins_table, sampled_loop
+from rtht_bringup.reference import run_reference
+from rtht_common.errors import ConfigError
+
+MODELS = ('ideal', 'delay', 'tf2', 'servo')
+
+
+def _config(model: str, stiffness: float | None = None, **rig: object) -> dict[str, dict[str, object]]:
+    config: dict[str, dict[str, object]] = {
+        'numerical': {'excitation.type': 'impulse', 'excitation.amplitude': 10.0, 'excitation.pulse_width': 0.01,
+                      'duration': 6.0},
+        'rig_sim': {'actuator.model': model, 'specimen.model': 'linear', **rig},
+        'passivity': {'b': 0.0},
+    }
+    if stiffness is not None:
+        config['rig_sim']['specimen.stiffness'] = stiffness
+    return config
+
+
+def impulse_grows(model: str, stiffness: float, **rig: object) -> bool:
+    """Whether the impulse response of the reference loop grows (b = 0, linear specimen).
+
+    Compares the largest |x_P| over the last quarter of the run with that over the third
+    quarter, once the fast modes have died out; a run the interlock aborts grew.
+    """
+    run = run_reference(_config(model, stiffness, **rig))
+    if run.outcome != 'finished':
+        return True
+    x = run.traces['physical_feedback']['x']
+    n = x.size
+    return float(np.max(np.abs(x[3 * n // 4:]))) > float(np.max(np.abs(x[n // 2:3 * n // 4])))
+
+
+def time_domain_boundary(model: str, *, low: float = 500.0, high: float = 60000.0, tolerance: float = 0.005,
+                         **rig: object) -> float:
+    """Stiffness (N/m) where the reference loop's impulse response turns from decaying to growing."""
+    assert not impulse_grows(model, low, **rig) and impulse_grows(model, high, **rig)
+    while high / low - 1.0 > tolerance:
+        middle = math.sqrt(low * high)
+        if impulse_grows(model, middle, **rig):
+            high = middle
+        else:
+            low = middle
+    return math.sqrt(low * high)
+
+
+@pytest.mark.parametrize(('model', 'high'), [('ideal', 60000.0), ('delay', 10000.0), ('tf2', 10000.0),
+                                             ('servo', 10000.0)])
+def test_boundary_agrees_with_time_domain_runs_of_the_reference_loop(model: str, high: float) -> None:
+    """Property of every actuator model: spectral radius 1 where the simulated loop starts to grow (2 %).
+
+    The upper end of the bracket stays where the servo's 625 N drive limit does not yet
+    turn the growth into a bounded limit cycle.
+    """
+    predicted = sampled_loop(_config(model)).critical_stiffness()
+    assert predicted is not None
+    measured = time_domain_boundary(model, high=high)
+    assert predicted == pytest.approx(measured, rel=0.02)
+
+
+def test_boundary_at_a_10khz_loop_rate_agrees_with_the_reference_loop() -> None:
+    """The model follows the loop rate and internal rate (10 kHz loop: one internal step per period)."""
+    rig = {'internal_rate': 10000.0}
+    config = _config('servo', **rig)
+    config['numerical']['rate'] = 10000.0
+    config['numerical']['duration'] = 3.0
+    for node in ('transfer', 'rig_sim', 'passivity'):
+        config.setdefault(node, {})['rate'] = 10000.0
+    predicted = sampled_loop(config).critical_stiffness()
+    assert predicted is not None
+
+    def grows(stiffness: float) -> bool:
+        each = {node: dict(values) for node, values in config.items()}
+        each['rig_sim']['specimen.stiffness'] = stiffness
+        run = run_reference(each)
+        x = run.traces['physical_feedback']['x']
+        n = x.size
+        return run.outcome != 'finished' or np.max(np.abs(x[3 * n // 4:])) > np.max(np.abs(x[n // 2:3 * n // 4]))
+
+    assert not grows(0.98 * predicted) and grows(1.02 * predicted)
+
+
+def test_paper_g_of_s_in_lockstep_has_the_continuous_root_locus_boundary() -> None:
+    """Lockstep has no net hold lag: the tf2 boundary equals that of the continuous loop (2.19 N/mm).
+
+    Independent truth: the roots of (m s^2 + c s + k)(s^2 + a1 s + a0) + k_P b0 = 0 cross
+    into the right half plane at the stiffness found by bisection here.
+    """
+    def continuous_unstable(k_p: float) -> bool:
+        poly = np.polymul([1.0, 10.0, 1000.0], [1.0, 223.8, 61660.0])
+        poly[-1] += k_p * 72590.0
+        return bool(np.max(np.roots(poly).real) > 0.0)
+
+    low, high = 1000.0, 5000.0
+    for _ in range(50):
+        middle = 0.5 * (low + high)
+        low, high = (low, middle) if continuous_unstable(middle) else (middle, high)
+    sampled = sampled_loop(_config('tf2')).critical_stiffness()
+    assert sampled == pytest.approx(low, rel=0.005)
+    assert sampled == pytest.approx(2190.0, rel=0.02)
+
+
+@pytest.mark.parametrize('model', MODELS)
+def test_delay_margin_changes_sign_at_the_critical_stiffness(model: str) -> None:
+    """The frequency-domain margin and the eigenvalues describe one boundary."""
+    loop = sampled_loop(_config(model))
+    critical = loop.critical_stiffness()
+    assert critical is not None
+    assert loop.delay_margin(0.99 * critical) > 0.0 > loop.delay_margin(1.01 * critical)
+
+
+@pytest.mark.parametrize('model', ('servo', 'tf2'))
+def test_adding_the_delay_margin_as_latency_brings_the_loop_to_its_boundary(model: str) -> None:
+    """Definition of the delay margin: that much extra command delay makes the loop marginal.
+
+    The latency is applied in whole internal steps (50 us at 20 kHz), so the margin is
+    checked to that resolution.
+    """
+    stiffness = 1500.0
+    loop = sampled_loop(_config(model))
+    margin = loop.delay_margin(stiffness)
+    step = 1.0 / 20000.0
+    before = sampled_loop(_config(model), latency=margin - step)
+    after = sampled_loop(_config(model), latency=margin + step)
+    assert before.spectral_radius(stiffness) < 1.0 < after.spectral_radius(stiffness)
+
+
+def test_latency_lowers_the_boundary_as_a_pure_delay_actuator_does() -> None:
+    """An ideal actuator behind 3 ms of command latency is the 3 ms delay actuator (same sampled loop)."""
+    ideal_late = sampled_loop(_config('ideal'), latency=0.003).critical_stiffness()
+    delay = sampled_loop(_config('delay', **{'actuator.delay': 0.003})).critical_stiffness()
+    assert ideal_late is not None and delay is not None
+    assert ideal_late == pytest.approx(delay, rel=1e-6)
+
+
+def test_margins_table_gives_the_cubic_amplitude_of_the_boundary() -> None:
+    """On the cubic specimen the tangent stiffness 3 k3 x^2 + k1 reaches the boundary at the printed amplitude."""
+    table = margins_table({'rig_sim': {'actuator.model': 'servo'}}, low=500.0, high=5000.0, points=5)
+    assert table.critical is not None and table.critical_displacement is not None
+    x = table.critical_displacement
+    assert 3.0 * 1.4e6 * x * x + 2130.0 == pytest.approx(table.critical, rel=1e-9)
+
+
+def test_a_compensated_loop_is_refused_rather_than_analysed_wrongly() -> None:
+    with pytest.raises(ConfigError, match='compensator=none'):
+        sampled_loop({'transfer': {'compensator': 'inverse_model'}})
+    with pytest.raises(ConfigError, match='displacement'):
+        sampled_loop({'numerical': {'mode': 'displacement'}})
