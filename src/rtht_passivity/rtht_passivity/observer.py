@@ -10,13 +10,16 @@ Damper rate (N s/m), with the user gain ``b`` (N s/(J m))::
 
     c_D = b delta_e   if delta_e > 0,   else 0
 
-Discretisation (documented choice). ``x_P'`` is differentiated from the encoder
-position by the backward difference ``(x_P[j] - x_P[j-1]) / dt``, optionally through
-a first-order low-pass of cut-off ``velocity_cutoff`` Hz (exact ZOH pole
-``exp(-2 pi f_c dt)``; 0 = no filter, the default, since the default encoder is not
-quantised). The backward difference is the mean velocity over the last period, so
-``e_P`` uses the mean load-cell force over it: ``e_P += (f_P[j] + f_P[j-1]) / 2
-x_P' dt`` -- exactly the work ``int f dx`` on a linear spring along the sampled path.
+Discretisation (documented choice). ``e_P`` is the work ``int f_P dx_P`` summed over
+the encoder increments: ``e_P += (f_P[j] + f_P[j-1]) / 2 (x_P[j] - x_P[j-1])``, the
+mean load-cell force over the period times the displacement over it -- exactly the
+work on a linear spring along the sampled path, whatever the rate. The velocity
+``x_P'`` is only *reported* (``EnergySample.velocity_physical``): the backward
+difference ``(x_P[j] - x_P[j-1]) / dt``, optionally smoothed by a first-order low-pass
+of cut-off ``velocity_cutoff`` Hz (exact ZOH pole ``exp(-2 pi f_c dt)``; 0 = no
+filter). The filter never enters the work integral: a filtered velocity lags the
+motion, and its product with the force would book a spurious energy (measured: a
+50 Hz cut-off on an ideal actuator reported about as much as a real 3 ms delay).
 ``e_N`` integrates the power ``(f_P + f_D) x_N'``, sampled at the same instants, by
 the trapezoidal rule over each period ``(t_{j-1}, t_j]``. The damper rate changes at
 the samples (``c_D[j-1]`` acts over that period), so both ends of the trapezoid use
@@ -80,9 +83,9 @@ class EnergyObserver:
             self._started = True
             velocity = 0.0
         else:
-            raw = (x_physical - self._x_prev) / self.dt
-            velocity = self._pole * self._v_filtered + (1.0 - self._pole) * raw
-            self.e_physical += 0.5 * (f_physical + self._f_prev) * velocity * self.dt
+            increment = x_physical - self._x_prev
+            velocity = self._pole * self._v_filtered + (1.0 - self._pole) * increment / self.dt
+            self.e_physical += 0.5 * (f_physical + self._f_prev) * increment
             v_prev = self._v_numerical_prev
             p_start = (self._f_prev + self._damper_rate_in_force * v_prev) * v_prev
             self.e_numerical += 0.5 * (p_start + p_numerical) * self.dt

@@ -43,16 +43,43 @@ def test_a_lagging_actuator_shows_positive_delta_e() -> None:
 
 
 def test_the_damper_work_is_charged_to_the_numerical_side() -> None:
-    controller = PassivityController(rate=1000.0, gain=10.0)
+    """With 1 J injected and the numerical mass at 0.1 m/s, the damper c_D = b delta_e drains it.
+
+    Independent truth: d(delta_e)/dt = -c_D v^2 = -b v^2 delta_e, so delta_e(t) = exp(-b v^2 t);
+    a damper work off by any factor misses it.
+    """
+    gain, speed, rate = 10.0, 0.1, 1000.0
+    controller = PassivityController(rate=rate, gain=gain)
     controller.observer.e_physical = 1.0  # pretend the actuator injected 1 J
-    sample, rate = controller.update(x_physical=0.0, f_physical=0.0, v_numerical=0.0, f_damper=0.0)
-    assert rate == pytest.approx(10.0)
-    # The numerical substructure moves at 0.1 m/s against c_D = 10: the damper dissipates 0.1 W.
-    for _ in range(100):
-        sample, rate = controller.update(x_physical=0.0, f_physical=0.0, v_numerical=0.1,
-                                         f_damper=controller.observer._damper_rate_in_force * 0.1)
-    assert sample.delta_e < 1.0
-    assert rate == pytest.approx(10.0 * sample.delta_e)
+    sample, damper = controller.update(x_physical=0.0, f_physical=0.0, v_numerical=speed, f_damper=0.0)
+    assert damper == pytest.approx(gain * 1.0)
+    steps = 1000
+    for _ in range(steps):
+        sample, damper = controller.update(x_physical=0.0, f_physical=0.0, v_numerical=speed,
+                                           f_damper=damper * speed)
+    assert sample.delta_e == pytest.approx(math.exp(-gain * speed ** 2 * steps / rate), rel=1e-4)
+    assert damper == pytest.approx(gain * sample.delta_e)
+
+
+def test_a_velocity_filter_does_not_book_energy_on_an_ideal_actuator() -> None:
+    """Ideal actuator (x_P = x_N), 5 Hz, 5 mm on 2.13 N/mm, 2 s, 50 Hz velocity cut-off: |delta_e| < 1 % of e_P.
+
+    The work integral uses the encoder increments, so a lagging filtered velocity cannot
+    enter it (it did: about 0.14 J, what a real 3 ms delay gives).
+    """
+    rate, k, amplitude = 1000.0, 2130.0, 0.005
+    omega = 2 * math.pi * 5.0
+    observer = EnergyObserver(rate=rate, velocity_cutoff=50.0)
+    peak_e_p, worst = 0.0, 0.0
+    for j in range(2000):
+        t = j / rate
+        x = amplitude * math.sin(omega * t)
+        sample = observer.update(x_physical=x, f_physical=k * x, v_numerical=amplitude * omega * math.cos(omega * t),
+                                 f_damper=0.0)
+        peak_e_p = max(peak_e_p, sample.e_physical)
+        worst = max(worst, abs(sample.delta_e))
+    assert peak_e_p == pytest.approx(0.5 * k * amplitude ** 2, rel=1e-3)
+    assert worst < 0.01 * peak_e_p
 
 
 def test_gain_changes_take_effect_at_the_next_update_and_disable_keeps_observing() -> None:
