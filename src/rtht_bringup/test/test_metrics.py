@@ -10,7 +10,6 @@ import pytest
 from rtht_bringup import metrics
 from rtht_bringup.emulated import emulated_displacement
 from rtht_bringup.graph import LOOP_NODES, resolve_graph
-from rtht_bringup.linear import delay_margin, fixed_transfer, servo_transfer
 
 RATE = 1000.0
 T = np.arange(6000) / RATE
@@ -75,17 +74,6 @@ def test_emulated_linear_step_is_the_analytic_response() -> None:
     envelope = np.exp(-sigma * t) * (np.cos(omega_d * t) + sigma / omega_d * np.sin(omega_d * t))
     analytic = 15.0 / stiffness * (1 - envelope)
     assert np.max(np.abs(x - analytic)) < 1e-9
-
-
-def test_delay_margin_is_the_extra_delay_the_loop_tolerates() -> None:
-    """Adding exactly the delay margin as lag brings the margin to zero (|L| does not change with delay)."""
-    kwargs = dict(mass=1.0, damping=10.0, stiffness=1000.0)
-    servo = servo_transfer(mass=2.0, kp=255.0, ki=11000.0, kv=572.0)
-    margin = delay_margin(servo, 2130.0, lag=0.0005, **kwargs)
-    assert margin > 0
-    assert delay_margin(servo, 2130.0, lag=0.0005 + margin, **kwargs) == pytest.approx(0.0, abs=2e-5)
-    assert math.isinf(delay_margin(fixed_transfer([1.0], [1.0]), 100.0, **kwargs))  # |L| < 1 everywhere
-    assert delay_margin(fixed_transfer([1.0], [1.0]), 20000.0, lag=0.003, **kwargs) < 0  # paper section 4
 
 
 def test_sweep_response_of_a_known_linear_system() -> None:

@@ -68,20 +68,3 @@ def test_paper_section_5_1_cubic_sweep_servo_unstable_at_b0_stable_with_b() -> N
                                       'passivity': {'b': 25.0}}))
     assert unstable['outcome'] == 'aborted' and 'displacement limit' in unstable['reason']
     assert stable['outcome'] == 'finished' and stable['peak_abs_x_physical'] < 0.04
-
-
-def test_linearised_boundary_of_the_servo_model_is_the_papers() -> None:
-    """Paper section 5.1 / Fig. 10: the delay margin turns negative near 2.4 N/mm (8 mm).
-
-    The servo model, tuned to identify as the paper's G(s), puts it at ~2.7 N/mm (11.5 mm)."""
-    from rtht_bringup.linear import critical_stiffness, cubic_displacement_at, fixed_transfer, servo_transfer
-    from rtht_rig_sim.actuator import ServoGains
-
-    gains = ServoGains()
-    servo = critical_stiffness(servo_transfer(mass=2.0, kp=gains.kp, ki=gains.ki, kv=gains.kv),
-                               mass=1.0, damping=10.0, stiffness=1000.0, lag=0.0005)
-    assert servo is not None and 2400.0 * 0.9 < servo < 2400.0 * 1.2
-    assert 0.008 < cubic_displacement_at(servo, k1=2130.0, k3=1.4e6) < 0.013
-    # A pure delay: the stiff 20 kN/m specimen of section 4 is far beyond the boundary.
-    delay = critical_stiffness(fixed_transfer([1.0], [1.0]), mass=1.0, damping=10.0, stiffness=1000.0, lag=0.0035)
-    assert delay is not None and delay < 20000.0

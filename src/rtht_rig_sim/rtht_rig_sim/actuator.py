@@ -135,14 +135,20 @@ class ServoActuator:
         F_drive = clamp(Kv (v_dem - v) + F_ff, +-F_peak)
         v_dem = clamp(Kp e + Ki int(e), +-v_max),  e = command - x
 
-    Friction is Coulomb with a genuine stick phase: while the armature is at rest it
-    stays at rest as long as ``|F_drive - f_P| <= f_C`` (the static friction takes
-    whatever value in ``[-f_C, f_C]`` balances it, paper section 2.2); when the
-    velocity would change sign within a step the armature stops, and the stick
-    test decides on the next step. Without the stick phase a Coulomb model chatters
-    and cannot produce the friction limit cycles of paper Fig. 16a. The integral
-    term is frozen while the drive force saturates (anti-windup). Integration is
-    semi-implicit Euler at the internal step (>= 10 kHz).
+    Friction is Coulomb with a genuine stick phase (Karnopp's zero-velocity band): an
+    armature slower than ``f_C h / M`` -- the speed friction alone removes in one
+    internal step -- stays at rest as long as ``|F_drive - f_P| <= f_C`` (the static
+    friction takes whatever value in ``[-f_C, f_C]`` balances it, paper section 2.2);
+    when the velocity would change sign within a step the armature stops, and the
+    stick test decides on the next step. The band replaces a test for an exact zero
+    velocity, which a float reaches only by luck. Without the stick phase a Coulomb
+    model chatters and cannot produce the friction limit cycles of paper Fig. 16a.
+
+    Limits: the drive force is clamped to ``F_peak`` and the armature speed to
+    ``v_max`` (Table 1: 625 N, 4.7 m/s), the velocity demand too. The integral term
+    is frozen while the drive force saturates or the velocity demand is clamped
+    (anti-windup: neither can act on the error, so integrating it only winds up an
+    overshoot). Integration is semi-implicit Euler at the internal step (>= 10 kHz).
 
     The velocity loop uses the model's velocity; a real drive estimates it from
     the encoder (this is a simplification of the simulation).
@@ -169,28 +175,36 @@ class ServoActuator:
         gains = self.gains
         error = command - self.x
         v_demand = gains.kp * error + gains.ki * self._integral
-        v_demand = max(-self.speed_limit, min(self.speed_limit, v_demand))
+        clamped = abs(v_demand) > self.speed_limit
+        if clamped:
+            v_demand = math.copysign(self.speed_limit, v_demand)
         drive = gains.kv * (v_demand - self.v) + force_feedforward
         saturated = abs(drive) > self.force_limit
         if saturated:
             drive = math.copysign(self.force_limit, drive)
-        else:
+        if not (saturated or clamped):
             self._integral += error * h
         self.drive_force = drive
         net = drive - specimen.force(self.x)
         coulomb = self.coulomb
         v = self.v
-        if v == 0.0 and coulomb > 0.0:
+        resting = coulomb > 0.0 and abs(v) <= coulomb * h / self.mass
+        if resting:
             if abs(net) <= coulomb:
                 self.stuck = True
+                self.v = 0.0
                 return self.x  # static friction balances the net force
             acceleration = (net - math.copysign(coulomb, net)) / self.mass
+        elif coulomb > 0.0:
+            acceleration = (net - math.copysign(coulomb, v)) / self.mass
         else:
-            acceleration = (net - math.copysign(coulomb, v)) / self.mass if v != 0.0 else net / self.mass
+            acceleration = net / self.mass
         self.stuck = False
         v_new = v + acceleration * h
-        if coulomb > 0.0 and v != 0.0 and (v_new > 0.0) != (v > 0.0):
+        if coulomb > 0.0 and not resting and (v_new > 0.0) != (v > 0.0):
             v_new = 0.0  # velocity reversal: stop; the stick test runs next step
+        if abs(v_new) > self.speed_limit:
+            v_new = math.copysign(self.speed_limit, v_new)
         self.v = v_new
         self.x += v_new * h
         return self.x

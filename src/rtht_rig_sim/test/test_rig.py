@@ -47,12 +47,31 @@ def test_fractional_delay_interpolates() -> None:
     assert outputs == pytest.approx([0.0, 0.5, 1.0, 1.0])
 
 
-def test_tf2_static_gain_and_resonance() -> None:
-    actuator = SecondOrderActuator(numerator=72590.0, a1=223.8, a0=61660.0, h=5e-5)
+def test_tf2_static_gain_and_frequency_response_are_the_papers_g_of_s() -> None:
+    """G(s) = 72590/(s^2 + 223.8 s + 61660): static gain 1.177 and, at 30 Hz (near its resonant
+    peak), the analytic |G(j w)| and phase, from a steady sine through the stepped model."""
+    h, b0, a1, a0 = 5e-5, 72590.0, 223.8, 61660.0
+    actuator = SecondOrderActuator(numerator=b0, a1=a1, a0=a0, h=h)
     x = 0.0
     for _ in range(40000):
-        x = actuator.step(0.001, 0.0, 5e-5, Specimen())
-    assert x == pytest.approx(0.001 * 72590.0 / 61660.0, rel=1e-9)
+        x = actuator.step(0.001, 0.0, h, Specimen())
+    assert x == pytest.approx(0.001 * b0 / a0, rel=1e-9)
+    frequency = 30.0
+    omega = 2 * math.pi * frequency
+    actuator = SecondOrderActuator(numerator=b0, a1=a1, a0=a0, h=h)
+    samples = int(1.0 / h)
+    sin_sum = cos_sum = 0.0
+    for j in range(2 * samples):
+        x = actuator.step(math.sin(omega * (j + 0.5) * h), 0.0, h, Specimen())
+        if j >= samples:  # the second second: transients gone
+            t = (j + 1) * h
+            sin_sum += x * math.sin(omega * t)
+            cos_sum += x * math.cos(omega * t)
+    measured = complex(sin_sum, cos_sum) * 2.0 / samples
+    expected = b0 / complex(a0 - omega * omega, a1 * omega)
+    assert abs(measured) == pytest.approx(abs(expected), rel=2e-3)
+    assert math.degrees(math.atan2(measured.imag, measured.real)) == pytest.approx(
+        math.degrees(math.atan2(expected.imag, expected.real)), abs=0.2)
 
 
 def _servo(coulomb: float) -> ServoActuator:
@@ -106,6 +125,39 @@ def test_servo_force_limit() -> None:
     servo = _servo(0.0)
     servo.step(1.0, 0.0, 5e-5, Specimen())
     assert servo.drive_force == 625.0
+
+
+def test_servo_armature_never_exceeds_the_speed_limit() -> None:
+    """Table 1: 4.7 m/s. A far step with ample force must not drive the armature faster."""
+    servo = ServoActuator(mass=2.0, gains=ServoGains(), coulomb=0.0, force_limit=1e6, speed_limit=4.7)
+    peak = 0.0
+    for _ in range(4000):
+        servo.step(1.0, 1e5, 5e-5, Specimen(model='linear', stiffness=0.0))  # plus a large feed-forward force
+        peak = max(peak, abs(servo.v))
+    assert peak == pytest.approx(4.7)
+
+
+def test_servo_integral_does_not_wind_up_while_the_speed_demand_is_clamped() -> None:
+    """A 50 mm step at 0.3 m/s takes ~0.2 s of clamped speed demand; with the integral frozen
+    meanwhile the armature arrives with a small overshoot (an integrating servo winding up over
+    that time overshoots by several mm)."""
+    servo = ServoActuator(mass=2.0, gains=ServoGains(), coulomb=0.0, force_limit=625.0, speed_limit=0.3)
+    specimen = Specimen(model='linear', stiffness=2130.0)
+    peak = 0.0
+    for _ in range(int(3.0 / 5e-5)):
+        servo.step(0.05, 0.0, 5e-5, specimen)
+        peak = max(peak, servo.x)
+    assert servo.x == pytest.approx(0.05, rel=1e-3)
+    assert peak - 0.05 < 0.5e-3
+
+
+def test_friction_sticks_at_a_velocity_that_is_not_exactly_zero() -> None:
+    """Stick is decided by a velocity band, not by float equality: a residual 1e-9 m/s sticks."""
+    servo, specimen = _servo(coulomb=50.0), Specimen(model='linear', stiffness=2130.0)
+    servo.v = 1e-9
+    servo.stuck = False
+    servo.step(1e-6, 0.0, 5e-5, specimen)
+    assert servo.stuck and servo.v == 0.0 and servo.x == 0.0
 
 
 def test_interlock_aborts_beyond_the_displacement_limit() -> None:
