@@ -12,14 +12,22 @@ from rtht_bringup import metrics
 from rtht_bringup.bag import TestBag, read_test_bag, summarise_bag
 from rtht_bringup.emulated import emulated_displacement
 from rtht_bringup.plotting import bode, pyplot, save
+from rtht_common.errors import ConfigError
 
 
 def _values_for(bag_path: Path, params: list[Path] | None) -> dict[str, dict[str, Any]]:
-    from rtht_bringup.cli import load_config
-    from rtht_bringup.graph import LOOP_NODES, resolve_graph
+    """The run's parameters: ``--params`` files, else the ``params.yaml`` ``rtht run`` left beside the bag.
 
-    files = params if params else [p for p in [Path(bag_path).parent / 'params.yaml'] if p.exists()]
-    return resolve_graph(load_config(files, []), LOOP_NODES)
+    Without either the emulated response and every figure that depends on the
+    parameters would silently be those of the defaults, so that is an error.
+    """
+    from rtht_bringup.graph import LOOP_NODES, load_config, resolve_graph
+
+    beside = Path(bag_path).parent / 'params.yaml'
+    if not params and not beside.exists():
+        raise ConfigError(f'{beside} not found: the parameters of the run are needed to analyse it; '
+                          'pass them with --params FILE (the params file the run used)')
+    return resolve_graph(load_config(params or [beside], []), LOOP_NODES)
 
 
 def analyse(bag_path: Path, params: list[Path] | None = None) -> tuple[dict[str, Any], dict[str, np.ndarray]]:

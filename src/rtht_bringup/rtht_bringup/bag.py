@@ -19,6 +19,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
 from rtht_bringup.reference import COLUMNS, peak_figures
+from rtht_common.errors import RthtError
 
 MSG_NAMES = ('DisplacementDemand', 'ActuatorCommand', 'PhysicalFeedback', 'NumericalState',
              'PassivityDamping', 'Energy', 'TestStatus')
@@ -65,10 +66,25 @@ def _basename(topic: str) -> str:
     return topic.rsplit('/', 1)[-1]
 
 
+class BagError(RthtError):
+    """A bag is missing, unreadable or not a hybrid-test bag; the message says which and why."""
+
+
 def read_test_bag(path: Path) -> TestBag:
-    """Read a bag written by the recorder (any namespace)."""
+    """Read a bag written by the recorder (any namespace); :class:`BagError` when it cannot."""
+    path = Path(path)
+    if not (path / 'metadata.yaml').is_file():
+        what = 'does not exist' if not path.exists() else 'has no metadata.yaml (not a closed rosbag2 bag)'
+        raise BagError(f'bag {path} {what}')
+    try:
+        return _read(path)
+    except Exception as error:  # noqa: BLE001 - rosbags, sqlite3 and CDR errors alike: one clear line
+        raise BagError(f'bag {path} cannot be read: {type(error).__name__}: {error}') from error
+
+
+def _read(path: Path) -> TestBag:
     store = typestore()
-    bag = TestBag(path=Path(path))
+    bag = TestBag(path=path)
     rows: dict[str, list[tuple[float, ...]]] = {topic: [] for topic in COLUMNS}
     stamps: dict[str, list[int]] = {topic: [] for topic in COLUMNS}
     with Reader(path) as reader:

@@ -14,7 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from rtht_common.errors import ConfigError
+from rtht_bringup.graph import load_config
+from rtht_common.errors import ConfigError, RthtError
 
 EXIT_FINISHED, EXIT_FAILURE, EXIT_CONFIG, EXIT_ABORTED = 0, 1, 2, 3
 
@@ -23,23 +24,6 @@ def _share() -> Path:
     from ament_index_python.packages import get_package_share_directory
 
     return Path(get_package_share_directory('rtht_bringup'))
-
-
-def load_config(params: Path | list[Path] | None, sets: list[str]) -> dict[str, dict[str, object]]:
-    """Graph config from params files (later ones win) and ``--set`` items, validated like the nodes do."""
-    from rtht_bringup.graph import LOOP_NODES, apply_sets, read_params_file, resolve_graph
-    from rtht_bringup.recorder_params import PARAMETERS as RECORDER_PARAMETERS
-
-    specs = dict(LOOP_NODES)
-    specs['recorder'] = RECORDER_PARAMETERS
-    files = [params] if isinstance(params, Path) else list(params or [])
-    config: dict[str, dict[str, object]] = {}
-    for path in files:
-        for node, values in read_params_file(path, specs).items():
-            config.setdefault(node, {}).update(values)
-    config = apply_sets(config, sets, specs)
-    resolve_graph(config, LOOP_NODES)
-    return config
 
 
 def _print_summary(summary: dict[str, object]) -> None:
@@ -56,6 +40,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     except ConfigError as error:
         print(f'rtht run: {error}', file=sys.stderr)
         return EXIT_CONFIG
+    numerical = config.get('numerical', {})
+    if numerical.get('excitation.type', 'none') == 'none' or numerical.get('excitation.amplitude', 0.0) == 0.0:
+        print('rtht run: warning: no excitation (numerical.excitation.type none or amplitude 0): nothing will '
+              'move and every figure will be zero; set one, e.g. --set numerical.excitation.type=sine '
+              '--set numerical.excitation.amplitude=10.0 --set numerical.excitation.frequency=5.0',
+              file=sys.stderr)
     try:
         result = run_test(config, args.out, namespace=args.namespace, storage=args.storage,
                           progress=None if args.quiet else sys.stderr, label=str(args.out))
@@ -88,7 +78,11 @@ def cmd_identify(args: argparse.Namespace) -> int:
     from rtht_bringup.graph import write_params_file
     from rtht_bringup.identify import identify, inverse_model_parameters
 
-    bag = read_test_bag(args.bag)
+    try:
+        bag = read_test_bag(args.bag)
+    except RthtError as error:
+        print(f'rtht identify: {error}', file=sys.stderr)
+        return EXIT_CONFIG
     command = bag.traces['actuator_command']
     feedback = bag.traces['physical_feedback']
     steps = min(command['x'].size, feedback['x'].size)
@@ -134,7 +128,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 
     try:
         result, signals = analyse(args.bag, args.params)
-    except ConfigError as error:
+    except RthtError as error:
         print(f'rtht analyze: {error}', file=sys.stderr)
         return EXIT_CONFIG
     if args.json:

@@ -12,6 +12,7 @@ import shutil
 from pathlib import Path
 
 from rtht_bringup.bag import read_test_bag
+from rtht_bringup.graph import load_config
 from rtht_bringup.launcher import RunResult, run_test
 
 
@@ -43,7 +44,6 @@ def plot_runs(runs: list[tuple[float, RunResult]], path: Path) -> None:
 
 def run_demo(*, params: Path, out: Path, gains: list[float], sets: list[str], clean: bool = True) -> int:
     """Run the demo; return 0 when every run produced a bag and a summary."""
-    from rtht_bringup.cli import load_config
 
     runs: list[tuple[float, RunResult]] = []
     out.mkdir(parents=True, exist_ok=True)
@@ -71,7 +71,6 @@ def run_demo(*, params: Path, out: Path, gains: list[float], sets: list[str], cl
 
 def _print_linear_boundary(params: Path, sets: list[str]) -> None:
     """Where the sampled loop of this configuration loses stability (``rtht margins``; paper: 2.4 N/mm, 8 mm)."""
-    from rtht_bringup.cli import load_config
     from rtht_bringup.margins import margins_table
 
     table = margins_table(load_config(params, sets), low=100.0, high=20000.0, points=2)

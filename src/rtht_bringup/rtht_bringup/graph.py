@@ -9,14 +9,15 @@ file -- the same YAML ``--params-file`` takes, nested keys meaning dotted names 
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import yaml
 
 from rtht_common.errors import ConfigError
-from rtht_common.params import ParamSpec, resolve
+from rtht_bringup import recorder_params
+from rtht_common.params import ParamSpec, resolve, suggestion
 from rtht_numerical import config as numerical_config
 from rtht_passivity import config as passivity_config
 from rtht_rig_sim import config as rig_config
@@ -28,6 +29,9 @@ LOOP_NODES: dict[str, tuple[ParamSpec, ...]] = {
     'rig_sim': rig_config.PARAMETERS,
     'passivity': passivity_config.PARAMETERS,
 }
+
+#: Every node of a test: the loop nodes and the recorder.
+ALL_NODES: dict[str, tuple[ParamSpec, ...]] = {**LOOP_NODES, 'recorder': recorder_params.PARAMETERS}
 
 GraphConfig = dict[str, dict[str, Any]]
 
@@ -41,30 +45,59 @@ def _flatten(prefix: str, tree: Mapping[str, Any], out: dict[str, Any]) -> None:
             out[name] = value
 
 
+def _section_targets(where: str, key: Any, node_specs: Mapping[str, tuple[ParamSpec, ...]]) -> list[str]:
+    node = str(key).rstrip('/').split('/')[-1]
+    if node in ('**', '*'):
+        return list(node_specs)
+    if node not in node_specs:
+        raise ConfigError(f'{where}: unknown node {node!r}{suggestion(node, node_specs)} '
+                          f'(known: {", ".join(node_specs)})')
+    return [node]
+
+
+def _assign(config: GraphConfig, where: str, nodes: list[str], name: str, raw: Any,
+            node_specs: Mapping[str, tuple[ParamSpec, ...]], *, wildcard: bool) -> None:
+    """Coerce and validate ``raw`` for ``name`` on ``nodes`` (every node that has it for a wildcard)."""
+    owners = [n for n in nodes if any(spec.name == name for spec in node_specs[n])]
+    if not owners:
+        known = {spec.name for n in nodes for spec in node_specs[n]}
+        scope = 'no node has' if wildcard else f'{nodes[0]} has no'
+        raise ConfigError(f'{where}: {scope} parameter {name!r}{suggestion(name, known)}')
+    for node in owners:
+        spec = next(spec for spec in node_specs[node] if spec.name == name)
+        try:
+            config.setdefault(node, {})[name] = spec.accept(raw)
+        except ConfigError as error:
+            raise ConfigError(f'{where}: {node}.{error}') from error
+
+
 def read_params_file(path: Path, node_specs: Mapping[str, tuple[ParamSpec, ...]]) -> GraphConfig:
-    """Overrides of a ROS params file, by node name (namespaces are ignored)."""
+    """Overrides of a ROS params file, by node name (namespaces are ignored), coerced and validated.
+
+    Every key must name a parameter of its node (or, in a ``/**`` section, of some node);
+    an error names the file, the key and the reason.
+    """
     try:
         document = yaml.safe_load(Path(path).read_text()) or {}
     except (OSError, yaml.YAMLError) as error:
-        raise ConfigError(f'cannot read params file {path}: {error}') from error
+        reason = getattr(error, 'strerror', None) or ' '.join(str(error).split())
+        raise ConfigError(f'cannot read params file {path}: {reason}') from error
     if not isinstance(document, Mapping):
-        raise ConfigError(f'{path}: a params file maps node names to ros__parameters')
+        raise ConfigError(f'{path}: a params file maps node names to ros__parameters, got {type(document).__name__}')
     config: GraphConfig = {}
     for key, section in document.items():
         if not isinstance(section, Mapping) or 'ros__parameters' not in section:
             raise ConfigError(f'{path}: section {key!r} has no ros__parameters')
+        parameters = section['ros__parameters'] or {}
+        if not isinstance(parameters, Mapping):
+            raise ConfigError(f'{path}: {key}: ros__parameters must map parameter names to values, '
+                              f'got {parameters!r}')
         flat: dict[str, Any] = {}
-        _flatten('', section['ros__parameters'] or {}, flat)
-        node = str(key).rstrip('/').split('/')[-1]
-        targets = list(node_specs) if node in ('**', '*') else [node]
-        for target in targets:
-            if target not in node_specs:
-                raise ConfigError(f'{path}: unknown node {node!r} (known: {", ".join(node_specs)})')
-            names = {spec.name for spec in node_specs[target]}
-            for name, value in flat.items():
-                if node in ('**', '*') and name not in names:
-                    continue
-                config.setdefault(target, {})[name] = value
+        _flatten('', parameters, flat)
+        targets = _section_targets(str(path), key, node_specs)
+        wildcard = len(targets) > 1
+        for name, value in flat.items():
+            _assign(config, f'{path}: {key}', targets, name, value, node_specs, wildcard=wildcard)
     return config
 
 
@@ -78,22 +111,33 @@ def parse_value(text: str) -> Any:
 
 def apply_sets(config: GraphConfig, sets: Iterable[str],
                node_specs: Mapping[str, tuple[ParamSpec, ...]]) -> GraphConfig:
-    """Apply ``NODE.PARAM=VALUE`` assignments to a copy of ``config``."""
+    """Apply ``NODE.PARAM=VALUE`` assignments to a copy of ``config``, coerced and validated."""
     result: GraphConfig = {node: dict(values) for node, values in config.items()}
     for item in sets:
         target, sep, raw = item.partition('=')
         node, dot, name = target.partition('.')
         if not sep or not dot or not name:
             raise ConfigError(f'--set expects NODE.PARAM=VALUE, got {item!r}')
-        value = parse_value(raw)
-        nodes = [n for n in node_specs if any(s.name == name for s in node_specs[n])] if node == '*' else [node]
-        if not nodes:
-            raise ConfigError(f'--set {item!r}: no node has a parameter {name!r}')
-        for each in nodes:
-            if each not in node_specs:
-                raise ConfigError(f'--set {item!r}: unknown node {each!r} (known: {", ".join(node_specs)})')
-            result.setdefault(each, {})[name] = value
+        nodes = _section_targets(f'--set {item}', node, node_specs)
+        _assign(result, f'--set {item}', nodes, name, parse_value(raw), node_specs, wildcard=len(nodes) > 1)
     return result
+
+
+def load_config(params: Path | Sequence[Path] | None, sets: Sequence[str]) -> GraphConfig:
+    """Graph config from params files (later ones win) and ``--set`` items, every value validated.
+
+    Returns the overrides by node, each coerced to its declared type (so a node never
+    sees ``25`` for a double parameter). Raises :class:`ConfigError` with one line naming
+    the file or option, the key and the reason, before anything starts.
+    """
+    files = [params] if isinstance(params, Path) else list(params or [])
+    config: GraphConfig = {}
+    for path in files:
+        for node, values in read_params_file(path, ALL_NODES).items():
+            config.setdefault(node, {}).update(values)
+    config = apply_sets(config, sets, ALL_NODES)
+    resolve_graph(config, ALL_NODES)
+    return config
 
 
 def resolve_graph(config: GraphConfig, node_specs: Mapping[str, tuple[ParamSpec, ...]]) -> dict[str, dict[str, Any]]:

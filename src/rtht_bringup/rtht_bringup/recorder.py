@@ -15,13 +15,12 @@ import time
 from pathlib import Path
 from typing import Any
 
-from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rosbags.rosbag2 import StoragePlugin, Writer
 
 from rtht_bringup.bag import typestore
 from rtht_bringup.recorder_params import PARAMETERS
-from rtht_common.ros import declare_parameters, loop_qos, run_node, status_qos
+from rtht_common.ros import ParameterNode, declare_parameters, loop_qos, run_node, status_qos
 from rtht_common.topics import LOOP_TOPICS, STATUS_TYPE, TEST_STATUS
 from rtht_msgs import msg as rtht_msg
 
@@ -35,7 +34,7 @@ def _stamp_of(raw: bytes) -> int:
     return sec * 1_000_000_000 + nanosec
 
 
-class RecorderNode(Node):
+class RecorderNode(ParameterNode):
     """Raw subscriptions to the loop topics, written to a bag with rosbags."""
 
     def __init__(self, **kwargs: Any) -> None:

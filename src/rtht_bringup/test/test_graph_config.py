@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from rtht_bringup.cli import load_config
+from rtht_bringup.graph import load_config
 from rtht_bringup.graph import LOOP_NODES, read_params_file, write_params_file
 from rtht_common.errors import ConfigError
 
@@ -20,24 +20,66 @@ def test_params_file_nested_keys_and_wildcard(tmp_path: Path) -> None:
     assert config['numerical'] == {'rate': 2000.0} and config['passivity'] == {'rate': 2000.0}
 
 
-def test_sets_override_the_file_and_are_validated(tmp_path: Path) -> None:
+def test_sets_override_the_file_and_are_coerced_to_the_declared_type(tmp_path: Path) -> None:
+    """``passivity.b=25`` and ``*.rate=5000`` are integers as typed; the nodes get doubles."""
     path = tmp_path / 'p.yaml'
     write_params_file(path, {'passivity': {'b': 1.0}})
     config = load_config(path, ['passivity.b=25', 'rig_sim.actuator.model=tf2', '*.rate=5000'])
-    assert config['passivity']['b'] == 25 and config['rig_sim']['actuator.model'] == 'tf2'
-    assert {config[n]['rate'] for n in LOOP_NODES} == {5000}
+    assert config['passivity']['b'] == 25.0 and type(config['passivity']['b']) is float
+    assert config['rig_sim']['actuator.model'] == 'tf2'
+    assert {type(config[n]['rate']) for n in LOOP_NODES} == {float}
+    assert {config[n]['rate'] for n in LOOP_NODES} == {5000.0}
+    written = tmp_path / 'written.yaml'
+    write_params_file(written, config)
+    assert 'b: 25.0' in written.read_text()
     second = tmp_path / 'q.yaml'
-    write_params_file(second, {'passivity': {'b': 3.0, 'enabled': False}})
+    write_params_file(second, {'passivity': {'b': 3, 'enabled': False}})
     merged = load_config([path, second], [])
     assert merged['passivity'] == {'b': 3.0, 'enabled': False}
-    with pytest.raises(ConfigError, match='passivity: b must be >= 0'):
-        load_config(None, ['passivity.b=-1'])
-    with pytest.raises(ConfigError, match='must run at one rate'):
-        load_config(None, ['numerical.rate=10000'])
-    with pytest.raises(ConfigError, match="unknown node 'rig'"):
-        load_config(None, ['rig.actuator.model=ideal'])
-    with pytest.raises(ConfigError, match='NODE.PARAM=VALUE'):
-        load_config(None, ['b=1'])
+
+
+@pytest.mark.parametrize(('sets', 'message'), [
+    (['passivity.b=-1'], r'^--set passivity.b=-1: passivity.b must be >= 0 N s/\(J m\), got -1.0$'),
+    (['numerical.rate=10000'], 'must run at one rate'),
+    (['rig.actuator.model=ideal'], "unknown node 'rig' \\(did you mean 'rig_sim'\\?\\)"),
+    (['b=1'], 'NODE.PARAM=VALUE'),
+    (['passivity.bb=1'], "passivity has no parameter 'bb' \\(did you mean 'b'\\?\\)"),
+    (['recorder.storag=mcap'], "recorder has no parameter 'storag'"),
+    (['*.rat=2000'], "no node has parameter 'rat'"),
+    (['transfer.inverse_model.numerator=[1.0, x]'], "item 'x' is not a number"),
+    (['numerical.start.required_nodes=[transfer, 3]'], 'item 3 is not a string'),
+    (['passivity.enabled=maybe'], 'enabled must be a bool'),
+])
+def test_bad_sets_are_one_line_naming_the_option_key_and_reason(sets: list[str], message: str) -> None:
+    with pytest.raises(ConfigError, match=message) as caught:
+        load_config(None, sets)
+    assert '\n' not in str(caught.value)
+
+
+@pytest.mark.parametrize(('text', 'message'), [
+    ('passivity:\n  ros__parameters: 5\n', 'passivity: ros__parameters must map parameter names to values, got 5'),
+    ('passivity:\n  ros__parameters: [1, 2]\n', 'ros__parameters must map parameter names to values'),
+    ('- 1\n- 2\n', 'a params file maps node names to ros__parameters, got list'),
+    ('passivity:\n  b: 1.0\n', "section 'passivity' has no ros__parameters"),
+    ('/**:\n  ros__parameters:\n    rat: 2000.0\n', "/\\*\\*: no node has parameter 'rat' \\(did you mean 'rate'\\?\\)"),
+    ('recorder:\n  ros__parameters:\n    storag: mcap\n', "recorder has no parameter 'storag'"),
+    ('transfer:\n  ros__parameters:\n    inverse_model:\n      numerator: [1.0, x]\n', "item 'x' is not a number"),
+    ('numerical:\n  ros__parameters:\n    rate: fast\n', 'rate must be a number'),
+    (':::\n  - [', 'cannot read params file'),
+])
+def test_bad_params_files_are_one_line_naming_the_file_key_and_reason(tmp_path: Path, text: str,
+                                                                       message: str) -> None:
+    path = tmp_path / 'bad.yaml'
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=message) as caught:
+        load_config(path, [])
+    assert '\n' not in str(caught.value)
+    assert str(path) in str(caught.value)
+
+
+def test_a_missing_params_file_is_named(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match=f'cannot read params file {tmp_path}/none.yaml: No such file'):
+        load_config(tmp_path / 'none.yaml', [])
 
 
 def test_readme_documents_every_parameter() -> None:

@@ -10,8 +10,9 @@ file, ``ros2 param set`` or a test.
 
 from __future__ import annotations
 
+import difflib
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -41,15 +42,57 @@ class ParamSpec:
     integer: bool = False
     check: Callable[[Any], str | None] | None = field(default=None, compare=False)
 
+    def constraint_text(self) -> str:
+        """The constraints in words: ``>= 0``, ``> 0, <= 100000``, ``one of: a, b`` ('' when none)."""
+        if self.choices:
+            return 'one of: ' + ', '.join(self.choices)
+        parts = []
+        if self.minimum is not None:
+            parts.append(f'{">" if self.exclusive_minimum else ">="} {self.minimum:g}')
+        if self.maximum is not None:
+            parts.append(f'<= {self.maximum:g}')
+        if self.integer:
+            parts.append('integer')
+        return ', '.join(parts)
+
+    def kind(self) -> str:
+        """The ROS type of the parameter, as ``ros2 param describe`` names it."""
+        default = self.default
+        if isinstance(default, bool):
+            return 'boolean'
+        if isinstance(default, str):
+            return 'string'
+        if isinstance(default, list):
+            return 'string array' if default and isinstance(default[0], str) else 'double array'
+        return 'integer' if self.integer or isinstance(default, int) else 'double'
+
+    def type_hint(self, value: Any) -> str:
+        """Why ``value`` has the wrong ROS type for this parameter, and how to write it.
+
+        ROS parameters are strictly typed (``ros2 param set /passivity b 25`` sends an
+        integer to a double parameter); the hint shows the spelling that is accepted.
+        """
+        kind = self.kind()
+        example = {'double': '25.0', 'integer': '3', 'boolean': 'true', 'string': 'text',
+                   'double array': '[1.0, 2.0]', 'string array': "['a', 'b']"}[kind]
+        if kind == 'double' and isinstance(value, int) and not isinstance(value, bool):
+            example = f'{float(value)!r}'
+        elif kind == 'double array' and isinstance(value, (list, tuple)):
+            try:
+                example = '[' + ', '.join(repr(float(v)) for v in value) + ']'
+            except (TypeError, ValueError):
+                pass
+        unit = f' in {self.unit}' if self.unit else ''
+        return f'{self.name} is a {kind} parameter{unit}; got {value!r}: write it as {example}'
+
     def full_description(self) -> str:
         """Description with unit and constraints, as shown by ``ros2 param describe``."""
         parts = [self.description]
         if self.unit:
             parts.append(f'[{self.unit}]')
-        if self.choices:
-            parts.append('one of: ' + ', '.join(self.choices))
-        if self.exclusive_minimum and self.minimum is not None:
-            parts.append(f'> {self.minimum:g}')
+        constraint = self.constraint_text()
+        if constraint:
+            parts.append(f'({constraint})')
         return ' '.join(parts)
 
     def validate(self, value: Any) -> str | None:
@@ -74,10 +117,15 @@ class ParamSpec:
         if isinstance(default, list):
             if not isinstance(value, (list, tuple)):
                 return f'{self.name} must be a list, got {value!r}'
+            strings = bool(default) and isinstance(default[0], str)
             for item in value:
-                if isinstance(item, (int, float)) and not isinstance(item, bool):
-                    if not math.isfinite(float(item)):
-                        return f'{self.name} has a non-finite element {item!r}'
+                if strings:
+                    if not isinstance(item, str):
+                        return f'{self.name} is a list of names; item {item!r} is not a string'
+                elif isinstance(item, bool) or not isinstance(item, (int, float)):
+                    return f'{self.name} is a list of numbers; item {item!r} is not a number'
+                elif not math.isfinite(float(item)):
+                    return f'{self.name} has a non-finite element {item!r}'
             return None
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             return f'{self.name} must be a number, got {value!r}'
@@ -97,14 +145,28 @@ class ParamSpec:
         return None
 
     def coerce(self, value: Any) -> ParamValue:
-        """Convert a YAML/CLI value to the spec's type (int given for a float, etc.)."""
-        if isinstance(self.default, float) and isinstance(value, int) and not isinstance(value, bool):
+        """Convert a YAML/CLI value to the spec's type where that loses nothing (an int for a float).
+
+        Values of another kind are returned unchanged, for :meth:`validate` to reject.
+        """
+        def number(item: Any) -> bool:
+            return isinstance(item, (int, float)) and not isinstance(item, bool)
+
+        if isinstance(self.default, float) and number(value):
             return float(value)
         if isinstance(self.default, list) and isinstance(value, (list, tuple)):
-            if all(isinstance(d, float) for d in self.default):
+            if self.default and all(isinstance(d, float) for d in self.default) and all(number(v) for v in value):
                 return [float(v) for v in value]
             return list(value)
         return value
+
+    def accept(self, value: Any) -> ParamValue:
+        """``value`` coerced and validated; raises :class:`ConfigError` with the reason."""
+        coerced = self.coerce(value)
+        reason = self.validate(coerced)
+        if reason is not None:
+            raise ConfigError(reason)
+        return coerced
 
 
 def resolve(specs: Sequence[ParamSpec], overrides: Mapping[str, Any] | None = None) -> dict[str, ParamValue]:
@@ -117,14 +179,15 @@ def resolve(specs: Sequence[ParamSpec], overrides: Mapping[str, Any] | None = No
     values: dict[str, ParamValue] = {spec.name: spec.default for spec in specs}
     for name, raw in (overrides or {}).items():
         if name not in by_name:
-            raise ConfigError(f'unknown parameter {name!r}')
-        spec = by_name[name]
-        value = spec.coerce(raw)
-        reason = spec.validate(value)
-        if reason is not None:
-            raise ConfigError(reason)
-        values[name] = value
+            raise ConfigError(f'unknown parameter {name!r}{suggestion(name, by_name)}')
+        values[name] = by_name[name].accept(raw)
     return values
+
+
+def suggestion(name: str, known: Iterable[str]) -> str:
+    """`` (did you mean 'x'?)`` for a mistyped name, or ''."""
+    close = difflib.get_close_matches(name, list(known), n=1)
+    return f' (did you mean {close[0]!r}?)' if close else ''
 
 
 def rate_spec() -> ParamSpec:

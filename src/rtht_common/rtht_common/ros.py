@@ -12,11 +12,13 @@ from typing import Any
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from rtht_common.errors import ConfigError, RthtError
 from rtht_common.params import ParamSpec
 
 #: History depth of the loop topics. Reliable delivery with transient-local
@@ -53,13 +55,22 @@ def status_qos() -> QoSProfile:
 
 
 def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    """The ROS descriptor of a spec: description with unit, range, choices, read-only.
+
+    A ROS range is closed on both ends, so it is set only for such bounds; every
+    constraint (one-sided or open bounds like ``b >= 0`` or ``rate > 0`` included) is
+    also spelled out in ``additional_constraints``, which ``ros2 param describe`` shows.
+    """
     descriptor = ParameterDescriptor(
         name=spec.name,
         description=spec.full_description(),
         read_only=spec.read_only,
     )
-    if spec.choices:
-        descriptor.additional_constraints = 'one of: ' + ', '.join(spec.choices)
+    constraint = spec.constraint_text()
+    if constraint:
+        descriptor.additional_constraints = f'{spec.name} {constraint}' if not spec.choices else constraint
+        if spec.unit and not spec.choices:
+            descriptor.additional_constraints += f' {spec.unit}'
     bounded = (spec.minimum is not None and spec.maximum is not None
                and not spec.exclusive_minimum and not isinstance(spec.default, (bool, str, list)))
     if bounded:
@@ -71,6 +82,29 @@ def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
             descriptor.floating_point_range = [FloatingPointRange(
                 from_value=float(spec.minimum), to_value=float(spec.maximum), step=0.0)]
     return descriptor
+
+
+class ParameterNode(Node):
+    """A node whose parameters come from specs; a wrongly typed value is refused with a hint.
+
+    rclpy checks the type against the descriptor before any callback runs and answers
+    ``Wrong parameter type, expected 'Type.DOUBLE' got 'Type.INTEGER'``; ROS stays
+    type-strict here, but the reason says how to write the value (``25.0``).
+    """
+
+    parameter_specs: dict[str, ParamSpec]
+
+    def set_parameters_atomically(self, parameter_list: list[Parameter]) -> SetParametersResult:
+        result = super().set_parameters_atomically(parameter_list)
+        specs = getattr(self, 'parameter_specs', {})
+        if not result.successful and result.reason.startswith('Wrong parameter type'):
+            for parameter in parameter_list:
+                spec = specs.get(parameter.name)
+                declared = self._descriptors.get(parameter.name)
+                if spec is not None and declared is not None and parameter.type_.value != declared.type:
+                    result.reason = spec.type_hint(parameter.value)
+                    break
+        return result
 
 
 def declare_parameters(
@@ -89,6 +123,8 @@ def declare_parameters(
     accepted changes of owned parameters.
     """
     by_name = {spec.name: spec for spec in specs}
+    if isinstance(node, ParameterNode):
+        node.parameter_specs = by_name
 
     current: dict[str, Any] = {}
 
@@ -112,13 +148,18 @@ def declare_parameters(
     node.add_on_set_parameters_callback(validate)
     values: dict[str, Any] = {}
     for spec in specs:
-        parameter = node.declare_parameter(spec.name, spec.default, _descriptor(spec))
+        try:
+            parameter = node.declare_parameter(spec.name, spec.default, _descriptor(spec))
+        except InvalidParameterTypeException as error:
+            override = node._parameter_overrides.get(spec.name)  # what -p or the params file gave
+            value = override.value if override is not None else error
+            raise ConfigError(f'{node.get_name()}: {spec.type_hint(value)}') from error
+        except InvalidParameterValueException as error:
+            raise ConfigError(f'{node.get_name()}: {error}') from error
         values[spec.name] = spec.coerce(parameter.value)
     if check_all is not None:
         reason = check_all(values)
         if reason is not None:
-            from rtht_common.errors import ConfigError
-
             raise ConfigError(reason)
     # Registered after declaring: rclpy also calls post-set callbacks for the
     # declarations, before the node has built its core from ``values``.
@@ -159,6 +200,11 @@ def test_status(*, node: str, state: int, step: int, stamp_nanoseconds: int | No
     return status
 
 
+def unexpected(step: int, error: BaseException) -> str:
+    """Abort reason for an exception no core anticipated: the step, its type and message."""
+    return f'unexpected {type(error).__name__} at step {step}: {error}'
+
+
 def make_executor() -> Any:
     """Executor of our nodes.
 
@@ -197,10 +243,6 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
 
     A node whose start-up parameters are rejected prints the reason and exits 2.
     """
-    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-
-    from rtht_common.errors import ConfigError
-
     rclpy.init(args=args if args is not None else sys.argv)
     node: Node | None = None
     code = 0
@@ -223,7 +265,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     return code
 
 
-class LockstepNode(Node):
+class LockstepNode(ParameterNode):
     """Base of the loop nodes that react to their inputs (transfer, rig_sim, passivity).
 
     Subclasses declare their streams (topic -> offset, see
@@ -273,7 +315,6 @@ class LockstepNode(Node):
         self.create_subscription(msg_type, topic, lambda msg: self._offer(stream, msg), self.qos)
 
     def _offer(self, stream: str, msg: Any) -> None:
-        from rtht_common.errors import RthtError
         from rtht_common.lockstep import LockstepError
 
         if self.stopped:
@@ -295,6 +336,9 @@ class LockstepNode(Node):
             except RthtError as error:
                 self.fault(str(error))
                 return
+            except Exception as error:  # noqa: BLE001 - any bug must end the test, named, not stall it
+                self.fault(unexpected(step, error))
+                return
             self.last_step = step
 
     def _clock_agrees(self, step: int, inputs: dict[str, Any]) -> bool:
@@ -306,8 +350,10 @@ class LockstepNode(Node):
             return True
         expected = stamp_ns(self._epoch_ns, step, self.rate)
         if abs(stamp - expected) > 1000:
-            period = (stamp - self._epoch_ns) / step * 1e-9 if step else float('nan')
-            self.fault(f'rate mismatch at step {step}: the samples are {1.0 / period:g} Hz apart, '
+            elapsed = (stamp - self._epoch_ns) * 1e-9
+            spacing = (f'the samples are {step / elapsed:g} Hz apart' if elapsed > 0.0 and step
+                       else f'the stamps do not advance (step {step} stamped {stamp} ns, like step 0)')
+            self.fault(f'rate mismatch at step {step}: {spacing}, '
                        f'this node runs at rate={self.rate:g} Hz (set the same rate on every node)')
             return False
         return True

@@ -14,11 +14,19 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from rclpy.node import Node
-
 from rtht_common.errors import NonFiniteError
 from rtht_common.lockstep import LockstepError, LockstepJoin
-from rtht_common.ros import declare_parameters, loop_qos, run_node, stamp_ns, status_qos, test_status, to_time_msg
+from rtht_common.ros import (
+    ParameterNode,
+    declare_parameters,
+    loop_qos,
+    run_node,
+    stamp_ns,
+    status_qos,
+    test_status,
+    to_time_msg,
+    unexpected,
+)
 from rtht_common.topics import (
     DISPLACEMENT_DEMAND,
     LOOP_TOPICS,
@@ -34,7 +42,7 @@ _SOURCES = {'feedback': f'{PHYSICAL_FEEDBACK} (from rig_sim)',
             'damping': f'{PASSIVITY_DAMPING} (from passivity)'}
 
 
-class NumericalNode(Node):
+class NumericalNode(ParameterNode):
     """Thin node around :class:`rtht_numerical.substructure.NumericalSubstructure`."""
 
     WAITING, RUNNING, FINISHED, ABORTED = 'waiting', 'running', 'finished', 'aborted'
@@ -143,16 +151,17 @@ class NumericalNode(Node):
         step, inputs = ready
         try:
             self.core.advance(inputs['feedback'].f, inputs['damping'].damper_rate)
+            self._last_progress = time.monotonic()
+            if self.core.step_index >= self.total_steps:
+                self.state = self.FINISHED
+                self._publish_status(TestStatus.STATE_FINISHED, self.core.step_index)
+                self.get_logger().info(f'test finished after {self.core.step_index} steps')
+            else:
+                self._publish_step()
         except NonFiniteError as error:
             self._abort(f'step {step}: {error}')
-            return
-        self._last_progress = time.monotonic()
-        if self.core.step_index >= self.total_steps:
-            self.state = self.FINISHED
-            self._publish_status(TestStatus.STATE_FINISHED, self.core.step_index)
-            self.get_logger().info(f'test finished after {self.core.step_index} steps')
-        else:
-            self._publish_step()
+        except Exception as error:  # noqa: BLE001 - any bug must end the test, named, not stall it
+            self._abort(unexpected(step, error))
 
     # -- status -----------------------------------------------------------------
     def _publish_status(self, state: int, step: int, reason: str = '') -> None:

@@ -10,13 +10,13 @@ import pytest
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
-from rclpy.exceptions import InvalidParameterValueException
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
-from rtht_common.ros import loop_qos
+from rtht_common.errors import ConfigError
+from rtht_common.ros import loop_qos, status_qos
 from rtht_common.testing import isolated_context, spin_until
-from rtht_msgs.msg import Energy, NumericalState, PhysicalFeedback
+from rtht_msgs.msg import Energy, NumericalState, PhysicalFeedback, TestStatus
 from rtht_passivity.node import PassivityNode
 
 
@@ -103,5 +103,63 @@ def test_gain_change_takes_effect_at_the_next_step(graph: dict[str, Any]) -> Non
 
 def test_invalid_start_up_override_fails_with_the_reason() -> None:
     with isolated_context() as context:
-        with pytest.raises(InvalidParameterValueException, match='b must be >= 0'):
+        with pytest.raises(ConfigError, match='b must be >= 0'):
             PassivityNode(context=context, parameter_overrides=[Parameter('b', value=-3.0)])
+
+
+def test_an_integer_start_up_override_says_how_to_write_a_double() -> None:
+    """ROS is type-strict (``-p b:=25`` is an integer); the refusal shows the accepted spelling."""
+    with isolated_context() as context:
+        with pytest.raises(ConfigError, match=r'b is a double parameter in N s/\(J m\); got 25: write it as 25.0'):
+            PassivityNode(context=context, parameter_overrides=[Parameter('b', value=25)])
+
+
+def test_an_integer_through_the_parameter_service_is_refused_with_the_spelling(graph: dict[str, Any]) -> None:
+    """``ros2 param set /passivity b 25`` sends an integer: refused, and the reason says ``25.0``."""
+    result = _set(graph, 'b', ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=25))
+    assert not result.successful
+    assert result.reason == 'b is a double parameter in N s/(J m); got 25: write it as 25.0'
+    assert graph['node'].get_parameter('b').value == 2.0
+
+
+def test_one_sided_and_open_bounds_are_published_in_the_descriptor(graph: dict[str, Any]) -> None:
+    """A ROS range is closed on both ends; b >= 0 and rate > 0 go in additional_constraints."""
+    node = graph['node']
+    gain, rate = node.describe_parameter('b'), node.describe_parameter('rate')
+    assert gain.additional_constraints == 'b >= 0 N s/(J m)' and not gain.floating_point_range
+    assert rate.additional_constraints == 'rate > 0, <= 100000 Hz'
+    assert '(>= 0)' in gain.description
+
+
+def _statuses(graph: dict[str, Any]) -> list[TestStatus]:
+    statuses: list[TestStatus] = []
+    graph['peer'].create_subscription(TestStatus, 'test_status', statuses.append, status_qos())
+    return statuses
+
+
+def test_constant_header_stamps_abort_with_a_rate_mismatch_not_an_exception(graph: dict[str, Any]) -> None:
+    statuses = _statuses(graph)
+    for step in range(2):
+        graph['feedback'].publish(PhysicalFeedback(step=step))  # every stamp zero
+        graph['state'].publish(NumericalState(step=step))
+    assert spin_until(graph['executor'], lambda: any(s.state == TestStatus.STATE_ABORTED for s in statuses))
+    aborted = next(s for s in statuses if s.state == TestStatus.STATE_ABORTED)
+    assert aborted.node == 'passivity' and 'rate mismatch at step 1: the stamps do not advance' in aborted.reason
+
+
+def test_an_unexpected_exception_in_a_step_aborts_the_test_naming_the_node(graph: dict[str, Any]) -> None:
+    """A bug in a core must end the test ABORTED, named, not look like a stall of another node."""
+    statuses = _statuses(graph)
+
+    def broken(**kwargs: Any) -> Any:
+        raise ZeroDivisionError('float division by zero')
+
+    graph['node'].core.update = broken
+    feedback = PhysicalFeedback(step=0)
+    state = NumericalState(step=0)
+    graph['feedback'].publish(feedback)
+    graph['state'].publish(state)
+    assert spin_until(graph['executor'], lambda: any(s.state == TestStatus.STATE_ABORTED for s in statuses))
+    aborted = next(s for s in statuses if s.state == TestStatus.STATE_ABORTED)
+    assert aborted.node == 'passivity'
+    assert aborted.reason == 'unexpected ZeroDivisionError at step 0: float division by zero'
