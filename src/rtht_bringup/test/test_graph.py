@@ -117,12 +117,14 @@ def test_rtht_command_line_exit_codes_and_summary(tmp_path: Path) -> None:
     env = dict(os.environ)
     bad = subprocess.run([*rtht, 'run', '--set', 'passivity.b=-1', '--out', str(tmp_path / 'bad')],
                          capture_output=True, text=True, env=env, timeout=60)
-    assert bad.returncode == 2 and 'passivity: b must be >= 0' in bad.stderr
+    assert bad.returncode == 2 and bad.stderr == ('rtht run: --set passivity.b=-1: passivity.b must be >= 0 '
+                                                  'N s/(J m), got -1.0\n')
+    # Integers as anyone types them, for double parameters: coerced before any node sees them.
     aborted = subprocess.run(
         [*rtht, 'run', '--quiet', '--set', 'rig_sim.actuator.model=delay', '--set', 'rig_sim.specimen.model=linear',
-         '--set', 'rig_sim.specimen.stiffness=20000.0', '--set', 'passivity.b=0.0',
-         '--set', 'numerical.excitation.type=step', '--set', 'numerical.excitation.amplitude=10.0',
-         '--set', 'numerical.duration=1.0', '--out', str(tmp_path / 'run')],
+         '--set', 'rig_sim.specimen.stiffness=20000', '--set', 'passivity.b=0', '--set', '*.rate=1000',
+         '--set', 'numerical.excitation.type=step', '--set', 'numerical.excitation.amplitude=10',
+         '--set', 'numerical.duration=1', '--out', str(tmp_path / 'run')],
         capture_output=True, text=True, env=env, timeout=120)
     assert aborted.returncode == 3, aborted.stderr
     assert 'outcome: aborted (rig_sim: displacement limit' in aborted.stdout

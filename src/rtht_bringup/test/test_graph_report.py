@@ -6,6 +6,7 @@ import json
 import subprocess
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from rtht_bringup.launcher import run_test
@@ -30,14 +31,62 @@ def test_analyze_a_recorded_sine(tmp_path: Path) -> None:
     assert (tmp_path / 'plots' / 'displacement.png').stat().st_size > 0
     text = subprocess.run(['rtht', 'analyze', str(result.bag)], capture_output=True, text=True, timeout=120).stdout
     assert 'J1 delay 3.0' in text and 'limit cycle' in text
+    # Without the run's params.yaml the analysis would silently use the defaults: refused.
+    (tmp_path / 'run' / 'params.yaml').rename(tmp_path / 'kept.yaml')
+    refused = subprocess.run(['rtht', 'analyze', str(result.bag)], capture_output=True, text=True, timeout=120)
+    assert refused.returncode == 2 and 'pass them with --params FILE' in refused.stderr
+    assert refused.stderr.count('\n') == 1
+    again = subprocess.run(['rtht', 'analyze', str(result.bag), '--params', str(tmp_path / 'kept.yaml')],
+                           capture_output=True, text=True, timeout=120)
+    assert again.returncode == 0 and 'J1 delay 3.0' in again.stdout
 
 
-def test_margins_command_prints_the_boundary(tmp_path: Path) -> None:
-    completed = subprocess.run(['rtht', 'margins', '--plot', str(tmp_path / 'margins.png')],
+@pytest.mark.parametrize('command', ['analyze', 'identify'])
+def test_a_missing_or_corrupt_bag_is_one_clear_line(tmp_path: Path, command: str) -> None:
+    missing = subprocess.run(['rtht', command, str(tmp_path / 'nothing')], capture_output=True, text=True,
+                             timeout=120)
+    assert missing.returncode == 2 and missing.stderr == f'rtht {command}: bag {tmp_path}/nothing does not exist\n'
+    corrupt = tmp_path / 'corrupt'
+    corrupt.mkdir()
+    (corrupt / 'metadata.yaml').write_text('rosbag2_bagfile_information: [not, a, bag]\n')
+    answer = subprocess.run(['rtht', command, str(corrupt)], capture_output=True, text=True, timeout=120)
+    assert answer.returncode == 2 and answer.stderr.startswith(f'rtht {command}: bag {corrupt} cannot be read')
+    assert answer.stderr.count('\n') == 1 and 'Traceback' not in answer.stderr
+
+
+def _continuous_tf2_boundary() -> float:
+    """Stiffness where (s^2 + 10 s + 1000)(s^2 + 223.8 s + 61660) + k_P 72590 gets a right-half-plane root."""
+    low, high = 1000.0, 5000.0
+    for _ in range(50):
+        middle = 0.5 * (low + high)
+        poly = np.polymul([1.0, 10.0, 1000.0], [1.0, 223.8, 61660.0])
+        poly[-1] += middle * 72590.0
+        low, high = (low, middle) if np.max(np.roots(poly).real) > 0 else (middle, high)
+    return low
+
+
+def test_margins_command_gives_the_boundary_of_the_papers_g_of_s(tmp_path: Path) -> None:
+    """``rtht margins --json`` for the paper's G(s) in lockstep: the continuous root locus (2.19 N/mm)."""
+    completed = subprocess.run(['rtht', 'margins', '--set', 'rig_sim.actuator.model=tf2', '--json',
+                                '--plot', str(tmp_path / 'margins.png')],
                                capture_output=True, text=True, timeout=120)
     assert completed.returncode == 0, completed.stderr
-    assert 'delay margin negative above k_P = 2.68' in completed.stdout
+    figures = json.loads(completed.stdout)
+    assert figures['actuator_model'] == 'tf2' and figures['timing'] == 'lockstep'
+    assert figures['critical_stiffness_N_per_m'] == pytest.approx(_continuous_tf2_boundary(), rel=0.01)
+    # Cubic specimen: the tangent stiffness 3 k3 x^2 + k1 reaches the boundary at that amplitude.
+    x = figures['critical_displacement_m']
+    assert 3 * 1.4e6 * x * x + 2130.0 == pytest.approx(figures['critical_stiffness_N_per_m'], rel=1e-6)
     assert (tmp_path / 'margins.png').stat().st_size > 0
+    text = subprocess.run(['rtht', 'margins', '--set', 'rig_sim.actuator.model=tf2'], capture_output=True,
+                          text=True, timeout=120).stdout
+    assert f'unstable above k_P = {figures["critical_stiffness_N_per_m"] / 1e3:.3f} N/mm' in text
+
+
+def test_margins_refuses_a_configuration_it_does_not_model() -> None:
+    completed = subprocess.run(['rtht', 'margins', '--set', 'transfer.compensator=polynomial'],
+                               capture_output=True, text=True, timeout=120)
+    assert completed.returncode == 2 and 'compensator=none' in completed.stderr
 
 
 def test_quick_report_runs_every_experiment(tmp_path: Path) -> None:
