@@ -29,14 +29,20 @@ def _lag(bag_path: Path, frequency: float, skip: int) -> float:
 
 
 def test_lag_compensation_reduces_the_phase_lag_at_20_hz(tmp_path: Path) -> None:
+    """Uncompensated, the tf2 rig lags by the phase of G(j w) less the half-sample lead of holding
+    command j over (t_{j-1}, t_j] (27.9 deg at 20 Hz, 1 kHz); the inverse model removes most of it."""
+    import math
+
+    omega = 2 * math.pi * 20.0
+    expected = math.degrees(math.atan2(223.8 * omega, 61660.0 - omega * omega)) - 360.0 * 20.0 * 0.0005
     base = {'numerical': _displacement_sine(20.0, 0.001, 1.0), 'rig_sim': {'actuator.model': 'tf2'}}
     plain = run_test(base, tmp_path / 'none', progress=None)
     compensated = run_test({**base, 'transfer': {'compensator': 'inverse_model'}}, tmp_path / 'inverse',
                            progress=None)
     lag_plain = _lag(plain.bag, 20.0, 500)
     lag_compensated = _lag(compensated.bag, 20.0, 500)
-    assert lag_plain > 20.0
-    assert abs(lag_compensated) < 0.3 * lag_plain
+    assert lag_plain == pytest.approx(expected, abs=0.3)
+    assert abs(lag_compensated) < 0.1 * lag_plain
 
 
 def test_friction_compensation_reduces_the_low_frequency_lag_at_half_a_millimetre(tmp_path: Path) -> None:

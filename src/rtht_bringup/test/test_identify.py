@@ -38,15 +38,17 @@ def test_recovers_a_pure_delay() -> None:
 
 
 def test_servo_with_friction_compensation_fits_within_the_papers_quality() -> None:
-    """Fig. 15: within 2 dB and 6 degrees over 0.1-50 Hz; close to the paper's G(s)."""
+    """Fig. 15: within 2 dB and 6 degrees over 0.1-50 Hz, and each coefficient within 5 % of the paper's
+    G(s) -- the closeness the servo's gains were tuned for and the README quotes (b0 -4.8 %, a1 -1.9 %,
+    a0 +2.3 %)."""
     command, measured = _sweep_record({'actuator.model': 'servo', 'friction.coulomb': 10.0},
                                       {'friction_compensation.enabled': True, 'friction_compensation.coulomb': 10.0})
     result = identify(command, measured, 1000.0)
     assert result.max_amplitude_error_db < 2.0
     assert result.max_phase_error_deg < 6.0
-    assert result.model.a0 == pytest.approx(PAPER.a0, rel=0.1)
-    assert result.model.a1 == pytest.approx(PAPER.a1, rel=0.1)
-    assert result.model.b0 == pytest.approx(PAPER.b0, rel=0.1)
+    assert result.model.a0 == pytest.approx(PAPER.a0, rel=0.05)
+    assert result.model.a1 == pytest.approx(PAPER.a1, rel=0.05)
+    assert result.model.b0 == pytest.approx(PAPER.b0, rel=0.05)
 
 
 def test_inverse_model_parameters_are_valid_transfer_parameters() -> None:

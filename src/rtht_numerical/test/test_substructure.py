@@ -68,7 +68,9 @@ def test_sweep_is_a_linear_chirp() -> None:
     t, dt = 10.0, 1e-6
     assert (sweep.sweep_phase(t + dt) - sweep.sweep_phase(t)) / dt == pytest.approx(2 * math.pi * 10.08, rel=1e-5)
     assert sweep.sweep_phase(50.0 + 1e-9) == pytest.approx(sweep.sweep_phase(50.0), abs=1e-6)
-    assert abs(sweep.value(3.3)) <= 15.0
+    for t in (0.0, 3.3, 17.25, 49.0):
+        assert sweep.value(t) == pytest.approx(15.0 * math.sin(2 * math.pi * (0.1 * t + 49.9 * t * t / 100.0)),
+                                               abs=1e-9)
 
 
 def test_impulse_and_sine() -> None:

@@ -184,4 +184,4 @@ def test_sensors_quantise_and_add_seeded_noise() -> None:
     assert readings[1].x == pytest.approx(0.0012)
     clean = _rig(**{'actuator.model': 'ideal'})
     noise = [r.f - clean.step(j, 0.00123 * j).f for j, r in enumerate(readings)]
-    assert 0.2 < (sum(n * n for n in noise) / len(noise)) ** 0.5 < 1.0
+    assert 0.35 < (sum(n * n for n in noise) / len(noise)) ** 0.5 < 0.65  # sigma 0.5 N, 40 samples
