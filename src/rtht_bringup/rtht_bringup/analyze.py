@@ -43,6 +43,11 @@ def analyse(bag_path: Path, params: list[Path] | None = None) -> tuple[dict[str,
     force = bag.traces['numerical_state']['excitation'][:steps]
     emulated = emulated_displacement(values, steps) if steps > 1 else np.zeros(steps)
     signals = {'t': np.arange(steps) / rate, 'x_N': x_n, 'x_P': x_p, 'emulated': emulated, 'f': force}
+    energy = bag.traces['energy']
+    signals['t_energy'] = np.arange(energy['delta_e'].size) / rate
+    for name, column in (('e_P', 'e_physical'), ('e_N', 'e_numerical'), ('delta_e', 'delta_e'),
+                         ('c_D', 'damper_rate'), ('f_D', 'damper_force'), ('b', 'gain')):
+        signals[name] = energy[column]
     result: dict[str, Any] = {
         'bag': str(bag_path), 'rate': rate, 'outcome': summary['outcome'], 'reason': summary['reason'],
         'steps': steps, 'stable': summary['outcome'] == 'finished' and bool(np.all(np.isfinite(x_p))),
@@ -172,6 +177,9 @@ def plot(result: dict[str, Any], signals: dict[str, np.ndarray], directory: Path
     axis.legend(fontsize=8)
     paths.append(directory / 'displacement.png')
     save(figure, [axis], paths[-1])
+    if signals['t_energy'].size:
+        paths.append(directory / 'energy.png')
+        plot_energy(signals, paths[-1], title=f"{result['excitation']} - {result['outcome']}")
     if 'frequency' in signals:
         figure, (top, bottom) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
         for label, values in (('emulated', signals['H_emulated']), ('hybrid x_P/f', signals['H_hybrid'])):
@@ -183,3 +191,21 @@ def plot(result: dict[str, Any], signals: dict[str, np.ndarray], directory: Path
         paths.append(directory / 'frequency_response.png')
         save(figure, [top, bottom], paths[-1])
     return paths
+
+
+def plot_energy(signals: dict[str, np.ndarray], path: Path, *, title: str) -> None:
+    """The energy observer's record (paper section 2.1): e_P, e_N and delta_e; c_D; the gain b in force."""
+    figure, (energies, damper, gain) = pyplot().subplots(3, 1, figsize=(10, 7.5), sharex=True)
+    t = signals['t_energy']
+    energies.plot(t, signals['e_P'], lw=0.8, label='e_P (physical)')
+    energies.plot(t, signals['e_N'], lw=0.8, label='e_N (numerical)')
+    energies.plot(t, signals['delta_e'], lw=1.0, label='delta_e = e_P - e_N')
+    energies.set_ylabel('energy (J)')
+    energies.set_title(title)
+    energies.legend(fontsize=8)
+    damper.plot(t, signals['c_D'], lw=0.8, color='tab:red')
+    damper.set_ylabel('c_D (N s/m)')
+    gain.plot(t, signals['b'], lw=1.0, color='tab:purple')
+    gain.set_ylabel('b in force (N s/(J m))')
+    gain.set_xlabel('time (s)')
+    save(figure, [energies, damper, gain], path)

@@ -28,7 +28,8 @@ def test_analyze_a_recorded_sine(tmp_path: Path) -> None:
     assert summary['tracking']['J1_delay_s'] == pytest.approx(0.003, abs=2e-4)
     assert summary['sine']['phase_lag_vs_numerical_deg'] == pytest.approx(360 * 5.0 * 0.003, abs=0.5)
     assert summary['energy']['final_delta_e_J'] > 0
-    assert (tmp_path / 'plots' / 'displacement.png').stat().st_size > 0
+    for figure in ('displacement.png', 'energy.png'):
+        assert (tmp_path / 'plots' / figure).stat().st_size > 0
     text = subprocess.run(['rtht', 'analyze', str(result.bag)], capture_output=True, text=True, timeout=120).stdout
     assert 'J1 delay 3.0' in text and 'limit cycle' in text
     # Without the run's params.yaml the analysis would silently use the defaults: refused.
