@@ -5,6 +5,11 @@ DEPS := $(VENV)/.deps-installed
 BUILT := install/.built
 SOURCES := $(shell find src -type f -not -path '*/__pycache__/*' -not -name '*.pyc')
 
+# The real `ros2` command line for the ros2cli test tier, where the shared sources are at hand
+# (a ROS 2 install has it already; elsewhere those tests skip with the reason).
+ROS2CLI_SRC := $(wildcard ../shared/ros2cli/install.sh)
+ROS2CLI := $(if $(ROS2CLI_SRC),$(VENV)/bin/ros2)
+
 .PHONY: all build demo test lint clean
 
 all: build
@@ -21,10 +26,13 @@ $(BUILT): $(DEPS) $(SOURCES) scripts/build.sh
 
 build: $(BUILT)
 
+$(VENV)/bin/ros2: $(DEPS)
+	$(ROS2CLI_SRC) $(VENV)
+
 demo: build
 	scripts/env.sh rtht demo --out runs/demo
 
-test: build
+test: build $(ROS2CLI)
 	scripts/env.sh python -m pytest $(PYTEST_ARGS)
 
 CORES := src/rtht_common/rtht_common/second_order.py src/rtht_common/rtht_common/lockstep.py \

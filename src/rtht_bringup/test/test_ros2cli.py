@@ -1,0 +1,136 @@
+"""The README's ``ros2 run`` recipe with the real ``ros2`` command line (ros2cli, upstream jazzy).
+
+Every node is started with ``ros2 run``; ``ros2 node list``, ``ros2 param describe/get/set`` and
+``ros2 topic echo --once`` are what a ROS user types. ``b`` is changed mid-test and the change is
+read back from the energy trace of the bag. Skips where ``ros2`` is not on PATH (``.ci/run``
+installs it from ``../shared/ros2cli`` when that folder exists).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rtht_bringup.bag import read_test_bag
+
+pytestmark = [pytest.mark.graph, pytest.mark.ros2cli,
+              pytest.mark.skipif(shutil.which('ros2') is None,
+                                 reason='the ros2 command line is not on PATH (install it with '
+                                        '../shared/ros2cli/install.sh .venv, or source a ROS 2 Jazzy install)')]
+
+NODES = {
+    'rig_sim': ['rtht_rig_sim', 'rig_sim_node', '-p', 'actuator.model:=delay', '-p', 'specimen.model:=linear'],
+    'passivity': ['rtht_passivity', 'passivity_node', '-p', 'b:=1.0'],
+    'transfer': ['rtht_transfer', 'transfer_node'],
+    'numerical': ['rtht_numerical', 'numerical_node', '-p', 'excitation.type:=sine', '-p',
+                  'excitation.amplitude:=10.0', '-p', 'excitation.frequency:=5.0', '-p', 'duration:=20.0',
+                  '-p', 'start.required_nodes:=[transfer, rig_sim, passivity, recorder]'],
+}
+
+
+def ros2(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
+    """One ``ros2`` command as a user types it (no daemon: each call discovers the graph itself)."""
+    return subprocess.run(['ros2', *args], capture_output=True, text=True, timeout=timeout,
+                          stdin=subprocess.DEVNULL)
+
+
+class Graph:
+    """Nodes started by ``ros2 run``, each in a process group of its own, logs in ``directory``."""
+
+    def __init__(self, directory: Path) -> None:
+        self.directory = directory
+        self.bag = directory / 'bag'
+        self.processes: dict[str, subprocess.Popen[bytes]] = {}
+
+    def start(self, name: str, package: str, executable: str, *parameters: str) -> None:
+        with open(self.directory / f'{name}.log', 'wb') as log:
+            self.processes[name] = subprocess.Popen(['ros2', 'run', package, executable, '--ros-args', *parameters],
+                                                    stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                                    start_new_session=True)
+
+    def stop(self) -> None:
+        for process in self.processes.values():
+            if process.poll() is None:
+                os.killpg(process.pid, signal.SIGINT)  # ros2 run wraps the node: signal the whole group
+        for process in self.processes.values():
+            try:
+                process.wait(timeout=15.0)
+            except subprocess.TimeoutExpired:
+                os.killpg(process.pid, signal.SIGKILL)
+                process.wait()
+
+
+@pytest.fixture
+def graph(tmp_path: Path) -> Iterator[Graph]:
+    graph = Graph(tmp_path)
+    try:
+        yield graph
+    finally:
+        graph.stop()
+
+
+def until_ok(*args: str, contains: str, timeout: float = 60.0) -> str:
+    """Repeat a ``ros2`` command until its output contains ``contains`` (discovery without a daemon
+    can miss a node on the first try, as a user who re-runs the command knows); return the output."""
+    deadline = time.monotonic() + timeout
+    output = ''
+    while time.monotonic() < deadline:
+        answer = ros2(*args)
+        output = answer.stdout + answer.stderr
+        if contains in output:
+            return output
+    raise AssertionError(f'ros2 {" ".join(args)} never answered {contains!r}; last answer: {output}')
+
+
+def _wait_for(condition: object, timeout: float, what: str) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if condition():  # type: ignore[operator]
+            return
+        time.sleep(0.2)  # polling a command-line answer, not synchronising threads
+    raise AssertionError(f'timed out waiting for {what}')
+
+
+def test_the_readme_recipe_with_the_real_ros2_command_line(graph: Graph) -> None:
+    graph.start('recorder', 'rtht_bringup', 'recorder_node', '-p', f'output:={graph.bag}')
+    for name, (package, executable, *parameters) in NODES.items():
+        if name != 'numerical':
+            graph.start(name, package, executable, *parameters)
+    expected = {'/transfer', '/rig_sim', '/passivity', '/recorder'}
+    _wait_for(lambda: expected <= set(ros2('node', 'list', '--no-daemon').stdout.split()), 60.0,
+              'ros2 node list to show the nodes')
+
+    describe = until_ok('param', 'describe', '/passivity', 'b', '--no-daemon', contains='Type: double')
+    assert 'N s/(J m)' in describe and 'Additional constraints: b >= 0 N s/(J m)' in describe
+    until_ok('param', 'get', '/passivity', 'b', '--no-daemon', contains='Double value is: 1.0')
+
+    package, executable, *parameters = NODES['numerical']
+    graph.start('numerical', package, executable, *parameters)  # the clock: the test starts
+    echoed = until_ok('topic', 'echo', '/energy', '--once', '--no-daemon', contains='delta_e:')
+    assert 'gain: 1.0' in echoed
+
+    integer = until_ok('param', 'set', '/passivity', 'b', '25', '--no-daemon', contains='parameter')
+    assert 'b is a double parameter in N s/(J m); got 25: write it as 25.0' in integer
+    until_ok('param', 'set', '/passivity', 'b', '25.0', '--no-daemon', contains='Set parameter successful')
+
+    recorder = graph.processes['recorder']
+    recorder.wait(timeout=120.0)  # stop_on_end: it exits once the bag is closed after the test
+    assert recorder.returncode == 0, (graph.directory / 'recorder.log').read_text()
+    energy = read_test_bag(graph.bag).traces['energy']
+    gain = energy['gain']
+    assert gain.size == 20000, 'the b change must land while the test runs'
+    switch = int(np.argmax(gain == 25.0))
+    assert gain[0] == 1.0 and 0 < switch < gain.size and gain[-1] == 25.0
+    assert np.all(gain[:switch] == 1.0) and np.all(gain[switch:] == 25.0)
+    # The new gain acts on the damper at once: c_D = b delta_e from the switch on.
+    late = slice(switch, None)
+    positive = energy['delta_e'][late] > 0
+    assert np.allclose(energy['damper_rate'][late][positive], 25.0 * energy['delta_e'][late][positive])
