@@ -22,6 +22,7 @@ import numpy as np
 from rtht_bringup.analyze import analyse
 from rtht_bringup.bag import read_test_bag
 from rtht_bringup.launcher import run_test
+from rtht_bringup.margins import PAPER_CRITICAL_STIFFNESS
 from rtht_bringup.plotting import bode, pyplot, save
 
 DELAY_RIG = {'actuator.model': 'delay', 'actuator.delay': 0.003}
@@ -193,6 +194,27 @@ def _reduction(uncompensated: float, compensated: float) -> float:
     return 100.0 * (1.0 - compensated / uncompensated) if uncompensated > 0 else math.nan
 
 
+def _boundary(table: Any) -> str:
+    """``3.05 N/mm (14.8 mm)``: the critical stiffness and, on the cubic specimen, its amplitude."""
+    if table.critical is None:
+        return 'stable over the range'
+    text = f'{table.critical / 1e3:.2f} N/mm'
+    if table.critical_displacement is not None and table.critical > table.k1:
+        text += f' ({1e3 * table.critical_displacement:.1f} mm)'
+    return text
+
+
+def _relative(ours: float | None, paper: float) -> str:
+    return 'n/a' if ours is None else f'{100.0 * (ours / paper - 1.0):+.0f} %'
+
+
+def _agreement_points(ours: float, paper: float) -> str:
+    """Agreement of two percentages: within 10 points agrees, else the signed difference."""
+    if not math.isfinite(ours):
+        return 'n/a'
+    return 'agrees' if abs(ours - paper) <= 10.0 else f'differs by {ours - paper:+.0f} points'
+
+
 def _fmt(value: float, digits: int = 3) -> str:
     return 'n/a' if value is None or (isinstance(value, float) and not math.isfinite(value)) else f'{value:.{digits}g}'
 
@@ -209,11 +231,14 @@ def write_report(out: Path, *, quick: bool = False, progress: Any = sys.stdout) 
     figures = out / 'figures'
     figures.mkdir(exist_ok=True)
 
-    # Fig. 10: margins for the three actuator models.
-    tables = [margins_table({'rig_sim': {'actuator.model': model}}, low=500.0, high=5000.0, points=91)
+    # Fig. 10: the sampled loop with each actuator model, and the paper's G(s) at unit static gain.
+    tables = [margins_table({'rig_sim': {'actuator.model': model}}, low=500.0, high=5000.0, points=46)
               for model in ('servo', 'tf2', 'delay')]
+    unit_gain = margins_table({'rig_sim': {'actuator.model': 'tf2', 'actuator.tf2.numerator': 61660.0}},
+                              low=500.0, high=5000.0, points=46)
+    unit_gain.model = 'tf2 at unit static gain'
+    tables.append(unit_gain)
     plot_margins(tables[0], figures / 'fig10_margins.png', others=tables[1:])
-    servo_critical = tables[0].critical
 
     _plot_frf([named[n] for n in named if n.startswith('fig8_')], figures / 'fig8_frf.png',
               'Linear specimens, 3 ms delay, with and without passivity control (paper Fig. 8)')
@@ -238,7 +263,7 @@ def write_report(out: Path, *, quick: bool = False, progress: Any = sys.stdout) 
                    figures / f'fig17_{frequency:g}Hz.png',
                    f'Passivity control with and without lag compensation, {frequency:g} Hz (paper Fig. 17)')
 
-    rows = _comparison_rows(named, servo_critical, tables)
+    rows = _comparison_rows(named, tables)
     lines = _report_text(runs, rows, tables, quick, time.monotonic() - started)
     path = out / 'REPORT.md'
     path.write_text('\n'.join(lines) + '\n')
@@ -246,8 +271,7 @@ def write_report(out: Path, *, quick: bool = False, progress: Any = sys.stdout) 
     return path
 
 
-def _comparison_rows(named: dict[str, Experiment], servo_critical: float | None,
-                     tables: list[Any]) -> list[tuple[str, str, str, str, str]]:
+def _comparison_rows(named: dict[str, Experiment], tables: list[Any]) -> list[tuple[str, str, str, str, str]]:
     rows: list[tuple[str, str, str, str, str]] = []
 
     def outcome(name: str) -> str:
@@ -265,12 +289,11 @@ def _comparison_rows(named: dict[str, Experiment], servo_critical: float | None,
                  f"{_fmt(step_b.get('step', {}).get('settling_time_s'))} s / "
                  f"{_fmt(step_b.get('step', {}).get('emulated_settling_time_s'))} s",
                  'qualitative (paper gives no number)'))
-    rows.append(('Fig. 10', 'stiffness where the delay margin turns negative (servo model)', '2.4 N/mm (8 mm)',
-                 f'{servo_critical / 1e3:.2f} N/mm ({1e3 * (tables[0].critical_displacement or 0):.1f} mm)'
-                 if servo_critical else 'none', 'servo tuned to identify as G(s); see text'))
-    tf2 = tables[1].critical
-    rows.append(('Fig. 10', "same with the paper's G(s) (tf2)", '2.4 N/mm', f'{tf2 / 1e3:.2f} N/mm' if tf2 else 'none',
-                 'G(0) = 1.18 acts as extra stiffness'))
+    servo, tf2 = tables[0], tables[1]
+    rows.append(('Fig. 10', 'stiffness where the sampled loop (b = 0) loses stability, servo model',
+                 '2.4 N/mm (8 mm)', _boundary(servo), _relative(servo.critical, PAPER_CRITICAL_STIFFNESS)))
+    rows.append(('Fig. 10', "same with the paper's G(s) as the actuator (tf2)", '2.4 N/mm', _boundary(tf2),
+                 _relative(tf2.critical, PAPER_CRITICAL_STIFFNESS)))
     for gain in (0.0, 1.0, 25.0):
         result = named[f'fig11_sweep_cubic_b{gain:g}'].result
         paper = 'unstable' if gain == 0 else 'stable'
@@ -285,21 +308,29 @@ def _comparison_rows(named: dict[str, Experiment], servo_critical: float | None,
                  f'{_fmt(energies[0])} J / {_fmt(energies[1])} J',
                  'agrees' if energies[1] < energies[0] else 'differs'))
     step = named['fig13_step10mm_b25'].result.get('step', {})
-    rows.append(('Fig. 13', '2 % settling time with passivity vs emulated', '0.674 s vs 0.684 s',
-                 f"{_fmt(step.get('settling_time_s'))} s vs {_fmt(step.get('emulated_settling_time_s'))} s",
-                 'see text'))
+    settling, emulated = step.get('settling_time_s', math.nan), step.get('emulated_settling_time_s', math.nan)
+    rows.append(('Fig. 13', '2 % settling time with passivity (b = 25) vs emulated', '0.674 s vs 0.684 s',
+                 f'{_fmt(settling)} s vs {_fmt(emulated)} s',
+                 f'ratio {_fmt(settling / emulated)} (paper {0.674 / 0.684:.3g})'))
     error_mm = 1e3 * step.get('steady_state_error_m', math.nan)
     rows.append(('Fig. 13', 'steady-state error', '0.2 mm', f'{error_mm:.3f} mm',
-                 'our specimen model is exact, the paper attributes its error to the fit'))
+                 'ours is the exact specimen model; the paper attributes its error to the fit'))
     base = named['fig16_0.1Hz_uncompensated'].result.get('sine', {}).get('limit_cycle_amplitude_m', math.nan)
-    for case, paper in (('friction', '24.5 %'), ('friction+lag', '64 %'), ('passivity', '95 %')):
+    for case, paper in (('friction', 24.5), ('friction+lag', 64.0), ('passivity', 95.0)):
         value = named[f'fig16_0.1Hz_{case}'].result.get('sine', {}).get('limit_cycle_amplitude_m', math.nan)
-        rows.append(('Fig. 16a', f'limit-cycle reduction at 0.1 Hz, {case}', paper,
-                     f'{_fmt(_reduction(base, value))} % (uncompensated {1e3 * base:.3f} mm)', 'see text'))
-    for case, paper in (('passivity', '35.3 deg'), ('passivity+lag', '13.7 deg')):
-        lag = named[f'fig17_20Hz_{case}'].result.get('sine', {}).get('phase_lag_vs_emulated_deg', math.nan)
-        rows.append(('Fig. 17c', f'phase lag at 20 Hz vs emulated, {case}', paper, f'{_fmt(lag)} deg',
-                     'lag compensation reduces it' if case == 'passivity+lag' else 'reference'))
+        reduction = _reduction(base, value)
+        rows.append(('Fig. 16a', f'limit-cycle reduction at 0.1 Hz, {case}', f'{paper:g} %',
+                     f'{_fmt(reduction)} % (uncompensated {1e3 * base:.3f} mm)',
+                     _agreement_points(reduction, paper)))
+    lags = {case: named[f'fig17_20Hz_{case}'].result.get('sine', {}).get('phase_lag_vs_emulated_deg', math.nan)
+            for case in ('passivity', 'passivity+lag')}
+    rows.append(('Fig. 17c', 'phase lag at 20 Hz vs emulated, passivity', '35.3 deg', f"{_fmt(lags['passivity'])} deg",
+                 f"{lags['passivity'] - 35.3:+.1f} deg"))
+    reduced = lags['passivity+lag'] < lags['passivity']
+    rows.append(('Fig. 17c', 'phase lag at 20 Hz vs emulated, passivity+lag', '13.7 deg',
+                 f"{_fmt(lags['passivity+lag'])} deg",
+                 (f"lag compensation removes {_fmt(100 * (1 - lags['passivity+lag'] / lags['passivity']))} % of it "
+                  f"(paper {100 * (1 - 13.7 / 35.3):.0f} %)") if reduced else 'lag compensation does not reduce it'))
     return rows
 
 
@@ -322,24 +353,44 @@ def _discussion(named: dict[str, Experiment], rows: list[tuple[str, str, str, st
                                                                 for row in stability if row[4] != 'agrees')
                        + ' -- the rows that differ.')
     servo, tf2 = tables[0].critical, tables[1].critical
+    unit_gain = tables[3].critical if len(tables) > 3 else None
     if servo and tf2:
-        bullets.append(f'- Fig. 10: the `servo` model, tuned so that its identified second-order model matches the '
-                       f"paper's G(s), loses its delay margin at {servo / 1e3:.2f} N/mm against the paper's 2.4 N/mm. "
-                       f'It is a third-order servo with unity static gain; the paper\'s fitted G(s) has a static gain '
-                       f'of 1.18, which multiplies the loop stiffness, and plugged in directly (`tf2`) it gives '
-                       f'{tf2 / 1e3:.2f} N/mm with the half-sample hold lag of the 1 kHz loop.')
+        bullets.append(
+            f"- Fig. 10: the boundaries are those of the sampled loop the graph runs (exact discrete model, "
+            f"checked against time-domain runs of the reference loop). The paper's G(s) as the actuator loses "
+            f"stability at {tf2 / 1e3:.2f} N/mm ({_relative(tf2, PAPER_CRITICAL_STIFFNESS)} from the paper's "
+            f"2.4 N/mm), the boundary of the continuous loop N(s), G(s), k_P as well: holding command j over "
+            f"(t_(j-1), t_j] cancels the half-sample lag of holding f_P."
+            + (f" The same G(s) scaled to unit static gain gives {unit_gain / 1e3:.2f} N/mm, so the paper's figure "
+               f"lies between the two; the paper does not give the details of its linearisation, and the "
+               f"difference cannot be traced further from its text." if unit_gain else '')
+            + f" The `servo` model, tuned so that its identified G(s) is within 5 % of the paper's, loses "
+            f"stability at {servo / 1e3:.2f} N/mm ({_relative(servo, PAPER_CRITICAL_STIFFNESS)}): an "
+            f"identification fit over 0.1-50 Hz does not pin the phase near the 8-12 Hz crossover, which decides "
+            f"stability, and the servo is third order with unity static gain.")
     lc = {case: named[f'fig16_0.1Hz_{case}'].result.get('sine', {}).get('limit_cycle_amplitude_m', math.nan)
           for case in ('uncompensated', 'friction', 'friction+lag', 'passivity')}
+    fig16 = [row for row in rows if row[0] == 'Fig. 16a']
+    differing = [row for row in fig16 if row[4].startswith('differs')]
     bullets.append(f"- Fig. 16a: measured limit-cycle amplitudes at 0.1 Hz: uncompensated "
                    f"{1e3 * lc['uncompensated']:.3f} mm, friction compensation {1e3 * lc['friction']:.3f} mm, "
                    f"friction + lag compensation {1e3 * lc['friction+lag']:.3f} mm, passivity control (b = 25, no "
-                   f"friction compensation) {1e3 * lc['passivity']:.3f} mm. The paper's limit cycles come from the "
-                   'real actuator\'s friction; our Coulomb stick-slip model under a servo with strong integral '
-                   'action is where the simulation departs from the rig, so these reductions are reported as '
-                   'measured, not fitted to the paper.')
-    bullets.append('- Settling and phase (Fig. 13, 17): the emulated response is computed exactly from each run\'s '
-                   'parameters; the hybrid numbers depend on b, which the paper does not state (b = 25 here). '
-                   'Passivity control leaves the actuator lag, lag compensation removes most of it (Fig. 17c row).')
+                   f"friction compensation) {1e3 * lc['passivity']:.3f} mm. "
+                   + ('All three reductions are within 10 points of the paper\'s.' if not differing else
+                      'Differing from the paper by more than 10 points: '
+                      + '; '.join(f"{row[1].split(', ')[-1]} {row[3].split(' (')[0]} against {row[2]}"
+                                  for row in differing)
+                      + ". The rig's friction here is the Coulomb stick-slip law that the friction compensator "
+                        "assumes, whereas the paper's rig friction is more complex (its section 3.3)."))
+    step = named['fig13_step10mm_b25'].result.get('step', {})
+    settling, emulated = step.get('settling_time_s', math.nan), step.get('emulated_settling_time_s', math.nan)
+    lags = {case: named[f'fig17_20Hz_{case}'].result.get('sine', {}).get('phase_lag_vs_emulated_deg', math.nan)
+            for case in ('passivity', 'passivity+lag')}
+    bullets.append(f"- Settling and phase (Fig. 13, 17): the emulated response is computed exactly from each run's "
+                   f"parameters. With b = 25 (the paper does not state its b) the step settles in {_fmt(settling)} s "
+                   f"against {_fmt(emulated)} s emulated ({_fmt(settling / emulated)}x; paper 0.99x). At 20 Hz "
+                   f"passivity control alone lags the emulated response by {_fmt(lags['passivity'])} deg and with "
+                   f"lag compensation by {_fmt(lags['passivity+lag'])} deg (paper 35.3 and 13.7 deg).")
     return bullets
 
 

@@ -92,3 +92,29 @@ def test_sweep_response_of_a_known_linear_system() -> None:
     _, analytic = signal.freqresp(system, 2 * np.pi * frequencies)
     assert np.max(np.abs(20 * np.log10(np.abs(response / analytic)))) < 0.5
     assert np.max(np.abs(np.degrees(np.angle(response / analytic)))) < 3.0
+
+
+def test_report_rows_and_discussion_follow_the_measured_figures() -> None:
+    """A comparison the numbers do not support is not written (here: lag compensation that adds lag)."""
+    from rtht_bringup.margins import margins_table
+    from rtht_bringup.report import _comparison_rows, _discussion, experiments
+
+    named = {run.name: run for run in experiments()}
+    for run in named.values():
+        run.result = {'outcome': 'finished', 'energy': {'peak_delta_e_J': 1.0},
+                      'sine': {'limit_cycle_amplitude_m': 0.001, 'phase_lag_vs_emulated_deg': 30.0},
+                      'step': {'settling_time_s': 1.0, 'emulated_settling_time_s': 0.5, 'steady_state_error_m': 0.0}}
+    named['fig17_20Hz_passivity+lag'].result['sine']['phase_lag_vs_emulated_deg'] = 40.0
+    named['fig16_0.1Hz_friction'].result['sine'] = {'limit_cycle_amplitude_m': 0.00075}  # a 25 % reduction
+    tables = [margins_table({'rig_sim': {'actuator.model': model}}, low=1000.0, high=4000.0, points=3)
+              for model in ('servo', 'tf2', 'delay')]
+    rows = {(row[0], row[1]): row for row in _comparison_rows(named, tables)}
+    assert rows[('Fig. 17c', 'phase lag at 20 Hz vs emulated, passivity+lag')][4] == \
+        'lag compensation does not reduce it'
+    assert rows[('Fig. 16a', 'limit-cycle reduction at 0.1 Hz, friction')][4] == 'agrees'
+    assert rows[('Fig. 16a', 'limit-cycle reduction at 0.1 Hz, passivity')][4] == 'differs by -95 points'
+    assert rows[('Fig. 8', '20 kN/m, 3 ms delay, b = 0')][4] == 'differs'  # it finished: not the paper's outcome
+    text = '\n'.join(_discussion(named, list(rows.values()), tables, quick=False))
+    assert 'removes most' not in text and 'reduces it' not in text
+    assert 'passivity 0 % against 95 %' in text
+    assert f'{tables[1].critical / 1e3:.2f} N/mm' in text
