@@ -36,18 +36,20 @@ test: build $(ROS2CLI)
 	scripts/env.sh python -m pytest $(PYTEST_ARGS)
 
 CORES := src/rtht_common/rtht_common/second_order.py src/rtht_common/rtht_common/lockstep.py \
-	src/rtht_common/rtht_common/params.py src/rtht_numerical/rtht_numerical/substructure.py \
+	src/rtht_common/rtht_common/params.py src/rtht_common/rtht_common/step.py \
+	src/rtht_numerical/rtht_numerical/substructure.py \
 	src/rtht_numerical/rtht_numerical/excitation.py src/rtht_rig_sim/rtht_rig_sim/actuator.py \
 	src/rtht_rig_sim/rtht_rig_sim/rig.py src/rtht_rig_sim/rtht_rig_sim/specimen.py \
 	src/rtht_passivity/rtht_passivity/observer.py src/rtht_transfer/rtht_transfer/compensator.py \
 	src/rtht_transfer/rtht_transfer/adaptive.py src/rtht_transfer/rtht_transfer/friction.py \
 	src/rtht_transfer/rtht_transfer/inverse_model.py src/rtht_transfer/rtht_transfer/polynomial.py \
-	src/rtht_bringup/rtht_bringup/metrics.py src/rtht_bringup/rtht_bringup/identify.py \
-	src/rtht_bringup/rtht_bringup/linear.py src/rtht_bringup/rtht_bringup/emulated.py
+	src/rtht_analysis/rtht_analysis/metrics.py src/rtht_analysis/rtht_analysis/identify.py \
+	src/rtht_analysis/rtht_analysis/linear.py src/rtht_analysis/rtht_analysis/emulated.py \
+	src/rtht_analysis/rtht_analysis/graph.py src/rtht_analysis/rtht_analysis/reference.py
 
 lint: $(DEPS)
 	$(VENV)/bin/pip install --quiet -r requirements-dev.txt
-	$(VENV)/bin/ruff check src bench conftest.py
+	$(VENV)/bin/ruff check src tests bench conftest.py
 	$(VENV)/bin/mypy --ignore-missing-imports $(CORES)
 
 clean:

@@ -22,7 +22,8 @@ def member(index: int, hops: int, steps: int) -> None:
     import rclpy
     from rclpy.node import Node
 
-    from rtht_common.ros import loop_qos, make_executor
+    from rtht_common.process import make_executor
+    from rtht_common.qos import loop_qos
     from rtht_msgs.msg import DisplacementDemand
 
     rclpy.init()

@@ -3,13 +3,14 @@
 <package format="3">
   <name>rtht_bringup</name>
   <version>0.1.0</version>
-  <description>Starting and recording hybrid tests: the rtht command, the recorder node, parameter files, the reference loop.</description>
+  <description>Starting and recording hybrid tests: the rtht command, the launcher, the recorder node, parameter files.</description>
   <maintainer email="maintainers@rtht-toolkit.org">RtHT toolkit maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rtht_msgs</exec_depend>
   <exec_depend>rtht_common</exec_depend>
+  <exec_depend>rtht_analysis</exec_depend>
   <exec_depend>rtht_numerical</exec_depend>
   <exec_depend>rtht_transfer</exec_depend>
   <exec_depend>rtht_rig_sim</exec_depend>

@@ -19,7 +19,7 @@ setup(
     maintainer='RtHT toolkit maintainers',
     maintainer_email='maintainers@rtht-toolkit.org',
     description=(
-        'Starting and recording hybrid tests: the rtht command, the recorder node, parameter files, the reference loop.'
+        'Starting and recording hybrid tests: the rtht command, the launcher, the recorder node, parameter files.'
     ),
     license='Apache-2.0',
     entry_points={

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rtht_bringup.graph import load_config
+from rtht_bringup.config import load_config
 from rtht_common.errors import ConfigError, RthtError
 
 EXIT_FINISHED, EXIT_FAILURE, EXIT_CONFIG, EXIT_ABORTED = 0, 1, 2, 3
@@ -74,9 +74,9 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
-    from rtht_bringup.bag import read_test_bag
-    from rtht_bringup.graph import write_params_file
-    from rtht_bringup.identify import identify, inverse_model_parameters
+    from rtht_analysis.bag import read_test_bag
+    from rtht_analysis.identify import identify, inverse_model_parameters
+    from rtht_bringup.config import write_params_file
 
     try:
         bag = read_test_bag(args.bag)
@@ -107,7 +107,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
 
 def _plot_identification(result: object, path: Path) -> None:
-    from rtht_bringup.plotting import bode, pyplot, save
+    from rtht_analysis.plotting import bode, pyplot, save
 
     f = result.frequencies  # type: ignore[attr-defined]
     figure, (top, bottom) = pyplot().subplots(2, 1, figsize=(8, 6), sharex=True)
@@ -124,10 +124,13 @@ def _plot_identification(result: object, path: Path) -> None:
 def cmd_analyze(args: argparse.Namespace) -> int:
     import json
 
-    from rtht_bringup.analyze import analyse, format_summary, plot
+    from rtht_analysis.analyze import analyse, format_summary, plot
+    from rtht_analysis.bag import read_test_bag
+    from rtht_bringup.config import run_values
 
     try:
-        result, signals = analyse(args.bag, args.params)
+        read_test_bag(args.bag)  # a missing or corrupt bag is the first thing to say
+        result, signals = analyse(args.bag, run_values(args.bag, args.params))
     except RthtError as error:
         print(f'rtht analyze: {error}', file=sys.stderr)
         return EXIT_CONFIG
@@ -144,7 +147,7 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 def cmd_margins(args: argparse.Namespace) -> int:
     import json
 
-    from rtht_bringup.margins import margins_table, plot_margins
+    from rtht_analysis.margins import margins_table, plot_margins
 
     try:
         config = load_config(args.params, args.set or [])

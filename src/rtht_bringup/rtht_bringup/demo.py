@@ -11,8 +11,8 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-from rtht_bringup.bag import read_test_bag
-from rtht_bringup.graph import load_config
+from rtht_analysis.bag import read_test_bag
+from rtht_bringup.config import load_config
 from rtht_bringup.launcher import RunResult, run_test
 
 
@@ -22,7 +22,7 @@ def _label(gain: float) -> str:
 
 def plot_runs(runs: list[tuple[float, RunResult]], path: Path) -> None:
     """x_P and delta_e against time, one line per gain."""
-    from rtht_bringup.plotting import pyplot, save
+    from rtht_analysis.plotting import pyplot, save
 
     figure, (top, bottom) = pyplot().subplots(2, 1, figsize=(10, 7), sharex=True)
     for gain, result in runs:
@@ -71,7 +71,7 @@ def run_demo(*, params: Path, out: Path, gains: list[float], sets: list[str], cl
 
 def _print_linear_boundary(params: Path, sets: list[str]) -> None:
     """Where the sampled loop of this configuration loses stability (``rtht margins``; paper: 2.4 N/mm, 8 mm)."""
-    from rtht_bringup.margins import margins_table
+    from rtht_analysis.margins import margins_table
 
     table = margins_table(load_config(params, sets), low=100.0, high=20000.0, points=2)
     print(f'\nstability boundary of the sampled loop (b = 0, rtht margins): {table.boundary_sentence()}')

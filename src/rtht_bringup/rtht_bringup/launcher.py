@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-from rtht_bringup.bag import read_test_bag, summarise_bag
-from rtht_bringup.graph import GraphConfig, write_params_file
+from rtht_analysis.bag import read_test_bag, summarise_bag
+from rtht_bringup.config import GraphConfig, write_params_file
 
 #: Executables of the graph, in start order (the clock, numerical, last).
 NODES: tuple[tuple[str, str, str], ...] = (
@@ -130,7 +130,7 @@ def run_test(config: GraphConfig, out: Path, *, namespace: str = '', progress: I
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-    from rtht_common.ros import status_qos
+    from rtht_common.qos import status_qos
     from rtht_msgs.msg import TestStatus
 
     out = Path(out)

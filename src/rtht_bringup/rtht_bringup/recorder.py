@@ -18,9 +18,11 @@ from typing import Any
 from rclpy.serialization import deserialize_message
 from rosbags.rosbag2 import StoragePlugin, Writer
 
-from rtht_bringup.bag import typestore
+from rtht_analysis.bag import typestore
 from rtht_bringup.recorder_params import PARAMETERS
-from rtht_common.ros import ParameterNode, declare_parameters, loop_qos, run_node, status_qos
+from rtht_common.parameters import ParameterNode, declare_parameters
+from rtht_common.process import run_node
+from rtht_common.qos import loop_qos, status_qos
 from rtht_common.topics import LOOP_TOPICS, STATUS_TYPE, TEST_STATUS
 from rtht_msgs import msg as rtht_msg
 

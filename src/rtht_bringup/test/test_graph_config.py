@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from rtht_bringup.graph import load_config
-from rtht_bringup.graph import LOOP_NODES, read_params_file, write_params_file
+from rtht_analysis.graph import LOOP_NODES
+from rtht_bringup.config import load_config, read_params_file, write_params_file
 from rtht_common.errors import ConfigError
 
 
@@ -61,7 +61,8 @@ def test_bad_sets_are_one_line_naming_the_option_key_and_reason(sets: list[str],
     ('passivity:\n  ros__parameters: [1, 2]\n', 'ros__parameters must map parameter names to values'),
     ('- 1\n- 2\n', 'a params file maps node names to ros__parameters, got list'),
     ('passivity:\n  b: 1.0\n', "section 'passivity' has no ros__parameters"),
-    ('/**:\n  ros__parameters:\n    rat: 2000.0\n', "/\\*\\*: no node has parameter 'rat' \\(did you mean 'rate'\\?\\)"),
+    ('/**:\n  ros__parameters:\n    rat: 2000.0\n',
+     "/\\*\\*: no node has parameter 'rat' \\(did you mean 'rate'\\?\\)"),
     ('recorder:\n  ros__parameters:\n    storag: mcap\n', "recorder has no parameter 'storag'"),
     ('transfer:\n  ros__parameters:\n    inverse_model:\n      numerator: [1.0, x]\n', "item 'x' is not a number"),
     ('numerical:\n  ros__parameters:\n    rate: fast\n', 'rate must be a number'),

@@ -2,7 +2,7 @@
 
 Each node package lists its parameters as :class:`ParamSpec` objects in a pure
 module. The node declares them with ROS descriptors (:mod:`rtht_common.ros`); the
-monolithic reference (``rtht_bringup.reference``) reads the same specs, so both
+monolithic reference (``rtht_analysis.reference``) reads the same specs, so both
 build their cores from identical values. Validation lives here, so a value is
 rejected with the same reason whether it comes from ``--ros-args -p``, a params
 file, ``ros2 param set`` or a test.

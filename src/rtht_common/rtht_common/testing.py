@@ -59,7 +59,7 @@ class ParameterChanger:
         from rcl_interfaces.srv import SetParameters
         from rclpy.parameter import Parameter
 
-        from rtht_common.ros import status_qos
+        from rtht_common.qos import status_qos
         from rtht_msgs.msg import TestStatus
 
         with isolated_context() as context:

@@ -18,3 +18,13 @@ LOOP_TOPICS: dict[str, str] = {
     ENERGY: 'rtht_msgs/msg/Energy',
 }
 STATUS_TYPE = 'rtht_msgs/msg/TestStatus'
+
+#: Fields of each loop topic's message that the loop computes (SI units), in record order.
+FIELDS: dict[str, tuple[str, ...]] = {
+    DISPLACEMENT_DEMAND: ('x', 'v'),
+    ACTUATOR_COMMAND: ('x', 'force_feedforward'),
+    PHYSICAL_FEEDBACK: ('x', 'f'),
+    NUMERICAL_STATE: ('x', 'v', 'excitation', 'interface_force', 'damper_force'),
+    PASSIVITY_DAMPING: ('damper_rate',),
+    ENERGY: ('e_physical', 'e_numerical', 'delta_e', 'damper_rate', 'damper_force', 'gain'),
+}

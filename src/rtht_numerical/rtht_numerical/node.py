@@ -16,17 +16,13 @@ from typing import Any
 
 from rtht_common.errors import NonFiniteError
 from rtht_common.lockstep import LockstepError, LockstepJoin
-from rtht_common.ros import (
-    ParameterNode,
-    declare_parameters,
-    loop_qos,
-    run_node,
-    stamp_ns,
-    status_qos,
-    test_status,
-    to_time_msg,
-    unexpected,
-)
+from rtht_common.lockstep_node import message_type
+from rtht_common.parameters import ParameterNode, declare_parameters
+from rtht_common.process import run_node
+from rtht_common.qos import loop_qos, status_qos
+from rtht_common.stamps import stamp_ns, to_time_msg
+from rtht_common.status import status_message, unexpected
+from rtht_common.step import NUMERICAL_INPUTS, numerical_update, offsets
 from rtht_common.topics import (
     DISPLACEMENT_DEMAND,
     LOOP_TOPICS,
@@ -35,7 +31,7 @@ from rtht_common.topics import (
     PHYSICAL_FEEDBACK,
     TEST_STATUS,
 )
-from rtht_msgs.msg import DisplacementDemand, NumericalState, PassivityDamping, PhysicalFeedback, TestStatus
+from rtht_msgs.msg import DisplacementDemand, NumericalState, TestStatus
 from rtht_numerical.config import PARAMETERS, build_core, total_steps
 
 _SOURCES = {'feedback': f'{PHYSICAL_FEEDBACK} (from rig_sim)',
@@ -53,17 +49,16 @@ class NumericalNode(ParameterNode):
         self.rate = float(self.values['rate'])
         self.core = build_core(self.values)
         self.total_steps = total_steps(self.values)
-        self.join = LockstepJoin({'feedback': 0, 'damping': 0})
+        self.join = LockstepJoin(offsets(NUMERICAL_INPUTS))
         self.state = self.WAITING
         self.reason = ''
         qos = loop_qos()
         self._demand_publisher = self.create_publisher(DisplacementDemand, DISPLACEMENT_DEMAND, qos)
         self._state_publisher = self.create_publisher(NumericalState, NUMERICAL_STATE, qos)
         self._status_publisher = self.create_publisher(TestStatus, TEST_STATUS, status_qos())
-        self.create_subscription(PhysicalFeedback, PHYSICAL_FEEDBACK,
-                                 lambda msg: self._offer('feedback', msg), qos)
-        self.create_subscription(PassivityDamping, PASSIVITY_DAMPING,
-                                 lambda msg: self._offer('damping', msg), qos)
+        for stream, each in NUMERICAL_INPUTS.items():
+            self.create_subscription(message_type(each.topic), each.topic,
+                                     lambda msg, stream=stream: self._offer(stream, msg), qos)
         self.create_subscription(TestStatus, TEST_STATUS, self._on_status, status_qos())
         self._epoch_ns = 0
         self._created = time.monotonic()
@@ -150,7 +145,7 @@ class NumericalNode(ParameterNode):
             return
         step, inputs = ready
         try:
-            self.core.advance(inputs['feedback'].f, inputs['damping'].damper_rate)
+            numerical_update(self.core, inputs['feedback'], inputs['damping'])
             self._last_progress = time.monotonic()
             if self.core.step_index >= self.total_steps:
                 self.state = self.FINISHED
@@ -166,7 +161,7 @@ class NumericalNode(ParameterNode):
     # -- status -----------------------------------------------------------------
     def _publish_status(self, state: int, step: int, reason: str = '') -> None:
         stamp = stamp_ns(self._epoch_ns, step, self.rate) if self._epoch_ns else self.get_clock().now().nanoseconds
-        self._status_publisher.publish(test_status(node=self.get_name(), state=state, step=step,
+        self._status_publisher.publish(status_message(node=self.get_name(), state=state, step=step,
                                                    stamp_nanoseconds=stamp, total_steps=self.total_steps,
                                                    reason=reason))
 

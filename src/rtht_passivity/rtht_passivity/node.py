@@ -10,9 +10,11 @@ from __future__ import annotations
 
 from typing import Any
 
-from rtht_common.ros import LockstepNode, run_node
-from rtht_common.topics import ENERGY, NUMERICAL_STATE, PASSIVITY_DAMPING, PHYSICAL_FEEDBACK
-from rtht_msgs.msg import Energy, NumericalState, PassivityDamping, PhysicalFeedback
+from rtht_common.lockstep_node import LockstepNode
+from rtht_common.process import run_node
+from rtht_common.step import PASSIVITY_INPUTS, passivity_update
+from rtht_common.topics import ENERGY, PASSIVITY_DAMPING
+from rtht_msgs.msg import Energy, PassivityDamping
 from rtht_passivity.config import PARAMETERS, build_core
 
 
@@ -20,12 +22,10 @@ class PassivityNode(LockstepNode):
     """Thin node around :class:`rtht_passivity.observer.PassivityController`."""
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__('passivity', PARAMETERS, {'feedback': 0, 'state': 0}, **kwargs)
+        super().__init__('passivity', PARAMETERS, PASSIVITY_INPUTS, **kwargs)
         self.core = build_core(self.values)
         self._damping_publisher = self.create_publisher(PassivityDamping, PASSIVITY_DAMPING, self.qos)
         self._energy_publisher = self.create_publisher(Energy, ENERGY, self.qos)
-        self.subscribe_stream(PhysicalFeedback, PHYSICAL_FEEDBACK, 'feedback')
-        self.subscribe_stream(NumericalState, NUMERICAL_STATE, 'state')
 
     def on_parameters_changed(self, changed: dict[str, Any]) -> None:
         if 'b' in changed:
@@ -36,10 +36,8 @@ class PassivityNode(LockstepNode):
             self.get_logger().info(f'passivity control {"enabled" if changed["enabled"] else "disabled"}')
 
     def on_step(self, step: int, inputs: dict[str, Any]) -> None:
-        feedback = inputs['feedback']
         state = inputs['state']
-        energy, damper_rate = self.core.update(x_physical=feedback.x, f_physical=feedback.f,
-                                               v_numerical=state.v, f_damper=state.damper_force)
+        energy, damper_rate = passivity_update(self.core, inputs['feedback'], state)
         damping = PassivityDamping()
         damping.header.stamp = state.header.stamp
         damping.step = step

@@ -10,9 +10,11 @@ from __future__ import annotations
 
 from typing import Any
 
-from rtht_common.ros import LockstepNode, run_node
-from rtht_common.topics import ACTUATOR_COMMAND, PHYSICAL_FEEDBACK
-from rtht_msgs.msg import ActuatorCommand, PhysicalFeedback
+from rtht_common.lockstep_node import LockstepNode
+from rtht_common.process import run_node
+from rtht_common.step import RIG_INPUTS, rig_update
+from rtht_common.topics import PHYSICAL_FEEDBACK
+from rtht_msgs.msg import PhysicalFeedback
 from rtht_rig_sim.config import PARAMETERS, build_core
 
 
@@ -20,12 +22,11 @@ class RigSimNode(LockstepNode):
     """Thin node around :class:`rtht_rig_sim.rig.Rig`."""
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__('rig_sim', PARAMETERS, {'command': 0}, **kwargs)
+        super().__init__('rig_sim', PARAMETERS, RIG_INPUTS, **kwargs)
         self.core = build_core(self.values)
         self._kinematic = self.values['actuator.model'] != 'servo'
         self._warned_feedforward = False
         self._publisher = self.create_publisher(PhysicalFeedback, PHYSICAL_FEEDBACK, self.qos)
-        self.subscribe_stream(ActuatorCommand, ACTUATOR_COMMAND, 'command')
         self.get_logger().info(
             f'actuator {self.values["actuator.model"]}, specimen {self.values["specimen.model"]}, '
             f'{self.core.substeps} internal steps per sample')
@@ -36,7 +37,7 @@ class RigSimNode(LockstepNode):
             self._warned_feedforward = True
             self.get_logger().warning(
                 'force feed-forward ignored: the actuator model imposes position (use actuator.model=servo)')
-        reading = self.core.step(step, command.x, command.force_feedforward)
+        reading = rig_update(self.core, step, command)
         msg = PhysicalFeedback()
         msg.header.stamp = command.header.stamp
         msg.step = step

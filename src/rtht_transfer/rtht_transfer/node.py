@@ -10,9 +10,11 @@ from __future__ import annotations
 from typing import Any
 
 from rtht_common.errors import ConfigError
-from rtht_common.ros import LockstepNode, run_node
-from rtht_common.topics import ACTUATOR_COMMAND, DISPLACEMENT_DEMAND, PHYSICAL_FEEDBACK
-from rtht_msgs.msg import ActuatorCommand, DisplacementDemand, PhysicalFeedback
+from rtht_common.lockstep_node import LockstepNode
+from rtht_common.process import run_node
+from rtht_common.step import TRANSFER_INPUTS, transfer_update
+from rtht_common.topics import ACTUATOR_COMMAND
+from rtht_msgs.msg import ActuatorCommand
 from rtht_transfer.config import PARAMETERS, apply_changes, build_core, check_model
 
 
@@ -20,11 +22,9 @@ class TransferNode(LockstepNode):
     """Thin node around :class:`rtht_transfer.compensator.TransferSystem`."""
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__('transfer', PARAMETERS, {'demand': 0, 'feedback': -1}, **kwargs)
+        super().__init__('transfer', PARAMETERS, TRANSFER_INPUTS, **kwargs)
         self.core = build_core(self.values)
         self._publisher = self.create_publisher(ActuatorCommand, ACTUATOR_COMMAND, self.qos)
-        self.subscribe_stream(DisplacementDemand, DISPLACEMENT_DEMAND, 'demand')
-        self.subscribe_stream(PhysicalFeedback, PHYSICAL_FEEDBACK, 'feedback')
 
     def check_parameters(self, values: dict[str, Any]) -> str | None:
         try:
@@ -39,9 +39,7 @@ class TransferNode(LockstepNode):
 
     def on_step(self, step: int, inputs: dict[str, Any]) -> None:
         demand = inputs['demand']
-        feedback = inputs['feedback']
-        command = self.core.step(step=step, x_demand=demand.x, v_demand=demand.v,
-                                 x_feedback=None if feedback is None else feedback.x)
+        command = transfer_update(self.core, step, demand, inputs['feedback'])
         msg = ActuatorCommand()
         msg.header.stamp = demand.header.stamp
         msg.step = step

@@ -14,7 +14,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
 from rtht_common.errors import ConfigError
-from rtht_common.ros import loop_qos, status_qos
+from rtht_common.qos import loop_qos, status_qos
 from rtht_common.testing import isolated_context, spin_until
 from rtht_msgs.msg import Energy, NumericalState, PhysicalFeedback, TestStatus
 from rtht_passivity.node import PassivityNode

@@ -11,9 +11,9 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rosbags.rosbag2 import Reader
 
-from rtht_bringup.bag import read_test_bag, typestore
+from rtht_analysis.bag import read_test_bag, typestore
 from rtht_bringup.recorder import RecorderNode
-from rtht_common.ros import loop_qos, status_qos
+from rtht_common.qos import loop_qos, status_qos
 from rtht_common.testing import isolated_context, spin_until
 from rtht_msgs import msg
 

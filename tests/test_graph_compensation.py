@@ -8,10 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rtht_bringup.bag import read_test_bag
-from rtht_bringup.graph import LOOP_NODES, read_params_file, resolve_graph
+from rtht_analysis.bag import read_test_bag
+from rtht_analysis.graph import LOOP_NODES, resolve_graph
+from rtht_analysis.metrics import sine_response
+from rtht_bringup.config import read_params_file
 from rtht_bringup.launcher import run_test
-from rtht_bringup.metrics import sine_response
 
 pytestmark = pytest.mark.graph
 

@@ -4,7 +4,7 @@ The paper's Fig. 10 judges stability from a continuous model of the loop
 ``x_N -> actuator -> k_P -> N(s)``. Our graph is a sampled loop with its own timing
 conventions, and a continuous model with an assumed "hold lag" gave a boundary the
 simulator itself contradicts. This module therefore writes the *sampled* loop exactly,
-with the same conventions as the cores (``rtht_bringup.reference`` documents the step
+with the same conventions as the cores (``rtht_analysis.reference`` documents the step
 order):
 
 * numerical substructure: ``z_N[j+1] = Phi z_N[j] + Gamma (f(t_j) - f_P[j])``, the

@@ -1,6 +1,6 @@
 """The stability boundary of the sampled loop, checked against runs of the loop it describes.
 
-The linear model (``rtht_bringup.linear``) is written from the cores' conventions; here
+The linear model (``rtht_analysis.linear``) is written from the cores' conventions; here
 it is held to independent truths: time-domain runs of the reference loop (the same
 cores the nodes run) bisected on the growth of an impulse response, the continuous
 root locus of the paper's G(s), and the definition of the delay margin.
@@ -13,8 +13,8 @@ import math
 import numpy as np
 import pytest
 
-from rtht_bringup.margins import margins_table, sampled_loop
-from rtht_bringup.reference import run_reference
+from rtht_analysis.margins import margins_table, sampled_loop
+from rtht_analysis.reference import run_reference
 from rtht_common.errors import ConfigError
 
 MODELS = ('ideal', 'delay', 'tf2', 'servo')

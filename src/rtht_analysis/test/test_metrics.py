@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from rtht_bringup import metrics
-from rtht_bringup.emulated import emulated_displacement
-from rtht_bringup.graph import LOOP_NODES, resolve_graph
+from rtht_analysis import metrics
+from rtht_analysis.emulated import emulated_displacement
+from rtht_analysis.graph import LOOP_NODES, resolve_graph
 
 RATE = 1000.0
 T = np.arange(6000) / RATE
@@ -80,7 +80,7 @@ def test_sweep_response_of_a_known_linear_system() -> None:
     """x'' + 2 zeta w x' + w^2 x = w^2 f: the estimate follows the analytic response in every band."""
     from scipy import signal
 
-    from rtht_bringup.metrics import sweep_response
+    from rtht_analysis.metrics import sweep_response
 
     rate, duration = 1000.0, 40.0
     t = np.arange(int(duration * rate)) / rate
@@ -96,8 +96,9 @@ def test_sweep_response_of_a_known_linear_system() -> None:
 
 def test_report_rows_and_discussion_follow_the_measured_figures() -> None:
     """A comparison the numbers do not support is not written (here: lag compensation that adds lag)."""
-    from rtht_bringup.margins import margins_table
-    from rtht_bringup.report import _comparison_rows, _discussion, experiments
+    from rtht_analysis.margins import margins_table
+    from rtht_analysis.report import comparison_rows, discussion
+    from rtht_bringup.report import experiments
 
     named = {run.name: run for run in experiments()}
     for run in named.values():
@@ -108,13 +109,13 @@ def test_report_rows_and_discussion_follow_the_measured_figures() -> None:
     named['fig16_0.1Hz_friction'].result['sine'] = {'limit_cycle_amplitude_m': 0.00075}  # a 25 % reduction
     tables = [margins_table({'rig_sim': {'actuator.model': model}}, low=1000.0, high=4000.0, points=3)
               for model in ('servo', 'tf2', 'delay')]
-    rows = {(row[0], row[1]): row for row in _comparison_rows(named, tables)}
+    rows = {(row[0], row[1]): row for row in comparison_rows(named, tables)}
     assert rows[('Fig. 17c', 'phase lag at 20 Hz vs emulated, passivity+lag')][4] == \
         'lag compensation does not reduce it'
     assert rows[('Fig. 16a', 'limit-cycle reduction at 0.1 Hz, friction')][4] == 'agrees'
     assert rows[('Fig. 16a', 'limit-cycle reduction at 0.1 Hz, passivity')][4] == 'differs by -95 points'
     assert rows[('Fig. 8', '20 kN/m, 3 ms delay, b = 0')][4] == 'differs'  # it finished: not the paper's outcome
-    text = '\n'.join(_discussion(named, list(rows.values()), tables, quick=False))
+    text = '\n'.join(discussion(named, list(rows.values()), tables, quick=False))
     assert 'removes most' not in text and 'reduces it' not in text
     assert 'passivity 0 % against 95 %' in text
     assert f'{tables[1].critical / 1e3:.2f} N/mm' in text

@@ -18,8 +18,9 @@ from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
-from rtht_bringup.reference import COLUMNS, peak_figures
+from rtht_analysis.metrics import peak_figures
 from rtht_common.errors import RthtError
+from rtht_common.topics import FIELDS
 
 MSG_NAMES = ('DisplacementDemand', 'ActuatorCommand', 'PhysicalFeedback', 'NumericalState',
              'PassivityDamping', 'Energy', 'TestStatus')
@@ -85,8 +86,8 @@ def read_test_bag(path: Path) -> TestBag:
 def _read(path: Path) -> TestBag:
     store = typestore()
     bag = TestBag(path=path)
-    rows: dict[str, list[tuple[float, ...]]] = {topic: [] for topic in COLUMNS}
-    stamps: dict[str, list[int]] = {topic: [] for topic in COLUMNS}
+    rows: dict[str, list[tuple[float, ...]]] = {topic: [] for topic in FIELDS}
+    stamps: dict[str, list[int]] = {topic: [] for topic in FIELDS}
     with Reader(path) as reader:
         for connection in reader.connections:
             bag.counts[_basename(connection.topic)] = connection.msgcount
@@ -98,9 +99,9 @@ def _read(path: Path) -> TestBag:
                                      'reason': msg.reason, 'total_steps': int(msg.total_steps),
                                      'stamp': timestamp})
             elif topic in rows:
-                rows[topic].append((float(msg.step),) + tuple(float(getattr(msg, name)) for name in COLUMNS[topic]))
+                rows[topic].append((float(msg.step),) + tuple(float(getattr(msg, name)) for name in FIELDS[topic]))
                 stamps[topic].append(timestamp)
-    for topic, columns in COLUMNS.items():
+    for topic, columns in FIELDS.items():
         names = ('step',) + columns
         table = np.array(rows[topic], dtype=float).reshape(-1, len(names))
         order = np.argsort(table[:, 0], kind='stable')
@@ -122,7 +123,7 @@ def summarise_bag(bag: TestBag) -> dict[str, Any]:
         if outcome == 'aborted' and final['node']:
             reason = f'{final["node"]}: {reason}'
     steps = int(bag.traces['energy']['delta_e'].size)
-    complete = all(bag.counts.get(topic, 0) >= steps for topic in COLUMNS)
+    complete = all(bag.counts.get(topic, 0) >= steps for topic in FIELDS)
     return {
         'bag_complete': complete,
         'outcome': outcome,

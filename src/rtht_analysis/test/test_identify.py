@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rtht_bringup.identify import SecondOrderModel, identify, inverse_model_parameters, simulate
-from rtht_bringup.reference import run_reference
+from rtht_analysis.identify import SecondOrderModel, identify, inverse_model_parameters, simulate
+from rtht_analysis.reference import run_reference
 from rtht_common.params import resolve
 from rtht_transfer.config import PARAMETERS as TRANSFER_PARAMETERS
 

@@ -1,7 +1,7 @@
 """``rtht margins``: stability boundary of the loop the graph runs, against physical stiffness.
 
 Paper section 5.1 and Fig. 10, computed from the exact sampled loop of
-:mod:`rtht_bringup.linear` for the configuration's actuator model (``ideal``,
+:mod:`rtht_analysis.linear` for the configuration's actuator model (``ideal``,
 ``delay``, ``tf2``, ``servo``), loop rate, internal rate and numerical substructure:
 the critical stiffness where the spectral radius of the closed loop reaches one, and
 the delay margin of the open loop against stiffness. ``latency`` adds a command
@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from rtht_bringup.graph import LOOP_NODES, resolve_graph
-from rtht_bringup.linear import (
+from rtht_analysis.graph import LOOP_NODES, resolve_graph
+from rtht_analysis.linear import (
     ActuatorStep,
     SampledLoop,
     cubic_displacement_at,
@@ -148,7 +148,7 @@ def margins_table(config: dict[str, dict[str, Any]], *, low: float, high: float,
 
 def plot_margins(table: MarginsTable, path: Any, *, others: list[MarginsTable] | None = None) -> None:
     """Delay margin (ms) against stiffness (N/mm), like the paper's Fig. 10."""
-    from rtht_bringup.plotting import pyplot, save
+    from rtht_analysis.plotting import pyplot, save
 
     figure, axis = pyplot().subplots(figsize=(8, 4.5))
     for each in [table, *(others or [])]:

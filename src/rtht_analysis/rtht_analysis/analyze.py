@@ -1,4 +1,4 @@
-"""``rtht analyze``: the figures of merit of one recorded test (see :mod:`rtht_bringup.metrics`)."""
+"""``rtht analyze``: the figures of merit of one recorded test (see :mod:`rtht_analysis.metrics`)."""
 
 from __future__ import annotations
 
@@ -8,32 +8,19 @@ from typing import Any
 
 import numpy as np
 
-from rtht_bringup import metrics
-from rtht_bringup.bag import TestBag, read_test_bag, summarise_bag
-from rtht_bringup.emulated import emulated_displacement
-from rtht_bringup.plotting import bode, pyplot, save
-from rtht_common.errors import ConfigError
+from rtht_analysis import metrics
+from rtht_analysis.bag import TestBag, read_test_bag, summarise_bag
+from rtht_analysis.emulated import emulated_displacement
+from rtht_analysis.plotting import bode, pyplot, save
 
 
-def _values_for(bag_path: Path, params: list[Path] | None) -> dict[str, dict[str, Any]]:
-    """The run's parameters: ``--params`` files, else the ``params.yaml`` ``rtht run`` left beside the bag.
+def analyse(bag_path: Path, values: dict[str, dict[str, Any]]) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """Summary dict (JSON-able) and the signals the plots need.
 
-    Without either the emulated response and every figure that depends on the
-    parameters would silently be those of the defaults, so that is an error.
+    ``values`` are the run's resolved loop parameters (``rtht_analysis.graph.resolve_graph``
+    of the params the run used), from which the emulated response is computed.
     """
-    from rtht_bringup.graph import LOOP_NODES, load_config, resolve_graph
-
-    beside = Path(bag_path).parent / 'params.yaml'
-    if not params and not beside.exists():
-        raise ConfigError(f'{beside} not found: the parameters of the run are needed to analyse it; '
-                          'pass them with --params FILE (the params file the run used)')
-    return resolve_graph(load_config(params or [beside], []), LOOP_NODES)
-
-
-def analyse(bag_path: Path, params: list[Path] | None = None) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    """Summary dict (JSON-able) and the signals the plots need."""
     bag = read_test_bag(bag_path)
-    values = _values_for(bag_path, params)
     numerical = values['numerical']
     rate = float(numerical['rate'])
     summary = summarise_bag(bag)

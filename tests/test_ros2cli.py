@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rtht_bringup.bag import read_test_bag
+from rtht_analysis.bag import read_test_bag
 
 pytestmark = [pytest.mark.graph, pytest.mark.ros2cli,
               pytest.mark.skipif(shutil.which('ros2') is None,

@@ -170,3 +170,11 @@ def sweep_response(excitation: np.ndarray, response: np.ndarray, rate: float, *,
         centres.append(math.sqrt(low * high))
         values.append(complex(alpha, -beta))
     return np.array(centres), np.array(values)
+
+
+def peak_figures(traces: dict[str, dict[str, np.ndarray]]) -> dict[str, float]:
+    """Peak |x_P| (m) and max delta_e (J) of a run's traces (reference or bag)."""
+    x_p = traces['physical_feedback']['x']
+    delta_e = traces['energy']['delta_e']
+    return {'peak_abs_x_physical': float(np.max(np.abs(x_p))) if x_p.size else 0.0,
+            'max_delta_e': float(np.max(delta_e)) if delta_e.size else 0.0}

@@ -10,7 +10,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
-from rtht_common.ros import loop_qos, status_qos
+from rtht_common.qos import loop_qos, status_qos
 from rtht_common.testing import isolated_context, spin_until
 from rtht_msgs.msg import DisplacementDemand, NumericalState, PassivityDamping, PhysicalFeedback, TestStatus
 from rtht_numerical.node import NumericalNode

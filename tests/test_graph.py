@@ -14,9 +14,10 @@ import numpy as np
 import pytest
 import yaml
 
-from rtht_bringup.bag import read_test_bag
+from rtht_analysis.bag import read_test_bag
+from rtht_analysis.reference import run_reference, summarise
 from rtht_bringup.launcher import LaunchError, run_test
-from rtht_bringup.reference import COLUMNS, run_reference, summarise
+from rtht_common.topics import FIELDS
 
 pytestmark = pytest.mark.graph
 
@@ -27,7 +28,7 @@ SWEEP = {'excitation.type': 'sweep', 'excitation.amplitude': 15.0, 'excitation.f
 def _assert_bag_equals_reference(bag_path: Path, config: dict) -> None:
     reference = run_reference(config)
     bag = read_test_bag(bag_path)
-    for topic, columns in COLUMNS.items():
+    for topic, columns in FIELDS.items():
         recorded = bag.traces[topic]
         expected = reference.traces[topic]
         assert recorded['step'].tolist() == list(range(len(expected[columns[0]]))), topic
@@ -49,7 +50,7 @@ def test_graph_reproduces_the_monolithic_reference_sample_for_sample(tmp_path: P
     result = run_test(config, tmp_path / 'run', progress=None)
     assert result.summary['outcome'] == 'finished'
     assert result.summary['steps'] == 1500
-    assert all(result.summary['counts'][topic] == 1500 for topic in COLUMNS)
+    assert all(result.summary['counts'][topic] == 1500 for topic in FIELDS)
     _assert_bag_equals_reference(result.bag, config)
     assert (tmp_path / 'run' / 'summary.json').exists()
 

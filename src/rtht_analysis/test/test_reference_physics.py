@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rtht_bringup.reference import run_reference, summarise
+from rtht_analysis.reference import run_reference, summarise
 
 SINE = {'excitation.type': 'sine', 'excitation.amplitude': 10.0, 'excitation.frequency': 5.0, 'duration': 4.0}
 STEP = {'excitation.type': 'step', 'excitation.amplitude': 10.0, 'duration': 5.0}

@@ -1,4 +1,4 @@
-"""Configuration of a whole test graph: per-node parameter overrides (pure).
+"""Configuration of a whole test: params files and ``--set`` options, read and validated (pure).
 
 A graph configuration maps node names (``numerical``, ``transfer``, ``rig_sim``,
 ``passivity``, ``recorder``) to parameter overrides. It is read from a ROS params
@@ -15,25 +15,13 @@ from typing import Any
 
 import yaml
 
-from rtht_common.errors import ConfigError
+from rtht_analysis.graph import LOOP_NODES, GraphConfig, resolve_graph
 from rtht_bringup import recorder_params
-from rtht_common.params import ParamSpec, resolve, suggestion
-from rtht_numerical import config as numerical_config
-from rtht_passivity import config as passivity_config
-from rtht_rig_sim import config as rig_config
-from rtht_transfer import config as transfer_config
-
-LOOP_NODES: dict[str, tuple[ParamSpec, ...]] = {
-    'numerical': numerical_config.PARAMETERS,
-    'transfer': transfer_config.PARAMETERS,
-    'rig_sim': rig_config.PARAMETERS,
-    'passivity': passivity_config.PARAMETERS,
-}
+from rtht_common.errors import ConfigError
+from rtht_common.params import ParamSpec, suggestion
 
 #: Every node of a test: the loop nodes and the recorder.
 ALL_NODES: dict[str, tuple[ParamSpec, ...]] = {**LOOP_NODES, 'recorder': recorder_params.PARAMETERS}
-
-GraphConfig = dict[str, dict[str, Any]]
 
 
 def _flatten(prefix: str, tree: Mapping[str, Any], out: dict[str, Any]) -> None:
@@ -140,19 +128,18 @@ def load_config(params: Path | Sequence[Path] | None, sets: Sequence[str]) -> Gr
     return config
 
 
-def resolve_graph(config: GraphConfig, node_specs: Mapping[str, tuple[ParamSpec, ...]]) -> dict[str, dict[str, Any]]:
-    """Validated full parameter values of every node; raises ConfigError with the node name."""
-    resolved = {}
-    for node, specs in node_specs.items():
-        try:
-            resolved[node] = resolve(specs, config.get(node, {}))
-        except ConfigError as error:
-            raise ConfigError(f'{node}: {error}') from error
-    rates = {node: values['rate'] for node, values in resolved.items() if 'rate' in values}
-    if len(set(rates.values())) > 1:
-        listing = ', '.join(f'{node}={rate:g} Hz' for node, rate in rates.items())
-        raise ConfigError(f'the loop nodes must run at one rate; got {listing} (set *.rate=...)')
-    return resolved
+def run_values(bag: Path, params: Sequence[Path] | None = None) -> dict[str, dict[str, Any]]:
+    """Resolved loop parameters of a recorded run: ``params`` files, else the ``params.yaml``
+    ``rtht run`` left beside the bag.
+
+    Without either, the emulated response and every figure that depends on the parameters
+    would silently be those of the defaults, so that is an error.
+    """
+    beside = Path(bag).parent / 'params.yaml'
+    if not params and not beside.exists():
+        raise ConfigError(f'{beside} not found: the parameters of the run are needed to analyse it; '
+                          'pass them with --params FILE (the params file the run used)')
+    return resolve_graph(load_config(list(params or [beside]), []))
 
 
 def write_params_file(path: Path, config: GraphConfig) -> None:

@@ -1,0 +1,26 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>rtht_analysis</name>
+  <version>0.1.0</version>
+  <description>Offline analysis of hybrid tests without rclpy: bags, the reference loop, stability margins of the sampled loop, figures of merit, identification, the emulated response.</description>
+  <maintainer email="maintainers@rtht-toolkit.org">RtHT toolkit maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rtht_msgs</exec_depend>
+  <exec_depend>rtht_common</exec_depend>
+  <exec_depend>rtht_numerical</exec_depend>
+  <exec_depend>rtht_transfer</exec_depend>
+  <exec_depend>rtht_rig_sim</exec_depend>
+  <exec_depend>rtht_passivity</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

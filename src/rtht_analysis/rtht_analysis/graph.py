@@ -1,0 +1,44 @@
+"""The loop nodes of a hybrid test and their parameters, resolved and checked together (pure).
+
+A graph configuration maps node names (``numerical``, ``transfer``, ``rig_sim``,
+``passivity``) to parameter overrides; :func:`resolve_graph` gives every node's full,
+validated values, as the nodes themselves would hold them. Reading params files and
+``--set`` options is the command line's business (``rtht_bringup.config``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from rtht_common.errors import ConfigError
+from rtht_common.params import ParamSpec, resolve
+from rtht_numerical import config as numerical_config
+from rtht_passivity import config as passivity_config
+from rtht_rig_sim import config as rig_config
+from rtht_transfer import config as transfer_config
+
+LOOP_NODES: dict[str, tuple[ParamSpec, ...]] = {
+    'numerical': numerical_config.PARAMETERS,
+    'transfer': transfer_config.PARAMETERS,
+    'rig_sim': rig_config.PARAMETERS,
+    'passivity': passivity_config.PARAMETERS,
+}
+
+GraphConfig = dict[str, dict[str, Any]]
+
+
+def resolve_graph(config: GraphConfig,
+                  node_specs: Mapping[str, tuple[ParamSpec, ...]] = LOOP_NODES) -> dict[str, dict[str, Any]]:
+    """Validated full parameter values of every node; raises ConfigError with the node name."""
+    resolved = {}
+    for node, specs in node_specs.items():
+        try:
+            resolved[node] = resolve(specs, config.get(node, {}))
+        except ConfigError as error:
+            raise ConfigError(f'{node}: {error}') from error
+    rates = {node: values['rate'] for node, values in resolved.items() if 'rate' in values}
+    if len(set(rates.values())) > 1:
+        listing = ', '.join(f'{node}={rate:g} Hz' for node, rate in rates.items())
+        raise ConfigError(f'the loop nodes must run at one rate; got {listing} (set *.rate=...)')
+    return resolved

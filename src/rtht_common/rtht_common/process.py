@@ -1,0 +1,75 @@
+"""The process around a node: executor choice, spinning, the Jazzy ``main``."""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Callable
+from typing import Any
+
+import rclpy
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+from rtht_common.errors import ConfigError
+
+
+def make_executor() -> Any:
+    """Executor of our nodes.
+
+    The default is ``rclpy.experimental.EventsExecutor``, measured 1.5x faster than
+    ``SingleThreadedExecutor`` on a four-process lockstep ring (``bench/executors.py``).
+    ``RTHT_EXECUTOR=single`` selects the standard executor.
+    """
+    if os.environ.get('RTHT_EXECUTOR', 'events') == 'single':
+        from rclpy.executors import SingleThreadedExecutor
+
+        return SingleThreadedExecutor()
+    from rclpy.experimental import EventsExecutor
+
+    return EventsExecutor()
+
+
+def spin_until_done(node: Node, done: Callable[[], bool] | None = None) -> None:
+    """Spin ``node`` until shutdown (or ``done()``).
+
+    A loop of ``spin_once(timeout)`` rather than ``spin()``: the EventsExecutor of
+    this rclpy build hangs in ``spin()`` (ROS-FROM-PYPI.md); the timeout only bounds
+    how long a shutdown takes to be noticed, it is not a sleep.
+    """
+    executor = make_executor()
+    executor.add_node(node)
+    try:
+        while rclpy.ok() and not (done is not None and done()):
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
+
+
+def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
+    """Standard Jazzy ``main``: init, build, spin, destroy, shutdown.
+
+    A node whose start-up parameters are rejected prints the reason and exits 2.
+    """
+    rclpy.init(args=args if args is not None else sys.argv)
+    node: Node | None = None
+    code = 0
+    try:
+        node = factory()
+        done = getattr(node, 'is_done', None)
+        spin_until_done(node, done)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (InvalidParameterValueException, InvalidParameterTypeException, ConfigError) as error:
+        print(f'error: {error}', file=sys.stderr, flush=True)
+        code = 2
+    finally:
+        if node is not None:
+            close = getattr(node, 'close', None)
+            if close is not None:
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

@@ -1,0 +1,23 @@
+"""``test_status`` messages and abort reasons shared by every node."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from rtht_common.stamps import to_time_msg
+
+
+def status_message(*, node: str, state: int, step: int, stamp_nanoseconds: int | None, total_steps: int = 0,
+                   reason: str = '') -> Any:
+    """A ``rtht_msgs/TestStatus`` message (stamp in ns; None leaves it zero)."""
+    from rtht_msgs.msg import TestStatus
+
+    status = TestStatus(step=step, total_steps=total_steps, state=state, node=node, reason=reason)
+    if stamp_nanoseconds is not None:
+        status.header.stamp = to_time_msg(stamp_nanoseconds)
+    return status
+
+
+def unexpected(step: int, error: BaseException) -> str:
+    """Abort reason for an exception no core anticipated: the step, its type and message."""
+    return f'unexpected {type(error).__name__} at step {step}: {error}'
