@@ -31,6 +31,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/PassivityDamping.msg"
   "msg/Energy.msg"
   "msg/TestStatus.msg"
+  "msg/Timing.msg"
   DEPENDENCIES std_msgs
 )
 

@@ -78,8 +78,7 @@ def _record(rows: dict[str, list[tuple[float, ...]]], record: StepRecord, gain: 
     """Append what a step produced to the per-topic rows (the phases it reached)."""
     sample = record.sample
     rows['displacement_demand'].append((sample.x, sample.v))
-    rows['numerical_state'].append((sample.x, sample.v, sample.excitation, sample.interface_force,
-                                    sample.damper_force))
+    rows['numerical_state'].append(tuple(float(getattr(sample, name)) for name in FIELDS['numerical_state']))
     if record.command is not None:
         rows['actuator_command'].append((record.command.x, record.command.force_feedforward))
     if record.reading is not None:

@@ -190,6 +190,31 @@ def suggestion(name: str, known: Iterable[str]) -> str:
     return f' (did you mean {close[0]!r}?)' if close else ''
 
 
+TIMING_MODES = ('lockstep', 'realtime')
+
+
+def timing_specs() -> tuple[ParamSpec, ...]:
+    """Timing parameters every loop node declares (they must agree; the nodes check the mode).
+
+    ``lockstep``: every node advances when its inputs for the step have arrived (deterministic,
+    the default); ``realtime``: the numerical node and the rig tick on wall-clock timers and
+    every node acts on the newest inputs it holds (what a real rig needs).
+    """
+    return (
+        ParamSpec('timing.mode', 'lockstep',
+                  'lockstep: each step waits for its inputs (deterministic); realtime: wall-clock timers, '
+                  'newest inputs held', choices=TIMING_MODES),
+        ParamSpec('timing.max_overrun_fraction', 0.05,
+                  'Realtime: abort when more than this fraction of the periods overran (after the first second)',
+                  minimum=0.0, maximum=1.0),
+        ParamSpec('timing.max_input_age', 0.5,
+                  'Realtime: abort when the newest sample of an input is older than this (a stalled node)', 's',
+                  minimum=0.0, exclusive_minimum=True),
+        ParamSpec('timing.report_interval', 1.0, 'Publish this node\'s timing figures this often', 's',
+                  minimum=0.0, exclusive_minimum=True),
+    )
+
+
 def rate_spec() -> ParamSpec:
     """The loop rate, declared by every loop node (they must agree; the nodes check)."""
     return ParamSpec(

@@ -75,7 +75,7 @@ class RigCore(Protocol):
 
 class PassivityCore(Protocol):
     def update(self, *, x_physical: float, f_physical: float, v_numerical: float,
-               f_damper: float) -> tuple[Any, float]: ...
+               f_damper: float, damper_rate: float | None = None) -> tuple[Any, float]: ...
 
 
 def transfer_update(core: TransferCore, step: int, demand: Any, feedback: Any | None) -> Any:
@@ -90,9 +90,10 @@ def rig_update(core: RigCore, step: int, command: Any) -> Any:
 
 
 def passivity_update(core: PassivityCore, feedback: Any, state: Any) -> tuple[Any, float]:
-    """Phase 4: feedback ``j`` (``x``, ``f``) and state ``j`` (``v``, ``damper_force``) -> energies, ``c_D[j]``."""
+    """Phase 4: feedback ``j`` (``x``, ``f``) and state ``j`` (``v``, ``damper_force`` and the
+    ``damper_rate`` it applied) -> energies, ``c_D[j]``."""
     return core.update(x_physical=feedback.x, f_physical=feedback.f, v_numerical=state.v,
-                       f_damper=state.damper_force)
+                       f_damper=state.damper_force, damper_rate=state.damper_rate)
 
 
 def numerical_update(core: NumericalCore, feedback: Any, damping: Any) -> None:

@@ -24,7 +24,7 @@ FIELDS: dict[str, tuple[str, ...]] = {
     DISPLACEMENT_DEMAND: ('x', 'v'),
     ACTUATOR_COMMAND: ('x', 'force_feedforward'),
     PHYSICAL_FEEDBACK: ('x', 'f'),
-    NUMERICAL_STATE: ('x', 'v', 'excitation', 'interface_force', 'damper_force'),
+    NUMERICAL_STATE: ('x', 'v', 'excitation', 'interface_force', 'damper_force', 'damper_rate'),
     PASSIVITY_DAMPING: ('damper_rate',),
     ENERGY: ('e_physical', 'e_numerical', 'delta_e', 'damper_rate', 'damper_force', 'gain'),
 }

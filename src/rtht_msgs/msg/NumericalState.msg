@@ -7,3 +7,4 @@ float64 v                 # x_N dot (m/s)
 float64 excitation        # f, excitation force on the numerical mass (N)
 float64 interface_force   # f_N = f_P + f_D acting on the numerical mass (N)
 float64 damper_force      # f_D = c_D x_N dot, passivity damper force (N)
+float64 damper_rate       # c_D applied over the period that ended at this sample (N s/m); the observer integrates with it

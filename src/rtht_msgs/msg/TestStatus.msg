@@ -10,3 +10,4 @@ uint64 total_steps   # steps the test is configured to run
 uint8 state
 string node          # name of the reporting node
 string reason        # human-readable reason (empty while running)
+string timing_mode   # timing.mode of the reporting node: lockstep or realtime

@@ -127,6 +127,7 @@ class NumericalNode(ParameterNode):
         state.excitation = sample.excitation
         state.interface_force = sample.interface_force
         state.damper_force = sample.damper_force
+        state.damper_rate = sample.damper_rate
         self._state_publisher.publish(state)
         self._demand_publisher.publish(demand)
         if sample.step and sample.step % int(self.values['status_interval']) == 0:

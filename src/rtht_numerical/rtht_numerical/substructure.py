@@ -35,6 +35,7 @@ class NumericalSample:
     excitation: float
     interface_force: float
     damper_force: float
+    damper_rate: float = 0.0  # c_D applied over the period that ended at this sample (N s/m)
 
 
 class NumericalSubstructure:
@@ -76,6 +77,7 @@ class NumericalSubstructure:
             excitation=self.excitation.value(self.time()),
             interface_force=self._f_physical + damper_force,
             damper_force=damper_force,
+            damper_rate=self._damper_rate,
         )
 
     def advance(self, f_physical: float, damper_rate: float) -> None:

@@ -71,10 +71,17 @@ class EnergyObserver:
         self._damper_rate_in_force = 0.0
 
     def update(self, *, x_physical: float, f_physical: float, v_numerical: float,
-               f_damper: float) -> EnergySample:
-        """Add one sample: encoder ``x_P`` (m), load cell ``f_P`` (N), ``x_N'`` (m/s), ``f_D`` (N)."""
+               f_damper: float, damper_rate: float | None = None) -> EnergySample:
+        """Add one sample: encoder ``x_P`` (m), load cell ``f_P`` (N), ``x_N'`` (m/s), ``f_D`` (N).
+
+        ``damper_rate`` is the ``c_D`` the numerical substructure applied over the period that
+        ended at this sample, as it echoes it in ``numerical_state``; None takes the rate last
+        given to :meth:`set_damper_rate` (in lockstep the two are the same number; in real time
+        the numerical substructure may have applied an older one, and its echo is the truth).
+        """
+        applied = self._damper_rate_in_force if damper_rate is None else damper_rate
         for name, value in (('x_P', x_physical), ('f_P', f_physical), ('x_N velocity', v_numerical),
-                            ('f_D', f_damper)):
+                            ('f_D', f_damper), ('c_D', applied)):
             if not math.isfinite(value):
                 raise NonFiniteError(f'energy observer input {name} is not finite ({value!r})')
         p_numerical = (f_physical + f_damper) * v_numerical
@@ -87,7 +94,7 @@ class EnergyObserver:
             velocity = self._pole * self._v_filtered + (1.0 - self._pole) * increment / self.dt
             self.e_physical += 0.5 * (f_physical + self._f_prev) * increment
             v_prev = self._v_numerical_prev
-            p_start = (self._f_prev + self._damper_rate_in_force * v_prev) * v_prev
+            p_start = (self._f_prev + applied * v_prev) * v_prev
             self.e_numerical += 0.5 * (p_start + p_numerical) * self.dt
         self._v_filtered = velocity
         self._x_prev = x_physical
@@ -132,10 +139,11 @@ class PassivityController:
         return self.gain if self.enabled else 0.0
 
     def update(self, *, x_physical: float, f_physical: float, v_numerical: float,
-               f_damper: float) -> tuple[EnergySample, float]:
-        """One step of the observer; returns the energies and the new ``c_D``."""
+               f_damper: float, damper_rate: float | None = None) -> tuple[EnergySample, float]:
+        """One step of the observer (``damper_rate``: the applied ``c_D``, see
+        :meth:`EnergyObserver.update`); returns the energies and the new ``c_D``."""
         sample = self.observer.update(x_physical=x_physical, f_physical=f_physical,
-                                      v_numerical=v_numerical, f_damper=f_damper)
+                                      v_numerical=v_numerical, f_damper=f_damper, damper_rate=damper_rate)
         rate = damper_rate(sample.delta_e, self.gain_in_force)
         self.observer.set_damper_rate(rate)
         return sample, rate

@@ -6,7 +6,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from rtht_common.errors import ConfigError
-from rtht_common.params import ParamSpec, rate_spec
+from rtht_common.params import ParamSpec, rate_spec, timing_specs
 from rtht_rig_sim import actuator as act
 from rtht_rig_sim.rig import Rig, substeps_for
 from rtht_rig_sim.specimen import MODELS as SPECIMEN_MODELS
@@ -16,6 +16,7 @@ _GAINS = act.ServoGains()
 
 PARAMETERS: tuple[ParamSpec, ...] = (
     rate_spec(),
+    *timing_specs(),
     ParamSpec('internal_rate', 20000.0, 'Internal integration rate of the rig (at least the loop rate)',
               'Hz', minimum=10000.0, maximum=1.0e6),
     ParamSpec('actuator.model', 'servo', 'Transfer-system model', choices=act.MODELS),

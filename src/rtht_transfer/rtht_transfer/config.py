@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from rtht_common.params import ParamSpec, rate_spec
+from rtht_common.params import ParamSpec, rate_spec, timing_specs
 from rtht_transfer.adaptive import AdaptiveCompensator
 from rtht_transfer.compensator import NAMES, PositionCompensator, TransferSystem
 from rtht_transfer.friction import FrictionCompensator
@@ -27,6 +27,7 @@ def _length(expected: int, form: str) -> Any:
 
 PARAMETERS: tuple[ParamSpec, ...] = (
     rate_spec(),
+    *timing_specs(),
     ParamSpec('compensator', 'none', 'Position compensator (bumpless switch at run time)', choices=NAMES,
               read_only=False),
     ParamSpec('switch_time_constant', 0.05,

@@ -1,0 +1,159 @@
+"""How well a node's timing held: periods, jitter, overruns, late inputs, ages, loop latency (pure).
+
+Time is passed in (monotonic seconds), never read here. A node calls :meth:`TimingMonitor.period`
+once per period with the period's nominal start, its actual start and the time its work was
+done; :meth:`TimingMonitor.input_age` with the age (in periods) of the newest input it used;
+:meth:`TimingMonitor.late` when an input had not arrived when the period needed it; and, on the
+clock node, :meth:`TimingMonitor.latency` for each demand whose answering feedback arrived.
+
+Definitions (the ``timing`` topic and ``summary.json`` use them):
+
+* **period jitter**: ``|actual start - nominal start|`` of a period;
+* **overrun**: a period whose work was not done before the next period was due
+  (``finished > nominal + 1/rate``);
+* **input age**: how many periods old the newest sample of an input was when used, from the
+  ``step`` the messages carry (0 in lockstep: a step waits for its inputs);
+* **loop latency**: from a demand being published to the feedback that answers it
+  (the rig echoes the command's step) being received, on the clock node's own clock, so
+  no clock synchronisation between hosts is assumed.
+"""
+
+from __future__ import annotations
+
+import math
+from array import array
+from dataclasses import dataclass
+
+
+def percentile(values: array, fraction: float) -> float:
+    """The ``fraction`` quantile (nearest rank) of ``values``; 0 for none."""
+    if not values:
+        return 0.0
+    ordered = sorted(values)
+    index = min(len(ordered) - 1, max(0, math.ceil(fraction * len(ordered)) - 1))
+    return float(ordered[index])
+
+
+@dataclass(frozen=True)
+class TimingReport:
+    """The figures of a :class:`TimingMonitor` (milliseconds unless named otherwise)."""
+
+    mode: str
+    rate: float
+    periods: int
+    overruns: int
+    period_jitter_mean_ms: float
+    period_jitter_p99_ms: float
+    period_jitter_max_ms: float
+    late_samples: int
+    input_age_mean_ms: float
+    input_age_max_ms: float
+    loop_latency_p50_ms: float
+    loop_latency_p99_ms: float
+    loop_latency_max_ms: float
+    test_wall_time_s: float
+    steps_per_second: float
+
+    @property
+    def overrun_fraction(self) -> float:
+        """Overruns over periods (0 before the first period)."""
+        return self.overruns / self.periods if self.periods else 0.0
+
+
+class TimingMonitor:
+    """Accumulates one node's timing figures; :meth:`report` summarises them."""
+
+    def __init__(self, *, rate: float, mode: str) -> None:
+        self.rate = rate
+        self.period_s = 1.0 / rate
+        self.mode = mode
+        self.periods = 0
+        self.overruns = 0
+        self.late_samples = 0
+        self._jitter = array('d')
+        self._latency = array('d')
+        self._age_sum = 0.0
+        self._age_max = 0.0
+        self._ages = 0
+        self._first: float | None = None
+        self._last: float | None = None
+
+    def period(self, *, nominal: float, started: float, finished: float) -> bool:
+        """Record one period (monotonic s); return whether it overran."""
+        if self._first is None:
+            self._first = started
+        self._last = finished
+        self.periods += 1
+        self._jitter.append(abs(started - nominal))
+        overran = finished > nominal + self.period_s
+        if overran:
+            self.overruns += 1
+        return overran
+
+    def step_done(self, now: float) -> None:
+        """Record a step with no schedule (lockstep): only the wall time from first to last step."""
+        if self._first is None:
+            self._first = now
+        self._last = now
+        self.periods += 1
+
+    def input_age(self, periods: float) -> None:
+        """The newest input used was ``periods`` periods old."""
+        self._ages += 1
+        self._age_sum += periods
+        self._age_max = max(self._age_max, periods)
+
+    def late(self, count: int = 1) -> None:
+        """``count`` inputs had not arrived when the period needed them."""
+        self.late_samples += count
+
+    def latency(self, seconds: float) -> None:
+        """One loop latency (demand published -> answering feedback received)."""
+        self._latency.append(seconds)
+
+    @property
+    def overrun_fraction(self) -> float:
+        return self.overruns / self.periods if self.periods else 0.0
+
+    def report(self) -> TimingReport:
+        """The figures so far."""
+        to_ms = 1e3
+        wall = (self._last - self._first) if self._first is not None and self._last is not None else 0.0
+        steps = max(self.periods - 1, 0)
+        return TimingReport(
+            mode=self.mode, rate=self.rate, periods=self.periods, overruns=self.overruns,
+            period_jitter_mean_ms=to_ms * (sum(self._jitter) / len(self._jitter)) if self._jitter else 0.0,
+            period_jitter_p99_ms=to_ms * percentile(self._jitter, 0.99),
+            period_jitter_max_ms=to_ms * (max(self._jitter) if self._jitter else 0.0),
+            late_samples=self.late_samples,
+            input_age_mean_ms=to_ms * self.period_s * (self._age_sum / self._ages) if self._ages else 0.0,
+            input_age_max_ms=to_ms * self.period_s * self._age_max,
+            loop_latency_p50_ms=to_ms * percentile(self._latency, 0.5),
+            loop_latency_p99_ms=to_ms * percentile(self._latency, 0.99),
+            loop_latency_max_ms=to_ms * (max(self._latency) if self._latency else 0.0),
+            test_wall_time_s=wall,
+            steps_per_second=steps / wall if wall > 0.0 else 0.0,
+        )
+
+
+class PeriodSchedule:
+    """Which periods are due at a time: period ``k`` is due at ``start + k / rate`` (pure).
+
+    A wall-clock timer may fire late or skip; :meth:`due` tells how many periods must run
+    now to keep the loop on the wall clock (catching up after a late tick), so a realtime
+    test of N seconds takes N seconds whatever the timer did.
+    """
+
+    def __init__(self, *, rate: float, start: float) -> None:
+        self.rate = rate
+        self.start = start
+        self.next_period = 0
+
+    def nominal(self, period: int) -> float:
+        """Nominal start (s) of ``period``."""
+        return self.start + period / self.rate
+
+    def due(self, now: float) -> int:
+        """Periods due by ``now`` that have not run yet."""
+        target = math.floor((now - self.start) * self.rate + 1e-9) + 1
+        return max(0, target - self.next_period)

@@ -1,0 +1,20 @@
+# How well one node's timing held over the test so far (every loop node publishes it
+# about once a second and once at the end of the test; the recorder keeps it).
+# Times in milliseconds unless named otherwise.
+std_msgs/Header header
+string node
+string mode                     # timing.mode: lockstep or realtime
+float64 rate                    # loop rate (Hz)
+uint64 periods                  # periods (loop steps) processed
+uint64 overruns                 # periods whose work was not done before the next was due
+float64 period_jitter_mean_ms   # |start of a period - its nominal time|, over the periods
+float64 period_jitter_p99_ms
+float64 period_jitter_max_ms
+uint64 late_samples             # inputs that had not arrived when the period needed them
+float64 input_age_mean_ms       # age of the newest input used, from the steps the messages carry
+float64 input_age_max_ms
+float64 loop_latency_p50_ms     # numerical only: demand published -> the feedback that answers it received
+float64 loop_latency_p99_ms
+float64 loop_latency_max_ms
+float64 test_wall_time_s        # wall time from the first to the last step
+float64 steps_per_second        # steps over that wall time
