@@ -257,7 +257,7 @@ def report_text(runs: list[Experiment], rows: list[tuple[str, str, str, str, str
              '| figure | quantity | paper | ours | agreement |', '|---|---|---|---|---|']
     lines += [f'| {a} | {b} | {c} | {d} | {e} |' for a, b, c, d, e in rows]
     lines += ['', '### Where the simulation agrees and where it does not, and why', '']
-    lines += discussion(named, rows, tables, quick)
+    lines += discussion(named, rows, tables, quick) + ['']
     sections = [('Fig. 8: linear specimens, frequency response', 'fig8_frf.png'),
                 ('Fig. 9a: step, linear 20 kN/m', 'fig9a_step_linear.png'),
                 ('Fig. 9b: step, cubic specimen', 'fig9b_step_cubic.png'),
