@@ -10,7 +10,7 @@ SOURCES := $(shell find src -type f -not -path '*/__pycache__/*' -not -name '*.p
 ROS2CLI_SRC := $(wildcard ../shared/ros2cli/install.sh)
 ROS2CLI := $(if $(ROS2CLI_SRC),$(VENV)/bin/ros2)
 
-.PHONY: all build demo test lint clean
+.PHONY: all build demo test bench lint clean
 
 all: build
 
@@ -34,6 +34,11 @@ demo: build
 
 test: build $(ROS2CLI)
 	scripts/env.sh python -m pytest $(PYTEST_ARGS)
+
+bench: build
+	scripts/env.sh python bench/realtime.py
+	scripts/env.sh python bench/executors.py
+	scripts/env.sh python bench/core_step.py
 
 CORES := src/rtht_common/rtht_common/second_order.py src/rtht_common/rtht_common/lockstep.py \
 	src/rtht_common/rtht_common/params.py src/rtht_common/rtht_common/step.py \

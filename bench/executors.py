@@ -18,17 +18,27 @@ import sys
 import time
 
 
-def member(index: int, hops: int, steps: int) -> None:
+def _qos(kind: str):  # noqa: ANN202
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    from rtht_common.qos import loop_qos
+
+    if kind == 'best_effort':
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
+                          durability=DurabilityPolicy.VOLATILE)
+    return loop_qos()
+
+
+def member(index: int, hops: int, steps: int, qos: str = 'loop') -> None:
     import rclpy
     from rclpy.node import Node
 
     from rtht_common.process import make_executor
-    from rtht_common.qos import loop_qos
     from rtht_msgs.msg import DisplacementDemand
 
     rclpy.init()
     node = Node(f'ring_{index}')
-    publisher = node.create_publisher(DisplacementDemand, f'ring_{(index + 1) % hops}', loop_qos())
+    publisher = node.create_publisher(DisplacementDemand, f'ring_{(index + 1) % hops}', _qos(qos))
     started: list[float] = []
     done: list[float] = []
 
@@ -42,7 +52,7 @@ def member(index: int, hops: int, steps: int) -> None:
             msg.step += 1
         publisher.publish(msg)
 
-    node.create_subscription(DisplacementDemand, f'ring_{index}', forward, loop_qos())
+    node.create_subscription(DisplacementDemand, f'ring_{index}', forward, _qos(qos))
     executor = make_executor()
     executor.add_node(node)
     if index == 0:
@@ -62,12 +72,14 @@ def member(index: int, hops: int, steps: int) -> None:
         print(f'{steps / (done[0] - started[0]):.1f}' if done else 'nan', flush=True)
 
 
-def ring(kind: str, hops: int, steps: int) -> float:
+def ring(kind: str, hops: int, steps: int, qos: str = 'loop') -> float:
+    """Loops/s of a ring of ``hops`` processes on executor ``kind`` with QoS ``qos`` (loop or best_effort)."""
     env = dict(os.environ, RTHT_EXECUTOR=kind)
-    others = [subprocess.Popen([sys.executable, __file__, '--member', str(i), '--hops', str(hops),
-                                '--steps', str(steps)], env=env) for i in range(1, hops)]
+    common = ['--hops', str(hops), '--steps', str(steps), '--qos', qos]
+    others = [subprocess.Popen([sys.executable, __file__, '--member', str(i), *common], env=env)
+              for i in range(1, hops)]
     try:
-        out = subprocess.run([sys.executable, __file__, '--member', '0', '--hops', str(hops), '--steps', str(steps)],
+        out = subprocess.run([sys.executable, __file__, '--member', '0', *common],
                              env=env, capture_output=True, text=True, timeout=180).stdout
     finally:
         for process in others:
@@ -81,9 +93,10 @@ def main() -> None:
     parser.add_argument('--member', type=int)
     parser.add_argument('--hops', type=int, default=4)
     parser.add_argument('--steps', type=int, default=5000)
+    parser.add_argument('--qos', choices=('loop', 'best_effort'), default='loop')
     args = parser.parse_args()
     if args.member is not None:
-        member(args.member, args.hops, args.steps)
+        member(args.member, args.hops, args.steps, args.qos)
         return
     single = ring('single', args.hops, args.steps)
     events = ring('events', args.hops, args.steps)

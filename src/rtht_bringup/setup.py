@@ -25,6 +25,7 @@ setup(
     entry_points={
         'console_scripts': [
             'recorder_node = rtht_bringup.recorder:main',
+            'composed_node = rtht_bringup.composed:main',
             'rtht = rtht_bringup.cli:main',
         ],
     },

@@ -12,6 +12,7 @@ from rtht_analysis import metrics
 from rtht_analysis.bag import TestBag, read_test_bag, summarise_bag
 from rtht_analysis.emulated import emulated_displacement
 from rtht_analysis.plotting import bode, pyplot, save
+from rtht_common.errors import ConfigError
 
 
 def analyse(bag_path: Path, values: dict[str, dict[str, Any]]) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
@@ -24,7 +25,10 @@ def analyse(bag_path: Path, values: dict[str, dict[str, Any]]) -> tuple[dict[str
     numerical = values['numerical']
     rate = float(numerical['rate'])
     summary = summarise_bag(bag)
-    steps = int(summary['steps'])
+    # In real time the rig samples on its own clock, one sample a period like the numerical
+    # node but not exactly as many: the analysis pairs them sample by sample over the shorter.
+    steps = min(int(summary['steps']), bag.traces['numerical_state']['x'].size,
+                bag.traces['physical_feedback']['x'].size)
     x_n = bag.traces['numerical_state']['x'][:steps]
     x_p = bag.traces['physical_feedback']['x'][:steps]
     force = bag.traces['numerical_state']['excitation'][:steps]
@@ -88,7 +92,27 @@ def analyse(bag_path: Path, values: dict[str, dict[str, Any]]) -> tuple[dict[str
             'phase_deg': np.degrees(np.unwrap(np.angle(hybrid_h))).tolist(),
         }
     result['energy'] = _energies(bag, steps)
+    result['timing'] = summary['timing']
+    if summary['timing']:
+        result['timing']['boundary'] = _implied_boundary(values, summary['timing'])
+        signals['timings'] = bag.timings  # type: ignore[assignment]
     return result, signals
+
+
+def _implied_boundary(values: dict[str, dict[str, Any]], timing: dict[str, Any]) -> dict[str, Any]:
+    """The stability boundary of this run's loop with the timing it measured (``rtht margins``)."""
+    from rtht_analysis.margins import margins_table
+
+    realtime = timing['mode'] == 'realtime'
+    latency = 1e-3 * float(timing['loop_latency_p99_ms']) if realtime else 0.0
+    try:
+        table = margins_table(values, low=1000.0, high=2000.0, points=2, latency=latency,
+                              timing='realtime' if realtime else 'lockstep')
+    except ConfigError as error:
+        return {'note': str(error)}
+    return {'latency_used_s': latency, 'extra_delay_s': table.extra_delay,
+            'critical_stiffness_N_per_m': table.critical, 'critical_displacement_m': table.critical_displacement,
+            'sentence': table.boundary_sentence()}
 
 
 def _energies(bag: TestBag, steps: int) -> dict[str, Any]:
@@ -108,6 +132,15 @@ def _energies(bag: TestBag, steps: int) -> dict[str, Any]:
         # Paper 5.1: a damper force much larger than the numerical substructure force means b is excessive.
         'damper_to_interface_force_ratio': peak_f_d / peak_f_n if peak_f_n > 0 else math.nan,
     }
+
+
+def timing_line(timing: dict[str, Any]) -> str:
+    """One line of a ``summary.json`` timing block."""
+    return (f"timing: {timing['mode']} at {timing['rate_hz']:g} Hz, {timing['steps_per_second']:.0f} steps/s over "
+            f"{timing['test_wall_time_s']:.2f} s; overruns {timing['overruns']} "
+            f"({100 * timing['overrun_fraction']:.2f} %), late samples {timing['late_samples']}, period jitter "
+            f"p99 {timing['period_jitter_p99_ms']:.3f} ms, loop latency p50/p99 "
+            f"{timing['loop_latency_p50_ms']:.3f}/{timing['loop_latency_p99_ms']:.3f} ms")
 
 
 def format_summary(result: dict[str, Any]) -> str:
@@ -138,6 +171,12 @@ def format_summary(result: dict[str, Any]) -> str:
     if sweep:
         lines.append(f"  sweep x_P/f: peak {sweep['peak_db']:.1f} dB at {sweep['peak_hz']:.2f} Hz (emulated "
                      f"{sweep['emulated_peak_db']:.1f} dB at {sweep['emulated_peak_hz']:.2f} Hz)")
+    timing = result.get('timing')
+    if timing:
+        lines.append(f'  {timing_line(timing)}')
+        boundary = timing.get('boundary', {})
+        if 'sentence' in boundary:
+            lines.append(f"  stability with this timing: {boundary['sentence']}")
     energy = result.get('energy')
     if energy:
         lines.append(f"  energy: e_P final {energy['final_e_physical_J']:.4g} J "
@@ -164,6 +203,9 @@ def plot(result: dict[str, Any], signals: dict[str, np.ndarray], directory: Path
     axis.legend(fontsize=8)
     paths.append(directory / 'displacement.png')
     save(figure, [axis], paths[-1])
+    if signals.get('timings'):
+        paths.append(directory / 'timing.png')
+        plot_timing(signals['timings'], paths[-1])  # type: ignore[arg-type]
     if signals['t_energy'].size:
         paths.append(directory / 'energy.png')
         plot_energy(signals, paths[-1], title=f"{result['excitation']} - {result['outcome']}")
@@ -196,3 +238,27 @@ def plot_energy(signals: dict[str, np.ndarray], path: Path, *, title: str) -> No
     gain.set_ylabel('b in force (N s/(J m))')
     gain.set_xlabel('time (s)')
     save(figure, [energies, damper, gain], path)
+
+
+def plot_timing(reports: list[dict[str, Any]], path: Path) -> None:
+    """Each node's timing reports over the test: overruns, late samples, and the loop latency."""
+    figure, (counts, latency) = pyplot().subplots(2, 1, figsize=(10, 6), sharex=True)
+    nodes = sorted({report['node'] for report in reports})
+    for node in nodes:
+        mine = [report for report in reports if report['node'] == node]
+        t = [report['test_wall_time_s'] for report in mine]
+        counts.plot(t, [report['late_samples'] for report in mine], marker='.', label=f'{node}: late samples')
+        if any(report['overruns'] for report in mine):
+            counts.plot(t, [report['overruns'] for report in mine], ls='--', marker='.', label=f'{node}: overruns')
+        if node == 'numerical':
+            latency.plot(t, [report['loop_latency_p50_ms'] for report in mine], marker='.', label='loop latency p50')
+            latency.plot(t, [report['loop_latency_p99_ms'] for report in mine], marker='.', label='loop latency p99')
+            latency.plot(t, [report['period_jitter_p99_ms'] for report in mine], marker='.',
+                         label='period jitter p99')
+    counts.set_ylabel('count (cumulative)')
+    counts.set_title(f"Timing ({reports[-1]['mode']}, {reports[-1]['rate']:g} Hz)")
+    counts.legend(fontsize=7)
+    latency.set_ylabel('ms')
+    latency.set_xlabel('wall time into the test (s)')
+    latency.legend(fontsize=7)
+    save(figure, [counts, latency], path)

@@ -20,10 +20,11 @@ from rosbags.typesys.store import Typestore
 
 from rtht_analysis.metrics import peak_figures
 from rtht_common.errors import RthtError
+from rtht_common.timing import TIMING_FIELDS
 from rtht_common.topics import FIELDS
 
 MSG_NAMES = ('DisplacementDemand', 'ActuatorCommand', 'PhysicalFeedback', 'NumericalState',
-             'PassivityDamping', 'Energy', 'TestStatus')
+             'PassivityDamping', 'Energy', 'TestStatus', 'Timing')
 
 
 def _msg_dir() -> Path:
@@ -53,6 +54,7 @@ class TestBag:
     path: Path
     traces: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
     statuses: list[dict[str, Any]] = field(default_factory=list)
+    timings: list[dict[str, Any]] = field(default_factory=list)
     counts: dict[str, int] = field(default_factory=dict)
 
     def final_status(self) -> dict[str, Any] | None:
@@ -97,7 +99,9 @@ def _read(path: Path) -> TestBag:
             if topic == 'test_status':
                 bag.statuses.append({'state': int(msg.state), 'step': int(msg.step), 'node': msg.node,
                                      'reason': msg.reason, 'total_steps': int(msg.total_steps),
-                                     'stamp': timestamp})
+                                     'timing_mode': msg.timing_mode, 'stamp': timestamp})
+            elif topic == 'timing':
+                bag.timings.append({'node': msg.node, **{name: getattr(msg, name) for name in TIMING_FIELDS}})
             elif topic in rows:
                 rows[topic].append((float(msg.step),) + tuple(float(getattr(msg, name)) for name in FIELDS[topic]))
                 stamps[topic].append(timestamp)
@@ -123,7 +127,12 @@ def summarise_bag(bag: TestBag) -> dict[str, Any]:
         if outcome == 'aborted' and final['node']:
             reason = f'{final["node"]}: {reason}'
     steps = int(bag.traces['energy']['delta_e'].size)
-    complete = all(bag.counts.get(topic, 0) >= steps for topic in FIELDS)
+    timing = timing_block(bag)
+    if timing.get('mode') == 'realtime':
+        # Each node samples on its own schedule: no topic carries exactly one message a step.
+        complete = final is not None
+    else:
+        complete = all(bag.counts.get(topic, 0) >= steps for topic in FIELDS)
     return {
         'bag_complete': complete,
         'outcome': outcome,
@@ -132,4 +141,29 @@ def summarise_bag(bag: TestBag) -> dict[str, Any]:
         'total_steps': int(final['total_steps']) if final and final['total_steps'] else None,
         **peak_figures(bag.traces),
         'counts': dict(bag.counts),
+        'timing': timing,
+    }
+
+
+def timing_block(bag: TestBag) -> dict[str, Any]:
+    """The ``timing`` block of ``summary.json``: the clock's figures, late samples of every node,
+    and each node's last report (``nodes``). Empty for a bag without timing messages."""
+    last: dict[str, dict[str, Any]] = {}
+    for report in bag.timings:
+        last[report['node']] = report
+    clock = last.get('numerical')
+    if clock is None:
+        return {}
+    periods = int(clock['periods'])
+    return {
+        'mode': clock['mode'], 'rate_hz': float(clock['rate']),
+        'overruns': int(clock['overruns']),
+        'overrun_fraction': int(clock['overruns']) / periods if periods else 0.0,
+        'late_samples': sum(int(report['late_samples']) for report in last.values()),
+        'period_jitter_p99_ms': float(clock['period_jitter_p99_ms']),
+        'loop_latency_p50_ms': float(clock['loop_latency_p50_ms']),
+        'loop_latency_p99_ms': float(clock['loop_latency_p99_ms']),
+        'test_wall_time_s': float(clock['test_wall_time_s']),
+        'steps_per_second': float(clock['steps_per_second']),
+        'nodes': {node: {k: v for k, v in report.items() if k != 'node'} for node, report in sorted(last.items())},
     }

@@ -6,6 +6,15 @@ Paper section 5.1 and Fig. 10, computed from the exact sampled loop of
 the critical stiffness where the spectral radius of the closed loop reaches one, and
 the delay margin of the open loop against stiffness. ``latency`` adds a command
 latency (the command reaches the actuator that much later than in lockstep).
+
+Real time. The numerical node publishes demand ``j`` at ``t_j``; the rig holds the
+command from its first period boundary after the command arrives, for one period, and the
+numerical node uses the feedback at its first tick after that feedback arrived. The loop
+latency ``L`` the timing block measures (demand published -> the feedback that answers it
+received) spans exactly that, so the numerical node uses the answer to demand ``j`` at
+``t_j + ceil(L rate) / rate``, where lockstep uses it at ``t_j``: in the sampled loop that is
+:func:`realtime_latency` = ``ceil(L rate)`` whole periods of extra delay (the rig's periods
+are not aligned with the numerical node's, which this leaves out).
 """
 
 from __future__ import annotations
@@ -48,6 +57,11 @@ def actuator_step(rig: dict[str, Any], h: float) -> ActuatorStep:
     return ideal_step()
 
 
+def realtime_latency(loop_latency: float, rate: float) -> float:
+    """Extra delay (s) of a realtime loop over lockstep, from its measured loop latency (s)."""
+    return max(1, math.ceil(loop_latency * rate - 1e-9)) / rate  # never less than the rig's one period
+
+
 def sampled_loop(config: dict[str, dict[str, Any]], *, latency: float = 0.0) -> SampledLoop:
     """The linearised sampled loop of a graph configuration (b = 0).
 
@@ -79,6 +93,7 @@ class MarginsTable:
     timing: str
     rate: float
     latency: float
+    extra_delay: float
     stiffness: np.ndarray
     margin: np.ndarray
     critical: float | None
@@ -89,12 +104,15 @@ class MarginsTable:
     def label(self) -> str:
         """Actuator model and timing, e.g. ``servo, lockstep 1000 Hz``."""
         text = f'{self.model}, {self.timing} {self.rate:g} Hz'
+        if self.timing == 'realtime':
+            return text + f', loop latency {1e3 * self.latency:g} ms (+{1e3 * self.extra_delay:g} ms delay)'
         return text + (f', +{1e3 * self.latency:g} ms latency' if self.latency else '')
 
     def as_dict(self) -> dict[str, Any]:
         """The figures for programs (``rtht margins --json``), SI units."""
         return {
             'actuator_model': self.model, 'timing': self.timing, 'rate_hz': self.rate, 'latency_s': self.latency,
+            'extra_delay_s': self.extra_delay,
             'critical_stiffness_N_per_m': self.critical,
             'specimen_model': self.specimen,
             'critical_displacement_m': self.critical_displacement,
@@ -129,10 +147,16 @@ class MarginsTable:
 
 def margins_table(config: dict[str, dict[str, Any]], *, low: float, high: float, points: int,
                   latency: float = 0.0, timing: str = 'lockstep') -> MarginsTable:
-    """Delay margins over ``[low, high]`` N/m and the critical stiffness of the configuration's loop."""
+    """Delay margins over ``[low, high]`` N/m and the critical stiffness of the configuration's loop.
+
+    ``timing`` lockstep: ``latency`` is extra command delay (s); realtime: ``latency`` is the
+    measured loop latency, turned into whole periods by :func:`realtime_latency`.
+    """
     values = resolve_graph(config, LOOP_NODES)
     rig = values['rig_sim']
-    loop = sampled_loop(config, latency=latency)
+    rate = float(values['numerical']['rate'])
+    extra = realtime_latency(latency, rate) if timing == 'realtime' else latency
+    loop = sampled_loop(config, latency=extra)
     stiffness = np.linspace(low, high, points)
     margin = np.array([loop.delay_margin(float(k)) for k in stiffness])
     critical = loop.critical_stiffness()
@@ -141,6 +165,7 @@ def margins_table(config: dict[str, dict[str, Any]], *, low: float, high: float,
         displacement = cubic_displacement_at(critical, k1=float(rig['specimen.stiffness']),
                                              k3=float(rig['specimen.cubic_stiffness']))
     return MarginsTable(model=str(rig['actuator.model']), timing=timing, rate=loop.rate, latency=latency,
+                        extra_delay=extra,
                         stiffness=stiffness, margin=margin, critical=critical,
                         critical_displacement=displacement, specimen=str(rig['specimen.model']),
                         k1=float(rig['specimen.stiffness']))

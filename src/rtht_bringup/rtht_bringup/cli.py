@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -26,17 +27,24 @@ def _share() -> Path:
     return Path(get_package_share_directory('rtht_bringup'))
 
 
-def _print_summary(summary: dict[str, object]) -> None:
+def _print_summary(summary: dict[str, Any]) -> None:
     print(f"outcome: {summary['outcome']}" + (f" ({summary['reason']})" if summary['reason'] else ''))
-    print(f"steps: {summary['steps']}  peak |x_P|: {1e3 * float(summary['peak_abs_x_physical']):.3f} mm  "  # type: ignore[arg-type]
-          f"max delta_e: {float(summary['max_delta_e']):.4g} J  wall time: {summary['wall_time_s']} s")  # type: ignore[arg-type]
+    print(f"steps: {summary['steps']}  peak |x_P|: {1e3 * float(summary['peak_abs_x_physical']):.3f} mm  "
+          f"max delta_e: {float(summary['max_delta_e']):.4g} J  wall time: {summary['wall_time_s']} s")
+    if summary.get('timing'):
+        from rtht_analysis.analyze import timing_line
+
+        print(timing_line(summary['timing']))
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     from rtht_bringup.launcher import LaunchError, run_test
 
+    sets = list(args.set or [])
+    if args.timing is not None:
+        sets.append(f'*.timing.mode={args.timing}')
     try:
-        config = load_config(args.params, args.set or [])
+        config = load_config(args.params, sets)
     except ConfigError as error:
         print(f'rtht run: {error}', file=sys.stderr)
         return EXIT_CONFIG
@@ -48,7 +56,8 @@ def cmd_run(args: argparse.Namespace) -> int:
               file=sys.stderr)
     try:
         result = run_test(config, args.out, namespace=args.namespace, storage=args.storage,
-                          progress=None if args.quiet else sys.stderr, label=str(args.out))
+                          progress=None if args.quiet else sys.stderr, label=str(args.out),
+                          composed=args.composed)
     except LaunchError as error:
         print(f'rtht run: {error}', file=sys.stderr)
         return EXIT_FAILURE
@@ -152,7 +161,7 @@ def cmd_margins(args: argparse.Namespace) -> int:
     try:
         config = load_config(args.params, args.set or [])
         table = margins_table(config, low=args.range[0] * 1e3, high=args.range[1] * 1e3, points=args.points,
-                              latency=args.latency)
+                              latency=args.latency, timing=args.timing)
     except ConfigError as error:
         print(f'rtht margins: {error}', file=sys.stderr)
         return EXIT_CONFIG
@@ -187,6 +196,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument('--namespace', default='', help='run the graph in this ROS namespace, e.g. /rig1')
     run.add_argument('--storage', default='sqlite3', choices=('sqlite3', 'mcap'), help='bag storage')
     run.add_argument('--quiet', action='store_true', help='no progress output')
+    run.add_argument('--timing', choices=('lockstep', 'realtime'),
+                     help='timing.mode of every node (default: the params, else lockstep)')
+    run.add_argument('--composed', action='store_true',
+                     help='run the four loop nodes in one process (the recorder stays separate)')
     run.set_defaults(func=cmd_run)
     demo = sub.add_parser('demo', help="the paper's stability experiment (section 5.1) with b = 0, 1, 25")
     demo.add_argument('--out', default='runs/demo', help='output directory (replaced)')
@@ -219,9 +232,11 @@ def build_parser() -> argparse.ArgumentParser:
     margins.add_argument('--range', type=float, nargs=2, default=[0.5, 5.0], metavar=('LOW', 'HIGH'),
                          help='physical stiffness range (N/mm)')
     margins.add_argument('--points', type=int, default=91, help='stiffness points of the delay-margin table')
+    margins.add_argument('--timing', choices=('lockstep', 'realtime'), default='lockstep',
+                         help='the timing mode of the loop (default lockstep)')
     margins.add_argument('--latency', type=float, default=0.0,
-                         help='command latency (s) beyond the lockstep timing: the command reaches the actuator '
-                              'this much later')
+                         help='lockstep: extra command latency (s); realtime: the loop latency measured in a run '
+                              '(s; rtht analyze and summary.json give it), whole periods of it delay the loop')
     margins.add_argument('--json', action='store_true', help='machine-readable output (SI units)')
     margins.add_argument('--plot', type=Path, help='PNG of delay margin against stiffness')
     margins.set_defaults(func=cmd_margins)

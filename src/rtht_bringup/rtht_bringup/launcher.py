@@ -31,6 +31,11 @@ NODES: tuple[tuple[str, str, str], ...] = (
     ('transfer', 'rtht_transfer', 'transfer_node'),
     ('numerical', 'rtht_numerical', 'numerical_node'),
 )
+#: ``--composed``: the recorder, and the four loop nodes in one process.
+COMPOSED: tuple[tuple[str, str, str], ...] = (
+    ('recorder', 'rtht_bringup', 'recorder_node'),
+    ('graph', 'rtht_bringup', 'composed_node'),
+)
 
 
 class LaunchError(RuntimeError):
@@ -121,8 +126,9 @@ def _write_summary(out: Path, bag: Path, wall: float, **overrides: Any) -> dict[
 
 def run_test(config: GraphConfig, out: Path, *, namespace: str = '', progress: IO[str] | None = sys.stderr,
              label: str = 'test', storage: str = 'sqlite3', timeout: float | None = None,
-             on_running: Callable[[], None] | None = None) -> RunResult:
-    """Run the graph of ``config`` as five processes; leave ``out/bag`` and ``out/summary.json``.
+             on_running: Callable[[], None] | None = None, composed: bool = False) -> RunResult:
+    """Run the graph of ``config`` as five processes (or, ``composed``, the recorder and one process
+    with the four loop nodes); leave ``out/bag`` and ``out/summary.json``.
 
     ``on_running`` (tests) is called once the test runs. Raises :class:`LaunchError`
     when a node fails to start or dies before the end, naming it and quoting its log.
@@ -146,7 +152,8 @@ def run_test(config: GraphConfig, out: Path, *, namespace: str = '', progress: I
     params = out / 'params.yaml'
     write_params_file(params, full)
 
-    paths = {name: executable(package, exe) for name, package, exe in NODES}
+    processes_to_start = COMPOSED if composed else NODES
+    paths = {name: executable(package, exe) for name, package, exe in processes_to_start}
     ros_args = ['--ros-args', '--params-file', str(params.resolve())]
     if namespace:
         ros_args += ['-r', f'__ns:={namespace}']
@@ -157,7 +164,7 @@ def run_test(config: GraphConfig, out: Path, *, namespace: str = '', progress: I
     started = time.monotonic()
     final: Any = None
     try:
-        for name, _, _ in NODES:
+        for name, _, _ in processes_to_start:
             logs[name] = logs_dir / f'{name}.log'
             with open(logs[name], 'wb') as log:
                 processes[name] = subprocess.Popen([str(paths[name]), *ros_args], stdout=log,

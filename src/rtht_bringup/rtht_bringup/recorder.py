@@ -23,7 +23,7 @@ from rtht_bringup.recorder_params import PARAMETERS
 from rtht_common.parameters import ParameterNode, declare_parameters
 from rtht_common.process import run_node
 from rtht_common.qos import loop_qos, status_qos
-from rtht_common.topics import LOOP_TOPICS, STATUS_TYPE, TEST_STATUS
+from rtht_common.topics import LOOP_TOPICS, STATUS_TYPE, TEST_STATUS, TIMING, TIMING_TYPE
 from rtht_msgs import msg as rtht_msg
 
 _STAMP = struct.Struct('<iI')
@@ -60,11 +60,13 @@ class RecorderNode(ParameterNode):
         qos = loop_qos()
         topics = dict(LOOP_TOPICS)
         topics[TEST_STATUS] = STATUS_TYPE
+        topics[TIMING] = TIMING_TYPE
+        self._realtime = False
         for topic, msgtype in topics.items():
             msg_class = getattr(rtht_msg, msgtype.rsplit('/', 1)[-1])
             connection = self._writer.add_connection(self.resolve_topic_name(topic), msgtype, typestore=store)
             self.create_subscription(msg_class, topic, self._make_callback(topic, connection),
-                                     status_qos() if topic == TEST_STATUS else qos, raw=True)
+                                     qos if topic in LOOP_TOPICS else status_qos(), raw=True)
             self.counts[topic] = 0
         self.create_timer(0.1, self._tick)
         self.get_logger().info(f'recording to {self.path}')
@@ -83,12 +85,19 @@ class RecorderNode(ParameterNode):
                 if status.state in (rtht_msg.TestStatus.STATE_FINISHED, rtht_msg.TestStatus.STATE_ABORTED):
                     self._ended_at = self._last_message
                     self._final_step = int(status.step)
+                    self._realtime = status.timing_mode == 'realtime'
         return callback
 
     def missing(self) -> dict[str, int]:
-        """Loop topics with fewer messages than the steps the test completed, and how many short."""
+        """Loop topics with fewer messages than the steps the test completed, and how many short.
+
+        Lockstep only: in real time the rig samples on its own clock and no topic has to
+        carry exactly one message a step, so the bag closes once the graph is quiet.
+        """
+        if self._realtime:
+            return {}
         return {topic: self._final_step - count for topic, count in self.counts.items()
-                if topic != TEST_STATUS and count < self._final_step}
+                if topic in LOOP_TOPICS and count < self._final_step}
 
     def _tick(self) -> None:
         if self._ended_at is None or self._writer is None:

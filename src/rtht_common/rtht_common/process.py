@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import rclpy
@@ -31,42 +31,51 @@ def make_executor() -> Any:
     return EventsExecutor()
 
 
-def spin_until_done(node: Node, done: Callable[[], bool] | None = None) -> None:
-    """Spin ``node`` until shutdown (or ``done()``).
+def spin_until_done(nodes: Sequence[Node], done: Callable[[], bool] | None = None) -> None:
+    """Spin ``nodes`` on one executor until shutdown (or ``done()``).
 
     A loop of ``spin_once(timeout)`` rather than ``spin()``: the EventsExecutor of
     this rclpy build hangs in ``spin()`` (ROS-FROM-PYPI.md); the timeout only bounds
     how long a shutdown takes to be noticed, it is not a sleep.
     """
     executor = make_executor()
-    executor.add_node(node)
+    for node in nodes:
+        executor.add_node(node)
     try:
         while rclpy.ok() and not (done is not None and done()):
             executor.spin_once(timeout_sec=0.1)
     finally:
-        executor.remove_node(node)
+        for node in nodes:
+            executor.remove_node(node)
         executor.shutdown()
 
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
-    """Standard Jazzy ``main``: init, build, spin, destroy, shutdown.
+    """Standard Jazzy ``main`` of one node: init, build, spin, destroy, shutdown."""
+    return run_nodes([factory], args)
 
-    A node whose start-up parameters are rejected prints the reason and exits 2.
+
+def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = None) -> int:
+    """Jazzy ``main`` of one or more nodes in one process, on one executor (``rtht run --composed``).
+
+    A node whose start-up parameters are rejected prints the reason and the process exits 2.
+    With one node, its ``is_done()`` (if any) ends the spin.
     """
     rclpy.init(args=args if args is not None else sys.argv)
-    node: Node | None = None
+    nodes: list[Node] = []
     code = 0
     try:
-        node = factory()
-        done = getattr(node, 'is_done', None)
-        spin_until_done(node, done)
+        for factory in factories:
+            nodes.append(factory())
+        done = getattr(nodes[0], 'is_done', None) if len(nodes) == 1 else None
+        spin_until_done(nodes, done)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (InvalidParameterValueException, InvalidParameterTypeException, ConfigError) as error:
         print(f'error: {error}', file=sys.stderr, flush=True)
         code = 2
     finally:
-        if node is not None:
+        for node in nodes:
             close = getattr(node, 'close', None)
             if close is not None:
                 close()

@@ -11,17 +11,25 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 LOOP_DEPTH = 20000
 
 
-def loop_qos(depth: int = LOOP_DEPTH) -> QoSProfile:
-    """QoS of every lockstep topic: reliable, transient local, keep last ``depth``.
+#: History depth of the loop topics in real time: 5 s at 1 kHz for the recorder to catch up.
+REALTIME_DEPTH = 5000
 
-    Reliable because lockstep must not lose samples (a loss stalls the loop, which
-    then aborts with a reason); on a lossy link each lost packet costs a Fast DDS
-    heartbeat period (~3 s, see ROS-FROM-PYPI.md), which the stall timeout must
-    exceed.
+
+def loop_qos(mode: str = 'lockstep') -> QoSProfile:
+    """QoS of the loop topics: reliable, transient local, keep last (20000 lockstep, 5000 realtime).
+
+    Lockstep must not lose samples (a loss stalls the loop, which then aborts with a
+    reason). In real time every node acts on the newest sample, so the depth only bounds
+    how far the recorder may lag; keep-last never blocks a writer, so a slow reader
+    costs the loop nothing. Reliable in both modes on one host: measured in
+    ``bench/realtime.py``, it costs no latency against best effort here, and the
+    recorder then misses nothing. On a lossy link each lost packet costs a Fast DDS
+    heartbeat period (~3 s, see ROS-FROM-PYPI.md) -- the distributed issue's business.
+    The same durability in both modes keeps a recorder of either mode compatible.
     """
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
-        depth=depth,
+        depth=REALTIME_DEPTH if mode == 'realtime' else LOOP_DEPTH,
         reliability=ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.TRANSIENT_LOCAL,
     )

@@ -25,6 +25,7 @@ Pure: no rclpy, no node package imported (the cores come in as arguments).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import SimpleNamespace
 from typing import Any, Protocol
 
 from rtht_common.errors import RthtError
@@ -52,6 +53,11 @@ PASSIVITY_INPUTS = {'feedback': Input(PHYSICAL_FEEDBACK), 'state': Input(NUMERIC
 NUMERICAL_INPUTS = {'feedback': Input(PHYSICAL_FEEDBACK), 'damping': Input(PASSIVITY_DAMPING)}
 
 
+#: What a realtime phase holds before an input's first sample arrived: the loop at rest.
+AT_REST = SimpleNamespace(step=-1, command_step=-1, x=0.0, v=0.0, f=0.0, force_feedforward=0.0, damper_rate=0.0,
+                          damper_force=0.0)
+
+
 def offsets(inputs: dict[str, Input]) -> dict[str, int]:
     """``{stream: offset}`` of a phase's inputs (what :class:`~rtht_common.lockstep.LockstepJoin` takes)."""
     return {name: each.offset for name, each in inputs.items()}
@@ -75,7 +81,7 @@ class RigCore(Protocol):
 
 class PassivityCore(Protocol):
     def update(self, *, x_physical: float, f_physical: float, v_numerical: float,
-               f_damper: float, damper_rate: float | None = None) -> tuple[Any, float]: ...
+               f_damper: float, applied_damper_rate: float | None = None) -> tuple[Any, float]: ...
 
 
 def transfer_update(core: TransferCore, step: int, demand: Any, feedback: Any | None) -> Any:
@@ -93,7 +99,7 @@ def passivity_update(core: PassivityCore, feedback: Any, state: Any) -> tuple[An
     """Phase 4: feedback ``j`` (``x``, ``f``) and state ``j`` (``v``, ``damper_force`` and the
     ``damper_rate`` it applied) -> energies, ``c_D[j]``."""
     return core.update(x_physical=feedback.x, f_physical=feedback.f, v_numerical=state.v,
-                       f_damper=state.damper_force, damper_rate=state.damper_rate)
+                       f_damper=state.damper_force, applied_damper_rate=state.damper_rate)
 
 
 def numerical_update(core: NumericalCore, feedback: Any, damping: Any) -> None:

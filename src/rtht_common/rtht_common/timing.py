@@ -60,6 +60,13 @@ class TimingReport:
         return self.overruns / self.periods if self.periods else 0.0
 
 
+#: The fields of a report, as the ``rtht_msgs/Timing`` message names them.
+TIMING_FIELDS = ('mode', 'rate', 'periods', 'overruns', 'period_jitter_mean_ms', 'period_jitter_p99_ms',
+                 'period_jitter_max_ms', 'late_samples', 'input_age_mean_ms', 'input_age_max_ms',
+                 'loop_latency_p50_ms', 'loop_latency_p99_ms', 'loop_latency_max_ms', 'test_wall_time_s',
+                 'steps_per_second')
+
+
 class TimingMonitor:
     """Accumulates one node's timing figures; :meth:`report` summarises them."""
 

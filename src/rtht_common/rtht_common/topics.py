@@ -7,6 +7,7 @@ NUMERICAL_STATE = 'numerical_state'
 PASSIVITY_DAMPING = 'passivity_damping'
 ENERGY = 'energy'
 TEST_STATUS = 'test_status'
+TIMING = 'timing'
 
 #: Topics carrying one message per loop step, with their message type name.
 LOOP_TOPICS: dict[str, str] = {
@@ -18,6 +19,7 @@ LOOP_TOPICS: dict[str, str] = {
     ENERGY: 'rtht_msgs/msg/Energy',
 }
 STATUS_TYPE = 'rtht_msgs/msg/TestStatus'
+TIMING_TYPE = 'rtht_msgs/msg/Timing'
 
 #: Fields of each loop topic's message that the loop computes (SI units), in record order.
 FIELDS: dict[str, tuple[str, ...]] = {

@@ -1,9 +1,13 @@
-"""``numerical`` node: the numerical substructure and the clock of the lockstep loop.
+"""``numerical`` node: the numerical substructure and the clock of the loop.
 
-Publishes ``displacement_demand`` and ``numerical_state`` for step j, waits for
-``physical_feedback`` and ``passivity_damping`` of step j, advances to j+1, and so
-on for ``round(duration * rate)`` steps. It publishes ``test_status``: RUNNING at
-the start and every ``status_interval`` steps, then FINISHED, or ABORTED with a
+Lockstep (``timing.mode`` lockstep, the default): publishes ``displacement_demand`` and
+``numerical_state`` for step j, waits for ``physical_feedback`` and ``passivity_damping``
+of step j, advances to j+1, and so on for ``round(duration * rate)`` steps. Realtime:
+a wall-clock timer runs period k at ``start + k / rate`` -- it advances with the newest
+``f_P`` and ``c_D`` it holds and publishes step k -- catching up after a late tick, so
+the test keeps the wall clock; an input that had not arrived is counted late, and the
+loop latency (demand published -> the feedback that answers it received) is measured.
+It publishes ``test_status``: RUNNING at the start and every ``status_interval`` steps, then FINISHED, or ABORTED with a
 reason when a step stalls longer than ``lockstep.timeout``, an input is not
 finite, or the graph is incomplete at start-up. Step 0 is sent once the nodes of
 ``start.required_nodes`` are up and every loop topic of this node is matched.
@@ -16,13 +20,14 @@ from typing import Any
 
 from rtht_common.errors import NonFiniteError
 from rtht_common.lockstep import LockstepError, LockstepJoin
-from rtht_common.lockstep_node import message_type
+from rtht_common.loop_node import answered_step, message_type
 from rtht_common.parameters import ParameterNode, declare_parameters
 from rtht_common.process import run_node
 from rtht_common.qos import loop_qos, status_qos
 from rtht_common.stamps import stamp_ns, to_time_msg
-from rtht_common.status import status_message, unexpected
-from rtht_common.step import NUMERICAL_INPUTS, numerical_update, offsets
+from rtht_common.status import status_message, timing_message, unexpected
+from rtht_common.step import AT_REST, NUMERICAL_INPUTS, numerical_update, offsets
+from rtht_common.timing import PeriodSchedule, TimingMonitor
 from rtht_common.topics import (
     DISPLACEMENT_DEMAND,
     LOOP_TOPICS,
@@ -30,9 +35,13 @@ from rtht_common.topics import (
     PASSIVITY_DAMPING,
     PHYSICAL_FEEDBACK,
     TEST_STATUS,
+    TIMING,
 )
-from rtht_msgs.msg import DisplacementDemand, NumericalState, TestStatus
+from rtht_msgs.msg import DisplacementDemand, NumericalState, TestStatus, Timing
 from rtht_numerical.config import PARAMETERS, build_core, total_steps
+
+#: Most periods run in one timer callback when the loop is behind the wall clock.
+_CATCH_UP = 50
 
 _SOURCES = {'feedback': f'{PHYSICAL_FEEDBACK} (from rig_sim)',
             'damping': f'{PASSIVITY_DAMPING} (from passivity)'}
@@ -47,15 +56,26 @@ class NumericalNode(ParameterNode):
         super().__init__('numerical', **kwargs)
         self.values = declare_parameters(self, PARAMETERS)
         self.rate = float(self.values['rate'])
+        self.mode = str(self.values['timing.mode'])
+        self.realtime = self.mode == 'realtime'
+        self.timing = TimingMonitor(rate=self.rate, mode=self.mode)
         self.core = build_core(self.values)
         self.total_steps = total_steps(self.values)
         self.join = LockstepJoin(offsets(NUMERICAL_INPUTS))
         self.state = self.WAITING
         self.reason = ''
-        qos = loop_qos()
+        qos = loop_qos(self.mode)
         self._demand_publisher = self.create_publisher(DisplacementDemand, DISPLACEMENT_DEMAND, qos)
         self._state_publisher = self.create_publisher(NumericalState, NUMERICAL_STATE, qos)
         self._status_publisher = self.create_publisher(TestStatus, TEST_STATUS, status_qos())
+        self._timing_publisher = self.create_publisher(Timing, TIMING, status_qos())
+        self._latest: dict[str, Any] = {}  # realtime: newest sample of each input
+        self._used: dict[str, Any] = {}  # realtime: the sample of each input the previous period used
+        self._sent: dict[int, float] = {}  # demand step -> monotonic time it was published
+        self._answered = -1  # newest demand step a feedback has answered
+        self._schedule: PeriodSchedule | None = None
+        self._last_feedback = 0.0
+        self.create_timer(float(self.values['timing.report_interval']), self._publish_timing)
         for stream, each in NUMERICAL_INPUTS.items():
             self.create_subscription(message_type(each.topic), each.topic,
                                      lambda msg, stream=stream: self._offer(stream, msg), qos)
@@ -96,6 +116,11 @@ class NumericalNode(ParameterNode):
             elif now - self._created > float(self.values['start.timeout']):
                 self._abort(f'graph incomplete after {self.values["start.timeout"]:g} s: missing '
                             + ', '.join(missing))
+        elif self.state == self.RUNNING and self.realtime:
+            limit = float(self.values['timing.max_input_age'])
+            if now - self._last_feedback > limit:
+                self._abort(f'stalled at step {self.core.step_index}: no {_SOURCES["feedback"]} for '
+                            f'{now - self._last_feedback:.3g} s (timing.max_input_age {limit:g} s)')
         elif self.state == self.RUNNING:
             timeout = float(self.values['lockstep.timeout'])
             if now - self._last_progress > timeout:
@@ -108,7 +133,70 @@ class NumericalNode(ParameterNode):
         self._last_progress = time.monotonic()
         self.get_logger().info('graph complete: test running')
         self._publish_status(TestStatus.STATE_RUNNING, 0)
+        if self.realtime:
+            now = time.monotonic()
+            self._last_feedback = now
+            self._schedule = PeriodSchedule(rate=self.rate, start=now)
+            self._schedule.next_period = 1
+            self._publish_step()
+            self.timing.period(nominal=now, started=now, finished=time.monotonic())
+            self._period_timer = self.create_timer(1.0 / self.rate, self._realtime_tick)
+        else:
+            self._publish_step()
+
+    def _realtime_tick(self) -> None:
+        """Run every period that is due (one, or more after a late tick)."""
+        schedule = self._schedule
+        if self.state != self.RUNNING or schedule is None:
+            return
+        # Catch up at most a batch of periods per callback, so the inputs that arrived meanwhile
+        # are taken in before the next batch (a loop that cannot keep up then shows as overruns).
+        for _ in range(min(schedule.due(time.monotonic()), _CATCH_UP)):
+            period = schedule.next_period
+            started = time.monotonic()
+            if not self._realtime_period(period):
+                return
+            schedule.next_period += 1
+            overran = self.timing.period(nominal=schedule.nominal(period), started=started,
+                                         finished=time.monotonic())
+            if overran and self.timing.periods >= max(100, 0.1 * self.rate):
+                limit = float(self.values['timing.max_overrun_fraction'])
+                if self.timing.overrun_fraction > limit:
+                    self._abort(f'timing degraded: {self.timing.overruns} of {self.timing.periods} periods '
+                                f'overran ({100 * self.timing.overrun_fraction:.1f} % > '
+                                f'timing.max_overrun_fraction {100 * limit:g} %)')
+                    return
+
+    def _realtime_period(self, period: int) -> bool:
+        """Period ``k``: step ``k-1 -> k`` with the newest inputs held, then publish step ``k``."""
+        step = period - 1
+        feedback, damping = self._latest.get('feedback'), self._latest.get('damping')
+        for name, held in (('feedback', feedback), ('damping', damping)):
+            if held is None or held is self._used.get(name):
+                self.timing.late()  # no new sample since the previous period: the old one holds
+            if held is not None:
+                self.timing.input_age(max(0, step - answered_step(held)))
+            self._used[name] = held
+        try:
+            numerical_update(self.core, feedback or AT_REST, damping or AT_REST)
+            return self._after_advance()
+        except NonFiniteError as error:
+            self._abort(f'step {step}: {error}')
+        except Exception as error:  # noqa: BLE001 - any bug must end the test, named, not stall it
+            self._abort(unexpected(step, error))
+        return False
+
+    def _after_advance(self) -> bool:
+        """Finish the test, or publish the next step; return whether the test goes on."""
+        self._last_progress = time.monotonic()
+        if self.core.step_index >= self.total_steps:
+            self.state = self.FINISHED
+            self._publish_status(TestStatus.STATE_FINISHED, self.core.step_index)
+            self._publish_timing()
+            self.get_logger().info(f'test finished after {self.core.step_index} steps')
+            return False
         self._publish_step()
+        return True
 
     # -- loop -------------------------------------------------------------------
     def _publish_step(self) -> None:
@@ -129,12 +217,18 @@ class NumericalNode(ParameterNode):
         state.damper_force = sample.damper_force
         state.damper_rate = sample.damper_rate
         self._state_publisher.publish(state)
+        self._sent[sample.step] = time.monotonic()
         self._demand_publisher.publish(demand)
         if sample.step and sample.step % int(self.values['status_interval']) == 0:
             self._publish_status(TestStatus.STATE_RUNNING, sample.step)
 
     def _offer(self, stream: str, msg: Any) -> None:
         if self.state != self.RUNNING:
+            return
+        if stream == 'feedback':
+            self._feedback_arrived(msg)
+        if self.realtime:
+            self._latest[stream] = msg
             return
         try:
             self.join.offer(stream, int(msg.step), msg)
@@ -147,30 +241,43 @@ class NumericalNode(ParameterNode):
         step, inputs = ready
         try:
             numerical_update(self.core, inputs['feedback'], inputs['damping'])
-            self._last_progress = time.monotonic()
-            if self.core.step_index >= self.total_steps:
-                self.state = self.FINISHED
-                self._publish_status(TestStatus.STATE_FINISHED, self.core.step_index)
-                self.get_logger().info(f'test finished after {self.core.step_index} steps')
-            else:
-                self._publish_step()
+            self.timing.step_done(time.monotonic())
+            self._after_advance()
         except NonFiniteError as error:
             self._abort(f'step {step}: {error}')
         except Exception as error:  # noqa: BLE001 - any bug must end the test, named, not stall it
             self._abort(unexpected(step, error))
 
+    def _feedback_arrived(self, msg: Any) -> None:
+        """Loop latency: the first feedback that answers demand ``c`` closes its round trip."""
+        now = time.monotonic()
+        self._last_feedback = now
+        answered = int(msg.command_step)
+        if answered > self._answered:
+            for step in range(self._answered + 1, answered):
+                self._sent.pop(step, None)  # answered by none: skipped
+            sent = self._sent.pop(answered, None)
+            if sent is not None:
+                self.timing.latency(now - sent)
+            self._answered = answered
+
     # -- status -----------------------------------------------------------------
+    def _publish_timing(self) -> None:
+        stamp = stamp_ns(self._epoch_ns, self.core.step_index, self.rate) if self._epoch_ns else None
+        self._timing_publisher.publish(timing_message(self.get_name(), self.timing.report(), stamp))
+
     def _publish_status(self, state: int, step: int, reason: str = '') -> None:
         stamp = stamp_ns(self._epoch_ns, step, self.rate) if self._epoch_ns else self.get_clock().now().nanoseconds
         self._status_publisher.publish(status_message(node=self.get_name(), state=state, step=step,
-                                                   stamp_nanoseconds=stamp, total_steps=self.total_steps,
-                                                   reason=reason))
+                                                      stamp_nanoseconds=stamp, total_steps=self.total_steps,
+                                                      reason=reason, timing_mode=self.mode))
 
     def _abort(self, reason: str) -> None:
         self.state = self.ABORTED
         self.reason = reason
         self.get_logger().error(f'test aborted: {reason}')
         self._publish_status(TestStatus.STATE_ABORTED, self.core.step_index, reason)
+        self._publish_timing()
 
     def _on_status(self, msg: TestStatus) -> None:
         if msg.node != self.get_name() and msg.state == TestStatus.STATE_ABORTED \

@@ -10,19 +10,19 @@ from __future__ import annotations
 
 from typing import Any
 
-from rtht_common.lockstep_node import LockstepNode
+from rtht_common.loop_node import LoopNode
 from rtht_common.process import run_node
-from rtht_common.step import PASSIVITY_INPUTS, passivity_update
+from rtht_common.step import AT_REST, PASSIVITY_INPUTS, passivity_update
 from rtht_common.topics import ENERGY, PASSIVITY_DAMPING
 from rtht_msgs.msg import Energy, PassivityDamping
 from rtht_passivity.config import PARAMETERS, build_core
 
 
-class PassivityNode(LockstepNode):
+class PassivityNode(LoopNode):
     """Thin node around :class:`rtht_passivity.observer.PassivityController`."""
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__('passivity', PARAMETERS, PASSIVITY_INPUTS, **kwargs)
+        super().__init__('passivity', PARAMETERS, PASSIVITY_INPUTS, trigger='state', **kwargs)
         self.core = build_core(self.values)
         self._damping_publisher = self.create_publisher(PassivityDamping, PASSIVITY_DAMPING, self.qos)
         self._energy_publisher = self.create_publisher(Energy, ENERGY, self.qos)
@@ -37,7 +37,7 @@ class PassivityNode(LockstepNode):
 
     def on_step(self, step: int, inputs: dict[str, Any]) -> None:
         state = inputs['state']
-        energy, damper_rate = passivity_update(self.core, inputs['feedback'], state)
+        energy, damper_rate = passivity_update(self.core, inputs['feedback'] or AT_REST, state)
         damping = PassivityDamping()
         damping.header.stamp = state.header.stamp
         damping.step = step

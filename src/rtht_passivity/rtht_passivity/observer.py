@@ -71,15 +71,15 @@ class EnergyObserver:
         self._damper_rate_in_force = 0.0
 
     def update(self, *, x_physical: float, f_physical: float, v_numerical: float,
-               f_damper: float, damper_rate: float | None = None) -> EnergySample:
+               f_damper: float, applied_damper_rate: float | None = None) -> EnergySample:
         """Add one sample: encoder ``x_P`` (m), load cell ``f_P`` (N), ``x_N'`` (m/s), ``f_D`` (N).
 
-        ``damper_rate`` is the ``c_D`` the numerical substructure applied over the period that
+        ``applied_damper_rate`` is the ``c_D`` the numerical substructure applied over the period that
         ended at this sample, as it echoes it in ``numerical_state``; None takes the rate last
         given to :meth:`set_damper_rate` (in lockstep the two are the same number; in real time
         the numerical substructure may have applied an older one, and its echo is the truth).
         """
-        applied = self._damper_rate_in_force if damper_rate is None else damper_rate
+        applied = self._damper_rate_in_force if applied_damper_rate is None else applied_damper_rate
         for name, value in (('x_P', x_physical), ('f_P', f_physical), ('x_N velocity', v_numerical),
                             ('f_D', f_damper), ('c_D', applied)):
             if not math.isfinite(value):
@@ -139,11 +139,12 @@ class PassivityController:
         return self.gain if self.enabled else 0.0
 
     def update(self, *, x_physical: float, f_physical: float, v_numerical: float,
-               f_damper: float, damper_rate: float | None = None) -> tuple[EnergySample, float]:
-        """One step of the observer (``damper_rate``: the applied ``c_D``, see
+               f_damper: float, applied_damper_rate: float | None = None) -> tuple[EnergySample, float]:
+        """One step of the observer (``applied_damper_rate``: the applied ``c_D``, see
         :meth:`EnergyObserver.update`); returns the energies and the new ``c_D``."""
         sample = self.observer.update(x_physical=x_physical, f_physical=f_physical,
-                                      v_numerical=v_numerical, f_damper=f_damper, damper_rate=damper_rate)
+                                      v_numerical=v_numerical, f_damper=f_damper,
+                                      applied_damper_rate=applied_damper_rate)
         rate = damper_rate(sample.delta_e, self.gain_in_force)
         self.observer.set_damper_rate(rate)
         return sample, rate

@@ -1,28 +1,34 @@
 """``rig_sim`` node: the simulated actuator, specimen and sensors.
 
-Subscribes ``actuator_command`` (step j), integrates the rig over one loop period
-and publishes ``physical_feedback`` (step j: encoder ``x``, load-cell ``f``). A real
-rig's driver node would publish the same topic. The displacement interlock and a
+Lockstep: subscribes ``actuator_command`` (step j), integrates the rig over one loop
+period and publishes ``physical_feedback`` (step j: encoder ``x``, load-cell ``f``).
+Realtime: it behaves like hardware -- from the first command on, a wall-clock timer
+integrates the physics over each period with the newest command held (catching up after
+a late tick) and samples the sensors on its own clock; ``command_step`` says which
+command was held. A real rig's driver node would publish the same topic. The displacement interlock and a
 non-finite command end the test with ``test_status`` ABORTED and the reason.
 """
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
-from rtht_common.lockstep_node import LockstepNode
+from rtht_common.loop_node import LoopNode
 from rtht_common.process import run_node
+from rtht_common.stamps import from_time_msg, stamp_ns, to_time_msg
 from rtht_common.step import RIG_INPUTS, rig_update
+from rtht_common.timing import PeriodSchedule
 from rtht_common.topics import PHYSICAL_FEEDBACK
 from rtht_msgs.msg import PhysicalFeedback
 from rtht_rig_sim.config import PARAMETERS, build_core
 
 
-class RigSimNode(LockstepNode):
+class RigSimNode(LoopNode):
     """Thin node around :class:`rtht_rig_sim.rig.Rig`."""
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__('rig_sim', PARAMETERS, RIG_INPUTS, **kwargs)
+        super().__init__('rig_sim', PARAMETERS, RIG_INPUTS, trigger=None, **kwargs)
         self.core = build_core(self.values)
         self._kinematic = self.values['actuator.model'] != 'servo'
         self._warned_feedforward = False
@@ -30,6 +36,42 @@ class RigSimNode(LockstepNode):
         self.get_logger().info(
             f'actuator {self.values["actuator.model"]}, specimen {self.values["specimen.model"]}, '
             f'{self.core.substeps} internal steps per sample')
+        self._schedule: PeriodSchedule | None = None
+        self._applied: Any = None  # realtime: the command held over the current period
+        if self.realtime:
+            self._period_timer = self.create_timer(1.0 / self.rate, self._realtime_tick)
+
+    def _realtime_tick(self) -> None:
+        """Integrate every period that is due, each with the command held over it.
+
+        Like a servo controller sampling its command input: a command that arrives during a
+        period acts from the next period on (zero-order hold at the rig's own rate), and the
+        sensors are read at the end of each period.
+        """
+        if self.stopped or self.latest.get('command') is None:
+            return
+        if self._schedule is None:  # the first command starts the rig's clock
+            first = self.latest['command']
+            self._schedule = PeriodSchedule(rate=self.rate, start=time.monotonic())
+            self._epoch_ns = from_time_msg(first.header.stamp) - round(int(first.step) * 1e9 / self.rate)
+            self._applied = first
+        schedule = self._schedule
+        for _ in range(schedule.due(time.monotonic())):
+            period = schedule.next_period
+            started = time.monotonic()
+            if not self._run_step(period, {'command': self._applied}):
+                return
+            schedule.next_period += 1
+            newest = self.latest['command']
+            if int(newest.step) <= int(self._applied.step):
+                self.timing.late()  # no new command arrived during the period: the old one holds
+            self._applied = newest
+            self.timing.period(nominal=schedule.nominal(period), started=started, finished=time.monotonic())
+
+    def on_end(self) -> None:
+        timer = getattr(self, '_period_timer', None)
+        if timer is not None:
+            timer.cancel()  # the actuator holds where it is
 
     def on_step(self, step: int, inputs: dict[str, Any]) -> None:
         command = inputs['command']
@@ -39,8 +81,10 @@ class RigSimNode(LockstepNode):
                 'force feed-forward ignored: the actuator model imposes position (use actuator.model=servo)')
         reading = rig_update(self.core, step, command)
         msg = PhysicalFeedback()
-        msg.header.stamp = command.header.stamp
+        msg.header.stamp = to_time_msg(stamp_ns(self._epoch_ns, step, self.rate)) if self.realtime \
+            else command.header.stamp
         msg.step = step
+        msg.command_step = command.step
         msg.x = reading.x
         msg.f = reading.f
         self._publisher.publish(msg)

@@ -10,7 +10,7 @@ from __future__ import annotations
 from typing import Any
 
 from rtht_common.errors import ConfigError
-from rtht_common.lockstep_node import LockstepNode
+from rtht_common.loop_node import LoopNode
 from rtht_common.process import run_node
 from rtht_common.step import TRANSFER_INPUTS, transfer_update
 from rtht_common.topics import ACTUATOR_COMMAND
@@ -18,11 +18,11 @@ from rtht_msgs.msg import ActuatorCommand
 from rtht_transfer.config import PARAMETERS, apply_changes, build_core, check_model
 
 
-class TransferNode(LockstepNode):
+class TransferNode(LoopNode):
     """Thin node around :class:`rtht_transfer.compensator.TransferSystem`."""
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__('transfer', PARAMETERS, TRANSFER_INPUTS, **kwargs)
+        super().__init__('transfer', PARAMETERS, TRANSFER_INPUTS, trigger='demand', **kwargs)
         self.core = build_core(self.values)
         self._publisher = self.create_publisher(ActuatorCommand, ACTUATOR_COMMAND, self.qos)
 

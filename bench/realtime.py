@@ -1,0 +1,156 @@
+"""Timing of the graph, each figure beside its baseline measured in the same run (``make bench``).
+
+1. The DDS ceiling: a bare rclpy ring of as many sequential hops as one lockstep step
+   (demand -> transfer -> command -> rig -> feedback -> passivity -> damping -> numerical: 4),
+   between processes and within one process (EventsExecutor), on the loop QoS; and the same
+   ring with best-effort QoS, for the realtime QoS choice.
+2. Lockstep steps/s: the pure-Python reference loop, the composed graph, separate processes,
+   as ratios to the ceilings.
+3. Realtime at 1 kHz, composed and separate processes: overrun fraction, period jitter p99,
+   loop latency p50/p99; and the highest rate (of a doubling ladder) each holds with under
+   0.1 % overruns.
+
+Usage (inside the workspace environment)::
+
+    scripts/env.sh python bench/realtime.py [--quick]
+
+Timings are machine- and load-dependent; nothing here is a test.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from executors import ring  # noqa: E402
+
+SINE = {'excitation.type': 'sine', 'excitation.amplitude': 10.0, 'excitation.frequency': 5.0}
+
+
+def in_process_ring(hops: int, loops: int) -> float:
+    """Loops/s of a ring of ``hops`` nodes in one process on one EventsExecutor."""
+    import rclpy
+    from rclpy.node import Node
+
+    from rtht_common.process import make_executor
+    from rtht_common.qos import loop_qos
+    from rtht_msgs.msg import DisplacementDemand
+
+    context = rclpy.Context()
+    rclpy.init(args=['--ros-args'], context=context)
+    nodes = [Node(f'bench_ring_{i}', context=context) for i in range(hops)]
+    publishers = [node.create_publisher(DisplacementDemand, f'bench_ring_{(i + 1) % hops}', loop_qos())
+                  for i, node in enumerate(nodes)]
+    marks: list[float] = []
+
+    def forwarder(index: int):  # noqa: ANN202
+        def forward(msg: DisplacementDemand) -> None:
+            if index == 0:
+                if msg.step == 0:
+                    marks.append(time.perf_counter())
+                if msg.step >= loops:
+                    marks.append(time.perf_counter())
+                    return
+                msg.step += 1
+            publishers[index].publish(msg)
+        return forward
+
+    for index, node in enumerate(nodes):
+        node.create_subscription(DisplacementDemand, f'bench_ring_{index}', forwarder(index), loop_qos())
+    executor = make_executor()
+    for node in nodes:
+        executor.add_node(node)
+    deadline = time.monotonic() + 10
+    while any(p.get_subscription_count() < 1 for p in publishers) and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+    publishers[-1].publish(DisplacementDemand(step=0))
+    deadline = time.monotonic() + 120
+    while len(marks) < 2 and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.1)
+    executor.shutdown()
+    for node in nodes:
+        node.destroy_node()
+    rclpy.try_shutdown(context=context)
+    return loops / (marks[1] - marks[0]) if len(marks) == 2 else float('nan')
+
+
+def reference_steps_per_second(steps: int) -> float:
+    from rtht_analysis.reference import run_reference
+
+    started = time.perf_counter()
+    run_reference({'numerical': {**SINE, 'duration': steps / 1000.0}, 'passivity': {'b': 25.0}})
+    return steps / (time.perf_counter() - started)
+
+
+def graph_run(*, timing: str, composed: bool, duration: float, rate: float = 1000.0) -> dict:
+    from rtht_bringup.launcher import run_test
+
+    nodes = ('numerical', 'transfer', 'rig_sim', 'passivity')
+    config = {node: {'rate': rate, 'timing.mode': timing, 'timing.max_overrun_fraction': 1.0,
+                     'timing.max_input_age': 5.0} for node in nodes}
+    config['numerical'].update(SINE, duration=duration)
+    config['passivity']['b'] = 25.0
+    config['rig_sim']['internal_rate'] = max(20000.0, rate)
+    with tempfile.TemporaryDirectory() as directory:
+        result = run_test(config, Path(directory) / 'run', progress=None, composed=composed)
+    return result.summary['timing']
+
+
+def highest_rate(composed: bool, duration: float, ladder: tuple[float, ...]) -> float:
+    """The highest rate of ``ladder`` held in real time with under 0.1 % overruns (0 if none)."""
+    best = 0.0
+    for rate in ladder:
+        timing = graph_run(timing='realtime', composed=composed, duration=duration, rate=rate)
+        if timing['overrun_fraction'] >= 0.001:
+            break
+        best = rate
+    return best
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument('--quick', action='store_true', help='shorter runs (a smoke test of the bench)')
+    args = parser.parse_args()
+    loops = 2000 if args.quick else 5000
+    duration = 2.0 if args.quick else 5.0
+    rows: list[str] = []
+
+    ceiling_separate = ring('events', 4, loops)
+    ceiling_best_effort = ring('events', 4, loops, qos='best_effort')
+    ceiling_process = in_process_ring(4, loops)
+    rows.append(f'DDS ceiling, 4 hops, separate processes (loop QoS, reliable): {ceiling_separate:8.0f} loops/s '
+                '(baseline)')
+    rows.append(f'DDS ceiling, 4 hops, separate processes, best effort:         {ceiling_best_effort:8.0f} loops/s '
+                f'({ceiling_best_effort / ceiling_separate:.2f}x reliable)')
+    rows.append(f'DDS ceiling, 4 hops, one process (EventsExecutor):            {ceiling_process:8.0f} loops/s '
+                '(baseline of composed)')
+
+    reference = reference_steps_per_second(loops)
+    composed = graph_run(timing='lockstep', composed=True, duration=duration)['steps_per_second']
+    separate = graph_run(timing='lockstep', composed=False, duration=duration)['steps_per_second']
+    rows.append(f'lockstep, reference loop (pure Python, no DDS): {reference:8.0f} steps/s')
+    rows.append(f'lockstep, composed (one process):               {composed:8.0f} steps/s '
+                f'({composed / ceiling_process:.2f}x its ceiling)')
+    rows.append(f'lockstep, separate processes:                   {separate:8.0f} steps/s '
+                f'({separate / ceiling_separate:.2f}x its ceiling)')
+
+    for label, is_composed in (('composed', True), ('separate processes', False)):
+        timing = graph_run(timing='realtime', composed=is_composed, duration=duration)
+        rows.append(f'realtime 1 kHz, {label}: overruns {100 * timing["overrun_fraction"]:.2f} %, period jitter p99 '
+                    f'{timing["period_jitter_p99_ms"]:.3f} ms, loop latency p50/p99 '
+                    f'{timing["loop_latency_p50_ms"]:.3f}/{timing["loop_latency_p99_ms"]:.3f} ms, '
+                    f'late samples {timing["late_samples"]}')
+    ladder = (250.0, 500.0, 1000.0, 2000.0, 4000.0)
+    for label, is_composed in (('composed', True), ('separate processes', False)):
+        rows.append(f'realtime, highest rate with < 0.1 % overruns, {label}: '
+                    f'{highest_rate(is_composed, 2.0, ladder):g} Hz (of {", ".join(f"{r:g}" for r in ladder)})')
+    print('\n'.join(rows))
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,204 @@
+"""Base of the loop nodes that react to their inputs, in lockstep or real time (transfer, rig_sim, passivity)."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from typing import Any
+
+from rtht_common.errors import RthtError
+from rtht_common.parameters import ParameterNode, declare_parameters
+from rtht_common.params import ParamSpec
+from rtht_common.qos import loop_qos, status_qos
+from rtht_common.stamps import from_time_msg, stamp_ns
+from rtht_common.status import status_message, timing_message, unexpected
+from rtht_common.step import Input, offsets
+from rtht_common.timing import TimingMonitor
+from rtht_common.topics import LOOP_TOPICS
+
+
+class LoopNode(ParameterNode):
+    """Base of the loop nodes that react to their inputs (transfer, rig_sim, passivity).
+
+    Subclasses pass their phase's inputs (:mod:`rtht_common.step`, e.g.
+    ``TRANSFER_INPUTS``: stream -> topic and step offset) and, for ``timing.mode``
+    realtime, the stream that triggers a step; the base subscribes each input and calls
+    :meth:`on_step`:
+
+    * **lockstep**: it joins the inputs by step (:class:`rtht_common.lockstep.LockstepJoin`)
+      and calls :meth:`on_step` once per complete step, in step order;
+    * **realtime**: it holds the newest sample of each input and calls :meth:`on_step` when
+      the trigger stream delivers one, with the newest of the others (their age, in steps,
+      goes to the timing figures; a trigger of ``None`` means the subclass drives its own
+      steps from a wall-clock timer, with :attr:`latest`).
+
+    A fault -- a lost or repeated sample (lockstep), a rate or timing-mode mismatch, or an
+    exception from the core -- publishes ``test_status`` ABORTED with this node's name and
+    the reason, and the node stops processing. The node also stops when any node reports
+    the end of the test. Every ``timing.report_interval`` and at the end it publishes its
+    ``timing`` figures.
+    """
+
+    def __init__(self, node_name: str, specs: Sequence[ParamSpec], inputs: dict[str, Input],
+                 trigger: str | None = None, **kwargs: Any) -> None:
+        super().__init__(node_name, **kwargs)
+        from rtht_common.lockstep import LockstepJoin
+        from rtht_common.topics import TEST_STATUS, TIMING
+        from rtht_msgs.msg import TestStatus, Timing
+
+        self._test_status_type = TestStatus
+        self.values = declare_parameters(self, specs, on_change=self._on_change, check_all=self.check_parameters)
+        self.rate = float(self.values['rate'])
+        self.mode = str(self.values['timing.mode'])
+        self.realtime = self.mode == 'realtime'
+        self.inputs = inputs
+        self.trigger = trigger
+        self.join = LockstepJoin(offsets(inputs))
+        self.latest: dict[str, Any] = {}
+        self._used: dict[str, Any] = {}  # realtime: the sample of each input the previous step used
+        self.qos = loop_qos(self.mode)
+        self.timing = TimingMonitor(rate=self.rate, mode=self.mode)
+        self.stopped = False
+        self.last_step = -1
+        self._epoch_ns: int | None = None
+        self._status_publisher = self.create_publisher(TestStatus, TEST_STATUS, status_qos())
+        self._timing_publisher = self.create_publisher(Timing, TIMING, status_qos())
+        self.create_subscription(TestStatus, TEST_STATUS, self._on_status, status_qos())
+        for stream, each in inputs.items():
+            self._subscribe(message_type(each.topic), each.topic, stream)
+        self.create_timer(float(self.values['timing.report_interval']), self.publish_timing)
+
+    def _on_change(self, changed: dict[str, Any]) -> None:
+        self.values.update(changed)
+        self.on_parameters_changed(changed)
+
+    def check_parameters(self, values: dict[str, Any]) -> str | None:
+        """Reason to reject a combination of parameter values (override where needed)."""
+        return None
+
+    def on_parameters_changed(self, changed: dict[str, Any]) -> None:
+        """Apply accepted run-time parameter changes; ``self.values`` is up to date (override)."""
+
+    def on_step(self, step: int, inputs: dict[str, Any]) -> None:
+        """Process one complete step (override)."""
+        raise NotImplementedError
+
+    def _subscribe(self, msg_type: Any, topic: str, stream: str) -> None:
+        """Subscribe ``topic`` as lockstep stream ``stream``."""
+        self.create_subscription(msg_type, topic, lambda msg: self._offer(stream, msg), self.qos)
+
+    def _offer(self, stream: str, msg: Any) -> None:
+        from rtht_common.lockstep import LockstepError
+
+        if self.stopped:
+            return
+        if self.realtime:
+            self.latest[stream] = msg
+            if stream == self.trigger and self._run_step(int(msg.step), self._held_inputs(int(msg.step))):
+                self.timing.step_done(time.monotonic())
+            return
+        try:
+            self.join.offer(stream, int(msg.step), msg)
+        except LockstepError as error:
+            self.fault(str(error))
+            return
+        while not self.stopped:
+            ready = self.join.pop_ready()
+            if ready is None:
+                return
+            step, inputs = ready
+            if not self._clock_agrees(step, inputs):
+                return
+            if self._run_step(step, inputs):
+                self.timing.step_done(time.monotonic())
+
+    def _held_inputs(self, step: int) -> dict[str, Any]:
+        """Realtime: the newest sample of every input for ``step``, with the timing figures:
+        an input with no new sample since the previous step is counted late, and the age of
+        the one used (in steps) goes to the input ages."""
+        inputs = {}
+        for name in self.inputs:
+            held = self.latest.get(name)
+            inputs[name] = held
+            if name == self.trigger:
+                continue
+            if held is None or held is self._used.get(name):
+                self.timing.late()
+            if held is not None:
+                self.timing.input_age(max(0, step - answered_step(held)))
+            self._used[name] = held
+        return inputs
+
+    def _run_step(self, step: int, inputs: dict[str, Any]) -> bool:
+        """Call :meth:`on_step`; a fault ends the test. Return whether the step ran."""
+        try:
+            self.on_step(step, inputs)
+        except RthtError as error:
+            self.fault(str(error))
+            return False
+        except Exception as error:  # noqa: BLE001 - any bug must end the test, named, not stall it
+            self.fault(unexpected(step, error))
+            return False
+        self.last_step = step
+        return True
+
+    def publish_timing(self) -> None:
+        """Publish this node's timing figures (``timing`` topic; the recorder keeps them)."""
+        stamp = None if self._epoch_ns is None else stamp_ns(self._epoch_ns, max(self.last_step, 0), self.rate)
+        self._timing_publisher.publish(timing_message(self.get_name(), self.timing.report(), stamp))
+
+    def _clock_agrees(self, step: int, inputs: dict[str, Any]) -> bool:
+        """Check the inputs' stamps against this node's ``rate`` (they must agree)."""
+        msg = next(m for m in inputs.values() if m is not None)
+        stamp = from_time_msg(msg.header.stamp)
+        if self._epoch_ns is None:
+            self._epoch_ns = stamp - round(step * 1e9 / self.rate)
+            return True
+        expected = stamp_ns(self._epoch_ns, step, self.rate)
+        if abs(stamp - expected) > 1000:
+            elapsed = (stamp - self._epoch_ns) * 1e-9
+            spacing = (f'the samples are {step / elapsed:g} Hz apart' if elapsed > 0.0 and step
+                       else f'the stamps do not advance (step {step} stamped {stamp} ns, like step 0)')
+            self.fault(f'rate mismatch at step {step}: {spacing}, '
+                       f'this node runs at rate={self.rate:g} Hz (set the same rate on every node)')
+            return False
+        return True
+
+    def fault(self, reason: str) -> None:
+        """Report ``reason`` as an aborted test and stop processing."""
+        if self.stopped:
+            return
+        self.stopped = True
+        self.on_end()
+        self.get_logger().error(f'aborting the test: {reason}')
+        stamp = None if self._epoch_ns is None else stamp_ns(self._epoch_ns, max(self.last_step, 0), self.rate)
+        self._status_publisher.publish(status_message(
+            node=self.get_name(), state=self._test_status_type.STATE_ABORTED, step=max(self.last_step + 1, 0),
+            stamp_nanoseconds=stamp, reason=reason, timing_mode=self.mode))
+        self.publish_timing()
+
+    def _on_status(self, msg: Any) -> None:
+        if msg.state == self._test_status_type.STATE_RUNNING and msg.timing_mode and msg.timing_mode != self.mode:
+            self.fault(f'timing mode mismatch: {msg.node} runs timing.mode={msg.timing_mode}, this node '
+                       f'timing.mode={self.mode} (set the same timing.mode on every node)')
+        elif msg.state in (self._test_status_type.STATE_FINISHED, self._test_status_type.STATE_ABORTED):
+            if not self.stopped:
+                self.stopped = True
+                self.on_end()
+                self.publish_timing()
+
+    def on_end(self) -> None:
+        """The test ended (override to stop timers and hold safe)."""
+
+
+def answered_step(sample: Any) -> int:
+    """The numerical step a sample belongs to: a feedback answers the command it held
+    (``command_step``), every other loop message carries its step."""
+    return int(getattr(sample, 'command_step', sample.step))
+
+
+def message_type(topic: str) -> Any:
+    """The ``rtht_msgs`` message class of a loop topic (``LOOP_TOPICS`` names it)."""
+    from rtht_msgs import msg
+
+    return getattr(msg, LOOP_TOPICS[topic].rsplit('/', 1)[-1])

@@ -1,0 +1,149 @@
+"""Integration: the graph against the wall clock (realtime) and in one process (composed).
+
+Behaviour only: a realtime test keeps the wall clock and reports its timing, a stalled rig
+is detected, timing modes must agree, degraded timing aborts, and the composed graph equals
+the separate processes sample for sample in lockstep. How *well* the timing holds is
+measured in ``bench/realtime.py``, never asserted here.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rtht_analysis.bag import read_test_bag
+from rtht_bringup.launcher import run_test
+from rtht_common.topics import FIELDS
+
+pytestmark = pytest.mark.graph
+
+SINE = {'excitation.type': 'sine', 'excitation.amplitude': 10.0, 'excitation.frequency': 5.0}
+LINEAR_DELAY = {'actuator.model': 'delay', 'specimen.model': 'linear'}
+#: Behaviour tests on a loaded 2-core machine: overruns are measured, not the point here.
+LENIENT = {'timing.mode': 'realtime', 'timing.max_overrun_fraction': 1.0, 'timing.max_input_age': 3.0}
+
+
+def _everywhere(values: dict[str, object]) -> dict[str, dict[str, object]]:
+    return {node: dict(values) for node in ('numerical', 'transfer', 'rig_sim', 'passivity')}
+
+
+def _config(duration: float, **timing: object) -> dict[str, dict[str, object]]:
+    config = _everywhere(timing)
+    config['numerical'].update(SINE, duration=duration)
+    config['rig_sim'].update(LINEAR_DELAY)
+    config['passivity']['b'] = 25.0
+    return config
+
+
+TIMING_KEYS = ('mode', 'rate_hz', 'overruns', 'overrun_fraction', 'late_samples', 'period_jitter_p99_ms',
+               'loop_latency_p50_ms', 'loop_latency_p99_ms', 'test_wall_time_s', 'steps_per_second')
+
+
+def test_a_realtime_test_keeps_the_wall_clock_and_reports_its_timing(tmp_path: Path) -> None:
+    result = run_test(_config(3.0, **LENIENT), tmp_path / 'run', progress=None)
+    summary = result.summary
+    assert summary['outcome'] == 'finished', summary['reason']
+    timing = summary['timing']
+    assert all(key in timing for key in TIMING_KEYS)
+    assert timing['mode'] == 'realtime' and timing['rate_hz'] == 1000.0
+    # 3000 periods on the wall clock: the schedule catches up after late ticks, so 3 s take ~3 s.
+    assert timing['nodes']['numerical']['periods'] == 3000
+    assert 2.9 < timing['test_wall_time_s'] < 3.6
+    assert timing['loop_latency_p50_ms'] > 0.0 and timing['loop_latency_p99_ms'] >= timing['loop_latency_p50_ms']
+    assert set(timing['nodes']) == {'numerical', 'transfer', 'rig_sim', 'passivity'}
+    # The rig ran on its own clock, about one period per numerical period; the loop moved.
+    bag = read_test_bag(result.bag)
+    assert abs(bag.counts['physical_feedback'] - 3000) < 300
+    assert np.max(np.abs(bag.traces['physical_feedback']['x'])) > 1e-3
+    # The observer integrated with the damping the numerical substructure applied (echoed).
+    state = bag.traces['numerical_state']
+    assert np.allclose(state['damper_force'], state['damper_rate'] * state['v'])
+
+
+def test_lockstep_reports_its_timing_block_too(tmp_path: Path) -> None:
+    result = run_test(_config(1.0), tmp_path / 'run', progress=None)
+    timing = result.summary['timing']
+    assert all(key in timing for key in TIMING_KEYS)
+    assert timing['mode'] == 'lockstep' and timing['overruns'] == 0 and timing['late_samples'] == 0
+    assert timing['steps_per_second'] > 0 and timing['test_wall_time_s'] > 0
+
+
+def test_a_stalled_rig_in_realtime_is_detected_and_reported(tmp_path: Path) -> None:
+    """SIGSTOP the rig mid-test: the numerical node sees no feedback for timing.max_input_age and aborts."""
+    stopped: list[int] = []
+
+    def freeze_the_rig() -> None:
+        def freeze() -> None:
+            pids = subprocess.run(['pgrep', '-f', f'rig_sim_node.*{tmp_path}'], capture_output=True, text=True)
+            for pid in map(int, pids.stdout.split()):
+                os.kill(pid, signal.SIGSTOP)
+                stopped.append(pid)
+
+        def thaw() -> None:
+            for pid in stopped:
+                os.kill(pid, signal.SIGCONT)
+
+        threading.Timer(0.5, freeze).start()
+        threading.Timer(3.0, thaw).start()  # the abort comes within max_input_age; then let it stop cleanly
+
+    config = _config(20.0, **LENIENT)
+    config['numerical']['timing.max_input_age'] = 0.3
+    result = run_test(config, tmp_path / 'run', progress=None, on_running=freeze_the_rig)
+    assert stopped, 'the rig process was not found'
+    summary = result.summary
+    assert summary['outcome'] == 'aborted'
+    assert 'numerical: stalled at step' in summary['reason'] and 'no physical_feedback (from rig_sim)' in \
+        summary['reason']
+
+
+def test_nodes_with_different_timing_modes_abort_at_start(tmp_path: Path) -> None:
+    config = _config(2.0)
+    config['numerical']['timing.mode'] = 'realtime'
+    result = run_test(config, tmp_path / 'run', progress=None)
+    assert result.summary['outcome'] == 'aborted'
+    assert 'timing mode mismatch: numerical runs timing.mode=realtime' in result.summary['reason']
+
+
+def test_degraded_timing_ends_the_test_aborted(tmp_path: Path) -> None:
+    """20 kHz in real time is beyond what these Python nodes hold: the overrun fraction passes the
+    limit and the test ends ABORTED with the reason."""
+    config = _config(3.0, **{'timing.mode': 'realtime', 'timing.max_overrun_fraction': 0.01, 'rate': 20000.0})
+    config['rig_sim']['internal_rate'] = 20000.0
+    result = run_test(config, tmp_path / 'run', progress=None)
+    assert result.summary['outcome'] == 'aborted'
+    assert 'numerical: timing degraded:' in result.summary['reason']
+    assert 'timing.max_overrun_fraction 1 %' in result.summary['reason']
+
+
+def test_composed_equals_separate_processes_sample_for_sample_in_lockstep(tmp_path: Path) -> None:
+    config = _config(1.5)
+    config['rig_sim'].update({'actuator.model': 'servo', 'friction.coulomb': 10.0, 'specimen.model': 'cubic'})
+    separate = read_test_bag(run_test(config, tmp_path / 'separate', progress=None).bag)
+    composed_run = run_test(config, tmp_path / 'composed', progress=None, composed=True)
+    assert composed_run.summary['outcome'] == 'finished'
+    composed = read_test_bag(composed_run.bag)
+    for topic, columns in FIELDS.items():
+        for column in ('step', *columns):
+            assert np.array_equal(separate.traces[topic][column], composed.traces[topic][column]), (topic, column)
+
+
+def test_rtht_run_timing_and_composed_options(tmp_path: Path) -> None:
+    completed = subprocess.run(
+        ['rtht', 'run', '--quiet', '--timing', 'realtime', '--composed', '--set', '*.timing.max_overrun_fraction=1',
+         '--set', '*.timing.max_input_age=3',
+         '--set', 'numerical.excitation.type=sine', '--set', 'numerical.excitation.amplitude=10',
+         '--set', 'numerical.duration=1', '--out', str(tmp_path / 'run')],
+        capture_output=True, text=True, timeout=120)
+    assert completed.returncode == 0, completed.stdout + completed.stderr
+    assert 'timing: realtime at 1000 Hz' in completed.stdout
+    analysed = subprocess.run(['rtht', 'analyze', str(tmp_path / 'run' / 'bag'), '--plots', str(tmp_path / 'plots')],
+                              capture_output=True, text=True, timeout=120)
+    assert analysed.returncode == 0, analysed.stderr
+    assert 'timing: realtime' in analysed.stdout and 'stability with this timing' in analysed.stdout
+    assert (tmp_path / 'plots' / 'timing.png').stat().st_size > 0
