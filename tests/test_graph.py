@@ -131,6 +131,11 @@ def test_rtht_command_line_exit_codes_and_summary(tmp_path: Path) -> None:
     assert 'outcome: aborted (rig_sim: displacement limit' in aborted.stdout
     summary = yaml.safe_load((tmp_path / 'run' / 'summary.json').read_text())
     assert summary['outcome'] == 'aborted' and summary['max_delta_e'] > 0.0
+    # The defaults excite nothing: the run says so, and how to set an excitation.
+    still = subprocess.run([*rtht, 'run', '--quiet', '--set', 'numerical.duration=0.2',
+                            '--out', str(tmp_path / 'still')], capture_output=True, text=True, env=env, timeout=120)
+    assert still.returncode == 0 and 'nothing will move' in still.stderr
+    assert '--set numerical.excitation.type=sine' in still.stderr
 
 
 def test_an_interrupted_run_leaves_a_readable_bag(tmp_path: Path) -> None:
