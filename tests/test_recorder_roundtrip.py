@@ -74,4 +74,4 @@ def test_recorded_messages_read_back_equal(tmp_path: Path, storage: str) -> None
             assert getattr(decoded, name) == getattr(original, name)
     bag = read_test_bag(tmp_path / 'bag')
     assert bag.final_status() == {'state': 2, 'step': 100, 'node': 'numerical', 'reason': '', 'total_steps': 100,
-                                  'stamp': 1000 * 10**9 + 100_000_000}
+                                  'timing_mode': '', 'stamp': 1000 * 10**9 + 100_000_000}
