@@ -62,7 +62,7 @@ def in_process_ring(hops: int, loops: int) -> float:
 
     for index, node in enumerate(nodes):
         node.create_subscription(DisplacementDemand, f'bench_ring_{index}', forwarder(index), loop_qos())
-    executor = make_executor()
+    executor = make_executor(context)
     for node in nodes:
         executor.add_node(node)
     deadline = time.monotonic() + 10

@@ -15,7 +15,7 @@ from rclpy.node import Node
 from rtht_common.errors import ConfigError
 
 
-def make_executor() -> Any:
+def make_executor(context: Any = None) -> Any:
     """Executor of our nodes.
 
     The default is ``rclpy.experimental.EventsExecutor``, measured 1.5x faster than
@@ -25,10 +25,10 @@ def make_executor() -> Any:
     if os.environ.get('RTHT_EXECUTOR', 'events') == 'single':
         from rclpy.executors import SingleThreadedExecutor
 
-        return SingleThreadedExecutor()
+        return SingleThreadedExecutor(context=context)
     from rclpy.experimental import EventsExecutor
 
-    return EventsExecutor()
+    return EventsExecutor(context=context)
 
 
 def spin_until_done(nodes: Sequence[Node], done: Callable[[], bool] | None = None) -> None:

@@ -161,6 +161,11 @@ class PeriodSchedule:
         return self.start + period / self.rate
 
     def due(self, now: float) -> int:
-        """Periods due by ``now`` that have not run yet."""
-        target = math.floor((now - self.start) * self.rate + 1e-9) + 1
+        """Periods due by ``now`` that have not run yet.
+
+        A tick belongs to the period whose nominal start is nearest: a timer that fires a
+        little before the nominal time (its clock and phase are not this schedule's) still
+        runs that period, instead of leaving it to the next tick as a whole period late.
+        """
+        target = math.floor((now - self.start) * self.rate + 0.5) + 1
         return max(0, target - self.next_period)

@@ -46,15 +46,16 @@ def test_nearest_rank_percentile() -> None:
 
 
 def test_the_schedule_catches_up_after_a_late_tick() -> None:
-    """Periods due at start + k/rate: a tick 3.5 periods late runs the 4 periods missed, so the loop
-    keeps the wall clock."""
+    """Periods due at start + k/rate (a tick counts for the nearest period): a late tick runs every
+    period missed, so the loop keeps the wall clock."""
     schedule = PeriodSchedule(rate=1000.0, start=10.0)
     assert schedule.due(10.0) == 1  # period 0 is due at the start
     schedule.next_period = 1
-    assert schedule.due(10.0005) == 0
-    assert schedule.due(10.0045) == 4  # periods 1, 2, 3, 4
+    assert schedule.due(10.0004) == 0
+    assert schedule.due(10.0008) == 1  # 0.2 ms early for period 1: it runs now
+    assert schedule.due(10.0044) == 4  # periods 1, 2, 3, 4
     schedule.next_period = 5
-    assert schedule.due(10.0049) == 0
+    assert schedule.due(10.0044) == 0
     assert schedule.nominal(5) == pytest.approx(10.005)
 
 
