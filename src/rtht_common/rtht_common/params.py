@@ -205,7 +205,7 @@ def timing_specs() -> tuple[ParamSpec, ...]:
                   'lockstep: each step waits for its inputs (deterministic); realtime: wall-clock timers, '
                   'newest inputs held', choices=TIMING_MODES),
         ParamSpec('timing.max_overrun_fraction', 0.05,
-                  'Realtime: abort when more than this fraction of the periods overran (judged from 0.1 s on)',
+                  'Realtime: abort when more than this fraction of the periods overran (judged after the first second)',
                   minimum=0.0, maximum=1.0),
         ParamSpec('timing.max_input_age', 0.5,
                   'Realtime: abort when the newest sample of an input is older than this (a stalled node)', 's',

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import os
 import sys
 from collections.abc import Callable, Sequence
@@ -67,6 +68,12 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
     try:
         for factory in factories:
             nodes.append(factory())
+        if any(getattr(node, 'realtime', False) for node in nodes) and os.environ.get('RTHT_GC') != 'on':
+            # The cyclic garbage collector pauses for milliseconds at unpredictable ticks; the loop
+            # allocates no reference cycles per step, so in real time it is frozen and switched off
+            # (reference counting still frees every message).
+            gc.freeze()
+            gc.disable()
         done = getattr(nodes[0], 'is_done', None) if len(nodes) == 1 else None
         spin_until_done(nodes, done)
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -159,7 +159,7 @@ class NumericalNode(ParameterNode):
             schedule.next_period += 1
             overran = self.timing.period(nominal=schedule.nominal(period), started=started,
                                          finished=time.monotonic())
-            if overran and self.timing.periods >= max(100, 0.1 * self.rate):
+            if overran and self.timing.periods >= self.rate:  # judged after the first second
                 limit = float(self.values['timing.max_overrun_fraction'])
                 if self.timing.overrun_fraction > limit:
                     self._abort(f'timing degraded: {self.timing.overruns} of {self.timing.periods} periods '
