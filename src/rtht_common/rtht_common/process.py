@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import gc
 import os
+import signal
 import sys
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -82,6 +83,9 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
         print(f'error: {error}', file=sys.stderr, flush=True)
         code = 2
     finally:
+        # Shutting down: a second Ctrl-C (or the launcher's SIGINT after the terminal's) must not
+        # interrupt a node's close -- the recorder writes the bag's metadata there.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         for node in nodes:
             close = getattr(node, 'close', None)
             if close is not None:

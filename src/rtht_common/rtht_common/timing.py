@@ -34,6 +34,42 @@ def percentile(values: array, fraction: float) -> float:
     return float(ordered[index])
 
 
+class Histogram:
+    """Durations (s) in 10 us bins up to 100 ms (one overflow bin): constant memory and a
+    constant-cost quantile however long the test, exact mean and maximum."""
+
+    BIN = 1e-5
+    BINS = 10000
+
+    def __init__(self) -> None:
+        self.counts = array('q', bytes(8 * (self.BINS + 1)))
+        self.count = 0
+        self.total = 0.0
+        self.maximum = 0.0
+
+    def add(self, value: float) -> None:
+        self.counts[min(self.BINS, int(value / self.BIN))] += 1
+        self.count += 1
+        self.total += value
+        if value > self.maximum:
+            self.maximum = value
+
+    def mean(self) -> float:
+        return self.total / self.count if self.count else 0.0
+
+    def quantile(self, fraction: float) -> float:
+        """Nearest-rank quantile, to the upper edge of its bin (the maximum if that is lower)."""
+        if not self.count:
+            return 0.0
+        rank = max(1, math.ceil(fraction * self.count))
+        seen = 0
+        for index, count in enumerate(self.counts):
+            seen += count
+            if seen >= rank:
+                return min(self.maximum, (index + 1) * self.BIN) if index < self.BINS else self.maximum
+        return self.maximum
+
+
 @dataclass(frozen=True)
 class TimingReport:
     """The figures of a :class:`TimingMonitor` (milliseconds unless named otherwise)."""
@@ -77,8 +113,8 @@ class TimingMonitor:
         self.periods = 0
         self.overruns = 0
         self.late_samples = 0
-        self._jitter = array('d')
-        self._latency = array('d')
+        self._jitter = Histogram()
+        self._latency = Histogram()
         self._age_sum = 0.0
         self._age_max = 0.0
         self._ages = 0
@@ -91,7 +127,7 @@ class TimingMonitor:
             self._first = started
         self._last = finished
         self.periods += 1
-        self._jitter.append(abs(started - nominal))
+        self._jitter.add(abs(started - nominal))
         overran = finished > nominal + self.period_s
         if overran:
             self.overruns += 1
@@ -116,7 +152,7 @@ class TimingMonitor:
 
     def latency(self, seconds: float) -> None:
         """One loop latency (demand published -> answering feedback received)."""
-        self._latency.append(seconds)
+        self._latency.add(seconds)
 
     @property
     def overrun_fraction(self) -> float:
@@ -129,15 +165,15 @@ class TimingMonitor:
         steps = max(self.periods - 1, 0)
         return TimingReport(
             mode=self.mode, rate=self.rate, periods=self.periods, overruns=self.overruns,
-            period_jitter_mean_ms=to_ms * (sum(self._jitter) / len(self._jitter)) if self._jitter else 0.0,
-            period_jitter_p99_ms=to_ms * percentile(self._jitter, 0.99),
-            period_jitter_max_ms=to_ms * (max(self._jitter) if self._jitter else 0.0),
+            period_jitter_mean_ms=to_ms * self._jitter.mean(),
+            period_jitter_p99_ms=to_ms * self._jitter.quantile(0.99),
+            period_jitter_max_ms=to_ms * self._jitter.maximum,
             late_samples=self.late_samples,
             input_age_mean_ms=to_ms * self.period_s * (self._age_sum / self._ages) if self._ages else 0.0,
             input_age_max_ms=to_ms * self.period_s * self._age_max,
-            loop_latency_p50_ms=to_ms * percentile(self._latency, 0.5),
-            loop_latency_p99_ms=to_ms * percentile(self._latency, 0.99),
-            loop_latency_max_ms=to_ms * (max(self._latency) if self._latency else 0.0),
+            loop_latency_p50_ms=to_ms * self._latency.quantile(0.5),
+            loop_latency_p99_ms=to_ms * self._latency.quantile(0.99),
+            loop_latency_max_ms=to_ms * self._latency.maximum,
             test_wall_time_s=wall,
             steps_per_second=steps / wall if wall > 0.0 else 0.0,
         )

@@ -6,7 +6,7 @@ from array import array
 
 import pytest
 
-from rtht_common.timing import PeriodSchedule, TimingMonitor, percentile
+from rtht_common.timing import Histogram, PeriodSchedule, TimingMonitor, percentile
 
 
 def test_an_overrun_is_a_period_whose_work_ends_after_the_next_is_due() -> None:
@@ -32,17 +32,27 @@ def test_latency_ages_and_late_samples() -> None:
     monitor.input_age(4)
     monitor.late(3)
     report = monitor.report()
-    assert report.loop_latency_p50_ms == pytest.approx(5.0)
-    assert report.loop_latency_p99_ms == pytest.approx(9.9)
+    # Quantiles to the 10 us bins of the histogram (constant memory for any test length).
+    assert report.loop_latency_p50_ms == pytest.approx(5.0, abs=0.011)
+    assert report.loop_latency_p99_ms == pytest.approx(9.9, abs=0.011)
     assert report.loop_latency_max_ms == pytest.approx(10.0)
     assert report.input_age_mean_ms == pytest.approx(3.0) and report.input_age_max_ms == pytest.approx(4.0)
     assert report.late_samples == 3
 
 
-def test_nearest_rank_percentile() -> None:
+def test_nearest_rank_percentile_and_the_histogram_agree() -> None:
     assert percentile(array('d'), 0.99) == 0.0
     assert percentile(array('d', [3.0, 1.0, 2.0]), 0.5) == 2.0
     assert percentile(array('d', range(1, 1001)), 0.99) == 990.0
+    values = array('d', (0.0001 * ((7 * k) % 997) for k in range(5000)))  # 0 .. 99.6 ms
+    histogram = Histogram()
+    for value in values:
+        histogram.add(value)
+    for fraction in (0.5, 0.9, 0.99):
+        assert histogram.quantile(fraction) == pytest.approx(percentile(values, fraction), abs=1.01 * Histogram.BIN)
+    assert histogram.maximum == max(values) and histogram.mean() == pytest.approx(sum(values) / len(values))
+    histogram.add(5.0)  # beyond the last bin: the overflow bin reports the maximum
+    assert histogram.quantile(1.0) == 5.0
 
 
 def test_the_schedule_catches_up_after_a_late_tick() -> None:
