@@ -152,6 +152,8 @@ def margins_table(config: dict[str, dict[str, Any]], *, low: float, high: float,
     ``timing`` lockstep: ``latency`` is extra command delay (s); realtime: ``latency`` is the
     measured loop latency, turned into whole periods by :func:`realtime_latency`.
     """
+    if not (math.isfinite(latency) and latency >= 0.0):
+        raise ConfigError(f'margins: latency must be >= 0 s, got {latency!r}')
     values = resolve_graph(config, LOOP_NODES)
     rig = values['rig_sim']
     rate = float(values['numerical']['rate'])

@@ -161,6 +161,9 @@ def test_a_compensated_loop_is_refused_rather_than_analysed_wrongly() -> None:
         sampled_loop({'transfer': {'compensator': 'inverse_model'}})
     with pytest.raises(ConfigError, match='displacement'):
         sampled_loop({'numerical': {'mode': 'displacement'}})
+    for timing in ('lockstep', 'realtime'):
+        with pytest.raises(ConfigError, match='latency must be >= 0 s'):
+            margins_table({}, low=1000.0, high=2000.0, points=2, latency=-0.001, timing=timing)
 
 
 def test_a_realtime_loop_is_the_lockstep_loop_delayed_by_whole_periods_of_its_latency() -> None:

@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import math
 from array import array
+from bisect import bisect_left
+from itertools import accumulate
 from dataclasses import dataclass
 
 
@@ -62,12 +64,8 @@ class Histogram:
         if not self.count:
             return 0.0
         rank = max(1, math.ceil(fraction * self.count))
-        seen = 0
-        for index, count in enumerate(self.counts):
-            seen += count
-            if seen >= rank:
-                return min(self.maximum, (index + 1) * self.BIN) if index < self.BINS else self.maximum
-        return self.maximum
+        index = bisect_left(list(accumulate(self.counts)), rank)  # in C: cheap beside a 1 ms period
+        return min(self.maximum, (index + 1) * self.BIN) if index < self.BINS else self.maximum
 
 
 @dataclass(frozen=True)
