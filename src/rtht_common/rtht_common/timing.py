@@ -23,8 +23,8 @@ from __future__ import annotations
 import math
 from array import array
 from bisect import bisect_left
-from itertools import accumulate
 from dataclasses import dataclass
+from itertools import accumulate
 
 
 def percentile(values: array, fraction: float) -> float:
