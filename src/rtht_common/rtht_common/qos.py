@@ -21,9 +21,9 @@ def loop_qos(mode: str = 'lockstep') -> QoSProfile:
     Lockstep must not lose samples (a loss stalls the loop, which then aborts with a
     reason). In real time every node acts on the newest sample, so the depth only bounds
     how far the recorder may lag; keep-last never blocks a writer, so a slow reader
-    costs the loop nothing. Reliable in both modes on one host: measured in
-    ``bench/realtime.py``, it costs no latency against best effort here, and the
-    recorder then misses nothing. On a lossy link each lost packet costs a Fast DDS
+    costs the loop nothing. Reliable in both modes on one host: in ``bench/realtime.py``
+    best effort was only 1.18x faster through a 4-process ring, and with reliable
+    delivery the recorder misses nothing. On a lossy link each lost packet costs a Fast DDS
     heartbeat period (~3 s, see ROS-FROM-PYPI.md) -- the distributed issue's business.
     The same durability in both modes keeps a recorder of either mode compatible.
     """
