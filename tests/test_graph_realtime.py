@@ -111,14 +111,22 @@ def test_nodes_with_different_timing_modes_abort_at_start(tmp_path: Path) -> Non
 
 
 def test_degraded_timing_ends_the_test_aborted(tmp_path: Path) -> None:
-    """20 kHz in real time is beyond what these Python nodes hold: the overrun fraction passes the
-    limit and the test ends ABORTED with the reason."""
-    config = _config(3.0, **{'timing.mode': 'realtime', 'timing.max_overrun_fraction': 0.01, 'rate': 20000.0})
-    config['rig_sim']['internal_rate'] = 20000.0
-    result = run_test(config, tmp_path / 'run', progress=None)
+    """Freeze the numerical node for 0.3 s after the first second: the 300 periods it then runs late
+    are overruns, more than timing.max_overrun_fraction (5 %) of the periods, and the test ends
+    ABORTED with the reason."""
+    def pause_the_clock() -> None:
+        def pause() -> None:
+            pids = subprocess.run(['pgrep', '-f', f'numerical_node.*{tmp_path}'], capture_output=True, text=True)
+            for pid in map(int, pids.stdout.split()):
+                os.kill(pid, signal.SIGSTOP)
+                threading.Timer(0.3, os.kill, (pid, signal.SIGCONT)).start()
+        threading.Timer(1.5, pause).start()
+
+    config = _config(10.0, **{'timing.mode': 'realtime', 'timing.max_input_age': 3.0})
+    result = run_test(config, tmp_path / 'run', progress=None, on_running=pause_the_clock)
     assert result.summary['outcome'] == 'aborted'
     assert 'numerical: timing degraded:' in result.summary['reason']
-    assert 'timing.max_overrun_fraction 1 %' in result.summary['reason']
+    assert 'timing.max_overrun_fraction 5 %' in result.summary['reason']
 
 
 def test_composed_equals_separate_processes_sample_for_sample_in_lockstep(tmp_path: Path) -> None:
