@@ -95,24 +95,35 @@ def test_boundary_at_a_10khz_loop_rate_agrees_with_the_reference_loop() -> None:
     assert not grows(0.98 * predicted) and grows(1.02 * predicted)
 
 
-def test_paper_g_of_s_in_lockstep_has_the_continuous_root_locus_boundary() -> None:
-    """Lockstep has no net hold lag: the tf2 boundary equals that of the continuous loop (2.19 N/mm).
-
-    Independent truth: the roots of (m s^2 + c s + k)(s^2 + a1 s + a0) + k_P b0 = 0 cross
-    into the right half plane at the stiffness found by bisection here.
-    """
+def _continuous_boundary(numerator: float) -> float:
+    """Stiffness where (m s^2 + c s + k)(s^2 + a1 s + a0) + k_P b0 = 0 gets a right-half-plane root."""
     def continuous_unstable(k_p: float) -> bool:
         poly = np.polymul([1.0, 10.0, 1000.0], [1.0, 223.8, 61660.0])
-        poly[-1] += k_p * 72590.0
+        poly[-1] += k_p * numerator
         return bool(np.max(np.roots(poly).real) > 0.0)
 
     low, high = 1000.0, 5000.0
     for _ in range(50):
         middle = 0.5 * (low + high)
         low, high = (low, middle) if continuous_unstable(middle) else (middle, high)
+    return low
+
+
+def test_paper_g_of_s_in_lockstep_has_the_continuous_root_locus_boundary() -> None:
+    """Lockstep has no net hold lag: the tf2 boundary equals that of the continuous loop (2.19 N/mm).
+
+    Independent truth: the roots of (m s^2 + c s + k)(s^2 + a1 s + a0) + k_P b0 = 0 cross
+    into the right half plane at the stiffness found by bisection here.
+    """
     sampled = sampled_loop(_config('tf2')).critical_stiffness()
-    assert sampled == pytest.approx(low, rel=0.005)
+    assert sampled == pytest.approx(_continuous_boundary(72590.0), rel=0.005)
     assert sampled == pytest.approx(2190.0, rel=0.02)
+
+
+def test_paper_g_of_s_at_unit_static_gain_has_its_root_locus_boundary_too() -> None:
+    """The report's comparison figure for G(s) scaled to b0 = a0 (2.57 N/mm), held to the root locus."""
+    sampled = sampled_loop(_config('tf2', **{'actuator.tf2.numerator': 61660.0})).critical_stiffness()
+    assert sampled == pytest.approx(_continuous_boundary(61660.0), rel=0.005)
 
 
 @pytest.mark.parametrize('model', MODELS)

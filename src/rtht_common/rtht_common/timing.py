@@ -27,15 +27,6 @@ from dataclasses import dataclass
 from itertools import accumulate
 
 
-def percentile(values: array, fraction: float) -> float:
-    """The ``fraction`` quantile (nearest rank) of ``values``; 0 for none."""
-    if not values:
-        return 0.0
-    ordered = sorted(values)
-    index = min(len(ordered) - 1, max(0, math.ceil(fraction * len(ordered)) - 1))
-    return float(ordered[index])
-
-
 class Histogram:
     """Durations (s) in 10 us bins up to 100 ms (one overflow bin): constant memory and a
     constant-cost quantile however long the test, exact mean and maximum."""

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from array import array
 
 import pytest
 
-from rtht_common.timing import Histogram, PeriodSchedule, TimingMonitor, percentile
+from rtht_common.timing import Histogram, PeriodSchedule, TimingMonitor
 
 
 def test_an_overrun_is_a_period_whose_work_ends_after_the_next_is_due() -> None:
@@ -38,6 +39,14 @@ def test_latency_ages_and_late_samples() -> None:
     assert report.loop_latency_max_ms == pytest.approx(10.0)
     assert report.input_age_mean_ms == pytest.approx(3.0) and report.input_age_max_ms == pytest.approx(4.0)
     assert report.late_samples == 3
+
+
+def percentile(values: array, fraction: float) -> float:
+    """Reference: the nearest-rank quantile of ``values`` from a full sort (0 for none)."""
+    if not values:
+        return 0.0
+    ordered = sorted(values)
+    return float(ordered[min(len(ordered) - 1, max(0, math.ceil(fraction * len(ordered)) - 1))])
 
 
 def test_nearest_rank_percentile_and_the_histogram_agree() -> None:
