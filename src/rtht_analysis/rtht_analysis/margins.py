@@ -71,12 +71,12 @@ def sampled_loop(config: dict[str, dict[str, Any]], *, latency: float = 0.0) -> 
     values = resolve_graph(config, LOOP_NODES)
     rig, numerical, transfer = values['rig_sim'], values['numerical'], values['transfer']
     if numerical['mode'] != 'hybrid':
-        raise ConfigError('margins: numerical.mode is displacement: there is no hybrid loop to analyse')
+        raise ConfigError('numerical.mode is displacement: there is no hybrid loop to analyse')
     if transfer['compensator'] != 'none' or transfer['friction_compensation.enabled']:
-        raise ConfigError('margins: the linearised loop is derived for transfer.compensator=none without '
+        raise ConfigError('the linearised loop is derived for transfer.compensator=none without '
                           'friction compensation (the loop of the paper\'s Fig. 10); set those to analyse it')
     if not (math.isfinite(latency) and latency >= 0.0):
-        raise ConfigError(f'margins: latency must be >= 0 s, got {latency!r}')
+        raise ConfigError(f'latency must be >= 0 s, got {latency!r}')
     rate = float(numerical['rate'])
     substeps = substeps_for(rate, max(float(rig['internal_rate']), rate))
     h = 1.0 / rate / substeps
@@ -153,7 +153,7 @@ def margins_table(config: dict[str, dict[str, Any]], *, low: float, high: float,
     measured loop latency, turned into whole periods by :func:`realtime_latency`.
     """
     if not (math.isfinite(latency) and latency >= 0.0):
-        raise ConfigError(f'margins: latency must be >= 0 s, got {latency!r}')
+        raise ConfigError(f'latency must be >= 0 s, got {latency!r}')
     values = resolve_graph(config, LOOP_NODES)
     rig = values['rig_sim']
     rate = float(values['numerical']['rate'])
