@@ -9,6 +9,7 @@
 
   <exec_depend>rtht_msgs</exec_depend>
   <exec_depend>rtht_common</exec_depend>
+  <exec_depend>rtht_link</exec_depend>
   <exec_depend>rtht_numerical</exec_depend>
   <exec_depend>rtht_transfer</exec_depend>
   <exec_depend>rtht_rig_sim</exec_depend>

@@ -32,6 +32,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Energy.msg"
   "msg/TestStatus.msg"
   "msg/Timing.msg"
+  "msg/LinkEvent.msg"
   DEPENDENCIES std_msgs
 )
 

@@ -140,7 +140,9 @@ def timing_line(timing: dict[str, Any]) -> str:
             f"{timing['test_wall_time_s']:.2f} s; overruns {timing['overruns']} "
             f"({100 * timing['overrun_fraction']:.2f} %), late samples {timing['late_samples']}, period jitter "
             f"p99 {timing['period_jitter_p99_ms']:.3f} ms, loop latency p50/p99 "
-            f"{timing['loop_latency_p50_ms']:.3f}/{timing['loop_latency_p99_ms']:.3f} ms")
+            f"{timing['loop_latency_p50_ms']:.3f}/{timing['loop_latency_p99_ms']:.3f} ms"
+            + (f"; link one-way delay p50/p99 {timing['link_delay_p50_ms']:.3f}/{timing['link_delay_p99_ms']:.3f} ms, "
+               f"{timing['link_dropped']} dropped" if 'link_delay_p50_ms' in timing else ''))
 
 
 def format_summary(result: dict[str, Any]) -> str:

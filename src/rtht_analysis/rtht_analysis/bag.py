@@ -24,7 +24,7 @@ from rtht_common.timing import TIMING_FIELDS
 from rtht_common.topics import FIELDS
 
 MSG_NAMES = ('DisplacementDemand', 'ActuatorCommand', 'PhysicalFeedback', 'NumericalState',
-             'PassivityDamping', 'Energy', 'TestStatus', 'Timing')
+             'PassivityDamping', 'Energy', 'TestStatus', 'Timing', 'LinkEvent')
 
 
 def _msg_dir() -> Path:
@@ -47,7 +47,14 @@ def typestore() -> Typestore:
 
 @dataclass
 class TestBag:
-    """Content of a test bag: traces[topic][field] arrays (plus ``step`` and ``stamp``, int ns)."""
+    """Content of a test bag: traces[topic][field] arrays (plus ``step`` and ``stamp``, int ns).
+
+    ``traces`` is the loop as the recorder's site saw it (site A in a distributed test; a
+    topic that site does not carry, ``actuator_command``, comes from the site that does).
+    ``far`` holds the other sites' own traces by namespace, and ``link_events`` what the
+    link did to each sample (``topic``, ``step``, ``fate``, ``delay`` arrays). ``counts`` are
+    keyed by topic name, the other sites' as ``/namespace/topic``.
+    """
 
     __test__ = False
 
@@ -56,6 +63,8 @@ class TestBag:
     statuses: list[dict[str, Any]] = field(default_factory=list)
     timings: list[dict[str, Any]] = field(default_factory=list)
     counts: dict[str, int] = field(default_factory=dict)
+    far: dict[str, dict[str, dict[str, np.ndarray]]] = field(default_factory=dict)
+    link_events: dict[str, np.ndarray] = field(default_factory=dict)
 
     def final_status(self) -> dict[str, Any] | None:
         """The first FINISHED or ABORTED status, else None (test cut short)."""
@@ -85,35 +94,97 @@ def read_test_bag(path: Path) -> TestBag:
         raise BagError(f'bag {path} cannot be read: {type(error).__name__}: {error}') from error
 
 
+def _table(rows: list[tuple[float, ...]], stamps: list[int], columns: tuple[str, ...]) -> dict[str, np.ndarray]:
+    names = ('step',) + columns
+    table = np.array(rows, dtype=float).reshape(-1, len(names))
+    order = np.argsort(table[:, 0], kind='stable')
+    table = table[order]
+    traces = {name: table[:, i] for i, name in enumerate(names)}
+    # Integer ns: an epoch stamp (~1.8e18 ns) does not fit a float64 exactly.
+    traces['stamp'] = np.array(stamps, dtype=np.int64).reshape(-1)[order]
+    return traces
+
+
+def custom_data(path: Path) -> dict[str, str]:
+    """The ``custom_data`` of a bag's ``metadata.yaml`` (the recorder's namespace, ``rtht.namespace``)."""
+    import yaml
+
+    document = yaml.safe_load((Path(path) / 'metadata.yaml').read_text()) or {}
+    return dict(document.get('rosbag2_bagfile_information', {}).get('custom_data') or {})
+
+
 def _read(path: Path) -> TestBag:
     store = typestore()
     bag = TestBag(path=path)
-    rows: dict[str, list[tuple[float, ...]]] = {topic: [] for topic in FIELDS}
-    stamps: dict[str, list[int]] = {topic: [] for topic in FIELDS}
+    Rows = dict[str, list[tuple[float, ...]]]
+    rows: dict[str, Rows] = {}
+    stamps: dict[str, dict[str, list[int]]] = {}
+    events: list[tuple[str, int, int, float]] = []
+    custom = custom_data(path)
     with Reader(path) as reader:
+        home = (custom.get('rtht.namespace') or '').rstrip('/')
+        namespaces = {connection.topic.rsplit('/', 1)[0] for connection in reader.connections}
+        if 'rtht.namespace' not in custom and len(namespaces) == 1:
+            home = namespaces.pop()  # a bag of one site
+
+        def site(topic: str) -> str:
+            namespace = topic.rsplit('/', 1)[0]
+            return '' if namespace == home else namespace
+
         for connection in reader.connections:
-            bag.counts[_basename(connection.topic)] = connection.msgcount
+            name = _basename(connection.topic)
+            key = name if not site(connection.topic) else f'{site(connection.topic)}/{name}'
+            bag.counts[key] = bag.counts.get(key, 0) + connection.msgcount
         for connection, timestamp, raw in reader.messages():
             topic = _basename(connection.topic)
+            where = site(connection.topic)
             msg = store.deserialize_cdr(raw, connection.msgtype)
             if topic == 'test_status':
-                bag.statuses.append({'state': int(msg.state), 'step': int(msg.step), 'node': msg.node,
-                                     'reason': msg.reason, 'total_steps': int(msg.total_steps),
-                                     'timing_mode': msg.timing_mode, 'stamp': timestamp})
+                if not where:
+                    bag.statuses.append({'state': int(msg.state), 'step': int(msg.step), 'node': msg.node,
+                                         'reason': msg.reason, 'total_steps': int(msg.total_steps),
+                                         'timing_mode': msg.timing_mode, 'stamp': timestamp})
             elif topic == 'timing':
-                bag.timings.append({'node': msg.node, **{name: getattr(msg, name) for name in TIMING_FIELDS}})
-            elif topic in rows:
-                rows[topic].append((float(msg.step),) + tuple(float(getattr(msg, name)) for name in FIELDS[topic]))
-                stamps[topic].append(timestamp)
+                if not where:
+                    bag.timings.append({'node': msg.node, **{name: getattr(msg, name) for name in TIMING_FIELDS}})
+            elif topic == 'link_events':
+                events.append((msg.topic, int(msg.step), int(msg.fate), float(msg.delay)))
+            elif topic in FIELDS:
+                rows.setdefault(where, {}).setdefault(topic, []).append(
+                    (float(msg.step),) + tuple(float(getattr(msg, name)) for name in FIELDS[topic]))
+                stamps.setdefault(where, {}).setdefault(topic, []).append(timestamp)
+    for where in rows:
+        traces = {topic: _table(rows[where][topic], stamps[where][topic], FIELDS[topic]) for topic in rows[where]}
+        if where:
+            bag.far[where] = traces
     for topic, columns in FIELDS.items():
-        names = ('step',) + columns
-        table = np.array(rows[topic], dtype=float).reshape(-1, len(names))
-        order = np.argsort(table[:, 0], kind='stable')
-        table = table[order]
-        bag.traces[topic] = {name: table[:, i] for i, name in enumerate(names)}
-        # Integer ns: an epoch stamp (~1.8e18 ns) does not fit a float64 exactly.
-        bag.traces[topic]['stamp'] = np.array(stamps[topic], dtype=np.int64).reshape(-1)[order]
+        if topic in rows.get('', {}):
+            bag.traces[topic] = _table(rows[''][topic], stamps[''][topic], columns)
+        else:  # not carried by the recorder's site: the site that does carry it
+            source = next((far for far in bag.far.values() if topic in far), None)
+            bag.traces[topic] = source[topic] if source is not None else _table([], [], columns)
+    if events:
+        bag.link_events = {'topic': np.array([e[0] for e in events]),
+                           'step': np.array([e[1] for e in events], dtype=np.int64),
+                           'fate': np.array([e[2] for e in events], dtype=np.int64),
+                           'delay': np.array([e[3] for e in events], dtype=float)}
     return bag
+
+
+def link_block(bag: TestBag) -> dict[str, Any]:
+    """What the link did, per relayed topic (``summary.json``'s ``link``; empty without a link):
+    samples, dropped, retransmitted, and the one-way delay's mean and maximum (s)."""
+    events = bag.link_events
+    block: dict[str, Any] = {}
+    for topic in sorted(set(events.get('topic', np.array([])).tolist())):
+        mask = events['topic'] == topic
+        fate, delay = events['fate'][mask], events['delay'][mask]
+        arrived = delay[fate != 1]
+        block[topic] = {'samples': int(mask.sum()), 'dropped': int((fate == 1).sum()),
+                        'retransmitted': int((fate == 2).sum()),
+                        'delay_mean_s': float(arrived.mean()) if arrived.size else 0.0,
+                        'delay_max_s': float(arrived.max()) if arrived.size else 0.0}
+    return block
 
 
 def summarise_bag(bag: TestBag) -> dict[str, Any]:
@@ -132,7 +203,8 @@ def summarise_bag(bag: TestBag) -> dict[str, Any]:
         # Each node samples on its own schedule: no topic carries exactly one message a step.
         complete = final is not None
     else:
-        complete = all(bag.counts.get(topic, 0) >= steps for topic in FIELDS)
+        complete = all(bag.traces[topic]['step'].size >= steps for topic in FIELDS) and all(
+            traces[topic]['step'].size >= steps for traces in bag.far.values() for topic in traces)
     return {
         'bag_complete': complete,
         'outcome': outcome,
@@ -142,12 +214,15 @@ def summarise_bag(bag: TestBag) -> dict[str, Any]:
         **peak_figures(bag.traces),
         'counts': dict(bag.counts),
         'timing': timing,
+        **({'link': link_block(bag)} if bag.link_events else {}),
     }
 
 
 def timing_block(bag: TestBag) -> dict[str, Any]:
     """The ``timing`` block of ``summary.json``: the clock's figures, late samples of every node,
-    and each node's last report (``nodes``). Empty for a bag without timing messages."""
+    the link's measured one-way delay (a distributed test; the loop latency, a round trip on
+    the numerical node's clock, includes it twice) and each node's last report (``nodes``).
+    Empty for a bag without timing messages."""
     last: dict[str, dict[str, Any]] = {}
     for report in bag.timings:
         last[report['node']] = report
@@ -165,5 +240,9 @@ def timing_block(bag: TestBag) -> dict[str, Any]:
         'loop_latency_p99_ms': float(clock['loop_latency_p99_ms']),
         'test_wall_time_s': float(clock['test_wall_time_s']),
         'steps_per_second': float(clock['steps_per_second']),
+        **({'link_delay_p50_ms': float(last['link']['link_delay_p50_ms']),
+            'link_delay_p99_ms': float(last['link']['link_delay_p99_ms']),
+            'link_delay_max_ms': float(last['link']['link_delay_max_ms']),
+            'link_dropped': int(last['link']['link_dropped'])} if 'link' in last else {}),
         'nodes': {node: {k: v for k, v in report.items() if k != 'node'} for node, report in sorted(last.items())},
     }

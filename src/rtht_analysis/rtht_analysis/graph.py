@@ -13,6 +13,7 @@ from typing import Any
 
 from rtht_common.errors import ConfigError
 from rtht_common.params import ParamSpec, resolve
+from rtht_link import config as link_config
 from rtht_numerical import config as numerical_config
 from rtht_passivity import config as passivity_config
 from rtht_rig_sim import config as rig_config
@@ -23,6 +24,7 @@ LOOP_NODES: dict[str, tuple[ParamSpec, ...]] = {
     'transfer': transfer_config.PARAMETERS,
     'rig_sim': rig_config.PARAMETERS,
     'passivity': passivity_config.PARAMETERS,
+    'link': link_config.PARAMETERS,
 }
 
 GraphConfig = dict[str, dict[str, Any]]
@@ -37,6 +39,10 @@ def resolve_graph(config: GraphConfig,
             resolved[node] = resolve(specs, config.get(node, {}))
         except ConfigError as error:
             raise ConfigError(f'{node}: {error}') from error
+    if 'link' in resolved:
+        reason = link_config.check(resolved['link'])
+        if reason is not None:
+            raise ConfigError(f'link: {reason}')
     rates = {node: values['rate'] for node, values in resolved.items() if 'rate' in values}
     if len(set(rates.values())) > 1:
         listing = ', '.join(f'{node}={rate:g} Hz' for node, rate in rates.items())

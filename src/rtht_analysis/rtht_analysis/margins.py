@@ -145,12 +145,28 @@ class MarginsTable:
         return '\n'.join(lines)
 
 
+def link_latency(config: dict[str, dict[str, Any]]) -> float:
+    """Extra loop delay (s) of the ``link`` node in lockstep: ``2 link.delay`` (demand and feedback).
+
+    At b = 0 with no compensator the loop is single-input single-output and linear, so a
+    delay of the demand on its way out and one of the feedback on its way back add up to
+    a command latency of their sum (the transfer node's own feedback, the only undelayed
+    path, is read only by the compensators).
+    """
+    values = resolve_graph(config, LOOP_NODES)
+    link = values['link']
+    if float(link['jitter']) or float(link['loss']):
+        raise ConfigError('the linearised loop has a fixed delay: set link.jitter and link.loss to 0 to analyse it')
+    return 2.0 * float(link['delay'])
+
+
 def margins_table(config: dict[str, dict[str, Any]], *, low: float, high: float, points: int,
-                  latency: float = 0.0, timing: str = 'lockstep') -> MarginsTable:
+                  latency: float = 0.0, timing: str = 'lockstep', link: bool = False) -> MarginsTable:
     """Delay margins over ``[low, high]`` N/m and the critical stiffness of the configuration's loop.
 
     ``timing`` lockstep: ``latency`` is extra command delay (s); realtime: ``latency`` is the
-    measured loop latency, turned into whole periods by :func:`realtime_latency`.
+    measured loop latency, turned into whole periods by :func:`realtime_latency`. ``link``
+    (lockstep): the sites coupled by the link emulator, which adds :func:`link_latency`.
     """
     if not (math.isfinite(latency) and latency >= 0.0):
         raise ConfigError(f'latency must be >= 0 s, got {latency!r}')
@@ -158,6 +174,11 @@ def margins_table(config: dict[str, dict[str, Any]], *, low: float, high: float,
     rig = values['rig_sim']
     rate = float(values['numerical']['rate'])
     extra = realtime_latency(latency, rate) if timing == 'realtime' else latency
+    if link:
+        if timing == 'realtime':
+            raise ConfigError('in realtime the link delay is part of the measured loop latency: pass that as '
+                              '--latency without --link')
+        extra += link_latency(config)
     loop = sampled_loop(config, latency=extra)
     stiffness = np.linspace(low, high, points)
     margin = np.array([loop.delay_margin(float(k)) for k in stiffness])

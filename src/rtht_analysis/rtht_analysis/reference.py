@@ -18,7 +18,8 @@ import numpy as np
 from rtht_analysis.graph import LOOP_NODES, GraphConfig, resolve_graph
 from rtht_analysis.metrics import peak_figures
 from rtht_common.step import Loop, LoopFault, StepRecord
-from rtht_common.topics import FIELDS
+from rtht_common.topics import DISPLACEMENT_DEMAND, FIELDS, PHYSICAL_FEEDBACK
+from rtht_link import config as link_config
 from rtht_numerical import config as numerical_config
 from rtht_passivity import config as passivity_config
 from rtht_rig_sim import config as rig_config
@@ -35,13 +36,19 @@ class ReferenceRun:
     total_steps: int
     rate: float
     traces: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
+    #: With a link: what site B saw (``displacement_demand`` through the link, its own
+    #: ``physical_feedback``); ``traces`` is site A's view, as the recorder at site A keeps it.
+    far_traces: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
 
 
-def run_reference(config: GraphConfig, *, gains: Mapping[int, float] | None = None) -> ReferenceRun:
+def run_reference(config: GraphConfig, *, gains: Mapping[int, float] | None = None,
+                  link: bool = False) -> ReferenceRun:
     """Run the loop of ``config`` without ROS.
 
     ``gains`` maps a step index to a new ``b`` taking effect at that step (what a
-    ``ros2 param set passivity b ...`` between two steps does).
+    ``ros2 param set passivity b ...`` between two steps does). ``link``: the sites are
+    coupled through the ``link`` node's lockstep relays (``config['link']``), as
+    ``rtht run --link`` runs them.
     """
     values = resolve_graph(config, LOOP_NODES)
     numerical = numerical_config.build_core(values['numerical'])
@@ -50,8 +57,10 @@ def run_reference(config: GraphConfig, *, gains: Mapping[int, float] | None = No
     passivity = passivity_config.build_core(values['passivity'])
     total = numerical_config.total_steps(values['numerical'])
     rows: dict[str, list[tuple[float, ...]]] = {topic: [] for topic in FIELDS}
+    far_rows: dict[str, list[tuple[float, ...]]] = {DISPLACEMENT_DEMAND: [], PHYSICAL_FEEDBACK: []}
     outcome, reason = 'finished', ''
-    loop = Loop(numerical=numerical, transfer=transfer, rig=rig, passivity=passivity)
+    links = link_config.build_relays(values['link']) if link else None
+    loop = Loop(numerical=numerical, transfer=transfer, rig=rig, passivity=passivity, links=links)
     step = 0
     for step in range(total):
         if gains and step in gains:
@@ -61,7 +70,7 @@ def run_reference(config: GraphConfig, *, gains: Mapping[int, float] | None = No
         except LoopFault as fault:
             record = fault.record
             outcome, reason = 'aborted', str(fault)
-        _record(rows, record, passivity.gain_in_force)
+        _record(rows, record, passivity.gain_in_force, far_rows if link else None)
         if outcome != 'finished':
             break
     else:
@@ -70,19 +79,36 @@ def run_reference(config: GraphConfig, *, gains: Mapping[int, float] | None = No
     for topic, columns in FIELDS.items():
         table = np.array(rows[topic], dtype=float).reshape(-1, len(columns))
         traces[topic] = {name: table[:, i] for i, name in enumerate(columns)}
+    far_traces = {}
+    for topic, far in far_rows.items() if link else ():
+        table = np.array(far, dtype=float).reshape(-1, len(FIELDS[topic]))
+        far_traces[topic] = {name: table[:, i] for i, name in enumerate(FIELDS[topic])}
     return ReferenceRun(outcome=outcome, reason=reason, steps=step, total_steps=total,
-                        rate=float(values['numerical']['rate']), traces=traces)
+                        rate=float(values['numerical']['rate']), traces=traces, far_traces=far_traces)
 
 
-def _record(rows: dict[str, list[tuple[float, ...]]], record: StepRecord, gain: float) -> None:
-    """Append what a step produced to the per-topic rows (the phases it reached)."""
+def _fields(sample: Any, topic: str) -> tuple[float, ...]:
+    """The loop fields of ``topic`` in ``sample`` (zeros for None: the loop at rest)."""
+    return tuple(0.0 if sample is None else float(getattr(sample, name)) for name in FIELDS[topic])
+
+
+def _record(rows: dict[str, list[tuple[float, ...]]], record: StepRecord, gain: float,
+            far_rows: dict[str, list[tuple[float, ...]]] | None = None) -> None:
+    """Append what a step produced to the per-topic rows (the phases it reached); with a link,
+    site A's view to ``rows`` and site B's to ``far_rows``."""
     sample = record.sample
     rows['displacement_demand'].append((sample.x, sample.v))
     rows['numerical_state'].append(tuple(float(getattr(sample, name)) for name in FIELDS['numerical_state']))
+    if far_rows is not None and record.command is not None:
+        far_rows[DISPLACEMENT_DEMAND].append(_fields(record.demand_far, DISPLACEMENT_DEMAND))
     if record.command is not None:
         rows['actuator_command'].append((record.command.x, record.command.force_feedforward))
     if record.reading is not None:
-        rows['physical_feedback'].append((record.reading.x, record.reading.f))
+        if far_rows is not None:
+            far_rows[PHYSICAL_FEEDBACK].append(_fields(record.reading, PHYSICAL_FEEDBACK))
+            rows['physical_feedback'].append(_fields(record.feedback_near, PHYSICAL_FEEDBACK))
+        else:
+            rows['physical_feedback'].append((record.reading.x, record.reading.f))
     if record.energy is not None and record.damper_rate is not None:
         energy, damper_rate = record.energy, record.damper_rate
         rows['passivity_damping'].append((damper_rate,))

@@ -29,6 +29,9 @@ def _share() -> Path:
 
 def _print_summary(summary: dict[str, Any]) -> None:
     print(f"outcome: {summary['outcome']}" + (f" ({summary['reason']})" if summary['reason'] else ''))
+    if summary.get('site') == 'b':
+        print(f"steps: {summary['steps']}  wall time: {summary['wall_time_s']} s  ({summary['note']})")
+        return
     print(f"steps: {summary['steps']}  peak |x_P|: {1e3 * float(summary['peak_abs_x_physical']):.3f} mm  "
           f"max delta_e: {float(summary['max_delta_e']):.4g} J  wall time: {summary['wall_time_s']} s")
     if summary.get('timing'):
@@ -57,12 +60,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     try:
         result = run_test(config, args.out, namespace=args.namespace, storage=args.storage,
                           progress=None if args.quiet else sys.stderr, label=str(args.out),
-                          composed=args.composed)
+                          composed=args.composed, link=args.link, sites=args.sites,
+                          site=None if args.site is None else args.site.lower())
     except LaunchError as error:
         print(f'rtht run: {error}', file=sys.stderr)
         return EXIT_FAILURE
     _print_summary(result.summary)
-    print(f'bag: {result.bag}\nsummary: {result.out / "summary.json"}')
+    if result.bag is not None:
+        print(f'bag: {result.bag}')
+    print(f'summary: {result.out / "summary.json"}')
     return EXIT_FINISHED if result.summary['outcome'] == 'finished' else EXIT_ABORTED
 
 
@@ -161,7 +167,7 @@ def cmd_margins(args: argparse.Namespace) -> int:
     try:
         config = load_config(args.params, args.set or [])
         table = margins_table(config, low=args.range[0] * 1e3, high=args.range[1] * 1e3, points=args.points,
-                              latency=args.latency, timing=args.timing)
+                              latency=args.latency, timing=args.timing, link=args.link)
     except ConfigError as error:
         print(f'rtht margins: {error}', file=sys.stderr)
         return EXIT_CONFIG
@@ -200,6 +206,13 @@ def build_parser() -> argparse.ArgumentParser:
                      help='timing.mode of every node (default: the params, else lockstep)')
     run.add_argument('--composed', action='store_true',
                      help='run the four loop nodes in one process (the recorder stays separate)')
+    run.add_argument('--link', action='store_true',
+                     help='a distributed test: site A (numerical, passivity, recorder) and site B (transfer, '
+                          'rig_sim) in namespaces of their own, coupled by the link emulator (link.delay, ...)')
+    run.add_argument('--sites', action='store_true',
+                     help='run each site on a host of its own: a network namespace per site (needs root)')
+    run.add_argument('--site', choices=('A', 'B', 'a', 'b'),
+                     help='start one site only, for two machines: each host runs its site with the same params')
     run.set_defaults(func=cmd_run)
     demo = sub.add_parser('demo', help="the paper's stability experiment (section 5.1) with b = 0, 1, 25")
     demo.add_argument('--out', default='runs/demo', help='output directory (replaced)')
@@ -237,6 +250,8 @@ def build_parser() -> argparse.ArgumentParser:
     margins.add_argument('--latency', type=float, default=0.0,
                          help='lockstep: extra command latency (s); realtime: the loop latency measured in a run '
                               '(s; rtht analyze and summary.json give it), whole periods of it delay the loop')
+    margins.add_argument('--link', action='store_true',
+                         help='lockstep: the sites coupled by the link emulator (adds 2 link.delay of loop delay)')
     margins.add_argument('--json', action='store_true', help='machine-readable output (SI units)')
     margins.add_argument('--plot', type=Path, help='PNG of delay margin against stiffness')
     margins.set_defaults(func=cmd_margins)

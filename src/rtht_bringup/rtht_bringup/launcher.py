@@ -5,6 +5,13 @@ installed executables (found through the ament index, as ``ros2 run`` finds
 them), follows ``test_status`` for progress, and stops the nodes when the test
 has ended and the recorder has closed the bag. It then reads the bag back and
 writes ``summary.json``.
+
+A distributed test has two **sites**: A (recorder, passivity, numerical) and B
+(rig_sim, transfer). ``link`` puts each site in a ROS namespace of its own
+(``<namespace>/site_a``, ``<namespace>/site_b``) with the ``link`` node at site A
+relaying what crosses; ``sites`` runs each site on a host of its own (a network
+namespace, :mod:`rtht_bringup.netns`); ``site`` starts one site only, for a lab's
+two machines (each runs ``rtht run --site A`` or ``--site B`` with the same params).
 """
 
 from __future__ import annotations
@@ -31,6 +38,9 @@ NODES: tuple[tuple[str, str, str], ...] = (
     ('transfer', 'rtht_transfer', 'transfer_node'),
     ('numerical', 'rtht_numerical', 'numerical_node'),
 )
+#: The site of each node in a distributed test (``site_a``: the numerical side).
+SITE_OF = {'recorder': 'a', 'passivity': 'a', 'numerical': 'a', 'link': 'a', 'rig_sim': 'b', 'transfer': 'b'}
+LINK = ('link', 'rtht_link', 'link_node')
 #: ``--composed``: the recorder, and the four loop nodes in one process.
 COMPOSED: tuple[tuple[str, str, str], ...] = (
     ('recorder', 'rtht_bringup', 'recorder_node'),
@@ -48,7 +58,7 @@ class RunResult:
 
     summary: dict[str, Any]
     out: Path
-    bag: Path
+    bag: Path | None
     wall_time: float
     logs: dict[str, Path] = field(default_factory=dict)
 
@@ -118,21 +128,60 @@ def _stop(processes: dict[str, subprocess.Popen[bytes]], grace: float = 10.0) ->
 
 def _write_summary(out: Path, bag: Path, wall: float, **overrides: Any) -> dict[str, Any]:
     """Summarise ``bag`` into ``out/summary.json`` (``overrides`` replace computed fields)."""
-    summary = summarise_bag(read_test_bag(bag))
+    from rtht_analysis.bag import BagError
+
+    try:
+        summary = summarise_bag(read_test_bag(bag))
+    except BagError as error:
+        raise LaunchError(f'the test ran but its bag cannot be summarised: {error}') from error
     summary.update(overrides, wall_time_s=round(wall, 3), bag=str(bag))
     (out / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
     return summary
 
 
+def site_namespaces(namespace: str, link: bool) -> dict[str, str]:
+    """ROS namespace of each site: its own under ``namespace`` with a link, else ``namespace``."""
+    base = namespace.rstrip('/')
+    if not link:
+        return {'a': base or '/', 'b': base or '/'}
+    return {'a': f'{base}/site_a', 'b': f'{base}/site_b'}
+
+
 def run_test(config: GraphConfig, out: Path, *, namespace: str = '', progress: IO[str] | None = sys.stderr,
              label: str = 'test', storage: str = 'sqlite3', timeout: float | None = None,
-             on_running: Callable[[], None] | None = None, composed: bool = False) -> RunResult:
+             on_running: Callable[[], None] | None = None, composed: bool = False, link: bool = False,
+             sites: bool = False, site: str | None = None) -> RunResult:
     """Run the graph of ``config`` as five processes (or, ``composed``, the recorder and one process
     with the four loop nodes); leave ``out/bag`` and ``out/summary.json``.
 
-    ``on_running`` (tests) is called once the test runs. Raises :class:`LaunchError`
-    when a node fails to start or dies before the end, naming it and quoting its log.
+    ``link``: the sites in namespaces of their own, coupled by the ``link`` node
+    (``config['link']``); ``sites``: each site on a host of its own (network namespaces);
+    ``site`` ('a' or 'b'): start that site's nodes only (site B leaves no bag: the recorder
+    is at site A; its ``summary.json`` has the outcome). ``on_running`` (tests) is called
+    once the test runs. Raises :class:`LaunchError` when a node fails to start or dies
+    before the end, naming it and quoting its log.
     """
+    from rtht_bringup.netns import NetworkError, TestNetwork
+
+    if composed and (link or sites or site):
+        raise LaunchError('--composed runs the four loop nodes in one process: it cannot split them into sites')
+    if site is not None and site not in ('a', 'b'):
+        raise LaunchError(f'site must be A or B; got {site!r}')
+    if not sites:
+        return _run(config, out, namespace=namespace, progress=progress, label=label, storage=storage,
+                    timeout=timeout, on_running=on_running, composed=composed, link=link, site=site, network=None)
+    try:
+        with TestNetwork() as network:
+            return _run(config, out, namespace=namespace, progress=progress, label=label, storage=storage,
+                        timeout=timeout, on_running=on_running, composed=False, link=link, site=site,
+                        network=network)
+    except NetworkError as error:
+        raise LaunchError(f'cannot make the test network: {error}') from error
+
+
+def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | None, label: str, storage: str,
+         timeout: float | None, on_running: Callable[[], None] | None, composed: bool, link: bool,
+         site: str | None, network: Any) -> RunResult:
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
@@ -145,31 +194,51 @@ def run_test(config: GraphConfig, out: Path, *, namespace: str = '', progress: I
         raise LaunchError(f'{bag} exists already: choose another --out or remove it')
     logs_dir = out / 'logs'
     logs_dir.mkdir(parents=True, exist_ok=True)
+    spaces = site_namespaces(namespace, link)
     full: GraphConfig = {node: dict(values) for node, values in config.items()}
     full.setdefault('recorder', {}).update({'output': str(bag.resolve()), 'storage': storage})
-    full.setdefault('numerical', {}).setdefault(
-        'start.required_nodes', ['transfer', 'rig_sim', 'passivity', 'recorder'])
+    required = ['transfer', 'rig_sim', 'passivity', 'recorder']
+    if link:
+        required = ['passivity', 'recorder', 'link', f'{spaces["b"]}/transfer', f'{spaces["b"]}/rig_sim']
+        full['recorder']['far_namespaces'] = [spaces['b']]
+        full.setdefault('link', {})['far_namespace'] = spaces['b']
+    else:
+        full.pop('link', None)
+    full.setdefault('numerical', {}).setdefault('start.required_nodes', required)
     params = out / 'params.yaml'
     write_params_file(params, full)
 
     processes_to_start = COMPOSED if composed else NODES
+    if link:
+        processes_to_start = (*NODES[:-1], LINK, NODES[-1])
+    if site is not None:
+        processes_to_start = tuple(each for each in processes_to_start if SITE_OF[each[0]] == site)
     paths = {name: executable(package, exe) for name, package, exe in processes_to_start}
-    ros_args = ['--ros-args', '--params-file', str(params.resolve())]
-    if namespace:
-        ros_args += ['-r', f'__ns:={namespace}']
+    base_args = ['--ros-args', '--params-file', str(params.resolve())]
+    env = dict(os.environ)
+    if network is not None:
+        env.update(network.environment())
     processes: dict[str, subprocess.Popen[bytes]] = {}
     logs: dict[str, Path] = {}
+    home = spaces[site or 'a']
+    saved = {key: os.environ.get(key) for key in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_STATIC_PEERS')}
     context = rclpy.Context()
-    rclpy.init(args=['--ros-args'], context=context)
     started = time.monotonic()
     final: Any = None
+    has_recorder = any(name == 'recorder' for name, _, _ in processes_to_start)
     try:
+        if network is not None:
+            os.environ.update(network.environment())  # this process's participant joins the test network
+        rclpy.init(args=['--ros-args'], context=context)
         for name, _, _ in processes_to_start:
             logs[name] = logs_dir / f'{name}.log'
+            node_space = spaces[SITE_OF.get(name, 'a')]
+            ros_args = base_args + (['-r', f'__ns:={node_space}'] if node_space != '/' else [])
+            prefix = network.prefix(SITE_OF.get(name, 'a')) if network is not None else []
             with open(logs[name], 'wb') as log:
-                processes[name] = subprocess.Popen([str(paths[name]), *ros_args], stdout=log,
+                processes[name] = subprocess.Popen([*prefix, str(paths[name]), *ros_args], stdout=log, env=env,
                                                    stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
-        node = rclpy.create_node(f'rtht_run_{os.getpid()}', namespace=namespace or '/', context=context)
+        node = rclpy.create_node(f'rtht_run_{os.getpid()}', namespace=home, context=context)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         bar = _Progress(progress, label)
@@ -207,14 +276,16 @@ def run_test(config: GraphConfig, out: Path, *, namespace: str = '', progress: I
             if timeout is not None and time.monotonic() - started > timeout:
                 raise LaunchError(f'the test did not end within {timeout:g} s')
         bar.done()
-        recorder = processes['recorder']
-        try:
-            recorder.wait(timeout=60.0)
-        except subprocess.TimeoutExpired as error:
-            raise LaunchError(f'the recorder did not close the bag; its log:\n{_tail(logs["recorder"])}') from error
-        if recorder.returncode != 0:
-            raise LaunchError(f'the recorder exited with code {recorder.returncode}; its log:\n'
-                              f'{_tail(logs["recorder"])}')
+        if has_recorder:
+            recorder = processes['recorder']
+            try:
+                recorder.wait(timeout=60.0)
+            except subprocess.TimeoutExpired as error:
+                raise LaunchError(f'the recorder did not close the bag; its log:\n{_tail(logs["recorder"])}') \
+                    from error
+            if recorder.returncode != 0:
+                raise LaunchError(f'the recorder exited with code {recorder.returncode}; its log:\n'
+                                  f'{_tail(logs["recorder"])}')
         executor.remove_node(node)
         node.destroy_node()
     except (KeyboardInterrupt, ExternalShutdownException) as interrupt:
@@ -226,8 +297,26 @@ def run_test(config: GraphConfig, out: Path, *, namespace: str = '', progress: I
     finally:
         _stop(processes)
         rclpy.try_shutdown(context=context)
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
     wall = time.monotonic() - started
+    if not has_recorder:
+        return _site_result(out, final, wall, logs)
     summary = _write_summary(out, bag, wall)
     if not summary['bag_complete']:
         raise LaunchError(f'the bag {bag} is incomplete ({summary["counts"]}); see {logs["recorder"]}')
     return RunResult(summary=summary, out=out, bag=bag, wall_time=wall, logs=logs)
+
+
+def _site_result(out: Path, final: Any, wall: float, logs: dict[str, Path]) -> RunResult:
+    """``summary.json`` of a site without the recorder: the outcome its nodes were told."""
+    outcome = 'finished' if final is not None and final.state == 2 else 'aborted'
+    reason = '' if outcome == 'finished' else (f'{final.node}: {final.reason}' if final is not None else '')
+    summary = {'outcome': outcome, 'reason': reason, 'steps': int(final.step) if final is not None else 0,
+               'site': 'b', 'bag': None, 'wall_time_s': round(wall, 3),
+               'note': 'the bag is recorded at site A (rtht run --site A)'}
+    (out / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
+    return RunResult(summary=summary, out=out, bag=None, wall_time=wall, logs=logs)

@@ -1,5 +1,10 @@
 """``recorder`` node: writes every loop topic and ``test_status`` to a rosbag2 bag.
 
+In a distributed test (``far_namespaces``) it records the other sites' loop topics too, in
+their own namespaces, and the link's ``link_events``: the bag holds what each side saw and
+what the link did. The bag's metadata names the recorder's namespace (custom data
+``rtht.namespace``): the analysis reads the loop from that site's point of view.
+
 Messages are stored as the serialized CDR they arrived in (raw subscriptions: no
 deserialisation on the hot path), timestamped with their header stamp. The bag
 is closed -- ``metadata.yaml`` written, readable by ``ros2 bag info`` -- when the
@@ -23,10 +28,23 @@ from rtht_bringup.recorder_params import PARAMETERS
 from rtht_common.parameters import ParameterNode, declare_parameters
 from rtht_common.process import run_node
 from rtht_common.qos import loop_qos, status_qos
-from rtht_common.topics import LOOP_TOPICS, STATUS_TYPE, TEST_STATUS, TIMING, TIMING_TYPE
+from rtht_common.topics import (
+    ACTUATOR_COMMAND,
+    DISPLACEMENT_DEMAND,
+    LINK_EVENT_TYPE,
+    LINK_EVENTS,
+    LOOP_TOPICS,
+    PHYSICAL_FEEDBACK,
+    STATUS_TYPE,
+    TEST_STATUS,
+    TIMING,
+    TIMING_TYPE,
+)
 from rtht_msgs import msg as rtht_msg
 
 _STAMP = struct.Struct('<iI')
+#: The loop topics of site B (transfer, rig_sim) in a distributed test.
+FAR_SITE_TOPICS = (DISPLACEMENT_DEMAND, ACTUATOR_COMMAND, PHYSICAL_FEEDBACK)
 _STORAGE = {'sqlite3': StoragePlugin.SQLITE3, 'mcap': StoragePlugin.MCAP}
 
 
@@ -51,6 +69,7 @@ class RecorderNode(ParameterNode):
         self._writer: Writer | None = Writer(self.path, version=9,
                                              storage_plugin=_STORAGE[str(self.values['storage'])])
         self._writer.open()
+        self._writer.set_custom_data('rtht.namespace', self.get_namespace())
         store = typestore()
         self.counts: dict[str, int] = {}
         self._ended_at: float | None = None
@@ -61,13 +80,22 @@ class RecorderNode(ParameterNode):
         topics = dict(LOOP_TOPICS)
         topics[TEST_STATUS] = STATUS_TYPE
         topics[TIMING] = TIMING_TYPE
+        far = [namespace.rstrip('/') for namespace in self.values['far_namespaces'] if namespace]
+        if far:
+            # Site A carries no actuator_command; each far site (B) its own demand, command and feedback.
+            del topics[ACTUATOR_COMMAND]
+            topics[LINK_EVENTS] = LINK_EVENT_TYPE
+            for namespace in far:
+                topics.update({f'{namespace}/{topic}': LOOP_TOPICS[topic] for topic in FAR_SITE_TOPICS})
         self._realtime = False
         for topic, msgtype in topics.items():
             msg_class = getattr(rtht_msg, msgtype.rsplit('/', 1)[-1])
             connection = self._writer.add_connection(self.resolve_topic_name(topic), msgtype, typestore=store)
+            is_loop = msgtype in LOOP_TOPICS.values() or topic == LINK_EVENTS
             self.create_subscription(msg_class, topic, self._make_callback(topic, connection),
-                                     qos if topic in LOOP_TOPICS else status_qos(), raw=True)
+                                     qos if is_loop else status_qos(), raw=True)
             self.counts[topic] = 0
+        self._loop_topics = [topic for topic, msgtype in topics.items() if msgtype in LOOP_TOPICS.values()]
         self.create_timer(0.1, self._tick)
         self.get_logger().info(f'recording to {self.path}')
 
@@ -97,7 +125,7 @@ class RecorderNode(ParameterNode):
         if self._realtime:
             return {}
         return {topic: self._final_step - count for topic, count in self.counts.items()
-                if topic in LOOP_TOPICS and count < self._final_step}
+                if topic in self._loop_topics and count < self._final_step}
 
     def _tick(self) -> None:
         if self._ended_at is None or self._writer is None:

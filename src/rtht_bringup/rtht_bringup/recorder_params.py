@@ -13,4 +13,6 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               'After the test ends, wait at most this long for every loop topic to have all its samples', 's',
               minimum=0.0, exclusive_minimum=True),
     ParamSpec('stop_on_end', True, 'Exit once the bag is closed after the end of the test'),
+    ParamSpec('far_namespaces', [''], 'Namespaces of the other sites of a distributed test (e.g. /site_b): their '
+              'loop topics are recorded too, and the link\'s link_events (empty: one site)'),
 )

@@ -63,6 +63,10 @@ def offsets(inputs: dict[str, Input]) -> dict[str, int]:
     return {name: each.offset for name, each in inputs.items()}
 
 
+class LinkRelay(Protocol):
+    def relay(self, step: int, payload: Any) -> tuple[Any, Any]: ...
+
+
 class NumericalCore(Protocol):
     step_index: int
 
@@ -124,6 +128,8 @@ class StepRecord:
     reading: Any = None
     energy: Any = None
     damper_rate: float | None = None
+    demand_far: Any = None  # with a link: the demand site B received (None: at rest)
+    feedback_near: Any = None  # with a link: the feedback site A received (None: at rest)
 
 
 class LoopFault(RthtError):
@@ -138,14 +144,21 @@ class LoopFault(RthtError):
 
 
 class Loop:
-    """The phases of one step called in order, in one process (the lockstep reference scheduler)."""
+    """The phases of one step called in order, in one process (the lockstep reference scheduler).
+
+    ``links`` (a distributed test, keyed by topic): ``displacement_demand`` reaches the
+    transfer phase and ``physical_feedback`` the passivity and numerical phases through
+    these relays, as the ``link`` node relays them between the sites; the transfer phase's
+    feedback ``j-1`` is site B's own. A relay's None (nothing arrived yet) is the loop at rest.
+    """
 
     def __init__(self, *, numerical: NumericalCore, transfer: TransferCore, rig: RigCore,
-                 passivity: PassivityCore) -> None:
+                 passivity: PassivityCore, links: dict[str, LinkRelay] | None = None) -> None:
         self.numerical = numerical
         self.transfer = transfer
         self.rig = rig
         self.passivity = passivity
+        self.links = links
         self._feedback: Any = None  # feedback j-1, for the transfer phase
 
     def step(self) -> StepRecord:
@@ -154,13 +167,21 @@ class Loop:
         record.sample = self.numerical.sample()
         node = 'transfer'
         try:
-            record.command = transfer_update(self.transfer, record.step, record.sample, self._feedback)
+            demand = record.sample
+            if self.links is not None:
+                record.demand_far, _ = self.links[DISPLACEMENT_DEMAND].relay(record.step, record.sample)
+                demand = AT_REST if record.demand_far is None else record.demand_far
+            record.command = transfer_update(self.transfer, record.step, demand, self._feedback)
             node = 'rig_sim'
             record.reading = rig_update(self.rig, record.step, record.command)
+            feedback = record.reading
+            if self.links is not None:
+                record.feedback_near, _ = self.links[PHYSICAL_FEEDBACK].relay(record.step, record.reading)
+                feedback = AT_REST if record.feedback_near is None else record.feedback_near
             node = 'passivity'
-            record.energy, record.damper_rate = passivity_update(self.passivity, record.reading, record.sample)
+            record.energy, record.damper_rate = passivity_update(self.passivity, feedback, record.sample)
             node = 'numerical'
-            numerical_update(self.numerical, record.reading, Damping(record.damper_rate))
+            numerical_update(self.numerical, feedback, Damping(record.damper_rate))
         except RthtError as error:
             raise LoopFault(node, error, record) from error
         self._feedback = record.reading

@@ -15,7 +15,10 @@ Definitions (the ``timing`` topic and ``summary.json`` use them):
   ``step`` the messages carry (0 in lockstep: a step waits for its inputs);
 * **loop latency**: from a demand being published to the feedback that answers it
   (the rig echoes the command's step) being received, on the clock node's own clock, so
-  no clock synchronisation between hosts is assumed.
+  no clock synchronisation between hosts is assumed;
+* **link delay** (the link emulator only): from a sample being received by the link to it
+  being published on the far side, on the link's own clock; with the samples the link
+  relayed, dropped (lost, the far side holds the previous one) and retransmitted.
 """
 
 from __future__ import annotations
@@ -78,6 +81,12 @@ class TimingReport:
     loop_latency_max_ms: float
     test_wall_time_s: float
     steps_per_second: float
+    link_samples: int = 0
+    link_dropped: int = 0
+    link_retransmitted: int = 0
+    link_delay_p50_ms: float = 0.0
+    link_delay_p99_ms: float = 0.0
+    link_delay_max_ms: float = 0.0
 
     @property
     def overrun_fraction(self) -> float:
@@ -89,7 +98,8 @@ class TimingReport:
 TIMING_FIELDS = ('mode', 'rate', 'periods', 'overruns', 'period_jitter_mean_ms', 'period_jitter_p99_ms',
                  'period_jitter_max_ms', 'late_samples', 'input_age_mean_ms', 'input_age_max_ms',
                  'loop_latency_p50_ms', 'loop_latency_p99_ms', 'loop_latency_max_ms', 'test_wall_time_s',
-                 'steps_per_second')
+                 'steps_per_second', 'link_samples', 'link_dropped', 'link_retransmitted', 'link_delay_p50_ms',
+                 'link_delay_p99_ms', 'link_delay_max_ms')
 
 
 class TimingMonitor:
@@ -104,6 +114,9 @@ class TimingMonitor:
         self.late_samples = 0
         self._jitter = Histogram()
         self._latency = Histogram()
+        self._link_delay = Histogram()
+        self.link_dropped = 0
+        self.link_retransmitted = 0
         self._age_sum = 0.0
         self._age_max = 0.0
         self._ages = 0
@@ -143,6 +156,15 @@ class TimingMonitor:
         """One loop latency (demand published -> answering feedback received)."""
         self._latency.add(seconds)
 
+    def link_sample(self, *, delay: float | None, retransmitted: bool = False) -> None:
+        """The link relayed one sample with ``delay`` (s), or lost it (``delay`` None)."""
+        if delay is None:
+            self.link_dropped += 1
+            return
+        self._link_delay.add(delay)
+        if retransmitted:
+            self.link_retransmitted += 1
+
     @property
     def overrun_fraction(self) -> float:
         return self.overruns / self.periods if self.periods else 0.0
@@ -165,6 +187,12 @@ class TimingMonitor:
             loop_latency_max_ms=to_ms * self._latency.maximum,
             test_wall_time_s=wall,
             steps_per_second=steps / wall if wall > 0.0 else 0.0,
+            link_samples=self._link_delay.count + self.link_dropped,
+            link_dropped=self.link_dropped,
+            link_retransmitted=self.link_retransmitted,
+            link_delay_p50_ms=to_ms * self._link_delay.quantile(0.5),
+            link_delay_p99_ms=to_ms * self._link_delay.quantile(0.99),
+            link_delay_max_ms=to_ms * self._link_delay.maximum,
         )
 
 

@@ -8,6 +8,7 @@ PASSIVITY_DAMPING = 'passivity_damping'
 ENERGY = 'energy'
 TEST_STATUS = 'test_status'
 TIMING = 'timing'
+LINK_EVENTS = 'link_events'
 
 #: Topics carrying one message per loop step, with their message type name.
 LOOP_TOPICS: dict[str, str] = {
@@ -20,6 +21,7 @@ LOOP_TOPICS: dict[str, str] = {
 }
 STATUS_TYPE = 'rtht_msgs/msg/TestStatus'
 TIMING_TYPE = 'rtht_msgs/msg/Timing'
+LINK_EVENT_TYPE = 'rtht_msgs/msg/LinkEvent'
 
 #: Fields of each loop topic's message that the loop computes (SI units), in record order.
 FIELDS: dict[str, tuple[str, ...]] = {

@@ -18,3 +18,9 @@ float64 loop_latency_p99_ms
 float64 loop_latency_max_ms
 float64 test_wall_time_s        # wall time from the first to the last step
 float64 steps_per_second        # steps over that wall time
+uint64 link_samples             # link only: samples it relayed (both directions)
+uint64 link_dropped             # link only: samples lost (the far side held the previous one)
+uint64 link_retransmitted       # link only: samples lost and delivered again late
+float64 link_delay_p50_ms       # link only: one-way delay of the relayed samples, on the link's clock
+float64 link_delay_p99_ms
+float64 link_delay_max_ms

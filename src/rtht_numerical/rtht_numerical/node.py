@@ -29,6 +29,7 @@ from rtht_common.status import status_message, timing_message, unexpected
 from rtht_common.step import AT_REST, NUMERICAL_INPUTS, numerical_update, offsets
 from rtht_common.timing import PeriodSchedule, TimingMonitor
 from rtht_common.topics import (
+    ACTUATOR_COMMAND,
     DISPLACEMENT_DEMAND,
     LOOP_TOPICS,
     NUMERICAL_STATE,
@@ -90,9 +91,11 @@ class NumericalNode(ParameterNode):
 
     # -- start-up ---------------------------------------------------------------
     def _missing_for_start(self) -> list[str]:
-        namespace = self.get_namespace()
-        present = {name for name, ns in self.get_node_names_and_namespaces() if ns == namespace}
-        missing = [f'node {name}' for name in self.values['start.required_nodes'] if name not in present]
+        namespace = self.get_namespace().rstrip('/')
+        present = {f'{ns.rstrip("/")}/{name}' for name, ns in self.get_node_names_and_namespaces()}
+        # A required node is named relative to this node's namespace, or in full (another site's).
+        missing = [f'node {name}' for name in self.values['start.required_nodes']
+                   if (name if name.startswith('/') else f'{namespace}/{name}') not in present]
         if self._demand_publisher.get_subscription_count() < 1:
             missing.append(f'a subscriber of {DISPLACEMENT_DEMAND}')
         if self._state_publisher.get_subscription_count() < 1:
@@ -102,8 +105,10 @@ class NumericalNode(ParameterNode):
                 missing.append(f'a publisher of {topic}')
         # Every loop topic known to the graph must have a reader and a writer, the recorder's
         # included, before step 0: discovery on a loaded machine can take seconds.
+        # (A topic with no endpoint at all belongs to another site: with a link, actuator_command.)
         for topic in LOOP_TOPICS if self.values['start.all_topics'] else ():
-            if self.count_publishers(topic) < 1 or self.count_subscribers(topic) < 1:
+            publishers, subscribers = self.count_publishers(topic), self.count_subscribers(topic)
+            if (publishers or subscribers or topic != ACTUATOR_COMMAND) and (publishers < 1 or subscribers < 1):
                 missing.append(f'a publisher and a subscriber of {topic}')
         return missing
 

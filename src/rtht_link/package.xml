@@ -1,0 +1,19 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>rtht_link</name>
+  <version>0.1.0</version>
+  <description>Network link emulator between the sites of a distributed hybrid test: delay, jitter, loss.</description>
+  <maintainer email="maintainers@rtht-toolkit.org">RtHT toolkit maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>rtht_msgs</exec_depend>
+  <exec_depend>rtht_common</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

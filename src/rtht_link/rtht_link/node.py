@@ -1,0 +1,199 @@
+"""``link`` node: the network between the two sites of a distributed hybrid test, emulated.
+
+Site A (numerical, passivity, recorder, and this node) and site B (transfer, rig_sim) run
+in namespaces of their own; the link is the one publisher of what crosses between them:
+
+* ``displacement_demand``: own namespace -> far namespace (``far_namespace``);
+* ``physical_feedback``: far -> own;
+
+each through a :class:`~rtht_link.channel.LinkChannel` (``delay``, ``jitter``, ``loss``,
+``loss_policy``, ``seed``). ``test_status`` is relayed both ways and the far site's
+``timing`` to this site, unchanged and at once (the control plane is not emulated: an
+abort must reach every node). Each relayed sample gives a ``link_events`` message (its
+fate and delay), and the link's ``timing`` report carries the measured one-way delays.
+
+* **lockstep**: the far side receives, at step ``j`` and stamped as step ``j``, the newest
+  sample that has arrived by step ``j`` (the sample of step ``j - d`` for a delay of ``d``
+  samples; held after a loss; at rest before the first): deterministic, and the loop never
+  waits for the network (:class:`~rtht_link.channel.LockstepRelay`).
+* **realtime**: each sample is published unchanged when its wall-clock delay has passed,
+  from a sender thread; a lost one is not published, so the far side holds the previous.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+import threading
+import time
+from typing import Any
+
+from rtht_common.errors import RthtError
+from rtht_common.loop_node import LoopNode, message_type
+from rtht_common.process import run_node
+from rtht_common.topics import LINK_EVENTS, TEST_STATUS, TIMING
+from rtht_link.channel import DROPPED, RETRANSMITTED, LinkChannel, Transit
+from rtht_link.config import CHANNELS, PARAMETERS, build_channels, build_relays, check, far_namespace
+
+
+def _copy(message: Any, msg_type: Any) -> Any:
+    out = msg_type()
+    for name in msg_type.get_fields_and_field_types():
+        setattr(out, name, getattr(message, name))
+    return out
+
+
+class LinkNode(LoopNode):
+    """Relays the topics that cross between the sites through emulated channels."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__('link', PARAMETERS, {}, **kwargs)
+        from rtht_msgs.msg import LinkEvent, TestStatus, Timing
+
+        self._event_type = LinkEvent
+        self.far = far_namespace(self.get_namespace(), str(self.values['far_namespace']))
+        if self.far == self.get_namespace():
+            raise RthtError(f'link: far_namespace resolves to this node\'s own namespace {self.far}: '
+                            'the two sites need namespaces of their own')
+        self._event_publisher = self.create_publisher(LinkEvent, LINK_EVENTS, self.qos)
+        self._lock = threading.Lock()  # the timing monitor, shared with the realtime sender thread
+        self._expected: dict[str, int] = {}
+        self._relays = build_relays(self.values) if not self.realtime else {}
+        self._channels: dict[str, LinkChannel] = build_channels(self.values) if self.realtime else {}
+        self._outputs: dict[str, Any] = {}
+        for topic, direction in CHANNELS.items():
+            msg_type = message_type(topic)
+            source, target = (topic, self._far(topic)) if direction == 'out' else (self._far(topic), topic)
+            self._outputs[topic] = self.create_publisher(msg_type, target, self.qos)
+            self.create_subscription(msg_type, source, lambda msg, topic=topic: self._relay(topic, msg), self.qos)
+        # Control plane, relayed at once: status both ways (our own relays come back on the
+        # topic we published them to and are not sent back), the far site's timing reports here.
+        from rtht_common.qos import status_qos
+
+        self._echoes: dict[str, set[tuple[Any, ...]]] = {'own': set(), 'far': set()}
+        self._status_out = {'own': self._status_publisher,
+                            'far': self.create_publisher(TestStatus, self._far(TEST_STATUS), status_qos())}
+        self.create_subscription(TestStatus, self._far(TEST_STATUS), lambda msg: self._relay_status('far', msg),
+                                 status_qos())
+        self.create_subscription(Timing, self._far(TIMING), self._timing_publisher.publish, status_qos())
+        self._queue: list[tuple[float, int, str, Any, float, Transit]] = []
+        self._order = itertools.count()
+        self._wake = threading.Condition()
+        self._sender: threading.Thread | None = None
+        if self.realtime:
+            self._sender = threading.Thread(target=self._send_due, name='link-sender', daemon=True)
+            self._sender.start()
+        self.get_logger().info(
+            f'relaying {", ".join(CHANNELS)} between {self.get_namespace()} and {self.far}: delay '
+            f'{self.values["delay"]:g} s, jitter {self.values["jitter"]:g} s, loss {self.values["loss"]:g} '
+            f'({self.values["loss_policy"]}), {self.mode}')
+
+    def _far(self, topic: str) -> str:
+        return f'{self.far}/{topic}'
+
+    def check_parameters(self, values: dict[str, Any]) -> str | None:
+        return check(values)
+
+    # -- loop topics ----------------------------------------------------------------
+    def _relay(self, topic: str, msg: Any) -> None:
+        if self.stopped:
+            return
+        step = int(msg.step)
+        expected = self._expected.get(topic, 0)
+        if step < expected:
+            return  # a repeat of a sample already relayed (transient-local history on re-match)
+        self._expected[topic] = step + 1
+        if self.realtime:
+            self._schedule(topic, msg)
+            return
+        try:
+            if step != expected:
+                raise RthtError(f'{topic}: expected step {expected}, received step {step} (lost sample)')
+            delivered, transit = self._relays[topic].relay(step, msg)
+        except RthtError as error:
+            self.fault(str(error))
+            return
+        msg_type = message_type(topic)
+        out = msg_type() if delivered is None else _copy(delivered, msg_type)
+        out.header.stamp = msg.header.stamp
+        out.step = step
+        self._outputs[topic].publish(out)
+        rate = self.rate
+        self._record(topic, msg, transit, None if transit.delay is None else transit.delay / rate)
+        if CHANNELS[topic] == 'out':
+            self.last_step = max(self.last_step, step)
+            self.timing.step_done(time.monotonic())
+
+    def _record(self, topic: str, msg: Any, transit: Transit, delay: float | None) -> None:
+        """A ``link_events`` message and the timing figures for one sample."""
+        event = self._event_type(topic=topic, step=int(msg.step), fate=transit.fate,
+                                 delay=float('nan') if delay is None else delay)
+        event.header.stamp = msg.header.stamp
+        self._event_publisher.publish(event)
+        with self._lock:
+            self.timing.link_sample(delay=None if transit.fate == DROPPED else delay,
+                                    retransmitted=transit.fate == RETRANSMITTED)
+
+    def _schedule(self, topic: str, msg: Any) -> None:
+        """Realtime: queue ``msg`` for its arrival time, or count it dropped."""
+        now = time.monotonic()
+        transit = self._channels[topic].send(now)
+        if transit.arrival is None:
+            self._record(topic, msg, transit, None)
+            return
+        with self._wake:
+            heapq.heappush(self._queue, (transit.arrival, next(self._order), topic, msg, now, transit))
+            self._wake.notify()
+
+    def _send_due(self) -> None:
+        """Sender thread: publish each queued sample when its arrival time comes."""
+        while True:
+            with self._wake:
+                while not self._queue or self._queue[0][0] > time.monotonic():
+                    if self.stopped:
+                        return
+                    timeout = 0.05 if not self._queue else self._queue[0][0] - time.monotonic()
+                    self._wake.wait(timeout=max(0.0, min(timeout, 0.05)))
+                _, _, topic, msg, received, transit = heapq.heappop(self._queue)
+            if self.stopped:
+                return
+            self._outputs[topic].publish(msg)
+            self._record(topic, msg, transit, time.monotonic() - received)
+            if CHANNELS[topic] == 'out':
+                with self._lock:
+                    self.last_step = max(self.last_step, int(msg.step))
+                    self.timing.step_done(time.monotonic())
+
+    # -- control plane ----------------------------------------------------------------
+    def _on_status(self, msg: Any) -> None:
+        self._relay_status('own', msg)
+        super()._on_status(msg)
+
+    def _relay_status(self, side: str, msg: Any) -> None:
+        key = (msg.node, msg.state, msg.step, msg.reason, msg.header.stamp.sec, msg.header.stamp.nanosec)
+        if key in self._echoes[side]:
+            self._echoes[side].discard(key)  # our own relay, come back
+            return
+        other = 'far' if side == 'own' else 'own'
+        self._echoes[other].add(key)
+        self._status_out[other].publish(msg)
+
+    def publish_timing(self) -> None:
+        with self._lock:
+            super().publish_timing()
+
+    def on_end(self) -> None:
+        with self._wake:
+            self._wake.notify_all()
+
+    def destroy_node(self) -> None:
+        self.stopped = True
+        self.on_end()
+        if self._sender is not None:
+            self._sender.join(timeout=1.0)
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run rtht_link link_node``."""
+    return run_node(LinkNode, args)
