@@ -14,16 +14,16 @@ from typing import Any
 
 import numpy as np
 import pytest
+from rtht_link.channel import DROPPED
+from rtht_link.config import PARAMETERS as LINK_PARAMETERS
+from rtht_link.config import build_channels
 
 from rtht_analysis.bag import read_test_bag
 from rtht_analysis.reference import run_reference
 from rtht_bringup.launcher import run_test
 from rtht_bringup.netns import unavailable
-from rtht_common.topics import DISPLACEMENT_DEMAND, FIELDS, PHYSICAL_FEEDBACK
-from rtht_link.channel import DROPPED
-from rtht_link.config import PARAMETERS as LINK_PARAMETERS
-from rtht_link.config import build_channels
 from rtht_common.params import resolve
+from rtht_common.topics import DISPLACEMENT_DEMAND, FIELDS, PHYSICAL_FEEDBACK
 
 pytestmark = pytest.mark.graph
 

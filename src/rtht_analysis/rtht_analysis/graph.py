@@ -30,10 +30,25 @@ LOOP_NODES: dict[str, tuple[ParamSpec, ...]] = {
 GraphConfig = dict[str, dict[str, Any]]
 
 
+#: What the link takes from the numerical node unless its own section sets it.
+LINK_INHERITS = ('rate', 'timing.mode', 'qos.reliability')
+
+
+def with_link_defaults(config: GraphConfig) -> GraphConfig:
+    """``config`` with the link's rate, timing mode and reliability those of the numerical node
+    unless set for the link (the link is inserted into an existing test, ``rtht run --link``)."""
+    numerical, link = config.get('numerical', {}), dict(config.get('link', {}))
+    for name in LINK_INHERITS:
+        if name in numerical and name not in link:
+            link[name] = numerical[name]
+    return {**config, 'link': link} if link or 'link' in config else dict(config)
+
+
 def resolve_graph(config: GraphConfig,
                   node_specs: Mapping[str, tuple[ParamSpec, ...]] = LOOP_NODES) -> dict[str, dict[str, Any]]:
     """Validated full parameter values of every node; raises ConfigError with the node name."""
     resolved = {}
+    config = with_link_defaults(config)
     for node, specs in node_specs.items():
         try:
             resolved[node] = resolve(specs, config.get(node, {}))
@@ -43,6 +58,10 @@ def resolve_graph(config: GraphConfig,
         reason = link_config.check(resolved['link'])
         if reason is not None:
             raise ConfigError(f'link: {reason}')
+    for node, values in resolved.items():
+        if values.get('qos.reliability') == 'best_effort' and values.get('timing.mode') != 'realtime':
+            raise ConfigError(f'{node}: qos.reliability best_effort needs timing.mode realtime (in lockstep a lost '
+                              'sample stalls the loop)')
     rates = {node: values['rate'] for node, values in resolved.items() if 'rate' in values}
     if len(set(rates.values())) > 1:
         listing = ', '.join(f'{node}={rate:g} Hz' for node, rate in rates.items())

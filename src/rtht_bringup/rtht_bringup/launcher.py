@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from rtht_analysis.bag import read_test_bag, summarise_bag
+from rtht_analysis.graph import with_link_defaults
 from rtht_bringup.config import GraphConfig, write_params_file
 
 #: Executables of the graph, in start order (the clock, numerical, last).
@@ -195,7 +196,7 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
     logs_dir = out / 'logs'
     logs_dir.mkdir(parents=True, exist_ok=True)
     spaces = site_namespaces(namespace, link)
-    full: GraphConfig = {node: dict(values) for node, values in config.items()}
+    full: GraphConfig = {node: dict(values) for node, values in with_link_defaults(config).items()}
     full.setdefault('recorder', {}).update({'output': str(bag.resolve()), 'storage': storage})
     required = ['transfer', 'rig_sim', 'passivity', 'recorder']
     if link:
@@ -243,9 +244,12 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
         executor.add_node(node)
         bar = _Progress(progress, label)
         running_seen = False
+        last_step = 0
 
         def on_status(msg: TestStatus) -> None:
             nonlocal final, running_seen
+            nonlocal last_step
+            last_step = max(last_step, int(msg.step))
             if msg.state == TestStatus.STATE_RUNNING:
                 if not running_seen and on_running is not None:
                     on_running()
@@ -257,6 +261,8 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
                     bar.update(int(msg.step), int(msg.total_steps))
 
         node.create_subscription(TestStatus, 'test_status', on_status, status_qos())
+        publisher = node.create_publisher(TestStatus, 'test_status', status_qos())
+        node_died: tuple[str, str] | None = None
         recorder_done = False
         while final is None and not recorder_done:
             executor.spin_once(timeout_sec=0.1)
@@ -271,11 +277,31 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
                     # (it can beat this process to the final status under load).
                     recorder_done = True
                     break
-                raise LaunchError(f'node {name} exited with code {code} before the test ended; '
-                                  f'its log ({logs[name]}):\n{_tail(logs[name])}')
+                reason = f'node {name} {_exit_text(code)} before the test ended'
+                # Every other node stops on this ABORTED; the recorder closes the bag with the reason.
+                node.get_logger().error(f'aborting the test: {reason}')
+                from rtht_common.status import status_message
+
+                node_died = (name, reason)
+                publisher.publish(status_message(node='rtht_run', state=TestStatus.STATE_ABORTED,
+                                                 step=last_step, stamp_nanoseconds=node.get_clock().now().nanoseconds,
+                                                 reason=reason))
+                _wait_for_recorder(executor, processes.get('recorder') if name != 'recorder' else None)
+                break
+            if node_died is not None:
+                break
             if timeout is not None and time.monotonic() - started > timeout:
                 raise LaunchError(f'the test did not end within {timeout:g} s')
         bar.done()
+        if node_died is not None:
+            name, reason = node_died
+            _stop(processes)
+            if has_recorder and (bag / 'metadata.yaml').exists():
+                _write_summary(out, bag, time.monotonic() - started, outcome='aborted', reason=reason)
+                where = f'the bag up to the fault is {bag}, the summary {out / "summary.json"}'
+            else:
+                where = 'no bag was closed (the recorder died)'
+            raise LaunchError(f'{reason}; {where}; its log ({logs[name]}):\n{_tail(logs[name])}')
         if has_recorder:
             recorder = processes['recorder']
             try:
@@ -309,6 +335,23 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
     if not summary['bag_complete']:
         raise LaunchError(f'the bag {bag} is incomplete ({summary["counts"]}); see {logs["recorder"]}')
     return RunResult(summary=summary, out=out, bag=bag, wall_time=wall, logs=logs)
+
+
+def _exit_text(code: int) -> str:
+    """``exited with code 3`` or ``was killed by SIGKILL``."""
+    if code < 0:
+        try:
+            return f'was killed by {signal.Signals(-code).name}'
+        except ValueError:
+            return f'was killed by signal {-code}'
+    return f'exited with code {code}'
+
+
+def _wait_for_recorder(executor: Any, recorder: subprocess.Popen[bytes] | None, limit: float = 20.0) -> None:
+    """Spin until the recorder has closed the bag and exited (it does on an ABORTED status)."""
+    deadline = time.monotonic() + limit
+    while recorder is not None and recorder.poll() is None and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.1)
 
 
 def _site_result(out: Path, final: Any, wall: float, logs: dict[str, Path]) -> RunResult:

@@ -76,7 +76,8 @@ class RecorderNode(ParameterNode):
         self._final_step = 0
         self._last_message = time.monotonic()
         self.closed = False
-        qos = loop_qos()
+        reliability = str(self.values['qos.reliability'])
+        qos = loop_qos('realtime' if reliability == 'best_effort' else 'lockstep', reliability)
         topics = dict(LOOP_TOPICS)
         topics[TEST_STATUS] = STATUS_TYPE
         topics[TIMING] = TIMING_TYPE

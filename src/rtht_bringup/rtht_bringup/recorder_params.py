@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from rtht_common.params import ParamSpec
+from rtht_common.params import ParamSpec, reliability_spec
 
 PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('output', '', 'Directory of the bag to write (must not exist yet)'),
@@ -15,4 +15,5 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('stop_on_end', True, 'Exit once the bag is closed after the end of the test'),
     ParamSpec('far_namespaces', [''], 'Namespaces of the other sites of a distributed test (e.g. /site_b): their '
               'loop topics are recorded too, and the link\'s link_events (empty: one site)'),
+    reliability_spec(),
 )

@@ -56,7 +56,7 @@ class LoopNode(ParameterNode):
         self.join = LockstepJoin(offsets(inputs))
         self.latest: dict[str, Any] = {}
         self._used: dict[str, Any] = {}  # realtime: the sample of each input the previous step used
-        self.qos = loop_qos(self.mode)
+        self.qos = loop_qos(self.mode, str(self.values['qos.reliability']))
         self.timing = TimingMonitor(rate=self.rate, mode=self.mode)
         self.stopped = False
         self.last_step = -1

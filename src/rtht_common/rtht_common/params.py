@@ -212,7 +212,16 @@ def timing_specs() -> tuple[ParamSpec, ...]:
                   minimum=0.0, exclusive_minimum=True),
         ParamSpec('timing.report_interval', 1.0, 'Publish this node\'s timing figures this often', 's',
                   minimum=0.0, exclusive_minimum=True),
+        reliability_spec(),
     )
+
+
+def reliability_spec() -> ParamSpec:
+    """QoS reliability of the loop topics (every loop node and the recorder: they must agree)."""
+    return ParamSpec('qos.reliability', 'reliable',
+                     'Loop topics: reliable (every sample, resent when lost; lockstep needs it) or best_effort '
+                     '(realtime over a lossy link: a lost sample is gone, the newest one holds)',
+                     choices=('reliable', 'best_effort'))
 
 
 def rate_spec() -> ParamSpec:

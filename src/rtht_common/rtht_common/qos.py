@@ -15,8 +15,14 @@ LOOP_DEPTH = 20000
 REALTIME_DEPTH = 5000
 
 
-def loop_qos(mode: str = 'lockstep') -> QoSProfile:
+def loop_qos(mode: str = 'lockstep', reliability: str = 'reliable') -> QoSProfile:
     """QoS of the loop topics: reliable, transient local, keep last (20000 lockstep, 5000 realtime).
+
+    ``reliability`` best_effort (realtime only; ``qos.reliability``): over a lossy network a
+    reliable writer resends a lost sample after a heartbeat and its reader holds every later
+    sample back until it arrives -- stalls of seconds at 1 % loss (``bench/lossy_link.py``) --
+    while a best-effort reader just misses it and the loop holds the newest. In lockstep a
+    lost sample stalls the loop, so best effort is refused there.
 
     Lockstep must not lose samples (a loss stalls the loop, which then aborts with a
     reason). In real time every node acts on the newest sample, so the depth only bounds
@@ -27,10 +33,15 @@ def loop_qos(mode: str = 'lockstep') -> QoSProfile:
     heartbeat period (~3 s, see ROS-FROM-PYPI.md) -- the distributed issue's business.
     The same durability in both modes keeps a recorder of either mode compatible.
     """
+    if reliability == 'best_effort' and mode != 'realtime':
+        from rtht_common.errors import ConfigError
+
+        raise ConfigError('qos.reliability best_effort needs timing.mode realtime: in lockstep a lost sample '
+                          'stalls the loop (set *.timing.mode=realtime, or keep qos.reliability reliable)')
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
         depth=REALTIME_DEPTH if mode == 'realtime' else LOOP_DEPTH,
-        reliability=ReliabilityPolicy.RELIABLE,
+        reliability=ReliabilityPolicy.BEST_EFFORT if reliability == 'best_effort' else ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.TRANSIENT_LOCAL,
     )
 

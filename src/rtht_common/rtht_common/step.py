@@ -24,6 +24,7 @@ Pure: no rclpy, no node package imported (the cores come in as arguments).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from types import SimpleNamespace
 from typing import Any, Protocol
@@ -153,7 +154,7 @@ class Loop:
     """
 
     def __init__(self, *, numerical: NumericalCore, transfer: TransferCore, rig: RigCore,
-                 passivity: PassivityCore, links: dict[str, LinkRelay] | None = None) -> None:
+                 passivity: PassivityCore, links: Mapping[str, LinkRelay] | None = None) -> None:
         self.numerical = numerical
         self.transfer = transfer
         self.rig = rig

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import pytest
-
-from rtht_common.errors import ConfigError
 from rtht_link.channel import DELIVERED, DROPPED, RETRANSMITTED, LinkChannel, LockstepRelay
 from rtht_link.config import PARAMETERS, build_channels, check, far_namespace
+
+from rtht_common.errors import ConfigError
 from rtht_common.params import resolve
 
 
@@ -35,7 +35,7 @@ def test_hold_loses_samples_at_the_set_rate_and_the_far_side_keeps_the_previous(
         fates.append(transit.fate)
     dropped = fates.count(DROPPED)
     assert 0.19 < dropped / 20000 < 0.21  # binomial: sd 0.0028
-    for step, (payload, fate) in enumerate(zip(delivered, fates)):
+    for step, (payload, fate) in enumerate(zip(delivered, fates, strict=True)):
         if fate == DELIVERED:
             assert payload == step
         else:  # held: the newest sample that did arrive

@@ -65,7 +65,7 @@ class NumericalNode(ParameterNode):
         self.join = LockstepJoin(offsets(NUMERICAL_INPUTS))
         self.state = self.WAITING
         self.reason = ''
-        qos = loop_qos(self.mode)
+        qos = loop_qos(self.mode, str(self.values['qos.reliability']))
         self._demand_publisher = self.create_publisher(DisplacementDemand, DISPLACEMENT_DEMAND, qos)
         self._state_publisher = self.create_publisher(NumericalState, NUMERICAL_STATE, qos)
         self._status_publisher = self.create_publisher(TestStatus, TEST_STATUS, status_qos())

@@ -1,0 +1,75 @@
+"""Integration: a node killed mid-test (``kill -9``) ends the test aborted, named, with what was recorded.
+
+Each loop node in turn, lockstep and realtime: ``rtht run`` sees the process die within its
+poll period, tells every other node (ABORTED on ``test_status``, so they stop and the
+recorder closes the bag with the reason), exits 1, and leaves ``summary.json`` saying
+``aborted`` with a reason naming the node and the signal, and a readable bag up to the fault.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from rtht_analysis.bag import read_test_bag
+from rtht_bringup.launcher import LaunchError, run_test
+
+pytestmark = pytest.mark.graph
+
+SINE = {'excitation.type': 'sine', 'excitation.amplitude': 10.0, 'excitation.frequency': 5.0, 'duration': 30.0}
+LENIENT = {'timing.mode': 'realtime', 'timing.max_overrun_fraction': 1.0, 'timing.max_input_age': 3.0}
+
+
+def _pid_of(executable: str, params: Path) -> int | None:
+    """The pid of the process running ``executable`` with this run's params file."""
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            command = (entry / 'cmdline').read_bytes().split(b'\0')
+        except OSError:
+            continue
+        if any(part.endswith(executable.encode()) for part in command) and str(params).encode() in command:
+            return int(entry.name)
+    return None
+
+
+@pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
+@pytest.mark.parametrize(('victim', 'executable'), [('rig_sim', 'rig_sim_node'), ('transfer', 'transfer_node'),
+                                                    ('passivity', 'passivity_node'),
+                                                    ('numerical', 'numerical_node')])
+def test_kill_9_of_a_node_ends_the_test_aborted_with_a_summary_and_a_readable_bag(
+        tmp_path: Path, victim: str, executable: str, mode: str) -> None:
+    nodes = ('numerical', 'transfer', 'rig_sim', 'passivity')
+    config = {node: dict(LENIENT) if mode == 'realtime' else {} for node in nodes}
+    config['numerical'].update(SINE)
+    config['rig_sim'].update({'actuator.model': 'delay', 'specimen.model': 'linear'})
+    out = tmp_path / 'run'
+    params = (out / 'params.yaml').resolve()
+    killed: list[float] = []
+
+    def kill_soon() -> None:
+        time.sleep(1.5)
+        pid = _pid_of(executable, params)
+        assert pid is not None
+        os.kill(pid, signal.SIGKILL)
+        killed.append(time.monotonic())
+
+    def on_running() -> None:
+        threading.Thread(target=kill_soon, daemon=True).start()
+
+    with pytest.raises(LaunchError, match=rf'node {victim} was killed by SIGKILL before the test ended'):
+        run_test(config, out, progress=None, on_running=on_running)
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['outcome'] == 'aborted'
+    assert f'node {victim} was killed by SIGKILL' in summary['reason']
+    assert 0 < summary['steps'] < 30000
+    bag = read_test_bag(out / 'bag')
+    assert bag.final_status() is not None and bag.final_status()['state'] == 3
+    assert bag.traces['energy']['delta_e'].size == summary['steps']
