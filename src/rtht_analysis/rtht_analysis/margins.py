@@ -106,7 +106,7 @@ class MarginsTable:
         text = f'{self.model}, {self.timing} {self.rate:g} Hz'
         if self.timing == 'realtime':
             return text + f', loop latency {1e3 * self.latency:g} ms (+{1e3 * self.extra_delay:g} ms delay)'
-        return text + (f', +{1e3 * self.latency:g} ms latency' if self.latency else '')
+        return text + (f', +{1e3 * self.extra_delay:g} ms latency' if self.extra_delay else '')
 
     def as_dict(self) -> dict[str, Any]:
         """The figures for programs (``rtht margins --json``), SI units."""

@@ -79,7 +79,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     params = args.params if args.params is not None else _share() / 'config' / 'stability_sweep.yaml'
     try:
         return run_demo(params=params, out=Path(args.out), gains=args.gains, sets=args.set or [],
-                        clean=True)
+                        clean=True, link=args.link, sites=args.sites)
     except ConfigError as error:
         print(f'rtht demo: {error}', file=sys.stderr)
         return EXIT_CONFIG
@@ -219,6 +219,9 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument('--params', type=Path, help='params file (default: rtht_bringup/config/stability_sweep.yaml)')
     demo.add_argument('--gains', type=float, nargs='+', default=[0.0, 1.0, 25.0], help='passivity gains b')
     demo.add_argument('--set', action='append', metavar='NODE.PARAM=VALUE', help='extra override')
+    demo.add_argument('--link', action='store_true',
+                      help='the two sites coupled by the link emulator (e.g. --set link.delay=0.002)')
+    demo.add_argument('--sites', action='store_true', help='each site on a host of its own (network namespaces)')
     demo.set_defaults(func=cmd_demo)
     report = sub.add_parser('report', help="re-run the paper's experiments and write REPORT.md")
     report.add_argument('--out', type=Path, default=Path('report'), help='output directory (default report/)')

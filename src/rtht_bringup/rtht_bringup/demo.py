@@ -42,7 +42,8 @@ def plot_runs(runs: list[tuple[float, RunResult]], path: Path) -> None:
     save(figure, [top, bottom], path, dpi=120)
 
 
-def run_demo(*, params: Path, out: Path, gains: list[float], sets: list[str], clean: bool = True) -> int:
+def run_demo(*, params: Path, out: Path, gains: list[float], sets: list[str], clean: bool = True,
+             link: bool = False, sites: bool = False) -> int:
     """Run the demo; return 0 when every run produced a bag and a summary."""
 
     runs: list[tuple[float, RunResult]] = []
@@ -53,7 +54,7 @@ def run_demo(*, params: Path, out: Path, gains: list[float], sets: list[str], cl
         if clean and run_dir.exists():
             shutil.rmtree(run_dir)
         print(f'running b = {gain:g} N s/(J m) -> {run_dir}', flush=True)
-        runs.append((gain, run_test(config, run_dir, label=f'b = {gain:g}')))
+        runs.append((gain, run_test(config, run_dir, label=f'b = {gain:g}', link=link, sites=sites)))
     figure = out / 'stability.png'
     plot_runs(runs, figure)
     print()
@@ -64,14 +65,14 @@ def run_demo(*, params: Path, out: Path, gains: list[float], sets: list[str], cl
         s = result.summary
         print(f'{gain:>14g} | {s["outcome"]:8} | {1e3 * s["peak_abs_x_physical"]:>15.2f} | '
               f'{s["max_delta_e"]:>15.4g} | {result.wall_time:>8.1f} | {s["reason"] or "-"}')
-    _print_linear_boundary(params, sets)
+    _print_linear_boundary(params, sets, link=link)
     print(f'\nbags and summaries under {out}/, figure {figure}')
     return 0
 
 
-def _print_linear_boundary(params: Path, sets: list[str]) -> None:
+def _print_linear_boundary(params: Path, sets: list[str], *, link: bool = False) -> None:
     """Where the sampled loop of this configuration loses stability (``rtht margins``; paper: 2.4 N/mm, 8 mm)."""
     from rtht_analysis.margins import margins_table
 
-    table = margins_table(load_config(params, sets), low=100.0, high=20000.0, points=2)
+    table = margins_table(load_config(params, sets), low=100.0, high=20000.0, points=2, link=link)
     print(f'\nstability boundary of the sampled loop (b = 0, rtht margins): {table.boundary_sentence()}')
