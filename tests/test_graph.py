@@ -71,7 +71,7 @@ def test_paper_section_4_unstable_without_passivity_stable_with_it(tmp_path: Pat
                         'specimen.stiffness': 20000.0}}
     unstable = run_test({**base, 'passivity': {'b': 0.0}}, tmp_path / 'b0', progress=None)
     assert unstable.summary['outcome'] == 'aborted'
-    assert unstable.summary['reason'].startswith('rig_sim: displacement limit 0.05 m exceeded at step')
+    assert unstable.summary['reason'].startswith('rig_sim: force limit 625 N exceeded at step')
     # The bag of the aborted test is closed and readable, up to the abort.
     bag = read_test_bag(unstable.bag)
     assert bag.counts['energy'] == unstable.summary['steps'] > 0
@@ -128,7 +128,7 @@ def test_rtht_command_line_exit_codes_and_summary(tmp_path: Path) -> None:
          '--set', 'numerical.duration=1', '--out', str(tmp_path / 'run')],
         capture_output=True, text=True, env=env, timeout=120)
     assert aborted.returncode == 3, aborted.stderr
-    assert 'outcome: aborted (rig_sim: displacement limit' in aborted.stdout
+    assert 'outcome: aborted (rig_sim: force limit' in aborted.stdout
     summary = yaml.safe_load((tmp_path / 'run' / 'summary.json').read_text())
     assert summary['outcome'] == 'aborted' and summary['max_delta_e'] > 0.0
     # The defaults excite nothing: the run says so, and how to set an excitation.

@@ -38,7 +38,7 @@ def test_node_forwards_demands_and_aborts_on_nan() -> None:
         executor.spin_once(timeout_sec=0.2)
         assert [c.x for c in commands] == [0.001, 0.002]
         assert statuses[0].state == msg.TestStatus.STATE_ABORTED and statuses[0].node == 'transfer'
-        assert 'non-finite displacement demand at step 2' in statuses[0].reason
+        assert statuses[0].reason == 'demand: refused non-finite x = nan at step 2'
         executor.shutdown()
         node.destroy_node()
         peer.destroy_node()

@@ -35,7 +35,7 @@ def test_a_3ms_delay_adds_positive_energy() -> None:
 def test_paper_section_4_stiff_linear_specimen_diverges_without_passivity_control() -> None:
     run = run_reference({'numerical': STEP, 'rig_sim': _linear('delay', 20000.0), 'passivity': {'b': 0.0}})
     assert run.outcome == 'aborted'
-    assert 'rig_sim: displacement limit 0.05 m exceeded' in run.reason
+    assert 'rig_sim: force limit 625 N exceeded' in run.reason  # 20 N/mm: 625 N at 31 mm, before the stroke
     assert run.steps < 1000
 
 

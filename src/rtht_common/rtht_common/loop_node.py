@@ -67,6 +67,16 @@ class LoopNode(ParameterNode):
         for stream, each in inputs.items():
             self._subscribe(message_type(each.topic), each.topic, stream)
         self.create_timer(float(self.values['timing.report_interval']), self.publish_timing)
+        from rtht_common.guard import InputGuard
+        from rtht_common.topics import FIELDS
+
+        self.guard = InputGuard({stream: FIELDS[each.topic] for stream, each in inputs.items()},
+                                max_consecutive=int(self.values.get('bad_input.max_consecutive', 10)),
+                                ordered=self.realtime)
+        self.watchdog_periods = int(self.values.get('watchdog.periods', 0))
+        self._last_input: float | None = None  # monotonic time of the last accepted input, once running
+        if self.watchdog_periods and inputs:
+            self.create_timer(0.05, self._watch)
 
     def _on_change(self, changed: dict[str, Any]) -> None:
         self.values.update(changed)
@@ -88,10 +98,24 @@ class LoopNode(ParameterNode):
         self.create_subscription(msg_type, topic, lambda msg: self._offer(stream, msg), self.qos)
 
     def _offer(self, stream: str, msg: Any) -> None:
+        from rtht_common.errors import TestAborted
         from rtht_common.lockstep import LockstepError
 
         if self.stopped:
             return
+        step = int(msg.step)
+        try:
+            refused = self.guard.check(stream, step, ((name, getattr(msg, name)) for name in self.guard.fields[stream]))
+        except TestAborted as error:
+            self.timing.rejected_samples = self.guard.rejected
+            self.fault(str(error))
+            return
+        if refused is not None:
+            self.timing.rejected_samples = self.guard.rejected
+            if not self.realtime:  # the step it belonged to can never complete
+                self.fault(f'{stream}: refused {refused}')
+            return
+        self._last_input = time.monotonic()
         if self.realtime:
             self.latest[stream] = msg
             if stream == self.trigger and self._run_step(int(msg.step), self._held_inputs(int(msg.step))):
@@ -177,7 +201,28 @@ class LoopNode(ParameterNode):
             stamp_nanoseconds=stamp, reason=reason, timing_mode=self.mode))
         self.publish_timing()
 
+    def _watch(self) -> None:
+        """Watchdog (both timing modes) and the one-publisher rule of the loop topics."""
+        if self.stopped or self._last_input is None:
+            return
+        for stream, each in self.inputs.items():
+            publishers = self.count_publishers(each.topic)
+            if publishers > 1:
+                self.fault(f'{publishers} publishers on {each.topic} ({stream}): a loop topic has exactly one '
+                           'publisher; refusing to act on inputs of unknown origin')
+                return
+        silent = time.monotonic() - self._last_input
+        limit = self.watchdog_periods / self.rate
+        if silent > limit:
+            self.fault(f'watchdog: no input ({", ".join(self.inputs)}) for {silent:.3g} s '
+                       f'(watchdog.periods {self.watchdog_periods} at {self.rate:g} Hz = {limit:.3g} s)')
+
     def _on_status(self, msg: Any) -> None:
+        if msg.state == self._test_status_type.STATE_RUNNING and not self.stopped:
+            if self._last_input is None:
+                self._last_input = time.monotonic()  # the test runs: the watchdog starts
+            if int(msg.step) > 0 and self.last_step < 0 and self.inputs and self._joined_late(msg):
+                return
         if msg.state == self._test_status_type.STATE_RUNNING and msg.timing_mode and msg.timing_mode != self.mode:
             self.fault(f'timing mode mismatch: {msg.node} runs timing.mode={msg.timing_mode}, this node '
                        f'timing.mode={self.mode} (set the same timing.mode on every node)')
@@ -186,6 +231,27 @@ class LoopNode(ParameterNode):
                 self.stopped = True
                 self.on_end()
                 self.publish_timing()
+
+    def _reset_loop(self) -> None:
+        """Forget the ended test: a fresh join, guard and timing, ready for a new test (an explicit reset)."""
+        from rtht_common.guard import InputGuard
+        from rtht_common.lockstep import LockstepJoin
+
+        self.join = LockstepJoin(offsets(self.inputs))
+        self.guard = InputGuard(self.guard.fields, max_consecutive=self.guard.max_consecutive, ordered=self.realtime)
+        self.timing = TimingMonitor(rate=self.rate, mode=self.mode)
+        self.latest = {}
+        self._used = {}
+        self._epoch_ns = None
+        self._last_input = None
+        self.last_step = -1
+        self.stopped = False
+
+    def _joined_late(self, msg: Any) -> bool:
+        """A test already past step 0 before this node took part: (re)started mid-test, it does not rejoin."""
+        self.fault(f'joined a running test at step {msg.step} (this node has taken part in no step): a node '
+                   '(re)started mid-test does not rejoin it; end the test and start a new one')
+        return True
 
     def on_end(self) -> None:
         """The test ended (override to stop timers and hold safe)."""

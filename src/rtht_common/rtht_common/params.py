@@ -230,3 +230,14 @@ def rate_spec() -> ParamSpec:
         'rate', 1000.0, 'Loop rate of the hybrid test (samples per second)', 'Hz',
         minimum=0.0, exclusive_minimum=True, maximum=100000.0,
     )
+
+
+def safety_specs() -> tuple[ParamSpec, ...]:
+    """Watchdog and bad-input parameters of the nodes that react to inputs (transfer, rig_sim, passivity)."""
+    return (
+        ParamSpec('watchdog.periods', 5000, 'Abort (and hold safe) when no input arrived for this many loop periods '
+                  'of wall time once the test runs, in either timing mode (0 = off)', minimum=0, integer=True),
+        ParamSpec('bad_input.max_consecutive', 10, 'Realtime: abort when more than this many samples in a row of '
+                  'one input are refused (non-finite, repeated, out of order); lockstep aborts on the first',
+                  minimum=0, integer=True),
+    )

@@ -87,6 +87,8 @@ class TimingReport:
     link_delay_p50_ms: float = 0.0
     link_delay_p99_ms: float = 0.0
     link_delay_max_ms: float = 0.0
+    rejected_samples: int = 0
+    clamped_commands: int = 0
 
     @property
     def overrun_fraction(self) -> float:
@@ -99,7 +101,7 @@ TIMING_FIELDS = ('mode', 'rate', 'periods', 'overruns', 'period_jitter_mean_ms',
                  'period_jitter_max_ms', 'late_samples', 'input_age_mean_ms', 'input_age_max_ms',
                  'loop_latency_p50_ms', 'loop_latency_p99_ms', 'loop_latency_max_ms', 'test_wall_time_s',
                  'steps_per_second', 'link_samples', 'link_dropped', 'link_retransmitted', 'link_delay_p50_ms',
-                 'link_delay_p99_ms', 'link_delay_max_ms')
+                 'link_delay_p99_ms', 'link_delay_max_ms', 'rejected_samples', 'clamped_commands')
 
 
 class TimingMonitor:
@@ -117,6 +119,8 @@ class TimingMonitor:
         self._link_delay = Histogram()
         self.link_dropped = 0
         self.link_retransmitted = 0
+        self.rejected_samples = 0
+        self.clamped_commands = 0
         self._age_sum = 0.0
         self._age_max = 0.0
         self._ages = 0
@@ -193,6 +197,8 @@ class TimingMonitor:
             link_delay_p50_ms=to_ms * self._link_delay.quantile(0.5),
             link_delay_p99_ms=to_ms * self._link_delay.quantile(0.99),
             link_delay_max_ms=to_ms * self._link_delay.maximum,
+            rejected_samples=self.rejected_samples,
+            clamped_commands=self.clamped_commands,
         )
 
 

@@ -24,3 +24,5 @@ uint64 link_retransmitted       # link only: samples lost and delivered again la
 float64 link_delay_p50_ms       # link only: one-way delay of the relayed samples, on the link's clock
 float64 link_delay_p99_ms
 float64 link_delay_max_ms
+uint64 rejected_samples         # inputs refused on the wire (non-finite, repeated, out of order, late)
+uint64 clamped_commands         # transfer only: commands clamped to the stroke or the speed limit

@@ -40,6 +40,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('start.timeout', 30.0,
               'Abort when the graph is not complete this long after start-up (wall time)', 's',
               minimum=0.0, exclusive_minimum=True),
+    ParamSpec('limits.displacement', 0.1, 'Hybrid-test limit: abort when |x_N| of the numerical substructure '
+              'exceeds this (twice the rig\'s stroke by default)', 'm', minimum=0.0, exclusive_minimum=True),
     ParamSpec('start.required_nodes', ['transfer', 'rig_sim', 'passivity'],
               'Nodes (names, in this namespace) that must be up before step 0 is sent'),
     ParamSpec('start.all_topics', True,
@@ -77,4 +79,5 @@ def build_core(values: Mapping[str, Any]) -> NumericalSubstructure | Displacemen
         stiffness=float(values['stiffness']),
         rate=float(values['rate']),
         excitation=build_excitation(values),
+        displacement_limit=float(values['limits.displacement']),
     )

@@ -18,9 +18,10 @@ force at the current velocity and the damper rate in force.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
-from rtht_common.errors import NonFiniteError, require_finite
+from rtht_common.errors import NonFiniteError, TestAborted, require_finite
 from rtht_common.second_order import SecondOrderZOH
 from rtht_numerical.excitation import Excitation
 
@@ -52,9 +53,10 @@ class NumericalSubstructure:
     """
 
     def __init__(self, *, mass: float, damping: float, stiffness: float, rate: float,
-                 excitation: Excitation) -> None:
+                 excitation: Excitation, displacement_limit: float = math.inf) -> None:
         self.dt = 1.0 / rate
         self.rate = rate
+        self.displacement_limit = displacement_limit  # hybrid-test limit on |x_N| (m)
         self._zoh = SecondOrderZOH(mass=mass, damping=damping, stiffness=stiffness, h=self.dt)
         self.excitation = excitation
         self.step_index = 0
@@ -94,6 +96,9 @@ class NumericalSubstructure:
         x_new, v_new = self._zoh.step(self.x, self.v, force, damper_rate)
         require_finite('numerical displacement x_N', x_new)
         require_finite('numerical velocity', v_new)
+        if abs(x_new) > self.displacement_limit:
+            raise TestAborted(f'numerical substructure limit: |x_N| = {abs(x_new):.6g} m exceeds '
+                              f'limits.displacement {self.displacement_limit:g} m at step {self.step_index + 1}')
         self.x, self.v = x_new, v_new
         self._f_physical = f_physical
         self._damper_rate = damper_rate

@@ -38,7 +38,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from rtht_common.errors import ConfigError, NonFiniteError
+from rtht_common.errors import ConfigError, NonFiniteError, TestAborted
 
 
 @dataclass(frozen=True)
@@ -122,10 +122,13 @@ class PassivityController:
     """
 
     def __init__(self, *, rate: float, gain: float, enabled: bool = True,
-                 velocity_cutoff: float = 0.0) -> None:
+                 velocity_cutoff: float = 0.0, delta_e_limit: float = math.inf,
+                 damper_rate_limit: float = math.inf) -> None:
         self.observer = EnergyObserver(rate=rate, velocity_cutoff=velocity_cutoff)
         self.set_gain(gain)
         self.enabled = enabled
+        self.delta_e_limit = delta_e_limit
+        self.damper_rate_limit = damper_rate_limit
 
     def set_gain(self, gain: float) -> None:
         """Set ``b`` (N s/(J m)); must be finite and >= 0."""
@@ -141,10 +144,21 @@ class PassivityController:
     def update(self, *, x_physical: float, f_physical: float, v_numerical: float,
                f_damper: float, applied_damper_rate: float | None = None) -> tuple[EnergySample, float]:
         """One step of the observer (``applied_damper_rate``: the applied ``c_D``, see
-        :meth:`EnergyObserver.update`); returns the energies and the new ``c_D``."""
+        :meth:`EnergyObserver.update`); returns the energies and the new ``c_D``.
+
+        Hybrid-test limits: :class:`TestAborted` when ``delta_e`` exceeds ``delta_e_limit``
+        (J: far more spurious energy than the test can hold) or ``c_D`` would exceed
+        ``damper_rate_limit`` (N s/m: the damper would dominate the numerical substructure).
+        """
         sample = self.observer.update(x_physical=x_physical, f_physical=f_physical,
                                       v_numerical=v_numerical, f_damper=f_damper,
                                       applied_damper_rate=applied_damper_rate)
         rate = damper_rate(sample.delta_e, self.gain_in_force)
+        if sample.delta_e > self.delta_e_limit:
+            raise TestAborted(f'energy limit: delta_e = {sample.delta_e:.6g} J exceeds limits.delta_e '
+                              f'{self.delta_e_limit:g} J')
+        if rate > self.damper_rate_limit:
+            raise TestAborted(f'damper limit: c_D = {rate:.6g} N s/m exceeds limits.damper_rate '
+                              f'{self.damper_rate_limit:g} N s/m')
         self.observer.set_damper_rate(rate)
         return sample, rate

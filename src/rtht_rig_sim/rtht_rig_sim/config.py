@@ -6,7 +6,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from rtht_common.errors import ConfigError
-from rtht_common.params import ParamSpec, rate_spec, timing_specs
+from rtht_common.params import ParamSpec, rate_spec, safety_specs, timing_specs
 from rtht_rig_sim import actuator as act
 from rtht_rig_sim.rig import Rig, substeps_for
 from rtht_rig_sim.specimen import MODELS as SPECIMEN_MODELS
@@ -17,6 +17,7 @@ _GAINS = act.ServoGains()
 PARAMETERS: tuple[ParamSpec, ...] = (
     rate_spec(),
     *timing_specs(),
+    *safety_specs(),
     ParamSpec('internal_rate', 20000.0, 'Internal integration rate of the rig (at least the loop rate)',
               'Hz', minimum=10000.0, maximum=1.0e6),
     ParamSpec('actuator.model', 'servo', 'Transfer-system model', choices=act.MODELS),
@@ -49,6 +50,14 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('seed', 0, 'Seed of the load-cell noise generator', minimum=0, integer=True),
     ParamSpec('limits.displacement', 0.05, 'Interlock: abort the test when |x_P| exceeds this', 'm',
               minimum=0.0, exclusive_minimum=True),
+    ParamSpec('limits.velocity', 4.7, 'Interlock: abort when the armature moves faster than this over a loop '
+              'period (paper Table 1)', 'm/s', minimum=0.0, exclusive_minimum=True),
+    ParamSpec('limits.acceleration', 542.0, 'Interlock: abort when the armature accelerates more than this over '
+              'a loop period (paper Table 1)', 'm/s^2', minimum=0.0, exclusive_minimum=True),
+    ParamSpec('limits.force', 625.0, 'Interlock: abort when |f_P| on the load cell exceeds this (peak force, '
+              'paper Table 1)', 'N', minimum=0.0, exclusive_minimum=True),
+    ParamSpec('safety.ramp_time', 0.1, 'Safe state: hold the last safe position and ramp the feed-forward force '
+              'to zero over this time', 's', minimum=0.0),
 )
 
 
@@ -85,4 +94,7 @@ def build_core(values: Mapping[str, Any]) -> Rig:
     return Rig(rate=rate, internal_rate=internal_rate, actuator=build_actuator(values, h),
                specimen=specimen, displacement_limit=float(values['limits.displacement']),
                encoder_resolution=float(values['encoder.resolution']),
-               load_cell_noise=float(values['load_cell.noise']), seed=int(values['seed']))
+               load_cell_noise=float(values['load_cell.noise']), seed=int(values['seed']),
+               velocity_limit=float(values['limits.velocity']),
+               acceleration_limit=float(values['limits.acceleration']), force_limit=float(values['limits.force']),
+               ramp_time=float(values['safety.ramp_time']))

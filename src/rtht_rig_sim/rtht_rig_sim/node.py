@@ -5,8 +5,15 @@ period and publishes ``physical_feedback`` (step j: encoder ``x``, load-cell ``f
 Realtime: it behaves like hardware -- from the first command on, a wall-clock timer
 integrates the physics over each period with the newest command held (catching up after
 a late tick) and samples the sensors on its own clock; ``command_step`` says which
-command was held. A real rig's driver node would publish the same topic. The displacement interlock and a
-non-finite command end the test with ``test_status`` ABORTED and the reason.
+command was held. A real rig's driver node would publish the same topic. The interlocks
+(stroke, speed, acceleration, peak force) and a non-finite command end the test with
+``test_status`` ABORTED and the reason.
+
+Whenever the test ends -- an interlock here, an abort anywhere, the watchdog (no command for
+``watchdog.periods``, even with every other node gone), or the end of the test -- the rig
+goes to its safe state: it holds the last safe position and ramps its feed-forward force to
+zero over ``safety.ramp_time``. It leaves the safe state only on an explicit reset
+(``ros2 service call /rig_sim/reset std_srvs/srv/Trigger``), which re-arms it for a new test.
 """
 
 from __future__ import annotations
@@ -40,6 +47,10 @@ class RigSimNode(LoopNode):
         self._applied: Any = None  # realtime: the command held over the current period
         if self.realtime:
             self._period_timer = self.create_timer(1.0 / self.rate, self._realtime_tick)
+        self._hold_timer: Any = None
+        from std_srvs.srv import Trigger
+
+        self.create_service(Trigger, '~/reset', self._reset)
 
     def _realtime_tick(self) -> None:
         """Integrate every period that is due, each with the command held over it.
@@ -71,7 +82,39 @@ class RigSimNode(LoopNode):
     def on_end(self) -> None:
         timer = getattr(self, '_period_timer', None)
         if timer is not None:
-            timer.cancel()  # the actuator holds where it is
+            timer.cancel()
+        self.core.enter_safe_state()
+        self.get_logger().warning(
+            f'safe state: holding x = {self.core.safe_command:.6g} m, feed-forward ramped to zero over '
+            f'{self.values["safety.ramp_time"]:g} s; reset with ros2 service call {self.get_fully_qualified_name()}'
+            '/reset std_srvs/srv/Trigger')
+        if self._hold_timer is None and float(self.values['safety.ramp_time']) > 0.0:
+            self._hold_timer = self.create_timer(1.0 / self.rate, self._hold)
+
+    def _hold(self) -> None:
+        """Safe state: hold the position while the feed-forward ramps down (then the hold is passive)."""
+        _, force = self.core.hold(1.0 / self.rate)
+        if force == 0.0 and self._hold_timer is not None:
+            self._hold_timer.cancel()
+            self.destroy_timer(self._hold_timer)
+            self._hold_timer = None
+
+    def _reset(self, request: Any, response: Any) -> Any:
+        """``~/reset``: leave the safe state and re-arm for a new test (never automatic)."""
+        if not self.stopped:
+            response.success = False
+            response.message = 'the test is running: nothing to reset'
+            return response
+        self.core = build_core(self.values)
+        self._reset_loop()
+        self._schedule = None
+        self._applied = None
+        if self.realtime:
+            self._period_timer = self.create_timer(1.0 / self.rate, self._realtime_tick)
+        response.success = True
+        response.message = 'rig re-armed at rest: it takes part in the next test'
+        self.get_logger().info(response.message)
+        return response
 
     def on_step(self, step: int, inputs: dict[str, Any]) -> None:
         command = inputs['command']

@@ -8,9 +8,14 @@ rate). It returns what the sensors read at ``t_j``: the encoder position
 (plus Gaussian noise of ``load_cell_noise`` N when > 0, from a seeded generator so
 runs stay deterministic).
 
-A displacement limit protects the (simulated) hardware: when ``|x_P|`` exceeds
-``displacement_limit`` the rig raises :class:`TestAborted` with the reason, and a
-non-finite command is refused the same way, so it never moves the actuator.
+Interlocks protect the (simulated) hardware, checked at every loop sample on the true
+motion: the stroke (``|x_P| > displacement_limit``), the speed and the acceleration of
+the armature over the loop period (paper Table 1: 4.7 m/s, 542 m/s^2) and the peak
+load-cell force (625 N). Crossing one raises :class:`TestAborted` with the limit, the
+value and the step; a non-finite command is refused the same way, so it never moves the
+actuator. After an abort the rig goes to its **safe state** (:meth:`Rig.enter_safe_state`,
+:meth:`Rig.hold`): it holds the last safe position and ramps its feed-forward force to
+zero over ``ramp_time`` instead of stepping it.
 """
 
 from __future__ import annotations
@@ -42,7 +47,9 @@ class Rig:
 
     def __init__(self, *, rate: float, internal_rate: float, actuator: Actuator, specimen: Specimen,
                  displacement_limit: float, encoder_resolution: float = 0.0,
-                 load_cell_noise: float = 0.0, seed: int = 0) -> None:
+                 load_cell_noise: float = 0.0, seed: int = 0, velocity_limit: float = math.inf,
+                 acceleration_limit: float = math.inf, force_limit: float = math.inf,
+                 ramp_time: float = 0.1) -> None:
         if not (rate > 0.0 and internal_rate > 0.0):
             raise ConfigError('rate and internal_rate must be > 0 Hz')
         if not displacement_limit > 0.0:
@@ -57,6 +64,16 @@ class Rig:
         self.load_cell_noise = load_cell_noise
         self._random = random.Random(seed)
         self.peak_displacement = 0.0
+        self.velocity_limit = velocity_limit
+        self.acceleration_limit = acceleration_limit
+        self.force_limit = force_limit
+        self.ramp_time = ramp_time
+        self._x_previous = 0.0  # true position and velocity at the previous loop sample
+        self._v_previous = 0.0
+        self._safe_command = 0.0  # the last command whose motion passed every check
+        self._safe_force = 0.0
+        self.safe_state = False
+        self._hold_time = 0.0
 
     def step(self, step: int, command: float, force_feedforward: float = 0.0) -> RigReading:
         """Integrate one loop period with ``command`` (m) held; return the readings.
@@ -80,9 +97,45 @@ class Rig:
             raise TestAborted(
                 f'displacement limit {self.displacement_limit:g} m exceeded at step {step}: '
                 f'x_P = {x:.6g} m')
+        velocity = (x - self._x_previous) / self.dt
+        acceleration = (velocity - self._v_previous) / self.dt
         force = specimen.force(x)
+        for name, value, limit, unit in (('velocity', velocity, self.velocity_limit, 'm/s'),
+                                         ('acceleration', acceleration, self.acceleration_limit, 'm/s^2'),
+                                         ('force', force, self.force_limit, 'N')):
+            if abs(value) > limit:
+                raise TestAborted(f'{name} limit {limit:g} {unit} exceeded at step {step}: {value:.6g} {unit}')
+        self._x_previous, self._v_previous = x, velocity
+        self._safe_command, self._safe_force = command, force_feedforward
         resolution = self.encoder_resolution
         x_read = round(x / resolution) * resolution if resolution > 0.0 else x
         if self.load_cell_noise > 0.0:
             force += self._random.gauss(0.0, self.load_cell_noise)
         return RigReading(x=x_read, f=force)
+
+    @property
+    def safe_command(self) -> float:
+        """The last command whose motion passed every interlock (m): what the safe state holds."""
+        return self._safe_command
+
+    def enter_safe_state(self) -> None:
+        """Stop following commands: hold the last safe position, ramp the feed-forward to zero."""
+        if not self.safe_state:
+            self.safe_state = True
+            self._hold_time = 0.0
+
+    def hold(self, dt: float) -> tuple[float, float]:
+        """Advance the safe state by ``dt`` (s); return the held command (m) and the feed-forward (N).
+
+        The command is the last one whose motion passed every interlock; the feed-forward
+        force falls linearly from its last value to zero over ``ramp_time`` (a step would jolt
+        the specimen). The actuator is integrated as in :meth:`step`.
+        """
+        self.enter_safe_state()
+        self._hold_time += dt
+        fraction = max(0.0, 1.0 - self._hold_time / self.ramp_time) if self.ramp_time > 0.0 else 0.0
+        force = self._safe_force * fraction
+        steps = max(1, round(dt / self.h))
+        for _ in range(steps):
+            self.actuator.step(self._safe_command, force, dt / steps, self.specimen)
+        return self._safe_command, force

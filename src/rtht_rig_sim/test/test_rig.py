@@ -12,9 +12,15 @@ from rtht_rig_sim.actuator import DelayActuator, SecondOrderActuator, ServoActua
 from rtht_rig_sim.config import PARAMETERS, build_core
 from rtht_rig_sim.specimen import Specimen
 
+PARAMETERS_BY_NAME = {spec.name: spec for spec in PARAMETERS}
+
+#: These tests command steps to see the models respond; a real rig's speed and acceleration
+#: interlocks (tested on their own below) would refuse them, so they are opened here.
+_OPEN = {'limits.velocity': 1e6, 'limits.acceleration': 1e12}
+
 
 def _rig(**overrides: object):
-    return build_core(resolve(PARAMETERS, overrides))
+    return build_core(resolve(PARAMETERS, {**_OPEN, **overrides}))
 
 
 def test_cubic_law_is_the_papers_in_si() -> None:
@@ -185,3 +191,39 @@ def test_sensors_quantise_and_add_seeded_noise() -> None:
     clean = _rig(**{'actuator.model': 'ideal'})
     noise = [r.f - clean.step(j, 0.00123 * j).f for j, r in enumerate(readings)]
     assert 0.35 < (sum(n * n for n in noise) / len(noise)) ** 0.5 < 0.65  # sigma 0.5 N, 40 samples
+
+
+@pytest.mark.parametrize(('limit', 'command', 'reason'), [
+    ('limits.velocity', 0.006, r'velocity limit 4.7 m/s exceeded at step 0: 6 m/s'),
+    ('limits.acceleration', 0.001, r'acceleration limit 542 m/s\^2 exceeded at step 0: 1000 m/s\^2'),
+])
+def test_speed_and_acceleration_interlocks_of_table_1(limit: str, command: float, reason: str) -> None:
+    """Ideal actuator: one loop period to ``command`` is command * rate m/s, command * rate^2 m/s^2."""
+    values = {**_OPEN, limit: PARAMETERS_BY_NAME[limit].default, 'actuator.model': 'ideal'}
+    rig = build_core(resolve(PARAMETERS, values))
+    with pytest.raises(TestAborted, match=reason):
+        rig.step(0, command)
+
+
+def test_peak_force_interlock_on_the_load_cell() -> None:
+    rig = _rig(**{'actuator.model': 'ideal', 'specimen.model': 'linear', 'specimen.stiffness': 20000.0})
+    x = 0.0
+    with pytest.raises(TestAborted, match=r'force limit 625 N exceeded at step 62: 630 N'):
+        for step in range(100):
+            x += 0.0005
+            rig.step(step, x)
+    assert x == pytest.approx(0.0315, abs=0.0006)  # 20 N/mm: 625 N at 31.25 mm
+
+
+def test_safe_state_holds_the_last_safe_position_and_ramps_the_feedforward_to_zero() -> None:
+    rig = build_core(resolve(PARAMETERS, {'actuator.model': 'tf2', 'safety.ramp_time': 0.1}))  # interlocks on
+    for step in range(300):
+        rig.step(step, 0.002, 40.0)
+    with pytest.raises(TestAborted):
+        rig.step(300, 0.2, 40.0)  # a jump no armature can make: refused
+    held = [rig.hold(0.001) for _ in range(200)]
+    assert {command for command, _ in held} == {0.002}
+    forces = [force for _, force in held]
+    assert forces[0] == pytest.approx(40.0 * 0.99) and forces[49] == pytest.approx(20.0)
+    assert all(a >= b for a, b in zip(forces, forces[1:], strict=False)) and forces[-1] == 0.0
+    assert rig.actuator.x == pytest.approx(0.002 * 72590.0 / 61660.0, rel=1e-3)  # tf2 settles at G(0) x

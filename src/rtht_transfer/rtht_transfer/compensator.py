@@ -25,6 +25,7 @@ from typing import Protocol
 
 from rtht_common.errors import ConfigError, NonFiniteError
 from rtht_transfer.friction import FrictionCompensator
+from rtht_transfer.limiter import CommandLimiter
 
 NAMES = ('none', 'polynomial', 'inverse_model', 'adaptive')
 
@@ -65,8 +66,9 @@ class TransferSystem:
     def __init__(self, *, rate: float, compensators: Mapping[str, PositionCompensator] | None = None,
                  selected: str = 'none', friction: FrictionCompensator | None = None,
                  friction_enabled: bool = False, switch_time_constant: float = 0.05,
-                 warmup: float = 1.0) -> None:
+                 warmup: float = 1.0, limiter: CommandLimiter | None = None) -> None:
         self.rate = rate
+        self.limiter = limiter
         self.compensators: dict[str, PositionCompensator] = {'none': PassThrough()}
         self.compensators.update(compensators or {})
         if selected not in self.compensators:
@@ -124,6 +126,8 @@ class TransferSystem:
         if not (math.isfinite(x_command) and math.isfinite(force)):
             raise NonFiniteError(f'compensator {self.selected} produced a non-finite command at step {step}: '
                                  f'x={x_command!r}, force_feedforward={force!r}')
+        if self.limiter is not None:
+            x_command = self.limiter.limit(step, x_command)
         for compensator in self.compensators.values():
             compensator.record_command(x_command)
         self._history.append((x_demand, v_demand, x_feedback, x_command))

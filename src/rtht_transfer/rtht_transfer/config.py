@@ -10,11 +10,12 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from rtht_common.params import ParamSpec, rate_spec, timing_specs
+from rtht_common.params import ParamSpec, rate_spec, safety_specs, timing_specs
 from rtht_transfer.adaptive import AdaptiveCompensator
 from rtht_transfer.compensator import NAMES, PositionCompensator, TransferSystem
 from rtht_transfer.friction import FrictionCompensator
 from rtht_transfer.inverse_model import InverseModelCompensator, design_inverse
+from rtht_transfer.limiter import CommandLimiter
 
 
 def _length(expected: int, form: str) -> Any:
@@ -28,6 +29,13 @@ def _length(expected: int, form: str) -> Any:
 PARAMETERS: tuple[ParamSpec, ...] = (
     rate_spec(),
     *timing_specs(),
+    *safety_specs(),
+    ParamSpec('limits.displacement', 0.05, 'Stroke: no command beyond +/- this (the rig\'s limits.displacement)',
+              'm', minimum=0.0, exclusive_minimum=True),
+    ParamSpec('limits.velocity', 4.7, 'Speed: no command moves faster than this from the previous one, from '
+              'rest on (paper Table 1)', 'm/s', minimum=0.0, exclusive_minimum=True),
+    ParamSpec('limits.max_clamped_steps', 50, 'Abort when the command is clamped for more than this many steps in '
+              'a row (the test has left the rig\'s envelope)', minimum=1, integer=True),
     ParamSpec('compensator', 'none', 'Position compensator (bumpless switch at run time)', choices=NAMES,
               read_only=False),
     ParamSpec('switch_time_constant', 0.05,
@@ -95,6 +103,8 @@ def build_core(values: Mapping[str, Any]) -> TransferSystem:
                                      velocity_threshold=float(values['friction_compensation.velocity_threshold'])),
         friction_enabled=bool(values['friction_compensation.enabled']),
         switch_time_constant=float(values['switch_time_constant']),
+        limiter=CommandLimiter(stroke=float(values['limits.displacement']), speed=float(values['limits.velocity']),
+                               rate=float(values['rate']), max_clamped_steps=int(values['limits.max_clamped_steps'])),
     )
 
 

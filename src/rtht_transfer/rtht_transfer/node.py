@@ -1,7 +1,9 @@
 """``transfer`` node: displacement demand -> actuator command through the selected compensator.
 
 Subscribes ``displacement_demand`` (step j) and ``physical_feedback`` (step j-1),
-publishes ``actuator_command`` (step j). A non-finite demand or command is never
+publishes ``actuator_command`` (step j). Every command is held within the rig's stroke and
+speed (``limits.*``, :mod:`rtht_transfer.limiter`; clamped commands are counted in
+``timing``, persistent clamping aborts). A non-finite demand or command is never
 published: the node reports the test aborted with the reason instead.
 """
 
@@ -40,6 +42,8 @@ class TransferNode(LoopNode):
     def on_step(self, step: int, inputs: dict[str, Any]) -> None:
         demand = inputs['demand']
         command = transfer_update(self.core, step, demand, inputs['feedback'])
+        if self.core.limiter is not None:
+            self.timing.clamped_commands = self.core.limiter.clamped
         msg = ActuatorCommand()
         msg.header.stamp = demand.header.stamp
         msg.step = step
