@@ -73,3 +73,25 @@ def test_kill_9_of_a_node_ends_the_test_aborted_with_a_summary_and_a_readable_ba
     bag = read_test_bag(out / 'bag')
     assert bag.final_status() is not None and bag.final_status()['state'] == 3
     assert bag.traces['energy']['delta_e'].size == summary['steps']
+
+
+def test_kill_9_of_the_recorder_leaves_what_it_committed_readable(tmp_path: Path) -> None:
+    """The recorder commits every flush_interval (1 s): killed at ~2.5 s, the bag reads back up to ~1.5 s."""
+    config = {'numerical': dict(SINE), 'rig_sim': {'actuator.model': 'delay', 'specimen.model': 'linear'}}
+    out = tmp_path / 'run'
+    params = (out / 'params.yaml').resolve()
+
+    def kill_soon() -> None:
+        time.sleep(2.5)
+        pid = _pid_of('recorder_node', params)
+        assert pid is not None
+        os.kill(pid, signal.SIGKILL)
+
+    with pytest.raises(LaunchError, match=r'node recorder was killed by SIGKILL before the test ended'):
+        run_test(config, out, progress=None,
+                 on_running=lambda: threading.Thread(target=kill_soon, daemon=True).start())
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['outcome'] == 'aborted' and 'node recorder was killed by SIGKILL' in summary['reason']
+    bag = read_test_bag(out / 'bag')
+    energy = bag.traces['energy']['step']
+    assert energy.size > 100 and energy.tolist() == list(range(energy.size))  # a gapless prefix of the test

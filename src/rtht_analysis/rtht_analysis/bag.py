@@ -105,6 +105,45 @@ def _table(rows: list[tuple[float, ...]], stamps: list[int], columns: tuple[str,
     return traces
 
 
+def recover_bag(path: Path) -> bool:
+    """Make the bag of a recorder that died readable: write ``metadata.yaml`` from its sqlite3 file.
+
+    The recorder commits every ``flush_interval``; what it committed before it was killed is
+    in ``<bag>/<bag>.db3`` but the metadata is written only at close. Returns whether a
+    metadata file was written (False: the bag was closed already, or has no database).
+    """
+    import sqlite3
+
+    import yaml
+
+    path = Path(path)
+    database = path / f'{path.name}.db3'
+    if (path / 'metadata.yaml').exists() or not database.is_file():
+        return False
+    with sqlite3.connect(f'file:{database}?mode=ro', uri=True) as connection:
+        topics = connection.execute('SELECT id, name, type, serialization_format, type_description_hash '
+                                    'FROM topics ORDER BY id').fetchall()
+        counts = dict(connection.execute('SELECT topic_id, COUNT(*) FROM messages GROUP BY topic_id').fetchall())
+        first, last = connection.execute('SELECT MIN(timestamp), MAX(timestamp) FROM messages').fetchone()
+    total = sum(counts.values())
+    start, duration = (int(first), int(last) - int(first) + 1) if total else (0, 0)
+    information = {
+        'version': 9, 'storage_identifier': 'sqlite3', 'relative_file_paths': [database.name],
+        'duration': {'nanoseconds': duration}, 'starting_time': {'nanoseconds_since_epoch': start},
+        'message_count': total, 'compression_format': '', 'compression_mode': '', 'ros_distro': 'rosbags',
+        'custom_data': {'rtht.recovered': 'true'},
+        'files': [{'path': database.name, 'starting_time': {'nanoseconds_since_epoch': start},
+                   'duration': {'nanoseconds': duration}, 'message_count': total}],
+        'topics_with_message_count': [
+            {'message_count': int(counts.get(topic_id, 0)),
+             'topic_metadata': {'name': name, 'type': msgtype, 'serialization_format': serialization,
+                                'offered_qos_profiles': [], 'type_description_hash': type_hash}}
+            for topic_id, name, msgtype, serialization, type_hash in topics],
+    }
+    (path / 'metadata.yaml').write_text(yaml.safe_dump({'rosbag2_bagfile_information': information}))
+    return True
+
+
 def custom_data(path: Path) -> dict[str, str]:
     """The ``custom_data`` of a bag's ``metadata.yaml`` (the recorder's namespace, ``rtht.namespace``)."""
     import yaml

@@ -296,6 +296,10 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
         if node_died is not None:
             name, reason = node_died
             _stop(processes)
+            if has_recorder and name == 'recorder':
+                from rtht_analysis.bag import recover_bag
+
+                recover_bag(bag)  # what it committed before it died (flush_interval)
             if has_recorder and (bag / 'metadata.yaml').exists():
                 _write_summary(out, bag, time.monotonic() - started, outcome='aborted', reason=reason)
                 where = f'the bag up to the fault is {bag}, the summary {out / "summary.json"}'

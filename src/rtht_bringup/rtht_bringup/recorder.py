@@ -10,7 +10,10 @@ deserialisation on the hot path), timestamped with their header stamp. The bag
 is closed -- ``metadata.yaml`` written, readable by ``ros2 bag info`` -- when the
 test ends (a FINISHED or ABORTED ``test_status``, then ``drain_timeout`` without a
 new message) and on shutdown (Ctrl-C, SIGTERM), so an aborted test leaves a
-readable bag. With ``stop_on_end`` the node then exits.
+readable bag. With ``stop_on_end`` the node then exits. With sqlite3 storage what was
+recorded is committed every ``flush_interval`` (1 s), so a recorder killed mid-test
+(``kill -9``, power loss) loses at most that much: :func:`rtht_analysis.bag.recover_bag`
+writes the missing ``metadata.yaml`` from the database (``rtht run`` does it for you).
 """
 
 from __future__ import annotations
@@ -98,6 +101,7 @@ class RecorderNode(ParameterNode):
             self.counts[topic] = 0
         self._loop_topics = [topic for topic, msgtype in topics.items() if msgtype in LOOP_TOPICS.values()]
         self.create_timer(0.1, self._tick)
+        self.create_timer(float(self.values['flush_interval']), self.flush)
         self.get_logger().info(f'recording to {self.path}')
 
     def _make_callback(self, topic: str, connection: Any) -> Any:
@@ -141,6 +145,13 @@ class RecorderNode(ParameterNode):
             self.get_logger().error('closing an incomplete bag: missing ' + ', '.join(
                 f'{count} {topic}' for topic, count in self.missing().items()))
             self.close()
+
+    def flush(self) -> None:
+        """Commit what was written so far (sqlite3): a kill -9 then loses at most ``flush_interval``."""
+        storage = getattr(self._writer, 'storage', None) if self._writer is not None else None
+        connection = getattr(storage, 'conn', None)
+        if connection is not None:
+            connection.commit()
 
     def close(self) -> None:
         """Close the bag (idempotent); the bag is complete and readable afterwards."""

@@ -96,6 +96,9 @@ class NumericalSubstructure:
         x_new, v_new = self._zoh.step(self.x, self.v, force, damper_rate)
         require_finite('numerical displacement x_N', x_new)
         require_finite('numerical velocity', v_new)
+        # What the next sample reports (f_D = c_D x_N', f_N = f_P + f_D) must be finite too.
+        require_finite('damper force f_D', damper_rate * v_new)
+        require_finite('interface force f_N', f_physical + damper_rate * v_new)
         if abs(x_new) > self.displacement_limit:
             raise TestAborted(f'numerical substructure limit: |x_N| = {abs(x_new):.6g} m exceeds '
                               f'limits.displacement {self.displacement_limit:g} m at step {self.step_index + 1}')

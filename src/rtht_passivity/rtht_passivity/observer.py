@@ -85,17 +85,24 @@ class EnergyObserver:
             if not math.isfinite(value):
                 raise NonFiniteError(f'energy observer input {name} is not finite ({value!r})')
         p_numerical = (f_physical + f_damper) * v_numerical
+        e_physical, e_numerical = self.e_physical, self.e_numerical
         if not self._started:
             # First sample: the test starts at rest, nothing has been integrated yet.
-            self._started = True
             velocity = 0.0
         else:
             increment = x_physical - self._x_prev
             velocity = self._pole * self._v_filtered + (1.0 - self._pole) * increment / self.dt
-            self.e_physical += 0.5 * (f_physical + self._f_prev) * increment
+            e_physical += 0.5 * (f_physical + self._f_prev) * increment
             v_prev = self._v_numerical_prev
             p_start = (self._f_prev + applied * v_prev) * v_prev
-            self.e_numerical += 0.5 * (p_start + p_numerical) * self.dt
+            e_numerical += 0.5 * (p_start + p_numerical) * self.dt
+        if not (math.isfinite(e_physical) and math.isfinite(e_numerical) and math.isfinite(velocity)
+                and math.isfinite(e_physical - e_numerical)):
+            # Finite inputs so large that the energies overflow: refused, the state unchanged.
+            raise NonFiniteError(f'energy observer overflow: x_P = {x_physical!r} m, f_P = {f_physical!r} N '
+                                 f'give non-finite energies')
+        self._started = True
+        self.e_physical, self.e_numerical = e_physical, e_numerical
         self._v_filtered = velocity
         self._x_prev = x_physical
         self._f_prev = f_physical

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Mapping
 from typing import Any
 
@@ -53,7 +55,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('limits.velocity', 4.7, 'Interlock: abort when the armature moves faster than this over a loop '
               'period (paper Table 1)', 'm/s', minimum=0.0, exclusive_minimum=True),
     ParamSpec('limits.acceleration', 542.0, 'Interlock: abort when the armature accelerates more than this over '
-              'a loop period (paper Table 1)', 'm/s^2', minimum=0.0, exclusive_minimum=True),
+              'a loop period (paper Table 1; servo and tf2 only: the ideal and delay models impose the command, '
+              'whose steps are not an armature\'s acceleration)', 'm/s^2', minimum=0.0, exclusive_minimum=True),
     ParamSpec('limits.force', 625.0, 'Interlock: abort when |f_P| on the load cell exceeds this (peak force, '
               'paper Table 1)', 'N', minimum=0.0, exclusive_minimum=True),
     ParamSpec('safety.ramp_time', 0.1, 'Safe state: hold the last safe position and ramp the feed-forward force '
@@ -96,5 +99,7 @@ def build_core(values: Mapping[str, Any]) -> Rig:
                encoder_resolution=float(values['encoder.resolution']),
                load_cell_noise=float(values['load_cell.noise']), seed=int(values['seed']),
                velocity_limit=float(values['limits.velocity']),
-               acceleration_limit=float(values['limits.acceleration']), force_limit=float(values['limits.force']),
+               acceleration_limit=(math.inf if values['actuator.model'] in ('ideal', 'delay')
+                                   else float(values['limits.acceleration'])),
+               force_limit=float(values['limits.force']),
                ramp_time=float(values['safety.ramp_time']))

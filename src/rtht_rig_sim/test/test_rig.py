@@ -193,13 +193,14 @@ def test_sensors_quantise_and_add_seeded_noise() -> None:
     assert 0.35 < (sum(n * n for n in noise) / len(noise)) ** 0.5 < 0.65  # sigma 0.5 N, 40 samples
 
 
-@pytest.mark.parametrize(('limit', 'command', 'reason'), [
-    ('limits.velocity', 0.006, r'velocity limit 4.7 m/s exceeded at step 0: 6 m/s'),
-    ('limits.acceleration', 0.001, r'acceleration limit 542 m/s\^2 exceeded at step 0: 1000 m/s\^2'),
+@pytest.mark.parametrize(('limit', 'model', 'command', 'reason'), [
+    ('limits.velocity', 'ideal', 0.006, r'velocity limit 4.7 m/s exceeded at step 0: 6 m/s'),
+    ('limits.acceleration', 'tf2', 0.02, r'acceleration limit 542 m/s\^2 exceeded at step 0: 671.24 m/s\^2'),
 ])
-def test_speed_and_acceleration_interlocks_of_table_1(limit: str, command: float, reason: str) -> None:
-    """Ideal actuator: one loop period to ``command`` is command * rate m/s, command * rate^2 m/s^2."""
-    values = {**_OPEN, limit: PARAMETERS_BY_NAME[limit].default, 'actuator.model': 'ideal'}
+def test_speed_and_acceleration_interlocks_of_table_1(limit: str, model: str, command: float, reason: str) -> None:
+    """Ideal actuator: one loop period to ``command`` is command * rate m/s. tf2 from rest: b0 x_c = 1452
+    m/s^2 at the start, falling as it moves: 671 m/s^2 over the first period."""
+    values = {**_OPEN, limit: PARAMETERS_BY_NAME[limit].default, 'actuator.model': model}
     rig = build_core(resolve(PARAMETERS, values))
     with pytest.raises(TestAborted, match=reason):
         rig.step(0, command)
