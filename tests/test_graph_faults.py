@@ -95,3 +95,32 @@ def test_kill_9_of_the_recorder_leaves_what_it_committed_readable(tmp_path: Path
     bag = read_test_bag(out / 'bag')
     energy = bag.traces['energy']['step']
     assert energy.size > 100 and energy.tolist() == list(range(energy.size))  # a gapless prefix of the test
+
+
+def test_two_tests_at_once_in_different_namespaces_do_not_interfere(tmp_path: Path) -> None:
+    """Two graphs on one domain, started together: each equals its own reference sample for sample."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    import numpy as np
+
+    from rtht_analysis.reference import run_reference
+    from rtht_common.topics import FIELDS
+
+    configs = {
+        '/bench_a': {'numerical': {**SINE, 'duration': 1.5}, 'rig_sim': {'actuator.model': 'delay',
+                                                                          'specimen.model': 'linear'}},
+        '/bench_b': {'numerical': {**SINE, 'duration': 1.5, 'excitation.frequency': 2.0},
+                     'rig_sim': {'actuator.model': 'tf2', 'specimen.model': 'cubic'}, 'passivity': {'b': 25.0}},
+    }
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        futures = {name: pool.submit(run_test, config, tmp_path / name.strip('/'), namespace=name, progress=None)
+                   for name, config in configs.items()}
+        results = {name: future.result(timeout=300) for name, future in futures.items()}
+    for name, result in results.items():
+        assert result.summary['outcome'] == 'finished' and result.summary['steps'] == 1500
+        reference = run_reference(configs[name])
+        bag = read_test_bag(result.bag)
+        for topic, columns in FIELDS.items():
+            for column in columns:
+                assert np.array_equal(bag.traces[topic][column], reference.traces[topic][column]), \
+                    f'{name} {topic}.{column}'

@@ -134,3 +134,23 @@ def test_the_readme_recipe_with_the_real_ros2_command_line(graph: Graph) -> None
     late = slice(switch, None)
     positive = energy['delta_e'][late] > 0
     assert np.allclose(energy['damper_rate'][late][positive], 25.0 * energy['delta_e'][late][positive])
+
+
+@pytest.mark.parametrize('signal_number', [signal.SIGTERM, signal.SIGINT], ids=['SIGTERM', 'Ctrl-C'])
+def test_a_node_started_by_ros2_run_stops_cleanly_on_sigterm_and_ctrl_c(graph: Graph, signal_number: int) -> None:
+    """The recorder mid-test: the signal closes its bag (readable, with what it had), the process exits."""
+    graph.start('rig_sim', *NODES['rig_sim'])
+    graph.start('passivity', *NODES['passivity'])
+    graph.start('transfer', *NODES['transfer'])
+    graph.start('recorder', 'rtht_bringup', 'recorder_node', '-p', f'output:={graph.bag}')
+    graph.start('numerical', *NODES['numerical'])
+    until_ok('topic', 'echo', '--once', '--no-daemon', '/energy', 'rtht_msgs/msg/Energy', contains='delta_e')
+    recorder = graph.processes['recorder']
+    os.killpg(recorder.pid, signal_number)
+    recorder.wait(timeout=20.0)  # ros2 run's own wrapper dies of SIGTERM at once; the node inside closes
+    deadline = time.monotonic() + 20.0
+    while not (graph.bag / 'metadata.yaml').exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    bag = read_test_bag(graph.bag)
+    assert bag.traces['energy']['step'].size > 0
+    assert bag.traces['energy']['step'].tolist() == list(range(bag.traces['energy']['step'].size))

@@ -64,6 +64,9 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
     With one node, its ``is_done()`` (if any) ends the spin.
     """
     rclpy.init(args=args if args is not None else sys.argv)
+    terminated: list[int] = []
+    # SIGTERM ends the node like Ctrl-C: the spin returns, the nodes close (the recorder its bag), exit 0.
+    signal.signal(signal.SIGTERM, lambda signum, frame: terminated.append(signum))
     nodes: list[Node] = []
     code = 0
     try:
@@ -75,7 +78,11 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
             # (reference counting still frees every message).
             gc.freeze()
             gc.disable()
-        done = getattr(nodes[0], 'is_done', None) if len(nodes) == 1 else None
+        is_done = getattr(nodes[0], 'is_done', None) if len(nodes) == 1 else None
+
+        def done() -> bool:
+            return bool(terminated) or (is_done is not None and bool(is_done()))
+
         spin_until_done(nodes, done)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
@@ -83,9 +90,10 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
         print(f'error: {error}', file=sys.stderr, flush=True)
         code = 2
     finally:
-        # Shutting down: a second Ctrl-C (or the launcher's SIGINT after the terminal's) must not
-        # interrupt a node's close -- the recorder writes the bag's metadata there.
+        # Shutting down: a second Ctrl-C or SIGTERM (or the launcher's SIGINT after the terminal's) must
+        # not interrupt a node's close -- the recorder writes the bag's metadata there.
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
         for node in nodes:
             close = getattr(node, 'close', None)
             if close is not None:
