@@ -10,6 +10,7 @@ stroke or faster than the speed limit, no lockstep join that skips a step.
 from __future__ import annotations
 
 import math
+import os
 from typing import Any
 
 import pytest
@@ -32,7 +33,9 @@ HOSTILE = st.floats(allow_nan=True, allow_infinity=True, width=64)
 #: Plausible loop values (m, m/s, N), to reach the cores' deeper states.
 PLAUSIBLE = st.floats(min_value=-0.2, max_value=0.2, allow_nan=False)
 VALUE = st.one_of(HOSTILE, PLAUSIBLE, PLAUSIBLE, PLAUSIBLE)
-FAST = settings(max_examples=int(__import__("os").environ.get("RTHT_EXAMPLES", "150")), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+#: ``RTHT_EXAMPLES=2000`` for a longer search than the 150 examples per property of ``make test``.
+FAST = settings(max_examples=int(os.environ.get('RTHT_EXAMPLES', '150')), deadline=None,
+                suppress_health_check=[HealthCheck.too_slow])
 
 
 def _finite(*values: float) -> bool:
