@@ -39,6 +39,7 @@ bench: build
 	scripts/env.sh python bench/realtime.py
 	scripts/env.sh python bench/executors.py
 	scripts/env.sh python bench/core_step.py
+	scripts/env.sh python bench/friction.py
 	scripts/env.sh python bench/lossy_link.py
 
 CORES := src/rtht_common/rtht_common/second_order.py src/rtht_common/rtht_common/lockstep.py \

@@ -108,7 +108,7 @@ def test_a_non_finite_load_cell_force_never_becomes_a_demand(context: Any) -> No
     node = _run(context, fake)
     final = fake.final()
     assert final is not None and final.state == TestStatus.STATE_ABORTED
-    assert 'step 2: physical feedback force f_P is not finite' in final.reason
+    assert final.reason == 'feedback: refused non-finite f = nan at step 2'
     assert max(d.step for d in fake.demands) == 2
     node.destroy_node()
 

@@ -18,7 +18,8 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from rtht_common.errors import NonFiniteError
+from rtht_common.errors import RthtError, TestAborted
+from rtht_common.guard import InputGuard
 from rtht_common.lockstep import LockstepError, LockstepJoin
 from rtht_common.loop_node import answered_step, message_type
 from rtht_common.parameters import ParameterNode, declare_parameters
@@ -31,6 +32,7 @@ from rtht_common.timing import PeriodSchedule, TimingMonitor
 from rtht_common.topics import (
     ACTUATOR_COMMAND,
     DISPLACEMENT_DEMAND,
+    FIELDS,
     LOOP_TOPICS,
     NUMERICAL_STATE,
     PASSIVITY_DAMPING,
@@ -63,6 +65,8 @@ class NumericalNode(ParameterNode):
         self.core = build_core(self.values)
         self.total_steps = total_steps(self.values)
         self.join = LockstepJoin(offsets(NUMERICAL_INPUTS))
+        self.guard = InputGuard({stream: FIELDS[each.topic] for stream, each in NUMERICAL_INPUTS.items()},
+                                max_consecutive=10, ordered=self.realtime)
         self.state = self.WAITING
         self.reason = ''
         qos = loop_qos(self.mode, str(self.values['qos.reliability']))
@@ -121,6 +125,8 @@ class NumericalNode(ParameterNode):
             elif now - self._created > float(self.values['start.timeout']):
                 self._abort(f'graph incomplete after {self.values["start.timeout"]:g} s: missing '
                             + ', '.join(missing))
+        elif self.state == self.RUNNING and (crowded := self._crowded_input()):
+            self._abort(crowded)
         elif self.state == self.RUNNING and self.realtime:
             limit = float(self.values['timing.max_input_age'])
             if now - self._last_feedback > limit:
@@ -131,6 +137,15 @@ class NumericalNode(ParameterNode):
             if now - self._last_progress > timeout:
                 waiting = ', '.join(_SOURCES[name] for name in self.join.waiting_for())
                 self._abort(f'stalled at step {self.join.next_step}: no {waiting} for {timeout:g} s')
+
+    def _crowded_input(self) -> str:
+        """The reason to abort when an input topic has more than its one publisher, else ''."""
+        for stream, each in NUMERICAL_INPUTS.items():
+            publishers = self.count_publishers(each.topic)
+            if publishers > 1:
+                return (f'{publishers} publishers on {each.topic} ({stream}): a loop topic has exactly one '
+                        'publisher; refusing to act on inputs of unknown origin')
+        return ''
 
     def _start(self) -> None:
         self._epoch_ns = self.get_clock().now().nanoseconds
@@ -185,7 +200,7 @@ class NumericalNode(ParameterNode):
         try:
             numerical_update(self.core, feedback or AT_REST, damping or AT_REST)
             return self._after_advance()
-        except NonFiniteError as error:
+        except RthtError as error:
             self._abort(f'step {step}: {error}')
         except Exception as error:  # noqa: BLE001 - any bug must end the test, named, not stall it
             self._abort(unexpected(step, error))
@@ -230,6 +245,17 @@ class NumericalNode(ParameterNode):
     def _offer(self, stream: str, msg: Any) -> None:
         if self.state != self.RUNNING:
             return
+        try:
+            refused = self.guard.check(stream, int(msg.step),
+                                       ((name, getattr(msg, name)) for name in self.guard.fields[stream]))
+        except TestAborted as error:
+            self._abort(str(error))
+            return
+        if refused is not None:
+            self.timing.rejected_samples = self.guard.rejected
+            if not self.realtime:
+                self._abort(f'{stream}: refused {refused}')
+            return
         if stream == 'feedback':
             self._feedback_arrived(msg)
         if self.realtime:
@@ -248,7 +274,7 @@ class NumericalNode(ParameterNode):
             numerical_update(self.core, inputs['feedback'], inputs['damping'])
             self.timing.step_done(time.monotonic())
             self._after_advance()
-        except NonFiniteError as error:
+        except RthtError as error:
             self._abort(f'step {step}: {error}')
         except Exception as error:  # noqa: BLE001 - any bug must end the test, named, not stall it
             self._abort(unexpected(step, error))

@@ -30,6 +30,7 @@ from typing import Protocol
 
 from rtht_common.errors import ConfigError
 from rtht_common.second_order import SecondOrderZOH
+from rtht_rig_sim.friction import LuGre, Stribeck
 from rtht_rig_sim.specimen import Specimen
 
 MODELS = ('ideal', 'delay', 'tf2', 'servo')
@@ -155,7 +156,7 @@ class ServoActuator:
     """
 
     def __init__(self, *, mass: float, gains: ServoGains, coulomb: float,
-                 force_limit: float, speed_limit: float) -> None:
+                 force_limit: float, speed_limit: float, friction: Stribeck | LuGre | None = None) -> None:
         if not mass > 0.0:
             raise ConfigError(f'actuator.mass must be > 0 kg, got {mass!r}')
         if not coulomb >= 0.0:
@@ -169,7 +170,8 @@ class ServoActuator:
         self.v = 0.0
         self._integral = 0.0
         self.drive_force = 0.0
-        self.stuck = coulomb > 0.0
+        self.friction = friction  # None: the Coulomb law below; else Stribeck or LuGre (rtht_rig_sim.friction)
+        self.stuck = coulomb > 0.0 or isinstance(friction, Stribeck)
 
     def step(self, command: float, force_feedforward: float, h: float, specimen: Specimen) -> float:
         gains = self.gains
@@ -186,6 +188,8 @@ class ServoActuator:
             self._integral += error * h
         self.drive_force = drive
         net = drive - specimen.force(self.x)
+        if self.friction is not None:
+            return self._step_friction(net, h)
         coulomb = self.coulomb
         v = self.v
         resting = coulomb > 0.0 and abs(v) <= coulomb * h / self.mass
@@ -203,6 +207,35 @@ class ServoActuator:
         v_new = v + acceleration * h
         if coulomb > 0.0 and not resting and (v_new > 0.0) != (v > 0.0):
             v_new = 0.0  # velocity reversal: stop; the stick test runs next step
+        if abs(v_new) > self.speed_limit:
+            v_new = math.copysign(self.speed_limit, v_new)
+        self.v = v_new
+        self.x += v_new * h
+        return self.x
+
+    def _step_friction(self, net: float, h: float) -> float:
+        """The armature under the Stribeck or LuGre law (``net``: drive minus specimen force, N)."""
+        friction, v = self.friction, self.v
+        if isinstance(friction, LuGre):
+            acceleration = (net - friction.step(v, h)) / self.mass
+            self.stuck = False
+            v_new = v + acceleration * h
+        else:
+            assert isinstance(friction, Stribeck)
+            static = friction.static
+            resting = static > 0.0 and abs(v) <= static * h / self.mass
+            if resting:
+                if abs(net) <= static:  # below break-away: static friction balances the net force
+                    self.stuck = True
+                    self.v = 0.0
+                    return self.x
+                acceleration = (net - math.copysign(static, net)) / self.mass
+            else:
+                acceleration = (net - friction.sliding(v)) / self.mass
+            self.stuck = False
+            v_new = v + acceleration * h
+            if not resting and v != 0.0 and (v_new > 0.0) != (v > 0.0):
+                v_new = 0.0  # velocity reversal: stop; the break-away test runs next step
         if abs(v_new) > self.speed_limit:
             v_new = math.copysign(self.speed_limit, v_new)
         self.v = v_new

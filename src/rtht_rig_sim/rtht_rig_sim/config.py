@@ -10,6 +10,7 @@ from rtht_common.errors import ConfigError
 from rtht_common.params import ParamSpec, rate_spec, safety_specs, timing_specs
 from rtht_rig_sim import actuator as act
 from rtht_rig_sim.rig import Rig, substeps_for
+from rtht_rig_sim.friction import FRICTION_MODELS, LuGre, Stribeck
 from rtht_rig_sim.specimen import MODELS as SPECIMEN_MODELS
 from rtht_rig_sim.specimen import PAPER_CUBIC_K1, PAPER_CUBIC_K3, Specimen
 
@@ -40,6 +41,17 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               minimum=0.0, exclusive_minimum=True),
     ParamSpec('friction.coulomb', 0.0, 'Coulomb friction force on the armature (servo model)', 'N',
               minimum=0.0),
+    ParamSpec('friction.model', 'coulomb', 'Friction law of the servo armature: coulomb (stick band), stribeck '
+              '(static break-away, Stribeck drop, viscous) or lugre (bristle model, pre-sliding)',
+              choices=FRICTION_MODELS),
+    ParamSpec('friction.static', 0.0, 'Static (break-away) friction level F_S, >= friction.coulomb (stribeck, '
+              'lugre; 0 = friction.coulomb)', 'N', minimum=0.0),
+    ParamSpec('friction.stribeck_velocity', 0.001, 'Stribeck velocity v_S of the drop from F_S to F_C '
+              '(stribeck, lugre)', 'm/s', minimum=0.0, exclusive_minimum=True),
+    ParamSpec('friction.viscous', 0.0, 'Viscous friction sigma_2 (stribeck, lugre)', 'N s/m', minimum=0.0),
+    ParamSpec('friction.bristle_stiffness', 100000.0, 'LuGre bristle stiffness sigma_0', 'N/m', minimum=0.0,
+              exclusive_minimum=True),
+    ParamSpec('friction.bristle_damping', 300.0, 'LuGre bristle damping sigma_1', 'N s/m', minimum=0.0),
     ParamSpec('specimen.model', 'cubic', 'Physical substructure force law', choices=SPECIMEN_MODELS),
     ParamSpec('specimen.stiffness', PAPER_CUBIC_K1,
               'Linear stiffness k_L (linear) or linear term k1 (cubic, paper: 2.13 N/mm)', 'N/m',
@@ -63,6 +75,21 @@ PARAMETERS: tuple[ParamSpec, ...] = (
 )
 
 
+def build_friction(values: Mapping[str, Any]) -> Stribeck | LuGre | None:
+    """The servo armature's friction law (None: the Coulomb law of the actuator itself)."""
+    model = values['friction.model']
+    if model == 'coulomb':
+        return None
+    coulomb = float(values['friction.coulomb'])
+    common = {'coulomb': coulomb, 'static': max(float(values['friction.static']), coulomb),
+              'stribeck_velocity': float(values['friction.stribeck_velocity']),
+              'viscous': float(values['friction.viscous'])}
+    if model == 'stribeck':
+        return Stribeck(**common)
+    return LuGre(**common, bristle_stiffness=float(values['friction.bristle_stiffness']),
+                 bristle_damping=float(values['friction.bristle_damping']))
+
+
 def build_actuator(values: Mapping[str, Any], h: float) -> act.Actuator:
     """Actuator model of a resolved parameter set (``h``: internal step, s)."""
     model = values['actuator.model']
@@ -80,6 +107,7 @@ def build_actuator(values: Mapping[str, Any], h: float) -> act.Actuator:
             gains=act.ServoGains(kp=float(values['actuator.kp']), ki=float(values['actuator.ki']),
                                  kv=float(values['actuator.kv'])),
             coulomb=float(values['friction.coulomb']),
+            friction=build_friction(values),
             force_limit=float(values['actuator.force_limit']),
             speed_limit=float(values['actuator.speed_limit']),
         )
