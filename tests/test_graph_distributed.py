@@ -124,8 +124,10 @@ def test_two_hosts_realtime_reports_the_link_latency(tmp_path: Path) -> None:
     """
     lenient = {'timing.mode': 'realtime', 'timing.max_overrun_fraction': 1.0, 'timing.max_input_age': 3.0}
     config = {node: dict(lenient) for node in ('numerical', 'transfer', 'rig_sim', 'passivity', 'link')}
-    config['numerical'].update(SINE, duration=2.0)
-    config['rig_sim'].update(SERVO_CUBIC)
+    config['numerical'].update(SINE, duration=2.0, stiffness=4000.0)
+    # A loop with a wide margin: on 2 loaded cores the realtime round trip can reach tens of ms (the README's
+    # outcome table), and this test is about what the timing block reports, not about stability.
+    config['rig_sim'].update({'actuator.model': 'ideal', 'specimen.model': 'linear', 'specimen.stiffness': 500.0})
     config['passivity']['b'] = 25.0
     config['link'].update(delay=0.002, jitter=0.0005, seed=1)
     result = run_test(config, tmp_path / 'run', progress=None, link=True, sites=True)

@@ -90,3 +90,15 @@ def test_readme_documents_every_parameter() -> None:
     for node, specs in {**LOOP_NODES, 'recorder': RECORDER}.items():
         for spec in specs:
             assert f'`{spec.name}`' in readme, f'README lacks {node}.{spec.name}'
+
+
+def test_params_content_is_never_evaluated(tmp_path: Path) -> None:
+    """A YAML tag that would run code in an unsafe loader is refused; nothing is executed."""
+    marker = tmp_path / 'executed'
+    path = tmp_path / 'evil.yaml'
+    path.write_text(f"numerical:\n  ros__parameters:\n    duration: !!python/object/apply:os.system ['touch {marker}']\n")
+    with pytest.raises(ConfigError, match='evil.yaml'):
+        load_config(path, [])
+    with pytest.raises(ConfigError):
+        load_config(None, [f"numerical.duration=!!python/object/apply:os.system ['touch {marker}']"])
+    assert not marker.exists()

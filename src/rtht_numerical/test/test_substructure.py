@@ -86,3 +86,17 @@ def test_config_builds_the_core_and_counts_steps() -> None:
     assert build_core(values).dt == pytest.approx(1e-4)
     with pytest.raises(ConfigError):
         Excitation(kind='chirp')
+
+
+def test_the_numerical_substructure_limit_aborts_before_the_state_leaves_it() -> None:
+    from rtht_common.errors import TestAborted
+    from rtht_numerical.excitation import Excitation
+    from rtht_numerical.substructure import NumericalSubstructure
+
+    core = NumericalSubstructure(mass=1.0, damping=0.0, stiffness=1000.0, rate=1000.0,
+                                 excitation=Excitation(kind='step', amplitude=100.0), displacement_limit=0.1)
+    with pytest.raises(TestAborted, match=r'numerical substructure limit: \|x_N\| = 0\.1\d* m exceeds '
+                                          r'limits.displacement 0\.1 m at step \d+'):
+        for _ in range(1000):  # a 100 N step on 1000 N/m overshoots to 0.2 m
+            core.advance(0.0, 0.0)
+    assert abs(core.x) <= 0.1  # the offending state was not taken

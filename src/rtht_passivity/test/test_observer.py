@@ -120,3 +120,17 @@ def test_velocity_filter_smooths_a_quantised_encoder() -> None:
             worst_raw = max(worst_raw, abs(a.velocity_physical - true_v))
             worst_filtered = max(worst_filtered, abs(b.velocity_physical - true_v))
     assert worst_filtered < worst_raw
+
+
+def test_hybrid_test_limits_on_delta_e_and_the_damper_abort() -> None:
+    from rtht_common.errors import TestAborted
+    from rtht_passivity.observer import PassivityController
+
+    energetic = PassivityController(rate=1000.0, gain=1.0, delta_e_limit=0.5)
+    with pytest.raises(TestAborted, match=r'energy limit: delta_e = 0\.6 J exceeds limits.delta_e 0\.5 J'):
+        energetic.update(x_physical=0.0, f_physical=0.0, v_numerical=0.0, f_damper=0.0)
+        energetic.update(x_physical=0.01, f_physical=120.0, v_numerical=0.0, f_damper=0.0)  # 0.5*120*0.01
+    damped = PassivityController(rate=1000.0, gain=1000.0, damper_rate_limit=100.0)
+    damped.update(x_physical=0.0, f_physical=0.0, v_numerical=0.0, f_damper=0.0)
+    with pytest.raises(TestAborted, match=r'damper limit: c_D = 600 N s/m exceeds limits.damper_rate 100 N s/m'):
+        damped.update(x_physical=0.01, f_physical=120.0, v_numerical=0.0, f_damper=0.0)
