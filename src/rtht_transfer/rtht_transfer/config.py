@@ -34,8 +34,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               'm', minimum=0.0, exclusive_minimum=True),
     ParamSpec('limits.velocity', 4.7, 'Speed: no command moves faster than this from the previous one, from '
               'rest on (paper Table 1)', 'm/s', minimum=0.0, exclusive_minimum=True),
-    ParamSpec('limits.max_clamped_steps', 50, 'Abort when the command is clamped for more than this many steps in '
-              'a row (the test has left the rig\'s envelope)', minimum=1, integer=True),
+    ParamSpec('limits.max_clamped_steps', 50, 'Abort when more than this many commands are clamped within one '
+              'second (the test has left the rig\'s envelope)', minimum=1, integer=True),
     ParamSpec('compensator', 'none', 'Position compensator (bumpless switch at run time)', choices=NAMES,
               read_only=False),
     ParamSpec('switch_time_constant', 0.05,
