@@ -95,10 +95,10 @@ def tf2_step(*, numerator: float, a1: float, a0: float, h: float) -> ActuatorSte
     return lambda k_p: (a, b)
 
 
-def servo_step(*, mass: float, kp: float, ki: float, kv: float, h: float) -> ActuatorStep:
+def servo_step(*, mass: float, kp: float, ki: float, kv: float, h: float, command_gain: float = 1.0) -> ActuatorStep:
     """``servo`` without friction or limits: the update of :class:`ServoActuator`, linear.
 
-    State ``(x, v, I)``: ``e = c - x``, ``v_d = Kp e + Ki I``, ``I' = I + e h``,
+    State ``(x, v, I)``: ``e = g c - x`` (``g`` the command gain), ``v_d = Kp e + Ki I``, ``I' = I + e h``,
     ``v' = v + h (Kv (v_d - v) - k_P x) / M``, ``x' = x + h v'``; the specimen spring
     acts on the armature, so the map depends on ``k_P``.
     """
@@ -108,7 +108,7 @@ def servo_step(*, mass: float, kp: float, ki: float, kv: float, h: float) -> Act
         dv = np.array([-g * (kv * kp + k_p), 1.0 - g * kv, g * kv * ki])
         dv_c = g * kv * kp
         a = np.array([[1.0 + h * dv[0], h * dv[1], h * dv[2]], dv, [-h, 0.0, 1.0]])
-        b = np.array([h * dv_c, dv_c, h])
+        b = command_gain * np.array([h * dv_c, dv_c, h])
         return a, b
 
     return step

@@ -48,7 +48,8 @@ def actuator_step(rig: dict[str, Any], h: float) -> ActuatorStep:
     model = rig['actuator.model']
     if model == 'servo':
         return servo_step(mass=float(rig['actuator.mass']), kp=float(rig['actuator.kp']),
-                          ki=float(rig['actuator.ki']), kv=float(rig['actuator.kv']), h=h)
+                          ki=float(rig['actuator.ki']), kv=float(rig['actuator.kv']), h=h,
+                          command_gain=float(rig['actuator.command_gain']))
     if model == 'tf2':
         return tf2_step(numerator=float(rig['actuator.tf2.numerator']), a1=float(rig['actuator.tf2.a1']),
                         a0=float(rig['actuator.tf2.a0']), h=h)

@@ -191,3 +191,37 @@ def test_a_realtime_loop_is_the_lockstep_loop_delayed_by_whole_periods_of_its_la
     lockstep = sampled_loop(config).critical_stiffness()
     assert realtime.critical == pytest.approx(delayed, rel=1e-9)
     assert realtime.critical is not None and lockstep is not None and realtime.critical < lockstep
+
+
+#: A two-degree-of-freedom servo (command gain g, no integral) is exactly G(s) in the linear regime with
+#: the specimen on the armature: Kv = a1 M, Kp = (a0 M - k_P) / Kv, g = b0 M / (Kv Kp) (groundwork of the
+#: calibrated rig, issue 12).
+PAPER_G_SERVO = {'actuator.kv': 223.8 * 2.0, 'actuator.kp': (61660.0 * 2.0 - 2130.0) / (223.8 * 2.0),
+                 'actuator.ki': 0.0,
+                 'actuator.command_gain': 72590.0 * 2.0 / (61660.0 * 2.0 - 2130.0)}
+
+
+def test_a_servo_with_a_command_gain_identifies_as_the_papers_g_and_shares_its_boundary() -> None:
+    from pathlib import Path
+
+    from rtht_analysis.identify import identify
+    from rtht_bringup.config import load_config
+
+    sweep = Path(__file__).resolve().parents[2] / 'rtht_bringup' / 'config' / 'identify_sweep.yaml'
+    sets = [f'rig_sim.{name}={value!r}' for name, value in PAPER_G_SERVO.items()]
+    run = run_reference(load_config(sweep, [*sets, 'rig_sim.friction.coulomb=0.0',
+                                            'transfer.friction_compensation.enabled=false']))
+    fit = identify(run.traces['actuator_command']['x'], run.traces['physical_feedback']['x'], 1000.0,
+                   band=(0.1, 50.0))
+    frequencies = np.logspace(-1, np.log10(50.0), 60)
+    s = 2j * np.pi * frequencies
+    paper = 72590.0 / (s ** 2 + 223.8 * s + 61660.0)
+    model = fit.model.b0 / (s ** 2 + fit.model.a1 * s + fit.model.a0)
+    assert np.max(np.abs(20 * np.log10(np.abs(model / paper)))) < 2.0
+    assert np.max(np.abs(np.degrees(np.angle(model / paper)))) < 6.0
+    servo = sampled_loop(_config('servo', **PAPER_G_SERVO)).critical_stiffness()
+    paper_loop = sampled_loop(_config('tf2')).critical_stiffness()
+    assert servo is not None and paper_loop is not None
+    assert servo == pytest.approx(paper_loop, rel=0.05)
+    # ... and the model of this servo agrees with time-domain runs of the loop it describes.
+    assert servo == pytest.approx(time_domain_boundary('servo', high=10000.0, **PAPER_G_SERVO), rel=0.02)

@@ -96,7 +96,8 @@ def test_params_content_is_never_evaluated(tmp_path: Path) -> None:
     """A YAML tag that would run code in an unsafe loader is refused; nothing is executed."""
     marker = tmp_path / 'executed'
     path = tmp_path / 'evil.yaml'
-    path.write_text(f"numerical:\n  ros__parameters:\n    duration: !!python/object/apply:os.system ['touch {marker}']\n")
+    path.write_text("numerical:\n  ros__parameters:\n"
+                    f"    duration: !!python/object/apply:os.system ['touch {marker}']\n")
     with pytest.raises(ConfigError, match='evil.yaml'):
         load_config(path, [])
     with pytest.raises(ConfigError):

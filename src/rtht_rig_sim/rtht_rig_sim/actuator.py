@@ -156,7 +156,8 @@ class ServoActuator:
     """
 
     def __init__(self, *, mass: float, gains: ServoGains, coulomb: float,
-                 force_limit: float, speed_limit: float, friction: Stribeck | LuGre | None = None) -> None:
+                 force_limit: float, speed_limit: float, friction: Stribeck | LuGre | None = None,
+                 command_gain: float = 1.0) -> None:
         if not mass > 0.0:
             raise ConfigError(f'actuator.mass must be > 0 kg, got {mass!r}')
         if not coulomb >= 0.0:
@@ -171,11 +172,12 @@ class ServoActuator:
         self._integral = 0.0
         self.drive_force = 0.0
         self.friction = friction  # None: the Coulomb law below; else Stribeck or LuGre (rtht_rig_sim.friction)
+        self.command_gain = command_gain  # the servo follows command_gain * command (a two-degree-of-freedom loop)
         self.stuck = coulomb > 0.0 or isinstance(friction, Stribeck)
 
     def step(self, command: float, force_feedforward: float, h: float, specimen: Specimen) -> float:
         gains = self.gains
-        error = command - self.x
+        error = self.command_gain * command - self.x
         v_demand = gains.kp * error + gains.ki * self._integral
         clamped = abs(v_demand) > self.speed_limit
         if clamped:

@@ -9,8 +9,8 @@ from typing import Any
 from rtht_common.errors import ConfigError
 from rtht_common.params import ParamSpec, rate_spec, safety_specs, timing_specs
 from rtht_rig_sim import actuator as act
-from rtht_rig_sim.rig import Rig, substeps_for
 from rtht_rig_sim.friction import FRICTION_MODELS, LuGre, Stribeck
+from rtht_rig_sim.rig import Rig, substeps_for
 from rtht_rig_sim.specimen import MODELS as SPECIMEN_MODELS
 from rtht_rig_sim.specimen import PAPER_CUBIC_K1, PAPER_CUBIC_K3, Specimen
 
@@ -33,6 +33,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('actuator.kp', _GAINS.kp, 'Servo position-loop gain (velocity demand per metre)', '1/s',
               minimum=0.0),
     ParamSpec('actuator.ki', _GAINS.ki, 'Servo integral gain on position error', '1/s^2', minimum=0.0),
+    ParamSpec('actuator.command_gain', 1.0, 'Servo command pre-gain g: the loops act on g * command - x (a '
+              'two-degree-of-freedom servo; with ki = 0 its static gain differs from 1, like the paper\'s G(s))',
+              minimum=0.0, exclusive_minimum=True),
     ParamSpec('actuator.kv', _GAINS.kv, 'Servo velocity-loop gain (drive force per m/s)', 'N s/m',
               minimum=0.0),
     ParamSpec('actuator.force_limit', 625.0, 'Peak drive force (Table 1)', 'N',
@@ -108,6 +111,7 @@ def build_actuator(values: Mapping[str, Any], h: float) -> act.Actuator:
                                  kv=float(values['actuator.kv'])),
             coulomb=float(values['friction.coulomb']),
             friction=build_friction(values),
+            command_gain=float(values['actuator.command_gain']),
             force_limit=float(values['actuator.force_limit']),
             speed_limit=float(values['actuator.speed_limit']),
         )
