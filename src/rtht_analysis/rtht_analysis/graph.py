@@ -54,10 +54,10 @@ def resolve_graph(config: GraphConfig,
             resolved[node] = resolve(specs, config.get(node, {}))
         except ConfigError as error:
             raise ConfigError(f'{node}: {error}') from error
-    if 'link' in resolved:
-        reason = link_config.check(resolved['link'])
+    for node, check in (('link', link_config.check), ('rig_sim', rig_config.check)):
+        reason = check(resolved[node]) if node in resolved else None
         if reason is not None:
-            raise ConfigError(f'link: {reason}')
+            raise ConfigError(f'{node}: {reason}')
     for node, values in resolved.items():
         if values.get('qos.reliability') == 'best_effort' and values.get('timing.mode') != 'realtime':
             raise ConfigError(f'{node}: qos.reliability best_effort needs timing.mode realtime (in lockstep a lost '

@@ -36,11 +36,13 @@ def test_the_margins_model_of_the_linked_loop_puts_the_cubic_specimen_on_the_uns
     assert linked < 2130.0 < alone
 
 
-def test_the_linked_loop_model_agrees_with_impulse_runs_of_the_linked_reference_loop() -> None:
-    """Spectral radius 1 where the linked loop's impulse response turns from decaying to growing."""
+@pytest.mark.parametrize('model', ['tf2', 'servo'])
+def test_the_linked_loop_model_agrees_with_impulse_runs_of_the_linked_reference_loop(model: str) -> None:
+    """Spectral radius 1 where the linked loop's impulse response turns from decaying to growing
+    (the servo: the 1.455 N/mm the README and the demo quote for the linked loop)."""
     base = {'numerical': {'excitation.type': 'impulse', 'excitation.amplitude': 10.0,
                           'excitation.pulse_width': 0.01, 'duration': 6.0},
-            'rig_sim': {'actuator.model': 'tf2', 'specimen.model': 'linear'}, 'passivity': {'b': 0.0},
+            'rig_sim': {'actuator.model': model, 'specimen.model': 'linear'}, 'passivity': {'b': 0.0},
             'link': {'delay': 0.002}}
     critical = sampled_loop(base, latency=0.004).critical_stiffness()
     assert critical is not None

@@ -51,6 +51,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     except ConfigError as error:
         print(f'rtht run: {error}', file=sys.stderr)
         return EXIT_CONFIG
+    if args.composed and (args.link or args.sites or args.site):
+        print('rtht run: --composed runs the four loop nodes in one process: it cannot be split into sites '
+              '(drop --composed, or --link/--sites/--site)', file=sys.stderr)
+        return EXIT_CONFIG
     numerical = config.get('numerical', {})
     if numerical.get('excitation.type', 'none') == 'none' or numerical.get('excitation.amplitude', 0.0) == 0.0:
         print('rtht run: warning: no excitation (numerical.excitation.type none or amplitude 0): nothing will '

@@ -29,6 +29,10 @@ class InputGuard:
         self.rejected = 0
         self._consecutive: dict[str, int] = dict.fromkeys(fields, 0)
 
+    def admit(self, stream: str, msg: Any) -> str | None:
+        """:meth:`check` of a loop message: its ``step`` and the fields the loop computes."""
+        return self.check(stream, int(msg.step), ((name, getattr(msg, name)) for name in self.fields[stream]))
+
     def check(self, stream: str, step: int, values: Iterable[tuple[str, Any]]) -> str | None:
         """Why the sample of ``stream`` at ``step`` is refused (it is then counted), or None.
 

@@ -98,22 +98,14 @@ class LoopNode(ParameterNode):
         self.create_subscription(msg_type, topic, lambda msg: self._offer(stream, msg), self.qos)
 
     def _offer(self, stream: str, msg: Any) -> None:
-        from rtht_common.errors import TestAborted
         from rtht_common.lockstep import LockstepError
 
         if self.stopped:
             return
-        step = int(msg.step)
-        try:
-            refused = self.guard.check(stream, step, ((name, getattr(msg, name)) for name in self.guard.fields[stream]))
-        except TestAborted as error:
-            self.timing.rejected_samples = self.guard.rejected
-            self.fault(str(error))
-            return
-        if refused is not None:
-            self.timing.rejected_samples = self.guard.rejected
-            if not self.realtime:  # the step it belonged to can never complete
-                self.fault(f'{stream}: refused {refused}')
+        accepted, abort = screen(self.guard, self.timing, stream, msg, realtime=self.realtime)
+        if abort is not None:
+            self.fault(abort)
+        if not accepted:
             return
         self._last_input = time.monotonic()
         if self.realtime:
@@ -205,12 +197,10 @@ class LoopNode(ParameterNode):
         """Watchdog (both timing modes) and the one-publisher rule of the loop topics."""
         if self.stopped or self._last_input is None:
             return
-        for stream, each in self.inputs.items():
-            publishers = self.count_publishers(each.topic)
-            if publishers > 1:
-                self.fault(f'{publishers} publishers on {each.topic} ({stream}): a loop topic has exactly one '
-                           'publisher; refusing to act on inputs of unknown origin')
-                return
+        reason = crowded_input(self, self.inputs)
+        if reason:
+            self.fault(reason)
+            return
         silent = time.monotonic() - self._last_input
         limit = self.watchdog_periods / self.rate
         if silent > limit:
@@ -255,6 +245,34 @@ class LoopNode(ParameterNode):
 
     def on_end(self) -> None:
         """The test ended (override to stop timers and hold safe)."""
+
+
+def screen(guard: Any, timing: TimingMonitor, stream: str, msg: Any, *, realtime: bool) -> tuple[bool, str | None]:
+    """Pass ``msg`` through the wire guard (:class:`~rtht_common.guard.InputGuard`): whether it is
+    accepted, and the reason to abort the test (None: go on). A refusal is counted in ``timing``;
+    in lockstep it aborts (the step it belonged to can never complete), in realtime only
+    persistent refusals do."""
+    from rtht_common.errors import TestAborted
+
+    try:
+        refused = guard.admit(stream, msg)
+    except TestAborted as error:
+        timing.rejected_samples = guard.rejected
+        return False, str(error)
+    if refused is None:
+        return True, None
+    timing.rejected_samples = guard.rejected
+    return False, None if realtime else f'{stream}: refused {refused}'
+
+
+def crowded_input(node: Any, inputs: dict[str, Input]) -> str:
+    """The reason to abort when an input topic has more than its one publisher, else ''."""
+    for stream, each in inputs.items():
+        publishers = node.count_publishers(each.topic)
+        if publishers > 1:
+            return (f'{publishers} publishers on {each.topic} ({stream}): a loop topic has exactly one '
+                    'publisher; refusing to act on inputs of unknown origin')
+    return ''
 
 
 def answered_step(sample: Any) -> int:

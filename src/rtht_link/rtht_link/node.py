@@ -22,6 +22,7 @@ fate and delay), and the link's ``timing`` report carries the measured one-way d
 
 from __future__ import annotations
 
+import functools
 import heapq
 import itertools
 import threading
@@ -38,9 +39,14 @@ from rtht_link.config import CHANNELS, PARAMETERS, build_channels, build_relays,
 
 def _copy(message: Any, msg_type: Any) -> Any:
     out = msg_type()
-    for name in msg_type.get_fields_and_field_types():
+    for name in _field_names(msg_type):
         setattr(out, name, getattr(message, name))
     return out
+
+
+@functools.cache
+def _field_names(msg_type: Any) -> tuple[str, ...]:
+    return tuple(msg_type.get_fields_and_field_types())
 
 
 class LinkNode(LoopNode):

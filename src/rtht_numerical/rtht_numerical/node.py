@@ -18,10 +18,10 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from rtht_common.errors import RthtError, TestAborted
+from rtht_common.errors import RthtError
 from rtht_common.guard import InputGuard
 from rtht_common.lockstep import LockstepError, LockstepJoin
-from rtht_common.loop_node import answered_step, message_type
+from rtht_common.loop_node import answered_step, crowded_input, message_type, screen
 from rtht_common.parameters import ParameterNode, declare_parameters
 from rtht_common.process import run_node
 from rtht_common.qos import loop_qos, status_qos
@@ -125,7 +125,7 @@ class NumericalNode(ParameterNode):
             elif now - self._created > float(self.values['start.timeout']):
                 self._abort(f'graph incomplete after {self.values["start.timeout"]:g} s: missing '
                             + ', '.join(missing))
-        elif self.state == self.RUNNING and (crowded := self._crowded_input()):
+        elif self.state == self.RUNNING and (crowded := crowded_input(self, NUMERICAL_INPUTS)):
             self._abort(crowded)
         elif self.state == self.RUNNING and self.realtime:
             limit = float(self.values['timing.max_input_age'])
@@ -137,15 +137,6 @@ class NumericalNode(ParameterNode):
             if now - self._last_progress > timeout:
                 waiting = ', '.join(_SOURCES[name] for name in self.join.waiting_for())
                 self._abort(f'stalled at step {self.join.next_step}: no {waiting} for {timeout:g} s')
-
-    def _crowded_input(self) -> str:
-        """The reason to abort when an input topic has more than its one publisher, else ''."""
-        for stream, each in NUMERICAL_INPUTS.items():
-            publishers = self.count_publishers(each.topic)
-            if publishers > 1:
-                return (f'{publishers} publishers on {each.topic} ({stream}): a loop topic has exactly one '
-                        'publisher; refusing to act on inputs of unknown origin')
-        return ''
 
     def _start(self) -> None:
         self._epoch_ns = self.get_clock().now().nanoseconds
@@ -245,16 +236,10 @@ class NumericalNode(ParameterNode):
     def _offer(self, stream: str, msg: Any) -> None:
         if self.state != self.RUNNING:
             return
-        try:
-            refused = self.guard.check(stream, int(msg.step),
-                                       ((name, getattr(msg, name)) for name in self.guard.fields[stream]))
-        except TestAborted as error:
-            self._abort(str(error))
-            return
-        if refused is not None:
-            self.timing.rejected_samples = self.guard.rejected
-            if not self.realtime:
-                self._abort(f'{stream}: refused {refused}')
+        accepted, abort = screen(self.guard, self.timing, stream, msg, realtime=self.realtime)
+        if abort is not None:
+            self._abort(abort)
+        if not accepted:
             return
         if stream == 'feedback':
             self._feedback_arrived(msg)

@@ -93,6 +93,15 @@ def build_friction(values: Mapping[str, Any]) -> Stribeck | LuGre | None:
                  bristle_damping=float(values['friction.bristle_damping']))
 
 
+def check(values: Mapping[str, Any]) -> str | None:
+    """Why a combination of rig parameters is refused (the friction law's), or None."""
+    try:
+        build_friction(values)
+    except ConfigError as error:
+        return str(error)
+    return None
+
+
 def build_actuator(values: Mapping[str, Any], h: float) -> act.Actuator:
     """Actuator model of a resolved parameter set (``h``: internal step, s)."""
     model = values['actuator.model']
