@@ -1,0 +1,262 @@
+"""Calibration of the simulated rig on the paper's actuator characterisation (no rclpy).
+
+Paper section 3.3 (Fig. 7): the actuator with the specimen attached is driven in
+displacement by a sweep 0.1 -> 50 Hz over 50 s at 0.5, 1, 1.5 and 2 mm, with and without
+Coulomb friction compensation. What the paper measured, and what a calibrated rig must
+reproduce:
+
+* the phase lag over 0.1-10 Hz is largest at 0.5 mm and falls with the amplitude;
+* friction compensation reduces it at every amplitude, yet at 0.5 mm it stays "markedly
+  higher" than at 2 mm (friction is more complex than the compensator's Coulomb law);
+* the second-order model identified from the sweep (section 5.3, Fig. 15) is the paper's
+  ``G(s) = 72590 / (s^2 + 223.8 s + 61660)`` within 2 dB and 6 degrees over 0.1-50 Hz;
+* the sampled loop's stability boundary is that of the paper's G(s) in the same loop
+  (2.19 N/mm, ``rtht margins``) within 5 %.
+
+:func:`targets` turns those sentences into checks on recorded sweeps; "markedly higher"
+is read as: the compensated lag at 0.5 mm at least :data:`MARKED_RATIO` times that at
+2 mm. The lag of a sweep is the mean, over the log-spaced bands of
+:func:`rtht_analysis.identify.band_response` between 0.1 and 10 Hz, of the phase of
+``x_P / x_command`` (degrees, positive behind).
+
+Two pieces of the rig are calibrated separately:
+
+* **The servo** from the identified G(s), exactly: the two-degree-of-freedom servo with
+  ``Ki = 0`` has ``x_P / command = (g Kv Kp / M) / (s^2 + (Kv / M) s + (Kv Kp + k_P) / M)``
+  on a spring ``k_P``, so :func:`servo_from_model` solves ``Kv = a1 M``,
+  ``Kp = (a0 M - k_P) / Kv``, ``g = b0 M / (Kv Kp)``.
+* **The friction** by :func:`fit_friction`: the recorded commands and feed-forward
+  forces of the sweeps are replayed through the rig core with candidate LuGre levels
+  (Coulomb ``F_C``, static ``F_S``, Stribeck velocity ``v_S``; the bristle stiffness and
+  damping stay as given, since millimetre sweeps do not see micrometre pre-sliding), and
+  the band responses over 0.1-10 Hz are matched in phase and amplitude by least squares.
+  Replaying is exact: the rig's output depends only on its command and feed-forward,
+  which the bag holds (the friction compensator's feedback loop is in the recording).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy import optimize
+
+from rtht_analysis.identify import SecondOrderModel, band_response
+
+#: Sweep amplitudes of the paper's Fig. 7 (m).
+AMPLITUDES = (0.0005, 0.001, 0.0015, 0.002)
+#: Band of the phase-lag figure (Hz): the paper's "0.1-10 Hz" where friction lag shows.
+LAG_BAND = (0.1, 10.0)
+#: "Markedly higher": compensated lag at 0.5 mm over that at 2 mm, at least.
+MARKED_RATIO = 1.5
+#: Fig. 15 fit tolerances and the boundary tolerance of the issue.
+MAX_AMPLITUDE_ERROR_DB = 2.0
+MAX_PHASE_ERROR_DEG = 6.0
+MAX_BOUNDARY_ERROR = 0.05
+#: The paper's identified G(s) (section 2.3).
+PAPER_MODEL = SecondOrderModel(b0=72590.0, a1=223.8, a0=61660.0)
+
+
+def sweep_config(amplitude: float, *, compensated: bool, duration: float = 50.0) -> dict[str, dict[str, Any]]:
+    """Graph overrides of one Fig. 7 sweep (merge over the rig's params): displacement drive, b = 0."""
+    return {'numerical': {'mode': 'displacement', 'duration': duration, 'excitation.type': 'sweep',
+                          'excitation.amplitude': amplitude, 'excitation.f_start': 0.1, 'excitation.f_end': 50.0,
+                          'excitation.sweep_duration': duration},
+            'transfer': {'compensator': 'none', 'friction_compensation.enabled': compensated},
+            'passivity': {'b': 0.0}}
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """One recorded sweep: amplitude (m), compensation, the rig's command, feed-forward and position."""
+
+    amplitude: float
+    compensated: bool
+    rate: float
+    command: np.ndarray
+    force_feedforward: np.ndarray
+    position: np.ndarray
+
+    def response(self, band: tuple[float, float] = (0.1, 50.0)) -> tuple[np.ndarray, np.ndarray]:
+        """Band response ``x_P / x_command`` (centre frequencies in Hz, complex values)."""
+        return band_response(self.command, self.position, self.rate, band)
+
+    def lag(self) -> float:
+        """Mean phase lag over :data:`LAG_BAND` (degrees, positive behind)."""
+        return mean_lag(*self.response(LAG_BAND))
+
+
+def mean_lag(frequencies: np.ndarray, response: np.ndarray) -> float:
+    """Mean of ``-unwrap(angle)`` of a band response (degrees)."""
+    return float(np.mean(-np.degrees(np.unwrap(np.angle(response)))))
+
+
+@dataclass(frozen=True)
+class Target:
+    """One calibration target: what it asks, the measured value, the requirement and the verdict."""
+
+    name: str
+    value: str
+    requirement: str
+    met: bool
+
+
+def lag_table(sweeps: Sequence[Sweep]) -> dict[tuple[bool, float], float]:
+    """Mean 0.1-10 Hz lag by (compensated, amplitude)."""
+    return {(s.compensated, s.amplitude): s.lag() for s in sweeps}
+
+
+def model_error(model: SecondOrderModel, reference: SecondOrderModel = PAPER_MODEL,
+                band: tuple[float, float] = (0.1, 50.0), points: int = 200) -> tuple[float, float]:
+    """Largest amplitude (dB) and phase (degrees) difference of two G(s) over the band."""
+    s = 2j * np.pi * np.geomspace(band[0], band[1], points)
+    ours = model.b0 / (s ** 2 + model.a1 * s + model.a0)
+    theirs = reference.b0 / (s ** 2 + reference.a1 * s + reference.a0)
+    return (float(np.max(np.abs(20 * np.log10(np.abs(ours / theirs))))),
+            float(np.max(np.abs(np.degrees(np.angle(ours / theirs))))))
+
+
+def targets(sweeps: Sequence[Sweep], *, identified: SecondOrderModel, boundary: float | None,
+            paper_boundary: float) -> list[Target]:
+    """The calibration targets of the module docstring, checked on recorded sweeps.
+
+    ``identified`` is the G(s) fitted to the 2 mm compensated sweep; ``boundary`` the
+    critical stiffness (N/m) of the calibrated rig's sampled loop, ``paper_boundary`` that
+    of the paper's G(s) in the same loop.
+    """
+    lags = lag_table(sweeps)
+    found: list[Target] = []
+    for compensated in (False, True):
+        row = [lags[(compensated, a)] for a in AMPLITUDES if (compensated, a) in lags]
+        label = 'with' if compensated else 'without'
+        found.append(Target(f'lag falls with amplitude, {label} compensation',
+                            ' > '.join(f'{v:.2f}' for v in row) + ' deg',
+                            'strictly decreasing from 0.5 to 2 mm',
+                            len(row) == len(AMPLITUDES) and all(a > b for a, b in zip(row, row[1:]))))
+    for amplitude in AMPLITUDES:
+        if (False, amplitude) in lags and (True, amplitude) in lags:
+            raw, comp = lags[(False, amplitude)], lags[(True, amplitude)]
+            found.append(Target(f'compensation reduces the lag at {1e3 * amplitude:g} mm',
+                                f'{raw:.2f} -> {comp:.2f} deg', 'lower with compensation', comp < raw))
+    small, large = lags.get((True, AMPLITUDES[0])), lags.get((True, AMPLITUDES[-1]))
+    if small is not None and large is not None:
+        found.append(Target('compensated lag at 0.5 mm markedly higher than at 2 mm',
+                            f'{small:.2f} / {large:.2f} = {small / large:.2f}', f'>= {MARKED_RATIO:g}',
+                            small >= MARKED_RATIO * large))
+    db, deg = model_error(identified)
+    found.append(Target("identified G(s) against the paper's (0.1-50 Hz)", f'{db:.2f} dB, {deg:.2f} deg',
+                        f'<= {MAX_AMPLITUDE_ERROR_DB:g} dB and {MAX_PHASE_ERROR_DEG:g} deg',
+                        db <= MAX_AMPLITUDE_ERROR_DB and deg <= MAX_PHASE_ERROR_DEG))
+    if boundary is None:
+        found.append(Target('stability boundary of the loop', 'stable over the range',
+                            f'{paper_boundary / 1e3:.3f} N/mm +- 5 %', False))
+    else:
+        error = boundary / paper_boundary - 1.0
+        found.append(Target('stability boundary of the loop', f'{boundary / 1e3:.3f} N/mm ({100 * error:+.1f} %)',
+                            f"paper's G(s): {paper_boundary / 1e3:.3f} N/mm +- 5 %",
+                            abs(error) <= MAX_BOUNDARY_ERROR))
+    return found
+
+
+def servo_from_model(model: SecondOrderModel, *, mass: float, specimen_stiffness: float) -> dict[str, float]:
+    """Servo gains whose linear response on the specimen spring is exactly ``model`` (module docstring)."""
+    kv = model.a1 * mass
+    kp = (model.a0 * mass - specimen_stiffness) / kv
+    if not (kv > 0.0 and kp > 0.0):
+        raise ValueError(f'{model.describe()} has no servo with positive gains on a {specimen_stiffness:g} N/m '
+                         'spring (a0 M must exceed the specimen stiffness)')
+    return {'actuator.kv': kv, 'actuator.kp': kp, 'actuator.ki': 0.0,
+            'actuator.command_gain': model.b0 * mass / (kv * kp)}
+
+
+#: The friction levels :func:`fit_friction` adjusts.
+FITTED = ('friction.coulomb', 'friction.static', 'friction.stribeck_velocity')
+
+
+@dataclass(frozen=True)
+class FrictionFit:
+    """Fitted friction levels, the residual by sweep (phase RMS in degrees) and the evaluations."""
+
+    values: dict[str, float]
+    residual_deg: dict[tuple[bool, float], float]
+    evaluations: int
+
+
+def replay(rig_values: Mapping[str, Any], sweep: Sweep, samples: int | None = None) -> np.ndarray:
+    """Positions of the rig core for the recorded command and feed-forward of ``sweep``."""
+    from rtht_rig_sim import config as rig_config
+
+    rig = rig_config.build_core(rig_values)
+    count = sweep.command.size if samples is None else min(samples, sweep.command.size)
+    out = np.empty(count)
+    for j in range(count):
+        out[j] = rig.step(j, float(sweep.command[j]), float(sweep.force_feedforward[j])).x
+    return out
+
+
+def _fit_samples(sweep: Sweep, duration: float) -> int:
+    """Samples of the sweep up to just past 10 Hz of a linear 0.1 -> 50 Hz chirp over ``duration``."""
+    t_10 = (LAG_BAND[1] * 1.1 - 0.1) / (50.0 - 0.1) * duration
+    return min(sweep.command.size, int(math.ceil(t_10 * sweep.rate)))
+
+
+def fit_friction(sweeps: Sequence[Sweep], rig_values: Mapping[str, Any], *, duration: float,
+                 start: Mapping[str, float] | None = None) -> FrictionFit:
+    """LuGre levels that reproduce the sweeps' 0.1-10 Hz responses (module docstring).
+
+    ``rig_values`` are the resolved ``rig_sim`` parameters of the model to calibrate (the
+    servo gains, the bristle stiffness and damping are kept); ``duration`` is the sweep
+    duration (s), from which the part of each record below 10 Hz is found.
+    """
+    base = dict(rig_values)
+    base['friction.model'] = 'lugre'
+    initial = dict(start or {'friction.coulomb': 5.0, 'friction.static': 7.5, 'friction.stribeck_velocity': 0.005})
+    records = []
+    for sweep in sweeps:
+        samples = _fit_samples(sweep, duration)
+        clipped = Sweep(sweep.amplitude, sweep.compensated, sweep.rate, sweep.command[:samples],
+                        sweep.force_feedforward[:samples], sweep.position[:samples])
+        records.append((sweep, clipped, clipped.response(LAG_BAND)[1]))
+    evaluations = 0
+
+    def values_of(p: np.ndarray) -> dict[str, float]:
+        coulomb = math.exp(p[0])
+        return {'friction.coulomb': coulomb, 'friction.static': coulomb * (1.0 + math.exp(p[1])),
+                'friction.stribeck_velocity': math.exp(p[2])}
+
+    def residual(p: np.ndarray) -> np.ndarray:
+        nonlocal evaluations
+        evaluations += 1
+        candidate = {**base, **values_of(p)}
+        parts = []
+        for _, clipped, measured in records:
+            simulated = band_response(clipped.command, replay(candidate, clipped), clipped.rate, LAG_BAND)[1]
+            ratio = simulated / measured
+            parts.append(np.degrees(np.angle(ratio)))
+            parts.append(10.0 * 20.0 * np.log10(np.abs(ratio)))  # 1 dB weighs like 10 degrees
+        return np.concatenate(parts)
+
+    excess = max(initial['friction.static'] / initial['friction.coulomb'] - 1.0, 1e-3)
+    p0 = np.array([math.log(initial['friction.coulomb']), math.log(excess),
+                   math.log(initial['friction.stribeck_velocity'])])
+    result = optimize.least_squares(residual, p0, method='trf', diff_step=0.02, x_scale=1.0,
+                                    xtol=1e-4, ftol=1e-6, max_nfev=60)
+    fitted = values_of(result.x)
+    per_sweep = {}
+    candidate = {**base, **fitted}
+    for sweep, clipped, measured in records:
+        simulated = band_response(clipped.command, replay(candidate, clipped), clipped.rate, LAG_BAND)[1]
+        per_sweep[(sweep.compensated, sweep.amplitude)] = float(
+            np.sqrt(np.mean(np.degrees(np.angle(simulated / measured)) ** 2)))
+    return FrictionFit(values=fitted, residual_deg=per_sweep, evaluations=evaluations)
+
+
+def describe_targets(found: Sequence[Target]) -> str:
+    """The targets as a text table."""
+    width = max(len(t.name) for t in found)
+    lines = [f'{"target":<{width}} | measured | required | met']
+    lines += [f'{t.name:<{width}} | {t.value} | {t.requirement} | {"yes" if t.met else "NO"}' for t in found]
+    return '\n'.join(lines)
