@@ -1,6 +1,7 @@
 """The ``rtht`` command: ``rtht run`` starts and records one hybrid test, ``rtht demo``
 runs the paper's stability experiment (section 5.1) with three gains, ``rtht identify``
-fits the actuator model to a recorded sweep.
+fits the actuator model to a recorded sweep, ``rtht calibrate`` calibrates the simulated
+rig on the paper's Fig. 7 sweeps.
 
 Exit codes: 0 test finished, 3 test aborted (for instance unstable), 2 bad
 configuration, 1 a node failed to start or died.
@@ -125,6 +126,32 @@ def cmd_identify(args: argparse.Namespace) -> int:
     return EXIT_FINISHED
 
 
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    from rtht_bringup.calibrate import calibrate, describe, record_sweeps
+    from rtht_bringup.config import write_params_file
+    from rtht_bringup.launcher import LaunchError
+
+    try:
+        bags = list(args.bags)
+        if args.record is not None:
+            bags += record_sweeps(args.params or [], args.set or [], args.record, duration=args.duration)
+        if not bags:
+            print('rtht calibrate: give the bags of recorded sweeps, or --record DIR to run them', file=sys.stderr)
+            return EXIT_CONFIG
+        result = calibrate(bags, fit=not args.no_fit)
+    except (RthtError, ValueError) as error:
+        print(f'rtht calibrate: {error}', file=sys.stderr)
+        return EXIT_CONFIG
+    except LaunchError as error:
+        print(f'rtht calibrate: {error}', file=sys.stderr)
+        return EXIT_FAILURE
+    print(describe(result))
+    if args.params_out is not None:
+        write_params_file(args.params_out, result.params())
+        print(f'calibrated rig: {args.params_out}')
+    return EXIT_FINISHED if all(target.met for target in result.targets) else EXIT_ABORTED
+
+
 def _plot_identification(result: object, path: Path) -> None:
     from rtht_analysis.plotting import bode, pyplot, save
 
@@ -239,6 +266,17 @@ def build_parser() -> argparse.ArgumentParser:
     ident.add_argument('--params-out', type=Path, help='write the inverse-model parameters as a params file')
     ident.add_argument('--plot', type=Path, help='PNG of measured and fitted frequency responses')
     ident.set_defaults(func=cmd_identify)
+    calib = sub.add_parser('calibrate', help="calibrate the rig on the paper's Fig. 7 sweeps (exit 3: a target "
+                                             'is not met)')
+    calib.add_argument('bags', type=Path, nargs='*', help='bags of recorded sweeps (params.yaml beside each)')
+    calib.add_argument('--record', type=Path, metavar='DIR',
+                       help='first run the eight sweeps (0.5-2 mm, with and without compensation) into DIR')
+    calib.add_argument('--params', type=Path, action='append', help='with --record: the rig to sweep')
+    calib.add_argument('--set', action='append', metavar='NODE.PARAM=VALUE', help='with --record: an override')
+    calib.add_argument('--duration', type=float, default=50.0, help='sweep duration, 0.1 -> 50 Hz (s)')
+    calib.add_argument('--no-fit', action='store_true', help='check the targets only; do not fit the friction')
+    calib.add_argument('--params-out', type=Path, help='write the calibrated rig as a params file')
+    calib.set_defaults(func=cmd_calibrate)
     analyze = sub.add_parser('analyze', help='figures of merit of a recorded test')
     analyze.add_argument('bag', type=Path)
     analyze.add_argument('--params', type=Path, action='append',

@@ -1,0 +1,137 @@
+"""``rtht calibrate``: record the paper's Fig. 7 sweeps through the graph and calibrate the rig on them.
+
+The maths is in :mod:`rtht_analysis.calibration`; this module runs the sweeps (one
+``rtht run`` each, displacement drive), reads the bags back and writes the calibrated
+``rig_sim`` (and the compensator's Coulomb estimate) as a params file.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any
+
+from rtht_analysis import calibration as cal
+from rtht_analysis.bag import read_test_bag
+from rtht_analysis.graph import LOOP_NODES, resolve_graph
+from rtht_analysis.identify import Identification, identify
+from rtht_analysis.margins import sampled_loop
+from rtht_bringup.config import load_config, run_values
+from rtht_bringup.launcher import run_test
+
+
+def sweep_name(amplitude: float, compensated: bool) -> str:
+    """Run directory of one sweep, e.g. ``fig7_0.5mm_compensated``."""
+    return f"fig7_{1e3 * amplitude:g}mm_{'compensated' if compensated else 'uncompensated'}"
+
+
+def merged(base: dict[str, dict[str, Any]], extra: dict[str, dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    """``base`` with ``extra``'s values per node on top (neither is changed)."""
+    out = {node: dict(values) for node, values in base.items()}
+    for node, values in extra.items():
+        out.setdefault(node, {}).update(values)
+    return out
+
+
+def record_sweeps(params: Sequence[Path], sets: Sequence[str], out: Path, *, duration: float = 50.0,
+                  progress: IO[str] | None = sys.stdout) -> list[Path]:
+    """Run the eight Fig. 7 sweeps of the rig of ``params``; return their bags."""
+    rig = load_config(list(params), list(sets))
+    bags = []
+    for compensated in (False, True):
+        for amplitude in cal.AMPLITUDES:
+            config = merged(rig, cal.sweep_config(amplitude, compensated=compensated, duration=duration))
+            name = sweep_name(amplitude, compensated)
+            if progress is not None:
+                print(f'sweep {name} ({duration:g} s)', file=progress, flush=True)
+            bags.append(run_test(config, out / name, progress=None).bag)
+    return bags
+
+
+def read_sweep(bag: Path) -> tuple[cal.Sweep, dict[str, dict[str, Any]]]:
+    """A recorded sweep and the resolved parameters of its run (``params.yaml`` beside the bag)."""
+    values = run_values(bag)
+    traces = read_test_bag(bag).traces
+    steps = min(traces['actuator_command']['x'].size, traces['physical_feedback']['x'].size)
+    numerical = values['numerical']
+    sweep = cal.Sweep(amplitude=float(numerical['excitation.amplitude']),
+                      compensated=bool(values['transfer']['friction_compensation.enabled']),
+                      rate=float(numerical['rate']), command=traces['actuator_command']['x'][:steps],
+                      force_feedforward=traces['actuator_command']['force_feedforward'][:steps],
+                      position=traces['physical_feedback']['x'][:steps])
+    return sweep, values
+
+
+@dataclass
+class Calibration:
+    """What ``rtht calibrate`` found: sweeps, identified G(s), servo, friction fit, boundaries, targets."""
+
+    sweeps: list[cal.Sweep]
+    identification: Identification
+    servo: dict[str, float]
+    fit: cal.FrictionFit | None
+    boundary: float | None
+    paper_boundary: float | None
+    targets: list[cal.Target]
+    rig: dict[str, Any]
+
+    def params(self) -> dict[str, dict[str, Any]]:
+        """The calibrated rig as params: the servo, the friction model and the compensator's estimate."""
+        rig = {'actuator.model': 'servo', **self.servo}
+        friction = {key: value for key, value in self.rig.items() if key.startswith('friction.')}
+        if self.fit is not None:
+            friction.update(self.fit.values, **{'friction.model': 'lugre'})
+        rig.update(friction)
+        return {'rig_sim': rig, 'transfer': {'friction_compensation.coulomb': float(friction['friction.coulomb'])}}
+
+
+def _loop_boundary(rig: dict[str, Any], numerical: dict[str, Any]) -> float | None:
+    hybrid = {key: numerical[key] for key in ('rate', 'mass', 'damping', 'stiffness')}
+    return sampled_loop({'rig_sim': dict(rig), 'numerical': hybrid,
+                         'transfer': {'compensator': 'none', 'friction_compensation.enabled': False}}
+                        ).critical_stiffness()
+
+
+def calibrate(bags: Sequence[Path], *, fit: bool = True) -> Calibration:
+    """Identify G(s) on the largest compensated sweep, derive the servo, fit the friction, check the targets."""
+    read = [read_sweep(bag) for bag in bags]
+    sweeps = [sweep for sweep, _ in read]
+    compensated = [item for item in read if item[0].compensated] or read
+    reference, values = max(compensated, key=lambda item: item[0].amplitude)
+    rig = values['rig_sim']
+    identification = identify(reference.command, reference.position, reference.rate)
+    servo = cal.servo_from_model(identification.model, mass=float(rig['actuator.mass']),
+                                 specimen_stiffness=float(rig['specimen.stiffness']))
+    calibrated_rig = resolve_graph({'rig_sim': {**rig, **servo}}, LOOP_NODES)['rig_sim']
+    friction_fit = None
+    if fit:
+        # Start from the recorded rig's own friction levels when it has any (a re-calibration).
+        start = {key: float(rig[key]) for key in cal.FITTED} if float(rig['friction.coulomb']) > 0.0 else None
+        friction_fit = cal.fit_friction(sweeps, calibrated_rig, start=start,
+                                        duration=float(values['numerical']['excitation.sweep_duration']))
+    paper_rig = {**rig, 'actuator.model': 'tf2', 'actuator.tf2.numerator': cal.PAPER_MODEL.b0,
+                 'actuator.tf2.a1': cal.PAPER_MODEL.a1, 'actuator.tf2.a0': cal.PAPER_MODEL.a0}
+    boundary = _loop_boundary(calibrated_rig, values['numerical'])
+    paper_boundary = _loop_boundary(paper_rig, values['numerical'])
+    found = cal.targets(sweeps, identified=identification.model, boundary=boundary,
+                        paper_boundary=paper_boundary or float('nan'))
+    return Calibration(sweeps=sweeps, identification=identification, servo=servo, fit=friction_fit,
+                       boundary=boundary, paper_boundary=paper_boundary, targets=found, rig=dict(rig))
+
+
+def describe(result: Calibration) -> str:
+    """Text report of a calibration: the G(s), the servo, the friction fit and the targets."""
+    lines = [f'identified on the {1e3 * max(s.amplitude for s in result.sweeps if s.compensated):g} mm '
+             f'compensated sweep: {result.identification.model.describe()}',
+             'servo from G(s): ' + ', '.join(f'{key} = {value:.6g}' for key, value in result.servo.items())]
+    if result.fit is not None:
+        lines.append('friction (LuGre) fitted on the 0.1-10 Hz responses: '
+                     + ', '.join(f'{key} = {value:.4g}' for key, value in result.fit.values.items())
+                     + f' ({result.fit.evaluations} evaluations)')
+        lines.append('phase residual by sweep (deg RMS over 0.1-10 Hz): '
+                     + ', '.join(f"{1e3 * a:g} mm {'comp' if c else 'raw'} {r:.3f}"
+                                 for (c, a), r in sorted(result.fit.residual_deg.items())))
+    lines += ['', cal.describe_targets(result.targets)]
+    return '\n'.join(lines)
