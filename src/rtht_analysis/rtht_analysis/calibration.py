@@ -135,7 +135,7 @@ def targets(sweeps: Sequence[Sweep], *, identified: SecondOrderModel, boundary: 
         found.append(Target(f'lag falls with amplitude, {label} compensation',
                             ' > '.join(f'{v:.2f}' for v in row) + ' deg',
                             'strictly decreasing from 0.5 to 2 mm',
-                            len(row) == len(AMPLITUDES) and all(a > b for a, b in zip(row, row[1:]))))
+                            len(row) == len(AMPLITUDES) and all(a > b for a, b in zip(row, row[1:], strict=False))))
     for amplitude in AMPLITUDES:
         if (False, amplitude) in lags and (True, amplitude) in lags:
             raw, comp = lags[(False, amplitude)], lags[(True, amplitude)]

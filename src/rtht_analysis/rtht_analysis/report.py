@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from rtht_analysis import calibration as cal
+from rtht_analysis import metrics
 from rtht_analysis.margins import PAPER_CRITICAL_STIFFNESS
 from rtht_analysis.plotting import bode, pyplot, save
 
@@ -31,6 +33,7 @@ class Experiment:
     duration: float
     quick: float
     result: dict[str, Any] = field(default_factory=dict)
+    bag: str = ''
     signals: dict[str, np.ndarray] = field(default_factory=dict)
     energy: dict[str, np.ndarray] = field(default_factory=dict)
     wall: float = 0.0
@@ -94,6 +97,142 @@ def plot_energy(runs: list[Experiment], path: Path) -> None:
     save(figure, [axis], path)
 
 
+def plot_fig7(sweeps: list[cal.Sweep], path: Path) -> None:
+    """Amplitude ratio and phase of ``x_P / x_command`` at each amplitude, with and without compensation."""
+    plt = pyplot()
+    figure, axes = plt.subplots(2, len(cal.AMPLITUDES), figsize=(14, 6), sharex=True, sharey='row')
+    s_paper = None
+    for column, amplitude in enumerate(cal.AMPLITUDES):
+        top, bottom = axes[0][column], axes[1][column]
+        for sweep in sweeps:
+            if sweep.amplitude != amplitude:
+                continue
+            frequencies, response = sweep.response()
+            bode(top, bottom, frequencies, response,
+                 label='with friction compensation' if sweep.compensated else 'without')
+            if s_paper is None:
+                s_paper = frequencies
+        if s_paper is not None:
+            s = 2j * np.pi * s_paper
+            model = cal.PAPER_MODEL
+            bode(top, bottom, s_paper, model.b0 / (s ** 2 + model.a1 * s + model.a0), 'k--', label="paper's G(s)")
+        top.set_title(f'{1e3 * amplitude:g} mm')
+        bottom.set_xlabel('frequency (Hz)')
+    axes[0][0].set_ylabel('x_P / command (dB)')
+    axes[1][0].set_ylabel('phase (deg)')
+    axes[0][0].legend(fontsize=7)
+    save(figure, list(axes.ravel()), path)
+
+
+@dataclass(frozen=True)
+class GainRow:
+    """One gain of the Fig. 13/14 design study."""
+
+    gain: float
+    step_outcome: str
+    settling: float
+    overshoot: float
+    emulated_settling: float
+    impulse_outcome: str
+    impulse_late_mm: float
+
+
+def gain_study(named: dict[str, Experiment], gains: tuple[float, ...]) -> tuple[list[GainRow], float | None]:
+    """Settling time and overshoot of the 10 mm step, and the impulse's last-second amplitude, by gain;
+    with the gain whose settling time is closest to the emulated one (among finished steps)."""
+    rows = []
+    for gain in gains:
+        step = named[f'fig13_step10mm_b{gain:g}']
+        impulse = named[f'fig14_impulse_b{gain:g}']
+        figures = step.result.get('step', {})
+        x_p = impulse.signals.get('x_P', np.zeros(0))
+        tail = x_p[-int(impulse.result['rate']):] if x_p.size else x_p
+        rows.append(GainRow(gain, step.result['outcome'], figures.get('settling_time_s', math.nan),
+                            figures.get('overshoot', math.nan), figures.get('emulated_settling_time_s', math.nan),
+                            impulse.result['outcome'], 1e3 * float(np.max(np.abs(tail))) if tail.size else math.nan))
+    finished = [row for row in rows if row.step_outcome == 'finished' and math.isfinite(row.settling)]
+    if not finished:
+        return rows, None
+    best = min(finished, key=lambda row: abs(row.settling - row.emulated_settling))
+    return rows, best.gain
+
+
+#: Variants of the sensitivity study of Fig. 16a: label, rig_sim overrides, compensator estimate factor.
+SENSITIVITY: tuple[tuple[str, dict[str, float], float], ...] = (
+    ('calibrated rig', {}, 1.0),
+    ('F_S/F_C = 1 (no Stribeck drop)', {'friction.static': 10.0}, 1.0),
+    ('F_S/F_C = 1.5', {'friction.static': 15.0}, 1.0),
+    ('F_S/F_C = 3', {'friction.static': 30.0}, 1.0),
+    ('v_S = 5 mm/s', {'friction.stribeck_velocity': 0.005}, 1.0),
+    ('v_S = 20 mm/s', {'friction.stribeck_velocity': 0.02}, 1.0),
+    ('compensator estimate -20 %', {}, 0.8),
+    ('compensator estimate +20 %', {}, 1.2),
+    ('bristles 1e7 N/m (zeta 0.5)', {'friction.bristle_stiffness': 1.0e7,
+                                     'friction.bristle_damping': math.sqrt(1.0e7 * 2.0)}, 1.0),
+)
+SENSITIVITY_CASES = ('uncompensated', 'friction', 'friction+lag', 'passivity')
+
+
+@dataclass(frozen=True)
+class SensitivityRow:
+    """Limit-cycle amplitudes (m; nan when the run aborted) of the four Fig. 16a cases for one variant."""
+
+    label: str
+    amplitudes: dict[str, float]
+    outcomes: dict[str, str]
+
+    def reduction(self, case: str) -> float:
+        return _reduction(self.amplitudes['uncompensated'], self.amplitudes[case])
+
+
+def sensitivity(cases: dict[str, dict[str, dict[str, Any]]], *, frequency: float,
+                variants: tuple[tuple[str, dict[str, float], float], ...] = SENSITIVITY) -> list[SensitivityRow]:
+    """Fig. 16a limit cycles of each variant of the rig, by the in-process reference loop.
+
+    ``cases`` are the four runs' full configurations (duration set). The reference loop
+    reproduces the graph sample for sample (integration test), so this is the graph's
+    answer without starting 36 sets of processes.
+    """
+    from rtht_analysis.reference import run_reference
+
+    rows = []
+    for label, rig, factor in variants:
+        amplitudes, outcomes = {}, {}
+        for case, config in cases.items():
+            variant = {node: dict(values) for node, values in config.items()}
+            variant['rig_sim'].update(rig)
+            transfer = variant.setdefault('transfer', {})
+            if transfer.get('friction_compensation.enabled'):
+                transfer['friction_compensation.coulomb'] = factor * float(transfer['friction_compensation.coulomb'])
+            run = run_reference(variant)
+            x_p = run.traces['physical_feedback']['x']
+            outcomes[case] = run.outcome
+            amplitudes[case] = (metrics.limit_cycle_amplitude(x_p[x_p.size // 2:], frequency, run.rate)
+                                if run.outcome == 'finished' else math.nan)
+        rows.append(SensitivityRow(label, amplitudes, outcomes))
+    return rows
+
+
+def sensitivity_table(rows: list[SensitivityRow]) -> list[str]:
+    """Markdown table of :func:`sensitivity` (reductions against the variant's own uncompensated run)."""
+    lines = ['| variant | uncompensated limit cycle (mm) | friction | friction+lag | passivity (b = 25) |',
+             '|---|---|---|---|---|']
+    for row in rows:
+        base = row.amplitudes['uncompensated']
+        cells = []
+        for case in SENSITIVITY_CASES[1:]:
+            if row.outcomes[case] != 'finished':
+                cells.append('aborted')
+            elif not math.isfinite(base):
+                cells.append(f'{1e3 * row.amplitudes[case]:.3f} mm')
+            else:
+                cells.append(f'{row.reduction(case):.0f} %')
+        first = (f'{1e3 * base:.3f}' if math.isfinite(base)
+                 else f"diverged ({row.outcomes['uncompensated']})")
+        lines.append(f'| {row.label} | {first} | ' + ' | '.join(cells) + ' |')
+    return lines
+
+
 def _reduction(uncompensated: float, compensated: float) -> float:
     return 100.0 * (1.0 - compensated / uncompensated) if uncompensated > 0 else math.nan
 
@@ -123,12 +262,31 @@ def _fmt(value: float, digits: int = 3) -> str:
     return 'n/a' if value is None or (isinstance(value, float) and not math.isfinite(value)) else f'{value:.{digits}g}'
 
 
-def comparison_rows(named: dict[str, Experiment], tables: list[Any]) -> list[tuple[str, str, str, str, str]]:
+def comparison_rows(named: dict[str, Experiment], tables: list[Any], *, sweeps: list[cal.Sweep],
+                    targets: list[cal.Target], gain_match: float | None) -> list[tuple[str, str, str, str, str]]:
     rows: list[tuple[str, str, str, str, str]] = []
 
     def outcome(name: str) -> str:
         return named[name].result['outcome']
 
+    def met(prefix: str) -> bool:
+        return all(t.met for t in targets if t.name.startswith(prefix))
+
+    lags = cal.lag_table(sweeps)
+    small, large = cal.AMPLITUDES[0], cal.AMPLITUDES[-1]
+    if all((c, a) in lags for c in (False, True) for a in (small, large)):
+        rows.append(('Fig. 7', 'mean phase lag 0.1-10 Hz, 0.5 / 2 mm, without friction compensation',
+                     'largest at 0.5 mm, falls with amplitude',
+                     f'{lags[(False, small)]:.1f} / {lags[(False, large)]:.1f} deg',
+                     'agrees' if met('lag falls with amplitude, without') else 'differs'))
+        rows.append(('Fig. 7', 'same with friction compensation', 'lower; 0.5 mm still markedly higher than 2 mm',
+                     f'{lags[(True, small)]:.1f} / {lags[(True, large)]:.1f} deg '
+                     f'(ratio {lags[(True, small)] / lags[(True, large)]:.2f})',
+                     'agrees' if met('compensat') and met('lag falls with amplitude, with') else 'differs'))
+    fit = [t for t in targets if t.name.startswith('identified G(s)')]
+    if fit:
+        rows.append(('Fig. 15', "G(s) identified on the 2 mm sweep against the paper's", '< 2 dB, < 6 deg',
+                     fit[0].value, 'agrees' if fit[0].met else 'differs'))
     rows.append(('Fig. 8', '20 kN/m, 3 ms delay, b = 0', 'unstable', outcome('fig8_linear_20kN_b0'),
                  'agrees' if outcome('fig8_linear_20kN_b0') == 'aborted' else 'differs'))
     rows.append(('Fig. 8', f'20 kN/m, 3 ms delay, b = {PASSIVITY_GAIN_DELAY:g}', 'stable',
@@ -142,8 +300,10 @@ def comparison_rows(named: dict[str, Experiment], tables: list[Any]) -> list[tup
                  f"{_fmt(step_b.get('step', {}).get('emulated_settling_time_s'))} s",
                  'qualitative (paper gives no number)'))
     servo, tf2 = tables[0], tables[1]
-    rows.append(('Fig. 10', 'stiffness where the sampled loop (b = 0) loses stability, servo model',
-                 '2.4 N/mm (8 mm)', _boundary(servo), _relative(servo.critical, PAPER_CRITICAL_STIFFNESS)))
+    rows.append(('Fig. 10', 'stiffness where the sampled loop (b = 0) loses stability, calibrated rig',
+                 '2.4 N/mm (8 mm)', _boundary(servo),
+                 f"{_relative(servo.critical, PAPER_CRITICAL_STIFFNESS)}; "
+                 f"{_relative(servo.critical, tf2.critical)} from the paper's G(s) in the same loop"))
     rows.append(('Fig. 10', "same with the paper's G(s) as the actuator (tf2)", '2.4 N/mm', _boundary(tf2),
                  _relative(tf2.critical, PAPER_CRITICAL_STIFFNESS)))
     for gain in (0.0, 1.0, 25.0):
@@ -159,20 +319,26 @@ def comparison_rows(named: dict[str, Experiment], tables: list[Any]) -> list[tup
     rows.append(('Fig. 12', 'peak net actuator energy, b = 1 / b = 25', 'falls with b',
                  f'{_fmt(energies[0])} J / {_fmt(energies[1])} J',
                  'agrees' if energies[1] < energies[0] else 'differs'))
-    step = named['fig13_step10mm_b25'].result.get('step', {})
+    matched = f'b = {gain_match:g}' if gain_match is not None else 'no b settles'
+    step = named[f'fig13_step10mm_b{gain_match:g}'].result.get('step', {}) if gain_match is not None else {}
     settling, emulated = step.get('settling_time_s', math.nan), step.get('emulated_settling_time_s', math.nan)
-    rows.append(('Fig. 13', '2 % settling time with passivity (b = 25) vs emulated', '0.674 s vs 0.684 s',
-                 f'{_fmt(settling)} s vs {_fmt(emulated)} s',
+    rows.append(('Fig. 13', f'2 % settling time with passivity ({matched}, the gain closest to the emulated '
+                 'settling) vs emulated', '0.674 s vs 0.684 s', f'{_fmt(settling)} s vs {_fmt(emulated)} s',
                  f'ratio {_fmt(settling / emulated)} (paper {0.674 / 0.684:.3g})'))
     error_mm = 1e3 * step.get('steady_state_error_m', math.nan)
     rows.append(('Fig. 13', 'steady-state error', '0.2 mm', f'{error_mm:.3f} mm',
                  'ours is the exact specimen model; the paper attributes its error to the fit'))
-    base = named['fig16_0.1Hz_uncompensated'].result.get('sine', {}).get('limit_cycle_amplitude_m', math.nan)
+    base_run = named['fig16_0.1Hz_uncompensated'].result
+    base = base_run.get('sine', {}).get('limit_cycle_amplitude_m', math.nan)
     for case, paper in (('friction', 24.5), ('friction+lag', 64.0), ('passivity', 95.0)):
         value = named[f'fig16_0.1Hz_{case}'].result.get('sine', {}).get('limit_cycle_amplitude_m', math.nan)
+        if base_run['outcome'] != 'finished':
+            rows.append(('Fig. 16a', f'limit-cycle reduction at 0.1 Hz, {case}', f'{paper:g} %',
+                         f"n/a: uncompensated {base_run['outcome']}; {case} {1e3 * value:.3f} mm", 'differs'))
+            continue
         reduction = _reduction(base, value)
         rows.append(('Fig. 16a', f'limit-cycle reduction at 0.1 Hz, {case}', f'{paper:g} %',
-                     f'{_fmt(reduction)} % (uncompensated {1e3 * base:.3f} mm)',
+                     f'{_fmt(reduction)} % (uncompensated {1e3 * base:.3f} mm, {case} {1e3 * value:.3f} mm)',
                      _agreement_points(reduction, paper)))
     lags = {case: named[f'fig17_20Hz_{case}'].result.get('sine', {}).get('phase_lag_vs_emulated_deg', math.nan)
             for case in ('passivity', 'passivity+lag')}
@@ -187,13 +353,19 @@ def comparison_rows(named: dict[str, Experiment], tables: list[Any]) -> list[tup
 
 
 def discussion(named: dict[str, Experiment], rows: list[tuple[str, str, str, str, str]], tables: list[Any],
-                quick: bool) -> list[str]:
+               quick: bool, *, gain_match: float | None = None) -> list[str]:
     """Discussion bullets written from the measured outcomes (never from expectations)."""
     bullets = []
     if quick:
         bullets.append('- This is a `--quick` report: every run was cut to 1-2 s, so sweeps do not reach the '
                        'resonance, steps do not settle and 0.1 Hz sines do not complete a cycle. Only the pipeline '
                        'is exercised; run `rtht report` for the comparison.')
+    calibration = [row for row in rows if row[0] in ('Fig. 7', 'Fig. 15')]
+    if calibration:
+        bullets.append('- The rig of Fig. 7 and 11-17 is `rig_calibrated.yaml`: the servo derived exactly from the '
+                       "paper's G(s) and LuGre friction whose levels meet the Fig. 7 targets (section "
+                       '"Calibration" below). Calibration targets: '
+                       + '; '.join(f'{row[1]}: {row[3]} ({row[4]})' for row in calibration) + '.')
     stability = [row for row in rows if row[0] in ('Fig. 8', 'Fig. 11')]
     agreeing = [row for row in stability if row[4] == 'agrees']
     if len(agreeing) == len(stability):
@@ -216,38 +388,62 @@ def discussion(named: dict[str, Experiment], rows: list[tuple[str, str, str, str
             + (f" The same G(s) scaled to unit static gain gives {unit_gain / 1e3:.2f} N/mm, so the paper's figure "
                f"lies between the two; the paper does not give the details of its linearisation, and the "
                f"difference cannot be traced further from its text." if unit_gain else '')
-            + f" The `servo` model, tuned so that its identified G(s) is within 5 % of the paper's, loses "
-            f"stability at {servo / 1e3:.2f} N/mm ({_relative(servo, PAPER_CRITICAL_STIFFNESS)}): an "
-            f"identification fit over 0.1-50 Hz does not pin the phase near the 8-12 Hz crossover, which decides "
-            f"stability, and the servo is third order with unity static gain.")
+            + f" The calibrated rig (friction left out of the linear model) loses stability at "
+              f"{servo / 1e3:.2f} N/mm, {_relative(servo, tf2)} from the paper's G(s) in the same loop.")
     lc = {case: named[f'fig16_0.1Hz_{case}'].result.get('sine', {}).get('limit_cycle_amplitude_m', math.nan)
           for case in ('uncompensated', 'friction', 'friction+lag', 'passivity')}
+    outcomes = {case: named[f'fig16_0.1Hz_{case}'].result['outcome'] for case in lc}
     fig16 = [row for row in rows if row[0] == 'Fig. 16a']
     differing = [row for row in fig16 if row[4].startswith('differs')]
-    bullets.append(f"- Fig. 16a: measured limit-cycle amplitudes at 0.1 Hz: uncompensated "
-                   f"{1e3 * lc['uncompensated']:.3f} mm, friction compensation {1e3 * lc['friction']:.3f} mm, "
-                   f"friction + lag compensation {1e3 * lc['friction+lag']:.3f} mm, passivity control (b = 25, no "
-                   f"friction compensation) {1e3 * lc['passivity']:.3f} mm. "
-                   + ('All three reductions are within 10 points of the paper\'s.' if not differing else
-                      'Differing from the paper by more than 10 points: '
-                      + '; '.join(f"{row[1].split(', ')[-1]} {row[3].split(' (')[0]} against {row[2]}"
-                                  for row in differing)
-                      + ". The rig's friction here is the Coulomb stick-slip law that the friction compensator "
-                        "assumes, whereas the paper's rig friction is more complex (its section 3.3)."))
-    step = named['fig13_step10mm_b25'].result.get('step', {})
+    amplitudes = ', '.join(f'{case} {1e3 * value:.3f} mm' + ('' if outcomes[case] == 'finished' else
+                                                             f' ({outcomes[case]})') for case, value in lc.items())
+    text = (f'- Fig. 16a is a prediction of the calibrated rig (nothing was tuned on it). Spurious response at '
+            f'0.1 Hz (what is left of x_P after the drive and its harmonics, second half): {amplitudes}. ')
+    if not differing:
+        text += "All three reductions are within 10 points of the paper's."
+    else:
+        text += ('Differing from the paper by more than 10 points: '
+                 + '; '.join(f"{row[1].split(', ')[-1]}: ours {row[3].split(' (')[0]} against {row[2]}"
+                             for row in differing) + '. ')
+        if outcomes['uncompensated'] == 'finished' and lc['uncompensated'] < 0.1e-3:
+            text += ('The calibrated rig does not limit-cycle without compensation: its LuGre friction sticks '
+                     'and slips at each reversal of the 0.1 Hz drive, but the loop at 2.13 N/mm is linearly stable and '
+                     'the oscillation the slip excites decays, so the reductions compare small residuals. '
+                     'The sensitivity table shows what decides it.')
+        elif outcomes['uncompensated'] != 'finished':
+            text += ('Without compensation the calibrated rig does not settle on a limit cycle: the oscillation '
+                     'excited at a reversal grows until the interlock ends the test, because the cubic specimen '
+                     'stiffens the loop past its boundary as it grows.')
+    bullets.append(text)
+    step = named[f'fig13_step10mm_b{gain_match:g}'].result.get('step', {}) if gain_match is not None else {}
     settling, emulated = step.get('settling_time_s', math.nan), step.get('emulated_settling_time_s', math.nan)
     lags = {case: named[f'fig17_20Hz_{case}'].result.get('sine', {}).get('phase_lag_vs_emulated_deg', math.nan)
             for case in ('passivity', 'passivity+lag')}
     bullets.append(f"- Settling and phase (Fig. 13, 17): the emulated response is computed exactly from each run's "
-                   f"parameters. With b = 25 (the paper does not state its b) the step settles in {_fmt(settling)} s "
-                   f"against {_fmt(emulated)} s emulated ({_fmt(settling / emulated)}x; paper 0.99x). At 20 Hz "
-                   f"passivity control alone lags the emulated response by {_fmt(lags['passivity'])} deg and with "
-                   f"lag compensation by {_fmt(lags['passivity+lag'])} deg (paper 35.3 and 13.7 deg).")
+                   f"parameters. The paper does not state its b; the design study below picks the gain whose 2 % "
+                   f"settling is closest to the emulated one, b = {_fmt(gain_match)}: the step settles in "
+                   f"{_fmt(settling)} s against {_fmt(emulated)} s emulated ({_fmt(settling / emulated)}x; paper "
+                   f"0.99x). At 20 Hz passivity control (b = 25) alone lags the emulated response by "
+                   f"{_fmt(lags['passivity'])} deg and with lag compensation by {_fmt(lags['passivity+lag'])} deg "
+                   f"(paper 35.3 and 13.7 deg).")
     return bullets
 
 
+def gain_table(rows: list[GainRow], match: float | None) -> list[str]:
+    """Markdown table of the Fig. 13/14 design study."""
+    lines = ['| b (N s/(J m)) | step | 2 % settling (s) | overshoot | emulated settling (s) | impulse | '
+             'impulse, last second (mm) |', '|---|---|---|---|---|---|---|']
+    for row in rows:
+        mark = ' (matches the emulated settling)' if row.gain == match else ''
+        lines.append(f'| {row.gain:g}{mark} | {row.step_outcome} | {_fmt(row.settling)} | '
+                     f'{_fmt(100 * row.overshoot)} % | {_fmt(row.emulated_settling)} | {row.impulse_outcome} | '
+                     f'{_fmt(row.impulse_late_mm)} |')
+    return lines
+
+
 def report_text(runs: list[Experiment], rows: list[tuple[str, str, str, str, str]], tables: list[Any],
-                 quick: bool, wall: float) -> list[str]:
+                quick: bool, wall: float, *, calibration: str = '', gains: tuple[list[GainRow], float | None]
+                = ([], None), sensitivity_lines: list[str] | None = None, sensitivity_note: str = '') -> list[str]:
     named = by_name(runs)
     lines = ['# Passivity control for nonlinear real-time hybrid tests: the paper re-run in simulation', '',
              'Generated by `rtht report`' + (' --quick (shortened runs: numbers NOT comparable)' if quick else '')
@@ -257,7 +453,21 @@ def report_text(runs: list[Experiment], rows: list[tuple[str, str, str, str, str
              '| figure | quantity | paper | ours | agreement |', '|---|---|---|---|---|']
     lines += [f'| {a} | {b} | {c} | {d} | {e} |' for a, b, c, d, e in rows]
     lines += ['', '### Where the simulation agrees and where it does not, and why', '']
-    lines += discussion(named, rows, tables, quick) + ['']
+    lines += discussion(named, rows, tables, quick, gain_match=gains[1]) + ['']
+    lines += ['## Fig. 7: actuator with the specimen, swept at 0.5-2 mm, with and without friction compensation', '',
+              '![Fig. 7](figures/fig7_actuator.png)', '',
+              '## Calibration (Fig. 7, Fig. 15 and the boundary)', '',
+              'The Fig. 7 sweeps above, through `rtht calibrate` (the same code a lab runs on its own rig\'s '
+              'sweeps): G(s) identified on the 2 mm compensated sweep, the servo derived from it, the LuGre '
+              'levels fitted back from the sweeps by replay, and the targets.', '',
+              '```', calibration, '```', '',
+              '## Fig. 13 and 14: the gain b as a design choice', '',
+              'Step to 10 mm with friction compensation (Fig. 13) and 100 N, 10 ms impulse without it (Fig. 14), '
+              'on the calibrated rig, by gain:', '']
+    lines += gain_table(*gains) + ['']
+    if sensitivity_lines:
+        lines += ['## Fig. 16a: sensitivity of the limit-cycle reductions', '', sensitivity_note, '']
+        lines += sensitivity_lines + ['']
     sections = [('Fig. 8: linear specimens, frequency response', 'fig8_frf.png'),
                 ('Fig. 9a: step, linear 20 kN/m', 'fig9a_step_linear.png'),
                 ('Fig. 9b: step, cubic specimen', 'fig9b_step_cubic.png'),
@@ -280,12 +490,4 @@ def report_text(runs: list[Experiment], rows: list[tuple[str, str, str, str, str
         result = run.result
         lines.append(f"| {run.name} | {run.figure} | {result['outcome']} | {result['steps']} | "
                      f"{_fmt(result['energy'].get('peak_delta_e_J', math.nan))} | {run.wall:.1f} |")
-    impulse = [named[n] for n in named if n.startswith('fig14_')]
-    lines += ['', 'Impulse responses (Fig. 14): amplitude of x_P in the last second, by gain b:', '']
-    for run in impulse:
-        x_p = run.signals['x_P']
-        tail = x_p[-int(run.result['rate']):] if x_p.size else x_p
-        late = 1e3 * float(np.max(np.abs(tail))) if tail.size else 0.0
-        lines.append(f"- {run.name.split('_b')[-1]} N s/(J m): {late:.4f} mm "
-                     f"({run.result['outcome']})")
     return lines

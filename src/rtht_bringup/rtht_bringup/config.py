@@ -111,6 +111,13 @@ def apply_sets(config: GraphConfig, sets: Iterable[str],
     return result
 
 
+def shared_params(name: str) -> Path:
+    """A params file installed with ``rtht_bringup`` (its ``config/`` folder), e.g. ``rig_calibrated.yaml``."""
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory('rtht_bringup')) / 'config' / name
+
+
 def load_config(params: Path | Sequence[Path] | None, sets: Sequence[str]) -> GraphConfig:
     """Graph config from params files (later ones win) and ``--set`` items, every value validated.
 

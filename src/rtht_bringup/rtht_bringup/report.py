@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from rtht_analysis import calibration as cal
 from rtht_analysis.analyze import analyse
 from rtht_analysis.bag import read_test_bag
 from rtht_analysis.report import (
@@ -25,16 +26,27 @@ from rtht_analysis.report import (
     Experiment,
     by_name,
     comparison_rows,
+    gain_study,
     plot_energy,
+    plot_fig7,
     plot_frf,
     plot_time,
     report_text,
+    sensitivity,
+    sensitivity_table,
 )
-from rtht_bringup.config import run_values
+from rtht_bringup.calibrate import calibrate, describe, merged, sweep_name
+from rtht_bringup.config import load_config, run_values, shared_params
 from rtht_bringup.launcher import run_test
 
 DELAY_RIG = {'actuator.model': 'delay', 'actuator.delay': 0.003}
-SERVO_FRICTION = 10.0
+#: Gains of the design study of Fig. 13 and 14 (N s/(J m)).
+GAIN_RANGE = (0.0, 1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0, 3000.0, 10000.0)
+
+
+def calibrated_rig() -> dict[str, dict[str, Any]]:
+    """The paper's rig: ``rig_calibrated.yaml`` (rig_sim, and the compensator's friction estimate)."""
+    return load_config([shared_params('rig_calibrated.yaml')], [])
 
 
 def _sweep(amplitude: float, duration: float) -> dict[str, Any]:
@@ -49,8 +61,17 @@ def _force_for(displacement: float, frequency: float, k1: float = 2130.0) -> flo
 
 
 def experiments() -> list[Experiment]:
-    """The experiment list (paper figure numbers in ``figure``)."""
+    """The experiment list (paper figure numbers in ``figure``).
+
+    Every run that stands for the paper's rig (Fig. 7, 11-17) uses the calibrated rig;
+    the section 4 simulations (Fig. 8, 9) the paper's 3 ms delay.
+    """
+    rig = calibrated_rig()
     runs: list[Experiment] = []
+    for compensated in (False, True):
+        for amplitude in cal.AMPLITUDES:
+            runs.append(Experiment(sweep_name(amplitude, compensated), 'Fig. 7',
+                                   merged(rig, cal.sweep_config(amplitude, compensated=compensated)), 50.0, 2.0))
     for stiffness in (2130.0, 20000.0):
         for gain in (0.0, PASSIVITY_GAIN_DELAY):
             runs.append(Experiment(
@@ -66,20 +87,19 @@ def experiments() -> list[Experiment]:
                  'passivity': {'b': gain}, 'rig_sim': {**DELAY_RIG, **specimen}}, 3.0, 1.0))
     for gain in (0.0, 1.0, 25.0):
         runs.append(Experiment(f'fig11_sweep_cubic_b{gain:g}', 'Fig. 11/12',
-                               {'numerical': _sweep(15.0, 50.0), 'passivity': {'b': gain},
-                                'rig_sim': {'actuator.model': 'servo', 'specimen.model': 'cubic'}}, 50.0, 2.0))
+                               merged(rig, {'numerical': _sweep(15.0, 50.0), 'passivity': {'b': gain}}), 50.0, 2.0))
     step_force = (1000.0 + 2130.0) * 0.01 + 1.4e6 * 0.01 ** 3  # steady state of 10 mm on the emulated system
-    friction = {'actuator.model': 'servo', 'friction.coulomb': SERVO_FRICTION}
-    compensate = {'friction_compensation.enabled': True, 'friction_compensation.coulomb': SERVO_FRICTION}
-    for gain in (0.0, 25.0):
+    compensate = {'friction_compensation.enabled': True}
+    for gain in GAIN_RANGE:
         runs.append(Experiment(f'fig13_step10mm_b{gain:g}', 'Fig. 13',
-                               {'numerical': {'excitation.type': 'step', 'excitation.amplitude': step_force},
-                                'passivity': {'b': gain}, 'rig_sim': friction, 'transfer': compensate}, 3.0, 1.0))
-    for gain in (0.0, 1.0, 10.0, 100.0, 1000.0, 10000.0):
+                               merged(rig, {'numerical': {'excitation.type': 'step',
+                                                          'excitation.amplitude': step_force},
+                                            'passivity': {'b': gain}, 'transfer': compensate}), 3.0, 1.0))
+    for gain in GAIN_RANGE:  # paper: friction compensation off, so that only passivity control acts
         runs.append(Experiment(f'fig14_impulse_b{gain:g}', 'Fig. 14',
-                               {'numerical': {'excitation.type': 'impulse', 'excitation.amplitude': 100.0,
-                                              'excitation.pulse_width': 0.01},
-                                'passivity': {'b': gain}, 'rig_sim': friction}, 3.0, 1.0))
+                               merged(rig, {'numerical': {'excitation.type': 'impulse', 'excitation.amplitude': 100.0,
+                                                          'excitation.pulse_width': 0.01},
+                                            'passivity': {'b': gain}}), 3.0, 1.0))
     cases = {'uncompensated': ({}, 0.0), 'friction': (compensate, 0.0),
              'friction+lag': ({**compensate, 'compensator': 'inverse_model'}, 0.0),
              'passivity': ({}, 25.0)}
@@ -88,18 +108,18 @@ def experiments() -> list[Experiment]:
         for case, (transfer, gain) in cases.items():
             runs.append(Experiment(
                 f'fig16_{frequency:g}Hz_{case}', 'Fig. 16',
-                {'numerical': {'excitation.type': 'sine', 'excitation.frequency': frequency,
-                               'excitation.amplitude': amplitude},
-                 'passivity': {'b': gain}, 'rig_sim': friction, 'transfer': transfer}, duration, 1.0))
+                merged(rig, {'numerical': {'excitation.type': 'sine', 'excitation.frequency': frequency,
+                                           'excitation.amplitude': amplitude},
+                             'passivity': {'b': gain}, 'transfer': transfer}), duration, 1.0))
     for frequency, duration in ((0.1, 30.0), (1.0, 5.0), (20.0, 2.0)):
         amplitude = _force_for(0.005, frequency)
         for case, transfer in (('passivity', compensate), ('passivity+lag', {**compensate,
                                                                            'compensator': 'inverse_model'})):
             runs.append(Experiment(
                 f'fig17_{frequency:g}Hz_{case}', 'Fig. 17',
-                {'numerical': {'excitation.type': 'sine', 'excitation.frequency': frequency,
-                               'excitation.amplitude': amplitude},
-                 'passivity': {'b': 25.0}, 'rig_sim': friction, 'transfer': transfer}, duration, 1.0))
+                merged(rig, {'numerical': {'excitation.type': 'sine', 'excitation.frequency': frequency,
+                                           'excitation.amplitude': amplitude},
+                             'passivity': {'b': 25.0}, 'transfer': transfer}), duration, 1.0))
     return runs
 
 
@@ -117,6 +137,7 @@ def _run_all(runs: list[Experiment], out: Path, quick: bool) -> None:
         print(f'[{index}/{len(runs)}] {experiment.figure} {experiment.name} ({duration:g} s)', flush=True)
         started = time.monotonic()
         result = run_test(config, run_dir, progress=None)
+        experiment.bag = str(result.bag)
         experiment.wall = time.monotonic() - started
         experiment.result, experiment.signals = analyse(result.bag, run_values(result.bag))
         energy = read_test_bag(result.bag).traces['energy']
@@ -136,9 +157,17 @@ def write_report(out: Path, *, quick: bool = False, progress: Any = sys.stdout) 
     figures = out / 'figures'
     figures.mkdir(exist_ok=True)
 
-    # Fig. 10: the sampled loop with each actuator model, and the paper's G(s) at unit static gain.
-    tables = [margins_table({'rig_sim': {'actuator.model': model}}, low=500.0, high=5000.0, points=46)
-              for model in ('servo', 'tf2', 'delay')]
+    # Fig. 7 and the calibration on its sweeps (the friction fit is skipped in --quick).
+    fig7 = [named[sweep_name(a, c)] for c in (False, True) for a in cal.AMPLITUDES]
+    calibration = calibrate([Path(run.bag) for run in fig7], fit=not quick)
+    plot_fig7(calibration.sweeps, figures / 'fig7_actuator.png')
+
+    # Fig. 10: the sampled loop with the calibrated rig, the paper's G(s) (also at unit static gain), the delay.
+    rig = {'rig_sim': calibrated_rig()['rig_sim']}
+    tables = [margins_table(rig, low=500.0, high=5000.0, points=46)]
+    tables[0].model = 'calibrated rig'
+    tables += [margins_table({'rig_sim': {'actuator.model': model}}, low=500.0, high=5000.0, points=46)
+               for model in ('tf2', 'delay')]
     unit_gain = margins_table({'rig_sim': {'actuator.model': 'tf2', 'actuator.tf2.numerator': 61660.0}},
                               low=500.0, high=5000.0, points=46)
     unit_gain.model = 'tf2 at unit static gain'
@@ -154,8 +183,10 @@ def write_report(out: Path, *, quick: bool = False, progress: Any = sys.stdout) 
     sweeps = [named[f'fig11_sweep_cubic_b{g:g}'] for g in (0.0, 1.0, 25.0)]
     plot_frf(sweeps, figures / 'fig11_frf.png', 'Cubic specimen, servo, 15 N sweep (paper Fig. 11)')
     plot_energy(sweeps, figures / 'fig12_energy.png')
-    plot_time([named['fig13_step10mm_b0'], named['fig13_step10mm_b25']], figures / 'fig13_step.png',
-               'Step to 10 mm, servo with friction compensation (paper Fig. 13)')
+    gains = gain_study(named, GAIN_RANGE)
+    shown = [named[f'fig13_step10mm_b{g:g}'] for g in sorted({0.0, 25.0 if gains[1] is None else gains[1]})]
+    plot_time(shown, figures / 'fig13_step.png', 'Step to 10 mm, calibrated rig with friction compensation '
+              '(paper Fig. 13)')
     impulses = [named[n] for n in named if n.startswith('fig14_')]
     plot_time(impulses, figures / 'fig14_impulse.png', 'Impulse responses for a range of gains (paper Fig. 14)',
                emulated=True)
@@ -168,8 +199,23 @@ def write_report(out: Path, *, quick: bool = False, progress: Any = sys.stdout) 
                    figures / f'fig17_{frequency:g}Hz.png',
                    f'Passivity control with and without lag compensation, {frequency:g} Hz (paper Fig. 17)')
 
-    rows = comparison_rows(named, tables)
-    lines = report_text(runs, rows, tables, quick, time.monotonic() - started)
+    # Fig. 16a sensitivity, by the reference loop (equal to the graph sample for sample).
+    cases = {}
+    for case in ('uncompensated', 'friction', 'friction+lag', 'passivity'):
+        run = named[f'fig16_0.1Hz_{case}']
+        config = {node: dict(values) for node, values in run.config.items()}
+        config['numerical']['duration'] = run.quick if quick else run.duration
+        cases[case] = config
+    print('sensitivity of Fig. 16a (reference loop)', file=progress, flush=True)
+    table = sensitivity_table(sensitivity(cases, frequency=0.1))
+    note = ('Limit-cycle amplitude of the uncompensated run and the reduction of each method against it, for '
+            'variants of the calibrated rig (one change each; F_C = 10 N throughout) and of the compensator\'s '
+            'friction estimate. Computed with the in-process reference loop, which the integration tests hold '
+            'equal to the node graph sample for sample.')
+    rows = comparison_rows(named, tables, sweeps=calibration.sweeps, targets=calibration.targets,
+                           gain_match=gains[1])
+    lines = report_text(runs, rows, tables, quick, time.monotonic() - started, calibration=describe(calibration),
+                        gains=gains, sensitivity_lines=table, sensitivity_note=note)
     path = out / 'REPORT.md'
     path.write_text('\n'.join(lines) + '\n')
     print(f'report: {path}', file=progress)
