@@ -25,13 +25,14 @@ Two pieces of the rig are calibrated separately:
   ``Ki = 0`` has ``x_P / command = (g Kv Kp / M) / (s^2 + (Kv / M) s + (Kv Kp + k_P) / M)``
   on a spring ``k_P``, so :func:`servo_from_model` solves ``Kv = a1 M``,
   ``Kp = (a0 M - k_P) / Kv``, ``g = b0 M / (Kv Kp)``.
-* **The friction** by :func:`fit_friction`: the recorded commands and feed-forward
-  forces of the sweeps are replayed through the rig core with candidate LuGre levels
-  (Coulomb ``F_C``, static ``F_S``, Stribeck velocity ``v_S``; the bristle stiffness and
-  damping stay as given, since millimetre sweeps do not see micrometre pre-sliding), and
-  the band responses over 0.1-10 Hz are matched in phase and amplitude by least squares.
-  Replaying is exact: the rig's output depends only on its command and feed-forward,
-  which the bag holds (the friction compensator's feedback loop is in the recording).
+* **The friction level** by :func:`fit_friction`: the recorded commands and feed-forward
+  forces of the sweeps are replayed through the rig core with candidate levels of the
+  rig's friction law, and the positions over the part of each sweep below 10 Hz are
+  matched in the mean square (each sweep's error scaled by its own RMS; a time-domain
+  error is smooth in the level where band phases jump as stick phases appear).
+  :attr:`FrictionFit.residual_deg` reports the fit in the terms of Fig. 7. Replaying is
+  exact: the rig's output depends only on its command and feed-forward, which the bag
+  holds (the friction compensator's feedback loop is in the recording).
 """
 
 from __future__ import annotations
@@ -172,8 +173,8 @@ def servo_from_model(model: SecondOrderModel, *, mass: float, specimen_stiffness
             'actuator.command_gain': model.b0 * mass / (kv * kp)}
 
 
-#: The friction levels :func:`fit_friction` adjusts.
-FITTED = ('friction.coulomb', 'friction.static', 'friction.stribeck_velocity')
+#: The friction levels :func:`fit_friction` adjusts (together, their ratio held).
+FITTED = ('friction.coulomb', 'friction.static')
 
 
 @dataclass(frozen=True)
@@ -204,51 +205,58 @@ def _fit_samples(sweep: Sweep, duration: float) -> int:
 
 
 def fit_friction(sweeps: Sequence[Sweep], rig_values: Mapping[str, Any], *, duration: float,
-                 start: Mapping[str, float] | None = None) -> FrictionFit:
-    """LuGre levels that reproduce the sweeps' 0.1-10 Hz responses (module docstring).
+                 levels: tuple[float, float] = (0.5, 50.0)) -> FrictionFit:
+    """The friction level that reproduces the sweeps below 10 Hz (module docstring).
 
-    ``rig_values`` are the resolved ``rig_sim`` parameters of the model to calibrate (the
-    servo gains, the bristle stiffness and damping are kept); ``duration`` is the sweep
-    duration (s), from which the part of each record below 10 Hz is found.
+    ``rig_values`` are the resolved ``rig_sim`` parameters of the model to calibrate: its
+    servo gains, its friction law and the *shape* of that law (``F_S / F_C``, ``v_S``, the
+    bristles) are kept, and the Coulomb level ``F_C`` (with ``F_S`` in proportion) is found
+    in ``levels`` (N) by a scan of 16 log-spaced levels and a bounded scalar search around
+    the best. ``duration`` is the sweep duration (s), from which the part of each record
+    below 10 Hz is found.
+
+    The three levels together (``F_C``, ``F_S``, ``v_S``) are not identifiable this way from
+    millimetre sweeps: the least-squares cost has several basins (a higher Coulomb level
+    with a smaller Stribeck drop reproduces nearly the same responses), and a local search
+    settles in whichever it starts in. The shape is therefore a modelling choice (the
+    Fig. 7 targets constrain it; the report's sensitivity table shows what it changes),
+    and the level, which the compensator must know, is measured.
     """
     base = dict(rig_values)
-    base['friction.model'] = 'lugre'
-    initial = dict(start or {'friction.coulomb': 5.0, 'friction.static': 7.5, 'friction.stribeck_velocity': 0.005})
+    coulomb0 = float(base['friction.coulomb'])
+    if not coulomb0 > 0.0:
+        raise ValueError('the friction fit scales the rig\'s friction law: give it friction.coulomb > 0')
+    ratio = float(base['friction.static']) / coulomb0
     records = []
     for sweep in sweeps:
         samples = _fit_samples(sweep, duration)
-        clipped = Sweep(sweep.amplitude, sweep.compensated, sweep.rate, sweep.command[:samples],
-                        sweep.force_feedforward[:samples], sweep.position[:samples])
-        records.append((sweep, clipped, clipped.response(LAG_BAND)[1]))
+        records.append((sweep, Sweep(sweep.amplitude, sweep.compensated, sweep.rate, sweep.command[:samples],
+                                     sweep.force_feedforward[:samples], sweep.position[:samples])))
     evaluations = 0
 
-    def values_of(p: np.ndarray) -> dict[str, float]:
-        coulomb = math.exp(p[0])
-        return {'friction.coulomb': coulomb, 'friction.static': coulomb * (1.0 + math.exp(p[1])),
-                'friction.stribeck_velocity': math.exp(p[2])}
+    def values_of(log_level: float) -> dict[str, float]:
+        coulomb = math.exp(log_level)
+        return {'friction.coulomb': coulomb, 'friction.static': ratio * coulomb}
 
-    def residual(p: np.ndarray) -> np.ndarray:
+    def cost(log_level: float) -> float:
         nonlocal evaluations
         evaluations += 1
-        candidate = {**base, **values_of(p)}
-        parts = []
-        for _, clipped, measured in records:
-            simulated = band_response(clipped.command, replay(candidate, clipped), clipped.rate, LAG_BAND)[1]
-            ratio = simulated / measured
-            parts.append(np.degrees(np.angle(ratio)))
-            parts.append(10.0 * 20.0 * np.log10(np.abs(ratio)))  # 1 dB weighs like 10 degrees
-        return np.concatenate(parts)
+        candidate = {**base, **values_of(log_level)}
+        return float(sum(np.mean(((replay(candidate, clipped) - clipped.position) / np.std(clipped.position)) ** 2)
+                         for _, clipped in records))
 
-    excess = max(initial['friction.static'] / initial['friction.coulomb'] - 1.0, 1e-3)
-    p0 = np.array([math.log(initial['friction.coulomb']), math.log(excess),
-                   math.log(initial['friction.stribeck_velocity'])])
-    result = optimize.least_squares(residual, p0, method='trf', diff_step=0.02, x_scale=1.0,
-                                    xtol=1e-4, ftol=1e-6, max_nfev=60)
-    fitted = values_of(result.x)
-    per_sweep = {}
+    grid = np.linspace(math.log(levels[0]), math.log(levels[1]), 16)
+    costs = [cost(float(g)) for g in grid]
+    best = int(np.argmin(costs))
+    low, high = grid[max(best - 1, 0)], grid[min(best + 1, grid.size - 1)]
+    result = optimize.minimize_scalar(cost, bounds=(float(low), float(high)), method='bounded',
+                                      options={'xatol': 1e-4})
+    fitted = values_of(float(result.x))
     candidate = {**base, **fitted}
-    for sweep, clipped, measured in records:
+    per_sweep = {}
+    for sweep, clipped in records:
         simulated = band_response(clipped.command, replay(candidate, clipped), clipped.rate, LAG_BAND)[1]
+        measured = clipped.response(LAG_BAND)[1]
         per_sweep[(sweep.compensated, sweep.amplitude)] = float(
             np.sqrt(np.mean(np.degrees(np.angle(simulated / measured)) ** 2)))
     return FrictionFit(values=fitted, residual_deg=per_sweep, evaluations=evaluations)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
@@ -76,15 +76,14 @@ class Calibration:
     paper_boundary: float | None
     targets: list[cal.Target]
     rig: dict[str, Any]
+    fit_law: str = ''
+    friction: dict[str, Any] = field(default_factory=dict)
 
     def params(self) -> dict[str, dict[str, Any]]:
         """The calibrated rig as params: the servo, the friction model and the compensator's estimate."""
-        rig = {'actuator.model': 'servo', **self.servo}
-        friction = {key: value for key, value in self.rig.items() if key.startswith('friction.')}
-        if self.fit is not None:
-            friction.update(self.fit.values, **{'friction.model': 'lugre'})
-        rig.update(friction)
-        return {'rig_sim': rig, 'transfer': {'friction_compensation.coulomb': float(friction['friction.coulomb'])}}
+        rig = {'actuator.model': 'servo', **self.servo, **self.friction}
+        return {'rig_sim': rig,
+                'transfer': {'friction_compensation.coulomb': float(self.friction['friction.coulomb'])}}
 
 
 def _loop_boundary(rig: dict[str, Any], numerical: dict[str, Any]) -> float | None:
@@ -94,8 +93,25 @@ def _loop_boundary(rig: dict[str, Any], numerical: dict[str, Any]) -> float | No
                         ).critical_stiffness()
 
 
-def calibrate(bags: Sequence[Path], *, fit: bool = True) -> Calibration:
-    """Identify G(s) on the largest compensated sweep, derive the servo, fit the friction, check the targets."""
+def model_rig(rig: dict[str, Any], shape: dict[str, Any] | None) -> dict[str, Any]:
+    """``rig`` with the friction law of ``shape`` (its friction.* values; the fit keeps their shape
+    and finds the level); without ``shape``, the rig's own law."""
+    if shape is None:
+        if not float(rig['friction.coulomb']) > 0.0:
+            raise ValueError('the recorded rig has no friction law to fit: give one with --friction-law FILE '
+                             '(e.g. rig_calibrated.yaml)')
+        return rig
+    friction = {key: value for key, value in shape.items() if key.startswith('friction.')}
+    return resolve_graph({'rig_sim': {**rig, **friction}}, LOOP_NODES)['rig_sim']
+
+
+def calibrate(bags: Sequence[Path], *, fit: bool = True, shape: dict[str, Any] | None = None) -> Calibration:
+    """Identify G(s) on the largest compensated sweep, derive the servo, fit the friction level, check the targets.
+
+    ``shape``: the ``rig_sim`` values whose friction law (model, ``F_S / F_C``, ``v_S``, bristles)
+    is fitted; by default that of the recorded runs' ``rig_sim`` (a real rig's driver has none:
+    pass ``rig_calibrated.yaml``'s).
+    """
     read = [read_sweep(bag) for bag in bags]
     sweeps = [sweep for sweep, _ in read]
     compensated = [item for item in read if item[0].compensated] or read
@@ -105,12 +121,15 @@ def calibrate(bags: Sequence[Path], *, fit: bool = True) -> Calibration:
     servo = cal.servo_from_model(identification.model, mass=float(rig['actuator.mass']),
                                  specimen_stiffness=float(rig['specimen.stiffness']))
     calibrated_rig = resolve_graph({'rig_sim': {**rig, **servo}}, LOOP_NODES)['rig_sim']
-    friction_fit = None
+    friction_fit, law = None, ''
+    friction = {key: value for key, value in rig.items() if key.startswith('friction.')}
     if fit:
-        # Start from the recorded rig's own friction levels when it has any (a re-calibration).
-        start = {key: float(rig[key]) for key in cal.FITTED} if float(rig['friction.coulomb']) > 0.0 else None
-        friction_fit = cal.fit_friction(sweeps, calibrated_rig, start=start,
+        fitted_rig = model_rig(calibrated_rig, shape)
+        law = str(fitted_rig['friction.model'])
+        friction_fit = cal.fit_friction(sweeps, fitted_rig,
                                         duration=float(values['numerical']['excitation.sweep_duration']))
+        friction = {**{key: value for key, value in fitted_rig.items() if key.startswith('friction.')},
+                    **friction_fit.values}
     paper_rig = {**rig, 'actuator.model': 'tf2', 'actuator.tf2.numerator': cal.PAPER_MODEL.b0,
                  'actuator.tf2.a1': cal.PAPER_MODEL.a1, 'actuator.tf2.a0': cal.PAPER_MODEL.a0}
     boundary = _loop_boundary(calibrated_rig, values['numerical'])
@@ -118,7 +137,8 @@ def calibrate(bags: Sequence[Path], *, fit: bool = True) -> Calibration:
     found = cal.targets(sweeps, identified=identification.model, boundary=boundary,
                         paper_boundary=paper_boundary or float('nan'))
     return Calibration(sweeps=sweeps, identification=identification, servo=servo, fit=friction_fit,
-                       boundary=boundary, paper_boundary=paper_boundary, targets=found, rig=dict(rig))
+                       boundary=boundary, paper_boundary=paper_boundary, targets=found, rig=dict(rig), fit_law=law,
+                       friction=friction)
 
 
 def describe(result: Calibration) -> str:
@@ -127,7 +147,7 @@ def describe(result: Calibration) -> str:
              f'compensated sweep: {result.identification.model.describe()}',
              'servo from G(s): ' + ', '.join(f'{key} = {value:.6g}' for key, value in result.servo.items())]
     if result.fit is not None:
-        lines.append('friction (LuGre) fitted on the 0.1-10 Hz responses: '
+        lines.append(f"friction level of the {result.fit_law} law fitted on the records below 10 Hz (its shape held): "
                      + ', '.join(f'{key} = {value:.4g}' for key, value in result.fit.values.items())
                      + f' ({result.fit.evaluations} evaluations)')
         lines.append('phase residual by sweep (deg RMS over 0.1-10 Hz): '

@@ -138,7 +138,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         if not bags:
             print('rtht calibrate: give the bags of recorded sweeps, or --record DIR to run them', file=sys.stderr)
             return EXIT_CONFIG
-        result = calibrate(bags, fit=not args.no_fit)
+        shape = load_config([args.friction_law], [])['rig_sim'] if args.friction_law else None
+        result = calibrate(bags, fit=not args.no_fit, shape=shape)
     except (RthtError, ValueError) as error:
         print(f'rtht calibrate: {error}', file=sys.stderr)
         return EXIT_CONFIG
@@ -275,6 +276,9 @@ def build_parser() -> argparse.ArgumentParser:
     calib.add_argument('--set', action='append', metavar='NODE.PARAM=VALUE', help='with --record: an override')
     calib.add_argument('--duration', type=float, default=50.0, help='sweep duration, 0.1 -> 50 Hz (s)')
     calib.add_argument('--no-fit', action='store_true', help='check the targets only; do not fit the friction')
+    calib.add_argument('--friction-law', type=Path, metavar='PARAMS',
+                       help="params file whose rig_sim friction law (model, F_S/F_C, v_S, bristles) is fitted "
+                            "(default: the recorded rig's own)")
     calib.add_argument('--params-out', type=Path, help='write the calibrated rig as a params file')
     calib.set_defaults(func=cmd_calibrate)
     analyze = sub.add_parser('analyze', help='figures of merit of a recorded test')

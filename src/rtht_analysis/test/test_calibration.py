@@ -1,0 +1,138 @@
+"""The rig calibration (paper Fig. 7, Fig. 15, the boundary) against independent truths.
+
+* The servo derived from a G(s) is checked on the rig core's own time-domain response
+  against ``scipy.signal`` on G(s).
+* The calibrated params file is checked by sweeping the rig it describes through the
+  reference loop (equal to the graph sample for sample) and measuring every target.
+* The friction fit is checked by recovering the known friction of the rig that recorded
+  the sweeps.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+from scipy import signal
+
+from rtht_analysis import calibration as cal
+from rtht_analysis.graph import LOOP_NODES, resolve_graph
+from rtht_analysis.identify import identify
+from rtht_analysis.margins import sampled_loop
+from rtht_analysis.reference import run_reference
+
+CALIBRATED = Path(__file__).resolve().parents[2] / 'rtht_bringup' / 'config' / 'rig_calibrated.yaml'
+
+
+def _flatten(tree: dict[str, Any], prefix: str = '') -> dict[str, Any]:
+    flat: dict[str, Any] = {}
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            flat.update(_flatten(value, f'{prefix}{key}.'))
+        else:
+            flat[f'{prefix}{key}'] = value
+    return flat
+
+
+def calibrated_config() -> dict[str, dict[str, Any]]:
+    document = yaml.safe_load(CALIBRATED.read_text())
+    return {node: _flatten(section['ros__parameters']) for node, section in document.items()}
+
+
+def _sweep(config: dict[str, dict[str, Any]], amplitude: float, compensated: bool,
+           duration: float = 50.0) -> cal.Sweep:
+    run_config = {node: dict(values) for node, values in config.items()}
+    for node, values in cal.sweep_config(amplitude, compensated=compensated, duration=duration).items():
+        run_config.setdefault(node, {}).update(values)
+    run = run_reference(run_config)
+    assert run.outcome == 'finished', run.reason
+    traces = run.traces
+    return cal.Sweep(amplitude, compensated, 1000.0, traces['actuator_command']['x'],
+                     traces['actuator_command']['force_feedforward'], traces['physical_feedback']['x'])
+
+
+def test_the_servo_derived_from_a_g_of_s_responds_as_that_g_of_s() -> None:
+    gains = cal.servo_from_model(cal.PAPER_MODEL, mass=2.0, specimen_stiffness=2130.0)
+    run = run_reference({'numerical': {'mode': 'displacement', 'duration': 0.2, 'excitation.type': 'step',
+                                       'excitation.amplitude': 0.001},
+                         'rig_sim': {'actuator.model': 'servo', 'specimen.model': 'linear', **gains},
+                         'passivity': {'b': 0.0}})
+    command = run.traces['actuator_command']['x']
+    measured = run.traces['physical_feedback']['x']
+    # Command j is held over (t_(j-1), t_j] and read at t_j: the exact ZOH model, shifted by one sample.
+    model = signal.cont2discrete(([cal.PAPER_MODEL.b0], [1.0, cal.PAPER_MODEL.a1, cal.PAPER_MODEL.a0]),
+                                 1e-3, method='zoh')
+    expected = signal.lfilter(np.ravel(model[0]), np.ravel(model[1]), np.append(command, command[-1]))[1:]
+    assert np.max(np.abs(measured - expected)) < 0.01 * np.max(np.abs(expected))
+
+
+def test_the_params_file_holds_the_servo_of_the_papers_g_of_s() -> None:
+    rig = calibrated_config()['rig_sim']
+    gains = cal.servo_from_model(cal.PAPER_MODEL, mass=float(rig['actuator.mass']), specimen_stiffness=2130.0)
+    for name, value in gains.items():
+        assert rig[name] == pytest.approx(value, rel=1e-9), name
+
+
+@pytest.mark.calibration
+def test_the_calibrated_rig_meets_every_target() -> None:
+    config = calibrated_config()
+    sweeps = [_sweep(config, amplitude, compensated)
+              for compensated in (False, True) for amplitude in cal.AMPLITUDES]
+    reference = sweeps[-1]
+    assert reference.compensated and reference.amplitude == cal.AMPLITUDES[-1]
+    fit = identify(reference.command, reference.position, reference.rate)
+    rig = resolve_graph({'rig_sim': config['rig_sim']}, LOOP_NODES)['rig_sim']
+    boundary = sampled_loop({'rig_sim': dict(rig)}).critical_stiffness()
+    paper = sampled_loop({'rig_sim': {'actuator.model': 'tf2'}}).critical_stiffness()
+    assert paper == pytest.approx(2187.0, rel=0.01)  # rtht margins' corrected figure for the paper's G(s)
+    targets = cal.targets(sweeps, identified=fit.model, boundary=boundary, paper_boundary=paper)
+    assert len(targets) == 9
+    assert all(target.met for target in targets), cal.describe_targets(targets)
+
+
+@pytest.mark.calibration
+def test_a_coulomb_rig_fails_the_fig7_target_the_compensator_cancels_it() -> None:
+    """The issue's starting point: with the compensator's own Coulomb law the compensated lag
+    is the same at every amplitude, so the 'markedly higher at 0.5 mm' target discriminates."""
+    config = calibrated_config()
+    config['rig_sim'].update({'friction.model': 'coulomb', 'friction.coulomb': 10.0})
+    lags = cal.lag_table([_sweep(config, amplitude, True) for amplitude in (cal.AMPLITUDES[0], cal.AMPLITUDES[-1])])
+    assert lags[(True, cal.AMPLITUDES[0])] / lags[(True, cal.AMPLITUDES[-1])] < 1.05
+
+
+def test_replaying_a_sweep_through_the_rig_core_reproduces_it_exactly() -> None:
+    config = calibrated_config()
+    sweep = _sweep(config, 0.0005, True, duration=5.0)
+    rig = resolve_graph({'rig_sim': config['rig_sim']}, LOOP_NODES)['rig_sim']
+    assert np.array_equal(cal.replay(rig, sweep), sweep.position)
+
+
+@pytest.mark.calibration
+def test_the_friction_fit_recovers_the_friction_of_the_rig_that_recorded_the_sweeps() -> None:
+    config = calibrated_config()
+    shape = resolve_graph({'rig_sim': config['rig_sim']}, LOOP_NODES)['rig_sim']  # F_S = 2 F_C, v_S 10 mm/s
+    truth = {'friction.coulomb': 6.0, 'friction.static': 12.0}
+    config['rig_sim'].update(truth)
+    config['transfer']['friction_compensation.coulomb'] = 6.0
+    duration = 50.0
+    sweeps = [_sweep(config, amplitude, compensated, duration=duration)
+              for compensated in (False, True) for amplitude in (0.0005, 0.002)]
+    fit = cal.fit_friction(sweeps, shape, duration=duration)  # the level is scanned over 0.5-50 N
+    for name, value in truth.items():
+        assert fit.values[name] == pytest.approx(value, rel=0.01), (name, fit.values)
+    assert max(fit.residual_deg.values()) < 0.05
+
+
+def test_model_error_is_zero_for_the_same_model_and_measures_a_gain_error() -> None:
+    assert cal.model_error(cal.PAPER_MODEL) == pytest.approx((0.0, 0.0), abs=1e-9)
+    scaled = cal.SecondOrderModel(b0=cal.PAPER_MODEL.b0 * 10 ** (1.5 / 20), a1=cal.PAPER_MODEL.a1,
+                                  a0=cal.PAPER_MODEL.a0)
+    assert cal.model_error(scaled) == pytest.approx((1.5, 0.0), abs=1e-9)
+
+
+def test_a_g_of_s_without_a_positive_servo_is_refused() -> None:
+    with pytest.raises(ValueError, match='positive gains'):
+        cal.servo_from_model(cal.SecondOrderModel(b0=1.0, a1=10.0, a0=100.0), mass=2.0, specimen_stiffness=2130.0)
