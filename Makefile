@@ -53,7 +53,8 @@ CORES := src/rtht_common/rtht_common/second_order.py src/rtht_common/rtht_common
 	src/rtht_transfer/rtht_transfer/inverse_model.py src/rtht_transfer/rtht_transfer/polynomial.py \
 	src/rtht_analysis/rtht_analysis/metrics.py src/rtht_analysis/rtht_analysis/identify.py \
 	src/rtht_analysis/rtht_analysis/linear.py src/rtht_analysis/rtht_analysis/emulated.py \
-	src/rtht_analysis/rtht_analysis/graph.py src/rtht_analysis/rtht_analysis/reference.py
+	src/rtht_analysis/rtht_analysis/graph.py src/rtht_analysis/rtht_analysis/reference.py \
+	src/rtht_analysis/rtht_analysis/calibration.py src/rtht_rig_sim/rtht_rig_sim/friction.py
 
 lint: $(DEPS)
 	$(VENV)/bin/pip install --quiet -r requirements-dev.txt

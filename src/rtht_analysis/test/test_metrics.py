@@ -109,13 +109,37 @@ def test_report_rows_and_discussion_follow_the_measured_figures() -> None:
     named['fig16_0.1Hz_friction'].result['sine'] = {'limit_cycle_amplitude_m': 0.00075}  # a 25 % reduction
     tables = [margins_table({'rig_sim': {'actuator.model': model}}, low=1000.0, high=4000.0, points=3)
               for model in ('servo', 'tf2', 'delay')]
-    rows = {(row[0], row[1]): row for row in comparison_rows(named, tables)}
+    from rtht_analysis.calibration import Target
+
+    unmet = [Target("identified G(s) against the paper's (0.1-50 Hz)", '2.50 dB, 1.00 deg', '<= 2 dB and 6 deg',
+                    False)]
+    rows = {(row[0], row[1]): row for row in comparison_rows(named, tables, sweeps=[], targets=unmet,
+                                                             gain_match=30.0)}
+    assert rows[('Fig. 15', "G(s) identified on the 2 mm sweep against the paper's")][4] == 'differs'
     assert rows[('Fig. 17c', 'phase lag at 20 Hz vs emulated, passivity+lag')][4] == \
         'lag compensation does not reduce it'
     assert rows[('Fig. 16a', 'limit-cycle reduction at 0.1 Hz, friction')][4] == 'agrees'
     assert rows[('Fig. 16a', 'limit-cycle reduction at 0.1 Hz, passivity')][4] == 'differs by -95 points'
     assert rows[('Fig. 8', '20 kN/m, 3 ms delay, b = 0')][4] == 'differs'  # it finished: not the paper's outcome
-    text = '\n'.join(discussion(named, list(rows.values()), tables, quick=False))
+    text = '\n'.join(discussion(named, list(rows.values()), tables, quick=False, gain_match=30.0))
     assert 'removes most' not in text and 'reduces it' not in text
-    assert 'passivity 0 % against 95 %' in text
+    assert 'passivity: ours 0 % against 95 %' in text
+    assert 'b = 30: the step settles in 1 s against 0.5 s emulated (2x' in text
     assert f'{tables[1].critical / 1e3:.2f} N/mm' in text
+
+
+def test_the_gain_study_marks_the_finished_gain_closest_to_the_emulated_settling() -> None:
+    from rtht_analysis.report import Experiment, gain_study
+
+    named = {}
+    for gain, outcome, settling in ((0.0, 'aborted', 0.70), (10.0, 'finished', 1.2), (100.0, 'finished', 0.8),
+                                    (1000.0, 'finished', 0.55)):
+        named[f'fig13_step10mm_b{gain:g}'] = Experiment('', '', {}, 1.0, 1.0, result={
+            'outcome': outcome, 'step': {'settling_time_s': settling, 'overshoot': 0.1,
+                                         'emulated_settling_time_s': 0.7}})
+        named[f'fig14_impulse_b{gain:g}'] = Experiment('', '', {}, 1.0, 1.0, result={'outcome': 'finished',
+                                                                                       'rate': 1000.0},
+                                                       signals={'x_P': np.full(2000, 1e-3)})
+    rows, match = gain_study(named, (0.0, 10.0, 100.0, 1000.0))
+    assert match == 100.0  # 0.8 s is closest to 0.7 s among finished runs (the aborted b = 0 is 0.70)
+    assert [row.impulse_late_mm for row in rows] == pytest.approx([1.0] * 4)

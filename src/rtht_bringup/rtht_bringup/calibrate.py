@@ -46,7 +46,10 @@ def record_sweeps(params: Sequence[Path], sets: Sequence[str], out: Path, *, dur
             name = sweep_name(amplitude, compensated)
             if progress is not None:
                 print(f'sweep {name} ({duration:g} s)', file=progress, flush=True)
-            bags.append(run_test(config, out / name, progress=None).bag)
+            bag = run_test(config, out / name, progress=None).bag
+            if bag is None:  # only a site-B run leaves no bag; a sweep runs on one host
+                raise RuntimeError(f'sweep {name} left no bag')
+            bags.append(bag)
     return bags
 
 

@@ -22,12 +22,6 @@ from rtht_common.errors import ConfigError, RthtError
 EXIT_FINISHED, EXIT_FAILURE, EXIT_CONFIG, EXIT_ABORTED = 0, 1, 2, 3
 
 
-def _share() -> Path:
-    from ament_index_python.packages import get_package_share_directory
-
-    return Path(get_package_share_directory('rtht_bringup'))
-
-
 def _print_summary(summary: dict[str, Any]) -> None:
     print(f"outcome: {summary['outcome']}" + (f" ({summary['reason']})" if summary['reason'] else ''))
     if summary.get('site') == 'b':
@@ -78,10 +72,12 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
+    from rtht_bringup.config import shared_params
     from rtht_bringup.demo import run_demo
     from rtht_bringup.launcher import LaunchError
 
-    params = args.params if args.params is not None else _share() / 'config' / 'stability_sweep.yaml'
+    # The paper's rig (calibrated) under the paper's section 5.1 sweep, unless --params says otherwise.
+    params = args.params or [shared_params('rig_calibrated.yaml'), shared_params('stability_sweep.yaml')]
     try:
         return run_demo(params=params, out=Path(args.out), gains=args.gains, sets=args.set or [],
                         clean=True, link=args.link, sites=args.sites)
@@ -248,7 +244,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.set_defaults(func=cmd_run)
     demo = sub.add_parser('demo', help="the paper's stability experiment (section 5.1) with b = 0, 1, 25")
     demo.add_argument('--out', default='runs/demo', help='output directory (replaced)')
-    demo.add_argument('--params', type=Path, help='params file (default: rtht_bringup/config/stability_sweep.yaml)')
+    demo.add_argument('--params', type=Path, action='append',
+                      help='params file; repeat to merge (default: rig_calibrated.yaml + stability_sweep.yaml)')
     demo.add_argument('--gains', type=float, nargs='+', default=[0.0, 1.0, 25.0], help='passivity gains b')
     demo.add_argument('--set', action='append', metavar='NODE.PARAM=VALUE', help='extra override')
     demo.add_argument('--link', action='store_true',

@@ -1,6 +1,7 @@
 """``rtht demo``: the stability experiment of paper section 5.1 through the node graph.
 
-Cubic specimen, ``servo`` actuator, 15 N sweep 0.1 -> 50 Hz over 50 s, run once per
+Cubic specimen, the calibrated rig (``rig_calibrated.yaml``: the servo of the paper's G(s)
+with LuGre friction), 15 N sweep 0.1 -> 50 Hz over 50 s, run once per
 passivity gain (default b = 0, 1, 25 N s/(J m)). Prints a table (outcome and
 reason, peak |x_P|, max delta_e, wall time) and writes the bags, the summaries and
 ``stability.png`` (x_P and delta_e against time for each run) under ``--out``.
@@ -9,6 +10,7 @@ reason, peak |x_P|, max delta_e, wall time) and writes the bags, the summaries a
 from __future__ import annotations
 
 import shutil
+from collections.abc import Sequence
 from pathlib import Path
 
 from rtht_analysis.bag import read_test_bag
@@ -34,7 +36,7 @@ def plot_runs(runs: list[tuple[float, RunResult]], path: Path) -> None:
         top.plot((feedback['stamp'] - t0) * 1e-9, feedback['x'] * 1e3, lw=0.6, label=label)
         bottom.plot((energy['stamp'] - t0) * 1e-9, energy['delta_e'], lw=0.8, label=label)
     top.set_ylabel('x_P (mm)')
-    top.set_title('Cubic specimen, servo actuator, 15 N sweep 0.1-50 Hz over 50 s (paper section 5.1)')
+    top.set_title('Cubic specimen, calibrated rig, 15 N sweep 0.1-50 Hz over 50 s (paper section 5.1)')
     top.legend(loc='upper left', fontsize=8)
     bottom.set_ylabel('delta_e = e_P - e_N (J)')
     bottom.set_xlabel('time (s)')
@@ -42,7 +44,7 @@ def plot_runs(runs: list[tuple[float, RunResult]], path: Path) -> None:
     save(figure, [top, bottom], path, dpi=120)
 
 
-def run_demo(*, params: Path, out: Path, gains: list[float], sets: list[str], clean: bool = True,
+def run_demo(*, params: Sequence[Path], out: Path, gains: list[float], sets: list[str], clean: bool = True,
              link: bool = False, sites: bool = False) -> int:
     """Run the demo; return 0 when every run produced a bag and a summary."""
 
@@ -70,7 +72,7 @@ def run_demo(*, params: Path, out: Path, gains: list[float], sets: list[str], cl
     return 0
 
 
-def _print_linear_boundary(params: Path, sets: list[str], *, link: bool = False) -> None:
+def _print_linear_boundary(params: Sequence[Path], sets: list[str], *, link: bool = False) -> None:
     """Where the sampled loop of this configuration loses stability (``rtht margins``; paper: 2.4 N/mm, 8 mm)."""
     from rtht_analysis.margins import margins_table
 
