@@ -33,7 +33,6 @@ from rtht_analysis.report import (
     plot_time,
     report_text,
     sensitivity,
-    sensitivity_table,
 )
 from rtht_bringup.calibrate import calibrate, describe, merged, sweep_name
 from rtht_bringup.config import load_config, run_values, shared_params
@@ -207,7 +206,7 @@ def write_report(out: Path, *, quick: bool = False, progress: Any = sys.stdout) 
         config['numerical']['duration'] = run.quick if quick else run.duration
         cases[case] = config
     print('sensitivity of Fig. 16a (reference loop)', file=progress, flush=True)
-    table = sensitivity_table(sensitivity(cases, frequency=0.1))
+    variants = sensitivity(cases, frequency=0.1)
     note = ('Limit-cycle amplitude of the uncompensated run and the reduction of each method against it, for '
             'variants of the calibrated rig (one change each; F_C = 10 N throughout) and of the compensator\'s '
             'friction estimate. Computed with the in-process reference loop, which the integration tests hold '
@@ -215,7 +214,7 @@ def write_report(out: Path, *, quick: bool = False, progress: Any = sys.stdout) 
     rows = comparison_rows(named, tables, sweeps=calibration.sweeps, targets=calibration.targets,
                            gain_match=gains[1])
     lines = report_text(runs, rows, tables, quick, time.monotonic() - started, calibration=describe(calibration),
-                        gains=gains, sensitivity_lines=table, sensitivity_note=note)
+                        gains=gains, sensitivity_rows=variants, sensitivity_note=note)
     path = out / 'REPORT.md'
     path.write_text('\n'.join(lines) + '\n')
     print(f'report: {path}', file=progress)
