@@ -124,7 +124,11 @@ def test_two_hosts_realtime_reports_the_link_latency(tmp_path: Path) -> None:
     """
     lenient = {'timing.mode': 'realtime', 'timing.max_overrun_fraction': 1.0, 'timing.max_input_age': 3.0}
     config = {node: dict(lenient) for node in ('numerical', 'transfer', 'rig_sim', 'passivity', 'link')}
-    config['numerical'].update(SINE, duration=2.0, stiffness=4000.0)
+    config['numerical'].update(SINE, duration=4.0, stiffness=4000.0)
+    # Several timing reports of every node before the end, so that the last one read does not race the
+    # end of the recording on loaded cores.
+    for node in config:
+        config[node]['timing.report_interval'] = 0.5
     # A loop with a wide margin: on 2 loaded cores the realtime round trip can reach tens of ms (the README's
     # outcome table), and this test is about what the timing block reports, not about stability.
     config['rig_sim'].update({'actuator.model': 'ideal', 'specimen.model': 'linear', 'specimen.stiffness': 500.0})
@@ -135,6 +139,7 @@ def test_two_hosts_realtime_reports_the_link_latency(tmp_path: Path) -> None:
     assert summary['outcome'] == 'finished', summary['reason']
     timing = summary['timing']
     assert timing['mode'] == 'realtime'
+    assert 'link_delay_p50_ms' in timing, f"no timing report of the link in the bag: {sorted(timing['nodes'])}"
     assert timing['link_delay_p50_ms'] >= 1.5 and timing['link_delay_max_ms'] >= timing['link_delay_p50_ms']
     assert timing['loop_latency_p50_ms'] >= 2 * 1.5
     assert set(timing['nodes']) == {'numerical', 'transfer', 'rig_sim', 'passivity', 'link'}

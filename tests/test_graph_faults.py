@@ -48,6 +48,11 @@ def test_kill_9_of_a_node_ends_the_test_aborted_with_a_summary_and_a_readable_ba
         tmp_path: Path, victim: str, executable: str, mode: str) -> None:
     nodes = ('numerical', 'transfer', 'rig_sim', 'passivity')
     config = {node: dict(LENIENT) if mode == 'realtime' else {} for node in nodes}
+    if mode == 'realtime':
+        # On 2 loaded cores a scheduling hiccup can make a run of late samples; this test is about the
+        # kill, so only the kill may end it.
+        for node in ('transfer', 'rig_sim', 'passivity'):
+            config[node]['bad_input.max_consecutive'] = 1_000_000
     config['numerical'].update(SINE)
     config['rig_sim'].update({'actuator.model': 'delay', 'specimen.model': 'linear'})
     out = tmp_path / 'run'
@@ -65,7 +70,11 @@ def test_kill_9_of_a_node_ends_the_test_aborted_with_a_summary_and_a_readable_ba
         threading.Thread(target=kill_soon, daemon=True).start()
 
     with pytest.raises(LaunchError, match=rf'node {victim} was killed by SIGKILL before the test ended'):
-        run_test(config, out, progress=None, on_running=on_running)
+        try:
+            run_test(config, out, progress=None, on_running=on_running)
+        finally:
+            if not killed and (out / 'summary.json').exists():  # it ended before the kill: say why
+                print('ended before the kill:', json.loads((out / 'summary.json').read_text())['reason'])
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['outcome'] == 'aborted'
     assert f'node {victim} was killed by SIGKILL' in summary['reason']
