@@ -90,14 +90,16 @@ def test_margins_refuses_a_configuration_it_does_not_model() -> None:
     assert completed.returncode == 2 and 'compensator=none' in completed.stderr
 
 
+@pytest.mark.timeout(1000)  # 53 short graph runs: about 5 minutes on 2 loaded cores, over the default 300 s
 def test_quick_report_runs_every_experiment(tmp_path: Path) -> None:
     completed = subprocess.run(['rtht', 'report', '--quick', '--out', str(tmp_path / 'report')],
                                capture_output=True, text=True, timeout=900)
     assert completed.returncode == 0, completed.stderr[-3000:]
     report = (tmp_path / 'report' / 'REPORT.md').read_text()
     assert "## Our figures beside the paper's" in report and '--quick' in report
-    for figure in ('fig8_frf', 'fig10_margins', 'fig11_frf', 'fig12_energy', 'fig13_step', 'fig14_impulse',
+    for figure in ('fig7_actuator', 'fig8_frf', 'fig10_margins', 'fig11_frf', 'fig12_energy', 'fig13_step', 'fig14_impulse',
                    'fig16_0.1Hz', 'fig17_20Hz'):
         assert (tmp_path / 'report' / 'figures' / f'{figure}.png').stat().st_size > 0
         assert f'figures/{figure}.png' in report
     assert '| Fig. 8 | 20 kN/m, 3 ms delay, b = 0 | unstable | aborted | agrees |' in report
+    assert '## Calibration (Fig. 7, Fig. 15 and the boundary)' in report and '| calibrated rig |' in report
