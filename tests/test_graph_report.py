@@ -97,8 +97,8 @@ def test_quick_report_runs_every_experiment(tmp_path: Path) -> None:
     assert completed.returncode == 0, completed.stderr[-3000:]
     report = (tmp_path / 'report' / 'REPORT.md').read_text()
     assert "## Our figures beside the paper's" in report and '--quick' in report
-    for figure in ('fig7_actuator', 'fig8_frf', 'fig10_margins', 'fig11_frf', 'fig12_energy', 'fig13_step', 'fig14_impulse',
-                   'fig16_0.1Hz', 'fig17_20Hz'):
+    for figure in ('fig7_actuator', 'fig8_frf', 'fig10_margins', 'fig11_frf', 'fig12_energy', 'fig13_step',
+                   'fig14_impulse', 'fig16_0.1Hz', 'fig17_20Hz'):
         assert (tmp_path / 'report' / 'figures' / f'{figure}.png').stat().st_size > 0
         assert f'figures/{figure}.png' in report
     assert '| Fig. 8 | 20 kN/m, 3 ms delay, b = 0 | unstable | aborted | agrees |' in report

@@ -173,10 +173,6 @@ def servo_from_model(model: SecondOrderModel, *, mass: float, specimen_stiffness
             'actuator.command_gain': model.b0 * mass / (kv * kp)}
 
 
-#: The friction levels :func:`fit_friction` adjusts (together, their ratio held).
-FITTED = ('friction.coulomb', 'friction.static')
-
-
 @dataclass(frozen=True)
 class FrictionFit:
     """Fitted friction levels, the residual by sweep (phase RMS in degrees) and the evaluations."""

@@ -101,7 +101,7 @@ def plot_fig7(sweeps: list[cal.Sweep], path: Path) -> None:
     """Amplitude ratio and phase of ``x_P / x_command`` at each amplitude, with and without compensation."""
     plt = pyplot()
     figure, axes = plt.subplots(2, len(cal.AMPLITUDES), figsize=(14, 6), sharex=True, sharey='row')
-    s_paper = None
+    paper_frequencies = None
     for column, amplitude in enumerate(cal.AMPLITUDES):
         top, bottom = axes[0][column], axes[1][column]
         for sweep in sweeps:
@@ -110,12 +110,13 @@ def plot_fig7(sweeps: list[cal.Sweep], path: Path) -> None:
             frequencies, response = sweep.response()
             bode(top, bottom, frequencies, response,
                  label='with friction compensation' if sweep.compensated else 'without')
-            if s_paper is None:
-                s_paper = frequencies
-        if s_paper is not None:
-            s = 2j * np.pi * s_paper
+            if paper_frequencies is None:
+                paper_frequencies = frequencies
+        if paper_frequencies is not None:
+            s = 2j * np.pi * paper_frequencies
             model = cal.PAPER_MODEL
-            bode(top, bottom, s_paper, model.b0 / (s ** 2 + model.a1 * s + model.a0), 'k--', label="paper's G(s)")
+            bode(top, bottom, paper_frequencies, model.b0 / (s ** 2 + model.a1 * s + model.a0), 'k--',
+                 label="paper's G(s)")
         top.set_title(f'{1e3 * amplitude:g} mm')
         bottom.set_xlabel('frequency (Hz)')
     axes[0][0].set_ylabel('x_P / command (dB)')
