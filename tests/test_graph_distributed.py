@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from loops import LENIENT, REALTIME_RATE, tolerant_loop
 from rtht_link.channel import DROPPED
 from rtht_link.config import PARAMETERS as LINK_PARAMETERS
 from rtht_link.config import build_channels
@@ -122,16 +123,14 @@ def test_two_hosts_realtime_reports_the_link_latency(tmp_path: Path) -> None:
     Only bounds that hold by construction are asserted (a sample is never published before
     its delay; the round trip crosses the link twice); how well they hold is benchmarked.
     """
-    lenient = {'timing.mode': 'realtime', 'timing.max_overrun_fraction': 1.0, 'timing.max_input_age': 3.0}
-    config = {node: dict(lenient) for node in ('numerical', 'transfer', 'rig_sim', 'passivity', 'link')}
-    config['numerical'].update(SINE, duration=4.0, stiffness=4000.0)
+    # The tolerant loop (loops.py): on 2 loaded cores the realtime round trip can reach tens of ms (the
+    # README's outcome table), and this test is about what the timing block reports, not about stability.
+    config = tolerant_loop(duration=4.0)
+    config['link'] = {**LENIENT, 'rate': REALTIME_RATE}
     # Several timing reports of every node before the end, so that the last one read does not race the
     # end of the recording on loaded cores.
     for node in config:
         config[node]['timing.report_interval'] = 0.5
-    # A loop with a wide margin: on 2 loaded cores the realtime round trip can reach tens of ms (the README's
-    # outcome table), and this test is about what the timing block reports, not about stability.
-    config['rig_sim'].update({'actuator.model': 'ideal', 'specimen.model': 'linear', 'specimen.stiffness': 500.0})
     config['passivity']['b'] = 25.0
     config['link'].update(delay=0.002, jitter=0.0005, seed=1)
     result = run_test(config, tmp_path / 'run', progress=None, link=True, sites=True)
@@ -143,4 +142,4 @@ def test_two_hosts_realtime_reports_the_link_latency(tmp_path: Path) -> None:
     assert timing['link_delay_p50_ms'] >= 1.5 and timing['link_delay_max_ms'] >= timing['link_delay_p50_ms']
     assert timing['loop_latency_p50_ms'] >= 2 * 1.5
     assert set(timing['nodes']) == {'numerical', 'transfer', 'rig_sim', 'passivity', 'link'}
-    assert summary['link'][DISPLACEMENT_DEMAND]['samples'] > 1000
+    assert summary['link'][DISPLACEMENT_DEMAND]['samples'] > 0.25 * 4.0 * REALTIME_RATE

@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 import pytest
+from loops import tolerant_loop
 
 from rtht_analysis.bag import read_test_bag
 from rtht_bringup.launcher import LaunchError, run_test
@@ -23,7 +24,6 @@ from rtht_bringup.launcher import LaunchError, run_test
 pytestmark = pytest.mark.graph
 
 SINE = {'excitation.type': 'sine', 'excitation.amplitude': 10.0, 'excitation.frequency': 5.0, 'duration': 30.0}
-LENIENT = {'timing.mode': 'realtime', 'timing.max_overrun_fraction': 1.0, 'timing.max_input_age': 3.0}
 
 
 def _pid_of(executable: str, params: Path) -> int | None:
@@ -46,15 +46,12 @@ def _pid_of(executable: str, params: Path) -> int | None:
                                                     ('numerical', 'numerical_node')])
 def test_kill_9_of_a_node_ends_the_test_aborted_with_a_summary_and_a_readable_bag(
         tmp_path: Path, victim: str, executable: str, mode: str) -> None:
-    nodes = ('numerical', 'transfer', 'rig_sim', 'passivity')
-    config = {node: dict(LENIENT) if mode == 'realtime' else {} for node in nodes}
+    # The tolerant loop (loops.py): on 2 loaded cores no scheduling hiccup can make it diverge or trip
+    # the rig interlock, so only the kill may end the test.
+    config = tolerant_loop(realtime=mode == 'realtime', duration=30.0)
     if mode == 'realtime':
-        # On 2 loaded cores a scheduling hiccup can make a run of late samples; this test is about the
-        # kill, so only the kill may end it.
-        for node in ('transfer', 'rig_sim', 'passivity'):
+        for node in ('transfer', 'rig_sim', 'passivity'):  # a run of late samples is not the fault here
             config[node]['bad_input.max_consecutive'] = 1_000_000
-    config['numerical'].update(SINE)
-    config['rig_sim'].update({'actuator.model': 'delay', 'specimen.model': 'linear'})
     out = tmp_path / 'run'
     params = (out / 'params.yaml').resolve()
     killed: list[float] = []

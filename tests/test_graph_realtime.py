@@ -16,27 +16,20 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from loops import REALTIME_RATE, tolerant_loop
 
 from rtht_analysis.bag import read_test_bag
+from rtht_bringup.config import write_params_file
 from rtht_bringup.launcher import run_test
 from rtht_common.topics import FIELDS
 
 pytestmark = pytest.mark.graph
 
-SINE = {'excitation.type': 'sine', 'excitation.amplitude': 10.0, 'excitation.frequency': 5.0}
-LINEAR_DELAY = {'actuator.model': 'delay', 'specimen.model': 'linear'}
-#: Behaviour tests on a loaded 2-core machine: overruns are measured, not the point here.
-LENIENT = {'timing.mode': 'realtime', 'timing.max_overrun_fraction': 1.0, 'timing.max_input_age': 3.0}
 
 
-def _everywhere(values: dict[str, object]) -> dict[str, dict[str, object]]:
-    return {node: dict(values) for node in ('numerical', 'transfer', 'rig_sim', 'passivity')}
-
-
-def _config(duration: float, **timing: object) -> dict[str, dict[str, object]]:
-    config = _everywhere(timing)
-    config['numerical'].update(SINE, duration=duration)
-    config['rig_sim'].update(LINEAR_DELAY)
+def _config(duration: float, *, realtime: bool = False) -> dict[str, dict[str, object]]:
+    """The tolerant loop (``loops.py``: stable for any delay, slow; 200 Hz in lenient realtime)."""
+    config = tolerant_loop(realtime=realtime, duration=duration)
     config['passivity']['b'] = 25.0
     return config
 
@@ -46,20 +39,21 @@ TIMING_KEYS = ('mode', 'rate_hz', 'overruns', 'overrun_fraction', 'late_samples'
 
 
 def test_a_realtime_test_keeps_the_wall_clock_and_reports_its_timing(tmp_path: Path) -> None:
-    result = run_test(_config(3.0, **LENIENT), tmp_path / 'run', progress=None)
+    result = run_test(_config(3.0, realtime=True), tmp_path / 'run', progress=None)
     summary = result.summary
     assert summary['outcome'] == 'finished', summary['reason']
     timing = summary['timing']
     assert all(key in timing for key in TIMING_KEYS)
-    assert timing['mode'] == 'realtime' and timing['rate_hz'] == 1000.0
-    # 3000 periods on the wall clock: the schedule catches up after late ticks, so 3 s take ~3 s.
-    assert timing['nodes']['numerical']['periods'] == 3000
+    assert timing['mode'] == 'realtime' and timing['rate_hz'] == REALTIME_RATE
+    # 3 s of periods on the wall clock: the schedule catches up after late ticks, so 3 s take ~3 s.
+    periods = round(3.0 * REALTIME_RATE)
+    assert timing['nodes']['numerical']['periods'] == periods
     assert 2.9 < timing['test_wall_time_s'] < 3.6
     assert timing['loop_latency_p50_ms'] > 0.0 and timing['loop_latency_p99_ms'] >= timing['loop_latency_p50_ms']
     assert set(timing['nodes']) == {'numerical', 'transfer', 'rig_sim', 'passivity'}
     # The rig ran on its own clock, about one period per numerical period; the loop moved.
     bag = read_test_bag(result.bag)
-    assert abs(bag.counts['physical_feedback'] - 3000) < 300
+    assert abs(bag.counts['physical_feedback'] - periods) < 0.1 * periods
     assert np.max(np.abs(bag.traces['physical_feedback']['x'])) > 1e-3
     # The observer integrated with the damping the numerical substructure applied (echoed).
     state = bag.traces['numerical_state']
@@ -92,7 +86,7 @@ def test_a_stalled_rig_in_realtime_is_detected_and_reported(tmp_path: Path) -> N
         threading.Timer(0.5, freeze).start()
         threading.Timer(3.0, thaw).start()  # the abort comes within max_input_age; then let it stop cleanly
 
-    config = _config(20.0, **LENIENT)
+    config = _config(20.0, realtime=True)
     config['numerical']['timing.max_input_age'] = 0.3
     result = run_test(config, tmp_path / 'run', progress=None, on_running=freeze_the_rig)
     assert stopped, 'the rig process was not found'
@@ -111,9 +105,9 @@ def test_nodes_with_different_timing_modes_abort_at_start(tmp_path: Path) -> Non
 
 
 def test_degraded_timing_ends_the_test_aborted(tmp_path: Path) -> None:
-    """Freeze the numerical node for 0.3 s after the first second: the 300 periods it then runs late
-    are overruns, more than timing.max_overrun_fraction (5 %) of the periods, and the test ends
-    ABORTED with the reason."""
+    """Freeze the numerical node for 0.3 s after the first second: the periods it then runs late
+    (0.3 s of them, 17 % of those at 1.8 s) are overruns, more than timing.max_overrun_fraction
+    (5 %) of the periods, and the test ends ABORTED with the reason."""
     def pause_the_clock() -> None:
         def pause() -> None:
             pids = subprocess.run(['pgrep', '-f', f'numerical_node.*{tmp_path}'], capture_output=True, text=True)
@@ -122,7 +116,9 @@ def test_degraded_timing_ends_the_test_aborted(tmp_path: Path) -> None:
                 threading.Timer(0.3, os.kill, (pid, signal.SIGCONT)).start()
         threading.Timer(1.5, pause).start()
 
-    config = _config(10.0, **{'timing.mode': 'realtime', 'timing.max_input_age': 3.0})
+    config = _config(10.0, realtime=True)
+    for node in config.values():
+        del node['timing.max_overrun_fraction']  # the default, 5 %, judges this test
     result = run_test(config, tmp_path / 'run', progress=None, on_running=pause_the_clock)
     assert result.summary['outcome'] == 'aborted'
     assert 'numerical: timing degraded:' in result.summary['reason']
@@ -142,14 +138,17 @@ def test_composed_equals_separate_processes_sample_for_sample_in_lockstep(tmp_pa
 
 
 def test_rtht_run_timing_and_composed_options(tmp_path: Path) -> None:
+    params = tmp_path / 'tolerant.yaml'
+    loop = tolerant_loop(realtime=True)
+    for node in loop.values():
+        del node['timing.mode']  # that is what --timing sets
+    write_params_file(params, loop)
     completed = subprocess.run(
-        ['rtht', 'run', '--quiet', '--timing', 'realtime', '--composed', '--set', '*.timing.max_overrun_fraction=1',
-         '--set', '*.timing.max_input_age=3',
-         '--set', 'numerical.excitation.type=sine', '--set', 'numerical.excitation.amplitude=10',
+        ['rtht', 'run', '--quiet', '--timing', 'realtime', '--composed', '--params', str(params),
          '--set', 'numerical.duration=1', '--out', str(tmp_path / 'run')],
         capture_output=True, text=True, timeout=120)
     assert completed.returncode == 0, completed.stdout + completed.stderr
-    assert 'timing: realtime at 1000 Hz' in completed.stdout
+    assert 'timing: realtime at 200 Hz' in completed.stdout
     analysed = subprocess.run(['rtht', 'analyze', str(tmp_path / 'run' / 'bag'), '--plots', str(tmp_path / 'plots')],
                               capture_output=True, text=True, timeout=120)
     assert analysed.returncode == 0, analysed.stderr

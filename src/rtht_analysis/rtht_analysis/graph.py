@@ -44,9 +44,14 @@ def with_link_defaults(config: GraphConfig) -> GraphConfig:
     return {**config, 'link': link} if link or 'link' in config else dict(config)
 
 
-def resolve_graph(config: GraphConfig,
-                  node_specs: Mapping[str, tuple[ParamSpec, ...]] = LOOP_NODES) -> dict[str, dict[str, Any]]:
-    """Validated full parameter values of every node; raises ConfigError with the node name."""
+def resolve_graph(config: GraphConfig, node_specs: Mapping[str, tuple[ParamSpec, ...]] = LOOP_NODES, *,
+                  link: bool = False) -> dict[str, dict[str, Any]]:
+    """Validated full parameter values of every node; raises ConfigError with the node name.
+
+    ``link``: the test runs the link node, so its cross-parameter check (whole-sample delays
+    at the loop rate) applies too; a test without it must not be refused for the unused
+    link's defaults (``*.rate=200`` against the default 3 ms retransmit delay).
+    """
     resolved = {}
     config = with_link_defaults(config)
     for node, specs in node_specs.items():
@@ -54,7 +59,8 @@ def resolve_graph(config: GraphConfig,
             resolved[node] = resolve(specs, config.get(node, {}))
         except ConfigError as error:
             raise ConfigError(f'{node}: {error}') from error
-    for node, check in (('link', link_config.check), ('rig_sim', rig_config.check)):
+    checks = (('link', link_config.check), ('rig_sim', rig_config.check)) if link else (('rig_sim', rig_config.check),)
+    for node, check in checks:
         reason = check(resolved[node]) if node in resolved else None
         if reason is not None:
             raise ConfigError(f'{node}: {reason}')

@@ -153,8 +153,13 @@ class SampledLoop:
     latency_steps: int = 0
 
     def _period(self, k_p: float) -> tuple[np.ndarray, np.ndarray]:
-        """Rig map over one period with the command held: ``z_R[j] = M z_R[j-1] + B c[j]``."""
-        a_h, b_h = with_latency(self.actuator, self.latency_steps)(k_p)
+        """Rig map over one period with the command held: ``z_R[j] = M z_R[j-1] + B c[j]``.
+
+        Only the part of the latency shorter than a period is a delay line of internal
+        steps here; the whole periods are a shift register of held commands in
+        :meth:`open_loop` (the same loop, since a command is held for a whole period).
+        """
+        a_h, b_h = with_latency(self.actuator, self.latency_steps % self.substeps)(k_p)
         m = np.eye(a_h.shape[0])
         b = np.zeros(a_h.shape[0])
         for _ in range(self.substeps):
@@ -171,18 +176,28 @@ class SampledLoop:
     def open_loop(self, k_p: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(A, B, C)`` from the load-cell force fed to the numerical substructure to the one read.
 
-        State ``s[j] = (z_N[j], z_R[j-1])``: ``s[j+1] = A s[j] + B u[j]``, ``y[j] = C s[j]``,
-        ``L(z) = C (zI - A)^-1 B``; the loop closes with ``u = y`` through the ``-Gamma``
-        of the numerical substructure (negative feedback).
+        State ``s[j] = (z_N[j], z_R[j-1], q[j])`` with ``q[j] = (x_N[j-1], ..., x_N[j-P])`` the
+        commands still in flight, ``P`` the whole periods of the latency:
+        ``s[j+1] = A s[j] + B u[j]``, ``y[j] = C s[j]``, ``L(z) = C (zI - A)^-1 B``; the loop
+        closes with ``u = y`` through the ``-Gamma`` of the numerical substructure (negative
+        feedback).
         """
         phi, gamma = self._numerical()
         m, b_r = self._period(k_p)
         n_r = m.shape[0]
-        a = np.zeros((2 + n_r, 2 + n_r))
+        periods = self.latency_steps // self.substeps
+        size = 2 + n_r + periods
+        a = np.zeros((size, size))
         a[:2, :2] = phi
-        a[2:, 0] = b_r  # z_R[j] = M z_R[j-1] + B x_N[j]
-        a[2:, 2:] = m
-        b = np.zeros(2 + n_r)
+        a[2:2 + n_r, 2:2 + n_r] = m
+        if periods == 0:
+            a[2:2 + n_r, 0] = b_r  # z_R[j] = M z_R[j-1] + B x_N[j]
+        else:
+            a[2:2 + n_r, size - 1] = b_r  # z_R[j] = M z_R[j-1] + B x_N[j-P]
+            a[2 + n_r, 0] = 1.0  # q_1[j+1] = x_N[j]
+            for k in range(1, periods):
+                a[2 + n_r + k, 2 + n_r + k - 1] = 1.0  # q_k+1[j+1] = q_k[j]
+        b = np.zeros(size)
         b[:2] = gamma
         c = k_p * a[2, :]  # y[j] = k_P x_P[j] = k_P (first row of the rig update)
         return a, b, c

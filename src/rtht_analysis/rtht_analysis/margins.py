@@ -154,7 +154,7 @@ def link_latency(config: dict[str, dict[str, Any]]) -> float:
     a command latency of their sum (the transfer node's own feedback, the only undelayed
     path, is read only by the compensators).
     """
-    values = resolve_graph(config, LOOP_NODES)
+    values = resolve_graph(config, LOOP_NODES, link=True)
     link = values['link']
     if float(link['jitter']) or float(link['loss']):
         raise ConfigError('the linearised loop has a fixed delay: set link.jitter and link.loss to 0 to analyse it')

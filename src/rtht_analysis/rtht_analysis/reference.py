@@ -50,7 +50,7 @@ def run_reference(config: GraphConfig, *, gains: Mapping[int, float] | None = No
     coupled through the ``link`` node's lockstep relays (``config['link']``), as
     ``rtht run --link`` runs them.
     """
-    values = resolve_graph(config, LOOP_NODES)
+    values = resolve_graph(config, LOOP_NODES, link=link)
     numerical = numerical_config.build_core(values['numerical'])
     transfer = transfer_config.build_core(values['transfer'])
     rig = rig_config.build_core(values['rig_sim'])

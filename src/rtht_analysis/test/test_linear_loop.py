@@ -193,6 +193,25 @@ def test_a_realtime_loop_is_the_lockstep_loop_delayed_by_whole_periods_of_its_la
     assert realtime.critical is not None and lockstep is not None and realtime.critical < lockstep
 
 
+@pytest.mark.parametrize('latency_steps', [7, 40, 50, 130])
+def test_latency_in_whole_periods_is_the_delay_line_of_internal_steps(latency_steps: int) -> None:
+    """The loop keeps whole periods of latency as held commands in flight (small matrices, fast)
+    and only the rest as internal steps: the same loop as a delay line of every internal step."""
+    from dataclasses import replace
+
+    from rtht_analysis.linear import with_latency
+
+    loop = replace(sampled_loop(_config('servo')), latency_steps=latency_steps)
+    assert loop.substeps == 20  # 1 kHz, 20 kHz internal: 40 steps are 2 periods, 130 are 6.5
+    line = replace(loop, actuator=with_latency(loop.actuator, latency_steps), latency_steps=0)
+    assert loop.open_loop(1500.0)[0].shape[0] < line.open_loop(1500.0)[0].shape[0] or latency_steps < 20
+    frequencies = np.linspace(0.5, 450.0, 200)
+    np.testing.assert_allclose(loop.frequency_response(1500.0, frequencies),
+                               line.frequency_response(1500.0, frequencies), rtol=1e-9, atol=1e-12)
+    for stiffness in (1500.0, 4000.0):
+        assert loop.spectral_radius(stiffness) == pytest.approx(line.spectral_radius(stiffness), rel=1e-9)
+
+
 #: A two-degree-of-freedom servo (command gain g, no integral) is exactly G(s) in the linear regime with
 #: the specimen on the armature: Kv = a1 M, Kp = (a0 M - k_P) / Kv, g = b0 M / (Kv Kp) (groundwork of the
 #: calibrated rig, issue 12).

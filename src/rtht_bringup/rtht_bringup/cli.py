@@ -42,7 +42,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.timing is not None:
         sets.append(f'*.timing.mode={args.timing}')
     try:
-        config = load_config(args.params, sets)
+        config = load_config(args.params, sets, link=args.link)
     except ConfigError as error:
         print(f'rtht run: {error}', file=sys.stderr)
         return EXIT_CONFIG
@@ -193,7 +193,7 @@ def cmd_margins(args: argparse.Namespace) -> int:
     from rtht_analysis.margins import margins_table, plot_margins
 
     try:
-        config = load_config(args.params, args.set or [])
+        config = load_config(args.params, args.set or [], link=args.link)
         table = margins_table(config, low=args.range[0] * 1e3, high=args.range[1] * 1e3, points=args.points,
                               latency=args.latency, timing=args.timing, link=args.link)
     except ConfigError as error:

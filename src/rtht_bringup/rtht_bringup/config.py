@@ -118,11 +118,12 @@ def shared_params(name: str) -> Path:
     return Path(get_package_share_directory('rtht_bringup')) / 'config' / name
 
 
-def load_config(params: Path | Sequence[Path] | None, sets: Sequence[str]) -> GraphConfig:
+def load_config(params: Path | Sequence[Path] | None, sets: Sequence[str], *, link: bool = False) -> GraphConfig:
     """Graph config from params files (later ones win) and ``--set`` items, every value validated.
 
     Returns the overrides by node, each coerced to its declared type (so a node never
-    sees ``25`` for a double parameter). Raises :class:`ConfigError` with one line naming
+    sees ``25`` for a double parameter). ``link``: the test runs the link node, whose
+    parameters are then checked against the loop rate too. Raises :class:`ConfigError` with one line naming
     the file or option, the key and the reason, before anything starts.
     """
     files = [params] if isinstance(params, Path) else list(params or [])
@@ -131,7 +132,7 @@ def load_config(params: Path | Sequence[Path] | None, sets: Sequence[str]) -> Gr
         for node, values in read_params_file(path, ALL_NODES).items():
             config.setdefault(node, {}).update(values)
     config = apply_sets(config, sets, ALL_NODES)
-    resolve_graph(config, ALL_NODES)
+    resolve_graph(config, ALL_NODES, link=link)
     return config
 
 

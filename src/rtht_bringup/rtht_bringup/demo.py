@@ -51,7 +51,7 @@ def run_demo(*, params: Sequence[Path], out: Path, gains: list[float], sets: lis
     runs: list[tuple[float, RunResult]] = []
     out.mkdir(parents=True, exist_ok=True)
     for gain in gains:
-        config = load_config(params, [*sets, f'passivity.b={gain!r}'])
+        config = load_config(params, [*sets, f'passivity.b={gain!r}'], link=link)
         run_dir = out / _label(gain)
         if clean and run_dir.exists():
             shutil.rmtree(run_dir)

@@ -78,6 +78,16 @@ def test_bad_params_files_are_one_line_naming_the_file_key_and_reason(tmp_path: 
     assert str(path) in str(caught.value)
 
 
+def test_the_link_is_checked_against_the_rate_only_when_the_test_runs_it() -> None:
+    """At 200 Hz the default 3 ms retransmit delay is not a whole sample: that refuses ``--link``
+    runs only; a test without the link node runs at any rate."""
+    config = load_config(None, ['*.rate=200'])
+    assert config['numerical']['rate'] == 200.0
+    with pytest.raises(ConfigError, match=r'link: link.retransmit_delay 0.003 s is 0.6 samples at 200 Hz'):
+        load_config(None, ['*.rate=200'], link=True)
+    assert load_config(None, ['*.rate=200', 'link.retransmit_delay=0.005'], link=True)['link']['rate'] == 200.0
+
+
 def test_a_missing_params_file_is_named(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match=f'cannot read params file {tmp_path}/none.yaml: No such file'):
         load_config(tmp_path / 'none.yaml', [])
