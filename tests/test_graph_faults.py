@@ -103,6 +103,35 @@ def test_kill_9_of_the_recorder_leaves_what_it_committed_readable(tmp_path: Path
     assert energy.size > 100 and energy.tolist() == list(range(energy.size))  # a gapless prefix of the test
 
 
+def test_kill_9_of_rtht_run_stops_its_nodes_and_the_bag_reads_back(tmp_path: Path) -> None:
+    """The launcher itself killed (a harness's timeout does this): no node outlives it to publish into
+    the next test; each gets SIGINT (parent-death signal), so the recorder closes its bag."""
+    import re
+    import subprocess
+
+    out = tmp_path / 'run'
+    params = (out / 'params.yaml').resolve()
+    process = subprocess.Popen(
+        ['rtht', 'run', '--set', 'numerical.duration=60.0', '--set', 'numerical.excitation.type=sine',
+         '--set', 'numerical.excitation.amplitude=5.0', '--set', 'numerical.status_interval=100',
+         '--out', str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.monotonic() + 60.0
+    progress = ''
+    while not re.search(r'step [1-9]', progress) and time.monotonic() < deadline:  # the test is running
+        progress += process.stderr.readline() if process.stderr else ''
+    executables = ('numerical_node', 'transfer_node', 'rig_sim_node', 'passivity_node', 'recorder_node')
+    assert all(_pid_of(name, params) is not None for name in executables)
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait(timeout=10)
+    deadline = time.monotonic() + 30.0
+    while any(_pid_of(name, params) is not None for name in executables) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    left = [name for name in executables if _pid_of(name, params) is not None]
+    assert not left, f'orphans of the killed rtht run: {left}'
+    bag = read_test_bag(out / 'bag')
+    assert 0 < bag.counts['energy'] < 60000
+
+
 def test_two_tests_at_once_in_different_namespaces_do_not_interfere(tmp_path: Path) -> None:
     """Two graphs on one domain, started together: each equals its own reference sample for sample."""
     from concurrent.futures import ThreadPoolExecutor

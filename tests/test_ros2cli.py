@@ -90,6 +90,22 @@ def until_ok(*args: str, contains: str, timeout: float = 60.0) -> str:
     raise AssertionError(f'ros2 {" ".join(args)} never answered {contains!r}; last answer: {output}')
 
 
+def committed(bag: Path, topic: str) -> int:
+    """Messages of ``topic`` the recorder has committed to its sqlite3 bag so far (0 before the first commit)."""
+    import sqlite3
+
+    databases = list(bag.glob('*.db3'))
+    if not databases:
+        return 0
+    try:
+        with sqlite3.connect(f'file:{databases[0]}?mode=ro', uri=True, timeout=5.0) as connection:
+            row = connection.execute('SELECT COUNT(*) FROM messages JOIN topics ON messages.topic_id = topics.id '
+                                     'WHERE topics.name LIKE ?', (f'%{topic}',)).fetchone()
+    except sqlite3.Error:  # the schema is not written yet
+        return 0
+    return int(row[0])
+
+
 def _wait_for(condition: object, timeout: float, what: str) -> None:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
@@ -99,6 +115,7 @@ def _wait_for(condition: object, timeout: float, what: str) -> None:
     raise AssertionError(f'timed out waiting for {what}')
 
 
+@pytest.mark.timeout(600)  # each ros2 call starts a Python process; on a slow host they take seconds each
 def test_the_readme_recipe_with_the_real_ros2_command_line(graph: Graph) -> None:
     graph.start('recorder', 'rtht_bringup', 'recorder_node', '-p', f'output:={graph.bag}')
     for name, (package, executable, *parameters) in NODES.items():
@@ -122,7 +139,9 @@ def test_the_readme_recipe_with_the_real_ros2_command_line(graph: Graph) -> None
     until_ok('param', 'set', '/passivity', 'b', '25.0', '--no-daemon', contains='Set parameter successful')
 
     recorder = graph.processes['recorder']
-    recorder.wait(timeout=120.0)  # stop_on_end: it exits once the bag is closed after the test
+    # stop_on_end: it exits once the bag is closed after the test (20 s of lockstep: measured 124 s of wall
+    # time on a host running 4.5 times slower than usual, with the ros2 calls beside it)
+    recorder.wait(timeout=400.0)
     assert recorder.returncode == 0, (graph.directory / 'recorder.log').read_text()
     energy = read_test_bag(graph.bag).traces['energy']
     gain = energy['gain']
@@ -145,6 +164,9 @@ def test_a_node_started_by_ros2_run_stops_cleanly_on_sigterm_and_ctrl_c(graph: G
     graph.start('recorder', 'rtht_bringup', 'recorder_node', '-p', f'output:={graph.bag}')
     graph.start('numerical', *NODES['numerical'])
     until_ok('topic', 'echo', '--once', '--no-daemon', '/energy', 'rtht_msgs/msg/Energy', contains='delta_e')
+    # The recorder has something of its own to keep: on a slow host it can lag the loop by seconds, and a
+    # recorder stopped before its first energy sample rightly closes an empty trace.
+    _wait_for(lambda: committed(graph.bag, 'energy') > 0, 120.0, 'the recorder to commit energy samples')
     recorder = graph.processes['recorder']
     os.killpg(recorder.pid, signal_number)
     recorder.wait(timeout=20.0)  # ros2 run's own wrapper dies of SIGTERM at once; the node inside closes

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -76,6 +77,18 @@ def executable(package: str, name: str) -> Path:
     if not os.access(path, os.X_OK):
         raise LaunchError(f'{path} is missing or not executable')
     return path
+
+
+def orphan_guard() -> list[str]:
+    """Command prefix that ends a node with SIGINT when ``rtht run`` dies (``kill -9``, a test
+    harness's timeout), so no orphan goes on publishing into the next test.
+
+    ``setpriv --pdeathsig`` (util-linux) sets the parent-death signal and execs the node;
+    SIGINT is the clean path (the recorder closes its bag, the rig holds safe). Where
+    ``setpriv`` is missing the nodes start without it, as before.
+    """
+    setpriv = shutil.which('setpriv')
+    return [setpriv, '--pdeathsig', 'INT'] if setpriv else []
 
 
 def _tail(path: Path, lines: int = 15) -> str:
@@ -220,6 +233,7 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
     if network is not None:
         env.update(network.environment())
     processes: dict[str, subprocess.Popen[bytes]] = {}
+    guard = orphan_guard()
     logs: dict[str, Path] = {}
     home = spaces[site or 'a']
     saved = {key: os.environ.get(key) for key in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_STATIC_PEERS')}
@@ -236,6 +250,7 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
             node_space = spaces[SITE_OF.get(name, 'a')]
             ros_args = base_args + (['-r', f'__ns:={node_space}'] if node_space != '/' else [])
             prefix = network.prefix(SITE_OF.get(name, 'a')) if network is not None else []
+            prefix = [*prefix, *guard]
             with open(logs[name], 'wb') as log:
                 processes[name] = subprocess.Popen([*prefix, str(paths[name]), *ros_args], stdout=log, env=env,
                                                    stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
