@@ -90,10 +90,12 @@ def test_margins_refuses_a_configuration_it_does_not_model() -> None:
     assert completed.returncode == 2 and 'compensator=none' in completed.stderr
 
 
-@pytest.mark.timeout(1000)  # 53 short graph runs: about 5 minutes on 2 loaded cores, over the default 300 s
+# 53 short graph runs: about 5 minutes on 2 loaded cores, 14 minutes on a host running 4.5 times slower than
+# usual (measured), so well over the default 300 s. A timeout kills rtht; its nodes then end with it.
+@pytest.mark.timeout(2000)
 def test_quick_report_runs_every_experiment(tmp_path: Path) -> None:
     completed = subprocess.run(['rtht', 'report', '--quick', '--out', str(tmp_path / 'report')],
-                               capture_output=True, text=True, timeout=900)
+                               capture_output=True, text=True, timeout=1900)
     assert completed.returncode == 0, completed.stderr[-3000:]
     report = (tmp_path / 'report' / 'REPORT.md').read_text()
     assert "## Our figures beside the paper's" in report and '--quick' in report
