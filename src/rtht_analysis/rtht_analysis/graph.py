@@ -59,8 +59,8 @@ def resolve_graph(config: GraphConfig, node_specs: Mapping[str, tuple[ParamSpec,
             resolved[node] = resolve(specs, config.get(node, {}))
         except ConfigError as error:
             raise ConfigError(f'{node}: {error}') from error
-    checks = (('link', link_config.check), ('rig_sim', rig_config.check)) if link else (('rig_sim', rig_config.check),)
-    for node, check in checks:
+    checks = {**({'link': link_config.check} if link else {}), 'rig_sim': rig_config.check}
+    for node, check in checks.items():
         reason = check(resolved[node]) if node in resolved else None
         if reason is not None:
             raise ConfigError(f'{node}: {reason}')

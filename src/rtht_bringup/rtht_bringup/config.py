@@ -123,8 +123,8 @@ def load_config(params: Path | Sequence[Path] | None, sets: Sequence[str], *, li
 
     Returns the overrides by node, each coerced to its declared type (so a node never
     sees ``25`` for a double parameter). ``link``: the test runs the link node, whose
-    parameters are then checked against the loop rate too. Raises :class:`ConfigError` with one line naming
-    the file or option, the key and the reason, before anything starts.
+    parameters are then checked against the loop rate too. Raises :class:`ConfigError`
+    with one line naming the file or option, the key and the reason, before anything starts.
     """
     files = [params] if isinstance(params, Path) else list(params or [])
     config: GraphConfig = {}

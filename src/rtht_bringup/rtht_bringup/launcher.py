@@ -249,8 +249,7 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
             logs[name] = logs_dir / f'{name}.log'
             node_space = spaces[SITE_OF.get(name, 'a')]
             ros_args = base_args + (['-r', f'__ns:={node_space}'] if node_space != '/' else [])
-            prefix = network.prefix(SITE_OF.get(name, 'a')) if network is not None else []
-            prefix = [*prefix, *guard]
+            prefix = [*(network.prefix(SITE_OF.get(name, 'a')) if network is not None else []), *guard]
             with open(logs[name], 'wb') as log:
                 processes[name] = subprocess.Popen([*prefix, str(paths[name]), *ros_args], stdout=log, env=env,
                                                    stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
