@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 from loops import tolerant_loop
+from recording import committed
 
 from rtht_analysis.bag import read_test_bag
 from rtht_bringup.launcher import LaunchError, run_test
@@ -58,6 +59,11 @@ def test_kill_9_of_a_node_ends_the_test_aborted_with_a_summary_and_a_readable_ba
 
     def kill_soon() -> None:
         time.sleep(1.5)
+        # The recorder can match a publisher seconds late on a loaded host (its first samples then come
+        # late); the bag up to the fault must hold something of the loop before the kill.
+        deadline = time.monotonic() + 60.0
+        while committed(out / 'bag', 'energy') == 0 and time.monotonic() < deadline:
+            time.sleep(0.1)
         pid = _pid_of(executable, params)
         assert pid is not None
         os.kill(pid, signal.SIGKILL)

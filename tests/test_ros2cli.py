@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from recording import committed
 
 from rtht_analysis.bag import read_test_bag
 
@@ -88,22 +89,6 @@ def until_ok(*args: str, contains: str, timeout: float = 60.0) -> str:
         if contains in output:
             return output
     raise AssertionError(f'ros2 {" ".join(args)} never answered {contains!r}; last answer: {output}')
-
-
-def committed(bag: Path, topic: str) -> int:
-    """Messages of ``topic`` the recorder has committed to its sqlite3 bag so far (0 before the first commit)."""
-    import sqlite3
-
-    databases = list(bag.glob('*.db3'))
-    if not databases:
-        return 0
-    try:
-        with sqlite3.connect(f'file:{databases[0]}?mode=ro', uri=True, timeout=5.0) as connection:
-            row = connection.execute('SELECT COUNT(*) FROM messages JOIN topics ON messages.topic_id = topics.id '
-                                     'WHERE topics.name LIKE ?', (f'%{topic}',)).fetchone()
-    except sqlite3.Error:  # the schema is not written yet
-        return 0
-    return int(row[0])
 
 
 def _wait_for(condition: object, timeout: float, what: str) -> None:
