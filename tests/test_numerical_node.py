@@ -10,6 +10,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
+from rtht_common.handshake import ReadyAnnouncer
 from rtht_common.qos import loop_qos, status_qos
 from rtht_common.testing import isolated_context, spin_until
 from rtht_msgs.msg import DisplacementDemand, NumericalState, PassivityDamping, PhysicalFeedback, TestStatus
@@ -20,15 +21,20 @@ class FakeLoop:
     """Answers demands with feedback and damping like rig_sim and passivity would."""
 
     def __init__(self, context: Any, *, answer_until: int, skip_step: int | None = None,
-                 nan_step: int | None = None) -> None:
+                 nan_step: int | None = None, announce: bool = True) -> None:
         self.node = rclpy.create_node('fake_loop', context=context)
         self.feedback = self.node.create_publisher(PhysicalFeedback, 'physical_feedback', loop_qos())
         self.damping = self.node.create_publisher(PassivityDamping, 'passivity_damping', loop_qos())
         self.statuses: list[TestStatus] = []
         self.demands: list[DisplacementDemand] = []
         self.node.create_subscription(TestStatus, 'test_status', self.statuses.append, status_qos())
-        self.node.create_subscription(DisplacementDemand, 'displacement_demand', self._on_demand, loop_qos())
-        self.node.create_subscription(NumericalState, 'numerical_state', lambda m: None, loop_qos())
+        inputs = {'displacement_demand': self.node.create_subscription(
+            DisplacementDemand, 'displacement_demand', self._on_demand, loop_qos()),
+            'numerical_state': self.node.create_subscription(NumericalState, 'numerical_state', lambda m: None,
+                                                             loop_qos())}
+        if announce:  # like every loop node: READY once its inputs are matched (the start handshake)
+            self.ready = ReadyAnnouncer(self.node, inputs,
+                                        self.node.create_publisher(TestStatus, 'test_status', status_qos()))
         self.answer_until = answer_until
         self.skip_step = skip_step
         self.nan_step = nan_step
@@ -45,7 +51,8 @@ class FakeLoop:
 
     def final(self) -> TestStatus | None:
         # Only this test's statuses: 20 steps (a late-joining reader also sees transient-local history).
-        return next((s for s in self.statuses if s.state != TestStatus.STATE_RUNNING and s.total_steps == 20), None)
+        return next((s for s in self.statuses if s.state in (TestStatus.STATE_FINISHED, TestStatus.STATE_ABORTED)
+                     and s.total_steps == 20), None)
 
 
 @pytest.fixture
@@ -120,3 +127,46 @@ def test_incomplete_graph_aborts_at_start_up(context: Any) -> None:
     assert final is not None and final.state == TestStatus.STATE_ABORTED
     assert final.reason == 'graph incomplete after 0.5 s: missing node rig_sim'
     node.destroy_node()
+
+
+def test_a_node_that_has_not_announced_ready_holds_step_0(context: Any) -> None:
+    """The start handshake: a required node that is up but never announces READY keeps the test from starting."""
+    fake = FakeLoop(context, answer_until=10**9, announce=False)
+    node = _run(context, fake, **{'start.timeout': 0.5})
+    final = fake.final()
+    assert final is not None and final.state == TestStatus.STATE_ABORTED
+    assert final.reason == 'graph incomplete after 0.5 s: missing READY from fake_loop (its inputs matched)'
+    assert fake.demands == []  # step 0 was never sent
+    node.destroy_node()
+
+
+def test_without_the_handshake_a_silent_node_is_enough(context: Any) -> None:
+    """``start.handshake`` false: for a graph with a node that does not announce (a third-party rig driver)."""
+    fake = FakeLoop(context, answer_until=10**9, announce=False)
+    node = _run(context, fake, **{'start.handshake': False})
+    final = fake.final()
+    assert final is not None and final.state == TestStatus.STATE_FINISHED and final.step == 20
+    node.destroy_node()
+
+
+def test_ready_waits_for_every_input_to_match(context: Any) -> None:
+    """A node announces READY only once each of its input subscriptions has matched a publisher."""
+    fake = FakeLoop(context, answer_until=10**9)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(fake.node)
+    try:
+        assert not spin_until(executor, lambda: fake.ready.announced, timeout=0.5)
+        assert sorted(fake.ready.unmatched()) == ['displacement_demand', 'numerical_state']
+        demand = fake.node.create_publisher(DisplacementDemand, 'displacement_demand', loop_qos())
+        assert not spin_until(executor, lambda: fake.ready.announced, timeout=0.5)
+        assert fake.ready.unmatched() == ['numerical_state']
+        state = fake.node.create_publisher(NumericalState, 'numerical_state', loop_qos())
+        assert spin_until(executor, lambda: fake.ready.announced, timeout=10.0)
+        assert spin_until(executor, lambda: any(s.state == TestStatus.STATE_READY for s in fake.statuses),
+                          timeout=10.0)
+        ready = next(s for s in fake.statuses if s.state == TestStatus.STATE_READY)
+        assert ready.node == '/fake_loop'
+        assert (demand, state)  # kept alive until here
+    finally:
+        executor.shutdown()
+        fake.node.destroy_node()

@@ -269,7 +269,7 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
                     on_running()
                 running_seen = True
                 bar.update(int(msg.step), int(msg.total_steps))
-            elif final is None:
+            elif final is None and msg.state in (TestStatus.STATE_FINISHED, TestStatus.STATE_ABORTED):
                 final = msg
                 if msg.total_steps:
                     bar.update(int(msg.step), int(msg.total_steps))
@@ -334,6 +334,17 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
         node.destroy_node()
     except (KeyboardInterrupt, ExternalShutdownException) as interrupt:
         _stop(processes)  # SIGINT: the recorder closes the bag on its way out
+        if has_recorder and not (bag / 'metadata.yaml').exists() and any(bag.glob('*.db3')):
+            # Interrupted before the recorder could close it (still starting, or killed at the grace's
+            # end): what it committed is made readable, as after a kill -9.
+            import sqlite3
+
+            from rtht_analysis.bag import recover_bag
+
+            try:
+                recover_bag(bag)
+            except sqlite3.Error:  # not even its tables were written: nothing to recover
+                pass
         if not (bag / 'metadata.yaml').exists():
             raise LaunchError('interrupted before the bag was written') from interrupt
         _write_summary(out, bag, time.monotonic() - started, outcome='interrupted', reason='interrupted by the user')

@@ -10,10 +10,13 @@ deserialisation on the hot path), timestamped with their header stamp. The bag
 is closed -- ``metadata.yaml`` written, readable by ``ros2 bag info`` -- when the
 test ends (a FINISHED or ABORTED ``test_status``, then ``drain_timeout`` without a
 new message) and on shutdown (Ctrl-C, SIGTERM), so an aborted test leaves a
-readable bag. With ``stop_on_end`` the node then exits. With sqlite3 storage what was
-recorded is committed every ``flush_interval`` (1 s), so a recorder killed mid-test
-(``kill -9``, power loss) loses at most that much: :func:`rtht_analysis.bag.recover_bag`
-writes the missing ``metadata.yaml`` from the database (``rtht run`` does it for you).
+readable bag. With ``stop_on_end`` the node then exits. It announces READY on
+``test_status`` once it has matched a publisher of every loop topic it records (the start
+handshake, :mod:`rtht_common.handshake`): the test does not start before the bag can hold
+all of it. With sqlite3 storage what was recorded is committed every ``flush_interval``
+(1 s), so a recorder killed mid-test (``kill -9``, power loss) loses at most that much:
+:func:`rtht_analysis.bag.recover_bag` writes the missing ``metadata.yaml`` from the
+database (``rtht run`` does it for you).
 """
 
 from __future__ import annotations
@@ -92,16 +95,24 @@ class RecorderNode(ParameterNode):
             for namespace in far:
                 topics.update({f'{namespace}/{topic}': LOOP_TOPICS[topic] for topic in FAR_SITE_TOPICS})
         self._realtime = False
+        loop_subscriptions: dict[str, Any] = {}
         for topic, msgtype in topics.items():
             msg_class = getattr(rtht_msg, msgtype.rsplit('/', 1)[-1])
             connection = self._writer.add_connection(self.resolve_topic_name(topic), msgtype, typestore=store)
             is_loop = msgtype in LOOP_TOPICS.values() or topic == LINK_EVENTS
-            self.create_subscription(msg_class, topic, self._make_callback(topic, connection),
-                                     qos if is_loop else status_qos(), raw=True)
+            subscription = self.create_subscription(msg_class, topic, self._make_callback(topic, connection),
+                                                    qos if is_loop else status_qos(), raw=True)
+            if is_loop:
+                loop_subscriptions[topic] = subscription
             self.counts[topic] = 0
         self._loop_topics = [topic for topic, msgtype in topics.items() if msgtype in LOOP_TOPICS.values()]
         self.create_timer(0.1, self._tick)
         self.create_timer(float(self.values['flush_interval']), self.flush)
+        # The test starts only once this recorder has matched a publisher of every topic it records.
+        from rtht_common.handshake import ReadyAnnouncer
+
+        self.ready = ReadyAnnouncer(self, loop_subscriptions,
+                                    self.create_publisher(rtht_msg.TestStatus, TEST_STATUS, status_qos()))
         self.get_logger().info(f'recording to {self.path}')
 
     def _make_callback(self, topic: str, connection: Any) -> Any:

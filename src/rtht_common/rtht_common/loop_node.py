@@ -36,7 +36,8 @@ class LoopNode(ParameterNode):
     exception from the core -- publishes ``test_status`` ABORTED with this node's name and
     the reason, and the node stops processing. The node also stops when any node reports
     the end of the test. Every ``timing.report_interval`` and at the end it publishes its
-    ``timing`` figures.
+    ``timing`` figures. Before the test it announces READY on ``test_status`` once each input
+    has matched a publisher (the start handshake, :mod:`rtht_common.handshake`).
     """
 
     def __init__(self, node_name: str, specs: Sequence[ParamSpec], inputs: dict[str, Input],
@@ -64,8 +65,11 @@ class LoopNode(ParameterNode):
         self._status_publisher = self.create_publisher(TestStatus, TEST_STATUS, status_qos())
         self._timing_publisher = self.create_publisher(Timing, TIMING, status_qos())
         self.create_subscription(TestStatus, TEST_STATUS, self._on_status, status_qos())
-        for stream, each in inputs.items():
-            self._subscribe(message_type(each.topic), each.topic, stream)
+        subscriptions = {each.topic: self._subscribe(message_type(each.topic), each.topic, stream)
+                         for stream, each in inputs.items()}
+        self.ready: Any = None
+        if subscriptions:  # a node with subscriptions of its own (the link) announces once it made them
+            self.announce_ready(subscriptions)
         self.create_timer(float(self.values['timing.report_interval']), self.publish_timing)
         from rtht_common.guard import InputGuard
         from rtht_common.topics import FIELDS
@@ -93,9 +97,16 @@ class LoopNode(ParameterNode):
         """Process one complete step (override)."""
         raise NotImplementedError
 
-    def _subscribe(self, msg_type: Any, topic: str, stream: str) -> None:
+    def _subscribe(self, msg_type: Any, topic: str, stream: str) -> Any:
         """Subscribe ``topic`` as lockstep stream ``stream``."""
-        self.create_subscription(msg_type, topic, lambda msg: self._offer(stream, msg), self.qos)
+        return self.create_subscription(msg_type, topic, lambda msg: self._offer(stream, msg), self.qos)
+
+    def announce_ready(self, subscriptions: dict[str, Any]) -> None:
+        """Announce READY once every one of ``subscriptions`` (topic -> subscription) is matched
+        (the start handshake, :mod:`rtht_common.handshake`)."""
+        from rtht_common.handshake import ReadyAnnouncer
+
+        self.ready = ReadyAnnouncer(self, subscriptions, self._status_publisher, timing_mode=self.mode)
 
     def _offer(self, stream: str, msg: Any) -> None:
         from rtht_common.lockstep import LockstepError

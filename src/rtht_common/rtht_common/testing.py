@@ -73,6 +73,10 @@ class ParameterChanger:
                     started.append(True)
 
             node.create_subscription(TestStatus, 'test_status', on_status, status_qos())
+            from rtht_common.handshake import ReadyAnnouncer
+
+            # No loop inputs: it announces READY (the start handshake) at once.
+            ReadyAnnouncer(node, {}, node.create_publisher(TestStatus, 'test_status', status_qos()))
             client = node.create_client(SetParameters, f'/{self.node_name}/set_parameters')
             self._ready.set()
             try:

@@ -67,11 +67,13 @@ class LinkNode(LoopNode):
         self._relays = build_relays(self.values) if not self.realtime else {}
         self._channels: dict[str, LinkChannel] = build_channels(self.values) if self.realtime else {}
         self._outputs: dict[str, Any] = {}
+        sources: dict[str, Any] = {}
         for topic, direction in CHANNELS.items():
             msg_type = message_type(topic)
             source, target = (topic, self._far(topic)) if direction == 'out' else (self._far(topic), topic)
             self._outputs[topic] = self.create_publisher(msg_type, target, self.qos)
-            self.create_subscription(msg_type, source, lambda msg, topic=topic: self._relay(topic, msg), self.qos)
+            sources[source] = self.create_subscription(msg_type, source,
+                                                       lambda msg, topic=topic: self._relay(topic, msg), self.qos)
         # Control plane, relayed at once: status both ways (our own relays come back on the
         # topic we published them to and are not sent back), the far site's timing reports here.
         from rtht_common.qos import status_qos
@@ -89,6 +91,7 @@ class LinkNode(LoopNode):
         if self.realtime:
             self._sender = threading.Thread(target=self._send_due, name='link-sender', daemon=True)
             self._sender.start()
+        self.announce_ready(sources)  # the demand from this site, the feedback from the far one
         self.get_logger().info(
             f'relaying {", ".join(CHANNELS)} between {self.get_namespace()} and {self.far}: delay '
             f'{self.values["delay"]:g} s, jitter {self.values["jitter"]:g} s, loss {self.values["loss"]:g} '

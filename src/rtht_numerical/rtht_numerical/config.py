@@ -44,6 +44,10 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               'exceeds this (twice the rig\'s stroke by default)', 'm', minimum=0.0, exclusive_minimum=True),
     ParamSpec('start.required_nodes', ['transfer', 'rig_sim', 'passivity'],
               'Nodes (names, in this namespace) that must be up before step 0 is sent'),
+    ParamSpec('start.handshake', True,
+              'Before step 0, also wait for every node of start.required_nodes to announce READY on test_status '
+              '(each of its inputs matched a publisher); false for a graph with nodes that do not announce, '
+              'such as a third-party rig driver'),
     ParamSpec('start.all_topics', True,
               'Before step 0, also require a publisher and a subscriber on every loop topic (the whole graph)'),
     ParamSpec('status_interval', 1000, 'Publish a RUNNING test_status every this many steps',

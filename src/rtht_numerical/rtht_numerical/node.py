@@ -10,7 +10,8 @@ loop latency (demand published -> the feedback that answers it received) is meas
 It publishes ``test_status``: RUNNING at the start and every ``status_interval`` steps, then FINISHED, or ABORTED with a
 reason when a step stalls longer than ``lockstep.timeout``, an input is not
 finite, or the graph is incomplete at start-up. Step 0 is sent once the nodes of
-``start.required_nodes`` are up and every loop topic of this node is matched.
+``start.required_nodes`` are up, have announced READY (each of their inputs matched:
+``start.handshake``, :mod:`rtht_common.handshake`) and every loop topic of this node is matched.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from typing import Any
 
 from rtht_common.errors import RthtError
 from rtht_common.guard import InputGuard
+from rtht_common.handshake import not_ready, ready_name
 from rtht_common.lockstep import LockstepError, LockstepJoin
 from rtht_common.loop_node import answered_step, crowded_input, message_type, screen
 from rtht_common.parameters import ParameterNode, declare_parameters
@@ -81,9 +83,10 @@ class NumericalNode(ParameterNode):
         self._schedule: PeriodSchedule | None = None
         self._last_feedback = 0.0
         self.create_timer(float(self.values['timing.report_interval']), self._publish_timing)
-        for stream, each in NUMERICAL_INPUTS.items():
-            self.create_subscription(message_type(each.topic), each.topic,
-                                     lambda msg, stream=stream: self._offer(stream, msg), qos)
+        self._inputs = {each.topic: self.create_subscription(message_type(each.topic), each.topic,
+                                                             lambda msg, stream=stream: self._offer(stream, msg), qos)
+                        for stream, each in NUMERICAL_INPUTS.items()}
+        self._ready: set[str] = set()  # fully qualified names of the nodes that announced READY
         self.create_subscription(TestStatus, TEST_STATUS, self._on_status, status_qos())
         self._epoch_ns = 0
         self._created = time.monotonic()
@@ -95,18 +98,23 @@ class NumericalNode(ParameterNode):
 
     # -- start-up ---------------------------------------------------------------
     def _missing_for_start(self) -> list[str]:
-        namespace = self.get_namespace().rstrip('/')
+        namespace = self.get_namespace()
         present = {f'{ns.rstrip("/")}/{name}' for name, ns in self.get_node_names_and_namespaces()}
         # A required node is named relative to this node's namespace, or in full (another site's).
-        missing = [f'node {name}' for name in self.values['start.required_nodes']
-                   if (name if name.startswith('/') else f'{namespace}/{name}') not in present]
+        required = list(self.values['start.required_nodes'])
+        missing = [f'node {name}' for name in required if ready_name(name, namespace) not in present]
         if self._demand_publisher.get_subscription_count() < 1:
             missing.append(f'a subscriber of {DISPLACEMENT_DEMAND}')
         if self._state_publisher.get_subscription_count() < 1:
             missing.append(f'a subscriber of {NUMERICAL_STATE}')
         for topic in (PHYSICAL_FEEDBACK, PASSIVITY_DAMPING):
-            if self.count_publishers(topic) < 1:
+            if self._inputs[topic].get_publisher_count() < 1:  # matched by this node's own reader
                 missing.append(f'a publisher of {topic}')
+        if self.values['start.handshake']:
+            # Only each node knows whether its own readers have matched (rtht_common.handshake).
+            missing += [f'READY from {name} (its inputs matched)'
+                        for name in not_ready(required, self._ready, namespace)
+                        if ready_name(name, namespace) in present]
         # Every loop topic known to the graph must have a reader and a writer, the recorder's
         # included, before step 0: discovery on a loaded machine can take seconds.
         # (A topic with no endpoint at all belongs to another site: with a link, actuator_command.)
@@ -296,6 +304,8 @@ class NumericalNode(ParameterNode):
         self._publish_timing()
 
     def _on_status(self, msg: TestStatus) -> None:
+        if msg.state == TestStatus.STATE_READY:
+            self._ready.add(msg.node)
         if msg.node != self.get_name() and msg.state == TestStatus.STATE_ABORTED \
                 and self.state in (self.WAITING, self.RUNNING):
             self.state = self.ABORTED
