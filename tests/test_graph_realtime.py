@@ -51,8 +51,13 @@ def test_a_realtime_test_keeps_the_wall_clock_and_reports_its_timing(tmp_path: P
     assert 2.9 < timing['test_wall_time_s'] < 3.6
     assert timing['loop_latency_p50_ms'] > 0.0 and timing['loop_latency_p99_ms'] >= timing['loop_latency_p50_ms']
     assert set(timing['nodes']) == {'numerical', 'transfer', 'rig_sim', 'passivity'}
-    # The rig ran on its own clock, about one period per numerical period; the loop moved.
+    # The start handshake: every node announced READY (its inputs matched) before the test started.
     bag = read_test_bag(result.bag)
+    ready = {status['node']: status['stamp'] for status in bag.statuses if status['state'] == 4}
+    assert set(ready) == {'/transfer', '/rig_sim', '/passivity', '/recorder'}
+    started = next(status['stamp'] for status in bag.statuses if status['state'] == 1)
+    assert max(ready.values()) < started
+    # The rig ran on its own clock, about one period per numerical period; the loop moved.
     assert abs(bag.counts['physical_feedback'] - periods) < 0.1 * periods
     assert np.max(np.abs(bag.traces['physical_feedback']['x'])) > 1e-3
     # The observer integrated with the damping the numerical substructure applied (echoed).

@@ -166,7 +166,8 @@ def test_ready_waits_for_every_input_to_match(context: Any) -> None:
                           timeout=10.0)
         ready = next(s for s in fake.statuses if s.state == TestStatus.STATE_READY)
         assert ready.node == '/fake_loop'
-        assert (demand, state)  # kept alive until here
+        fake.node.destroy_publisher(demand)
+        fake.node.destroy_publisher(state)
     finally:
         executor.shutdown()
         fake.node.destroy_node()
