@@ -127,10 +127,6 @@ def test_two_hosts_realtime_reports_the_link_latency(tmp_path: Path) -> None:
     # README's outcome table), and this test is about what the timing block reports, not about stability.
     config = tolerant_loop(duration=4.0)
     config['link'] = {**LENIENT, 'rate': REALTIME_RATE}
-    # Several timing reports of every node before the end, so that the last one read does not race the
-    # end of the recording on loaded cores.
-    for node in config:
-        config[node]['timing.report_interval'] = 0.5
     config['passivity']['b'] = 25.0
     config['link'].update(delay=0.002, jitter=0.0005, seed=1)
     result = run_test(config, tmp_path / 'run', progress=None, link=True, sites=True)

@@ -96,6 +96,7 @@ class RecorderNode(ParameterNode):
                 topics.update({f'{namespace}/{topic}': LOOP_TOPICS[topic] for topic in FAR_SITE_TOPICS})
         self._realtime = False
         loop_subscriptions: dict[str, Any] = {}
+        timing_subscription: dict[str, Any] = {}
         for topic, msgtype in topics.items():
             msg_class = getattr(rtht_msg, msgtype.rsplit('/', 1)[-1])
             connection = self._writer.add_connection(self.resolve_topic_name(topic), msgtype, typestore=store)
@@ -104,6 +105,8 @@ class RecorderNode(ParameterNode):
                                                     qos if is_loop else status_qos(), raw=True)
             if is_loop:
                 loop_subscriptions[topic] = subscription
+            elif topic == TIMING:
+                timing_subscription = {topic: subscription}
             self.counts[topic] = 0
         self._loop_topics = [topic for topic, msgtype in topics.items() if msgtype in LOOP_TOPICS.values()]
         self.create_timer(0.1, self._tick)
@@ -111,8 +114,10 @@ class RecorderNode(ParameterNode):
         # The test starts only once this recorder has matched a publisher of every topic it records.
         from rtht_common.handshake import ReadyAnnouncer
 
+        # (And every timing publisher it sees: each node's last report must reach the bag.)
         self.ready = ReadyAnnouncer(self, loop_subscriptions,
-                                    self.create_publisher(rtht_msg.TestStatus, TEST_STATUS, status_qos()))
+                                    self.create_publisher(rtht_msg.TestStatus, TEST_STATUS, status_qos()),
+                                    seen=timing_subscription)
         self.get_logger().info(f'recording to {self.path}')
 
     def _make_callback(self, topic: str, connection: Any) -> Any:

@@ -35,14 +35,18 @@ def not_ready(required: list[str], announced: set[str], namespace: str) -> list[
 class ReadyAnnouncer:
     """Publishes READY for ``node`` once every subscription of ``inputs`` (topic -> subscription) is matched.
 
-    It checks on a timer of its own (every ``period`` s) until the announcement is made, then
-    stops; :attr:`announced` says whether it has been. A node with no inputs announces at once.
+    ``seen`` (topic -> subscription): topics with publishers in several nodes (``timing``), whose
+    subscription must also have matched every publisher this node's graph shows, so that none
+    of them is matched after the announcement. It checks on a timer of its own (every
+    ``period`` s) until the announcement is made, then stops; :attr:`announced` says whether it
+    has been. A node with no inputs announces at once.
     """
 
     def __init__(self, node: Any, inputs: Mapping[str, Any], publisher: Any, *, timing_mode: str = '',
-                 period: float = 0.05) -> None:
+                 seen: Mapping[str, Any] | None = None, period: float = 0.05) -> None:
         self._node = node
         self._inputs = dict(inputs)
+        self._seen = dict(seen or {})
         self._publisher = publisher
         self._timing_mode = timing_mode
         self.announced = False
@@ -52,7 +56,9 @@ class ReadyAnnouncer:
 
     def unmatched(self) -> list[str]:
         """Input topics whose subscription has not matched a publisher yet."""
-        return [topic for topic, subscription in self._inputs.items() if subscription.get_publisher_count() < 1]
+        return [topic for topic, subscription in self._inputs.items() if subscription.get_publisher_count() < 1] + [
+            topic for topic, subscription in self._seen.items()
+            if subscription.get_publisher_count() < self._node.count_publishers(topic)]
 
     def _check(self) -> bool:
         if self.announced or self.unmatched():
