@@ -111,10 +111,10 @@ class RecorderNode(ParameterNode):
         self._loop_topics = [topic for topic, msgtype in topics.items() if msgtype in LOOP_TOPICS.values()]
         self.create_timer(0.1, self._tick)
         self.create_timer(float(self.values['flush_interval']), self.flush)
-        # The test starts only once this recorder has matched a publisher of every topic it records.
+        # The test starts only once this recorder has matched a publisher of every loop topic it records,
+        # and every timing publisher it sees (each node's last report must reach the bag).
         from rtht_common.handshake import ReadyAnnouncer
 
-        # (And every timing publisher it sees: each node's last report must reach the bag.)
         self.ready = ReadyAnnouncer(self, loop_subscriptions,
                                     self.create_publisher(rtht_msg.TestStatus, TEST_STATUS, status_qos()),
                                     seen=timing_subscription)

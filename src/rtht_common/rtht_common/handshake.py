@@ -27,11 +27,6 @@ def ready_name(required: str, namespace: str) -> str:
     return required if required.startswith('/') else f'{namespace.rstrip("/")}/{required}'
 
 
-def not_ready(required: list[str], announced: set[str], namespace: str) -> list[str]:
-    """The entries of ``required`` whose node has not announced READY (fully qualified names in ``announced``)."""
-    return [name for name in required if ready_name(name, namespace) not in announced]
-
-
 class ReadyAnnouncer:
     """Publishes READY for ``node`` once every subscription of ``inputs`` (topic -> subscription) is matched.
 

@@ -21,7 +21,7 @@ from typing import Any
 
 from rtht_common.errors import RthtError
 from rtht_common.guard import InputGuard
-from rtht_common.handshake import not_ready, ready_name
+from rtht_common.handshake import ready_name
 from rtht_common.lockstep import LockstepError, LockstepJoin
 from rtht_common.loop_node import answered_step, crowded_input, message_type, screen
 from rtht_common.parameters import ParameterNode, declare_parameters
@@ -101,8 +101,8 @@ class NumericalNode(ParameterNode):
         namespace = self.get_namespace()
         present = {f'{ns.rstrip("/")}/{name}' for name, ns in self.get_node_names_and_namespaces()}
         # A required node is named relative to this node's namespace, or in full (another site's).
-        required = list(self.values['start.required_nodes'])
-        missing = [f'node {name}' for name in required if ready_name(name, namespace) not in present]
+        required = {name: ready_name(name, namespace) for name in self.values['start.required_nodes']}
+        missing = [f'node {name}' for name, qualified in required.items() if qualified not in present]
         if self._demand_publisher.get_subscription_count() < 1:
             missing.append(f'a subscriber of {DISPLACEMENT_DEMAND}')
         if self._state_publisher.get_subscription_count() < 1:
@@ -112,9 +112,8 @@ class NumericalNode(ParameterNode):
                 missing.append(f'a publisher of {topic}')
         if self.values['start.handshake']:
             # Only each node knows whether its own readers have matched (rtht_common.handshake).
-            missing += [f'READY from {name} (its inputs matched)'
-                        for name in not_ready(required, self._ready, namespace)
-                        if ready_name(name, namespace) in present]
+            missing += [f'READY from {name} (its inputs matched)' for name, qualified in required.items()
+                        if qualified in present and qualified not in self._ready]
         # Every loop topic known to the graph must have a reader and a writer, the recorder's
         # included, before step 0: discovery on a loaded machine can take seconds.
         # (A topic with no endpoint at all belongs to another site: with a link, actuator_command.)
