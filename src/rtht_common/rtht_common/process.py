@@ -63,10 +63,16 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
     A node whose start-up parameters are rejected prints the reason and the process exits 2.
     With one node, its ``is_done()`` (if any) ends the spin.
     """
-    rclpy.init(args=args if args is not None else sys.argv)
+    from rclpy.signals import SignalHandlerOptions
+
+    # Ctrl-C and SIGTERM end the spin through a flag, polled between spins: the spin returns, the nodes
+    # close (the recorder its bag), exit 0. Not rclpy's handler, which leaves a KeyboardInterrupt to be
+    # raised wherever Python runs next -- inside the EventsExecutor's C++ that is std::terminate, an
+    # abort that left the recorder's bag unclosed (seen in CI: a SIGINT during executor shutdown).
+    rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
     terminated: list[int] = []
-    # SIGTERM ends the node like Ctrl-C: the spin returns, the nodes close (the recorder its bag), exit 0.
-    signal.signal(signal.SIGTERM, lambda signum, frame: terminated.append(signum))
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda signum, frame: terminated.append(signum))
     nodes: list[Node] = []
     code = 0
     try:
