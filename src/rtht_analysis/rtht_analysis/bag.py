@@ -65,6 +65,9 @@ class TestBag:
     counts: dict[str, int] = field(default_factory=dict)
     far: dict[str, dict[str, dict[str, np.ndarray]]] = field(default_factory=dict)
     link_events: dict[str, np.ndarray] = field(default_factory=dict)
+    #: node -> the steps whose period overran, and the steps that used a late input (real time).
+    overrun_steps: dict[str, list[int]] = field(default_factory=dict)
+    late_steps: dict[str, list[int]] = field(default_factory=dict)
 
     def final_status(self) -> dict[str, Any] | None:
         """The first FINISHED or ABORTED status, else None (test cut short)."""
@@ -186,6 +189,8 @@ def _read(path: Path) -> TestBag:
             elif topic == 'timing':
                 if not where:
                     bag.timings.append({'node': msg.node, **{name: getattr(msg, name) for name in TIMING_FIELDS}})
+                    bag.overrun_steps.setdefault(msg.node, []).extend(int(k) for k in msg.overrun_steps)
+                    bag.late_steps.setdefault(msg.node, []).extend(int(k) for k in msg.late_steps)
             elif topic == 'link_events':
                 events.append((msg.topic, int(msg.step), int(msg.fate), float(msg.delay)))
             elif topic in FIELDS:
@@ -283,5 +288,8 @@ def timing_block(bag: TestBag) -> dict[str, Any]:
             'link_delay_p99_ms': float(last['link']['link_delay_p99_ms']),
             'link_delay_max_ms': float(last['link']['link_delay_max_ms']),
             'link_dropped': int(last['link']['link_dropped'])} if 'link' in last else {}),
+        # Which steps (the bag holds them all): the first few, for a reader of the summary.
+        'first_overrun_steps': sorted(bag.overrun_steps.get('numerical', []))[:20],
+        'first_late_steps': sorted({k for steps in bag.late_steps.values() for k in steps})[:20],
         'nodes': {node: {k: v for k, v in report.items() if k != 'node'} for node, report in sorted(last.items())},
     }

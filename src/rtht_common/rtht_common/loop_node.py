@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from rtht_common.errors import RthtError
@@ -27,10 +27,17 @@ class LoopNode(ParameterNode):
 
     * **lockstep**: it joins the inputs by step (:class:`rtht_common.lockstep.LockstepJoin`)
       and calls :meth:`on_step` once per complete step, in step order;
-    * **realtime**: it holds the newest sample of each input and calls :meth:`on_step` when
-      the trigger stream delivers one, with the newest of the others (their age, in steps,
-      goes to the timing figures; a trigger of ``None`` means the subclass drives its own
-      steps from a wall-clock timer, with :attr:`latest`).
+    * **realtime**: it holds the newest sample of each input. When the trigger stream delivers
+      step ``j``, step ``j`` runs as soon as every other input holds the sample lockstep would
+      use for it (so a run whose samples all arrive in time equals lockstep); when the trigger's
+      step ``j+1`` comes first, step ``j`` runs with the newest samples held, each one that is
+      not lockstep's counted *late* with the step number (their age, in steps, goes to the
+      timing figures). A trigger of ``None`` means the subclass drives its own steps from a
+      wall-clock timer, with :attr:`latest`;
+    * **intra-process** (``intra_process=True``, the composed loop of ``rtht run --composed``):
+      no input subscription at all; the composed loop calls the cores on its clock thread and
+      publishes this node's topics, and run-time parameter changes and the end of the test reach
+      the core through :attr:`defer`, at a step boundary.
 
     A fault -- a lost or repeated sample (lockstep), a rate or timing-mode mismatch, or an
     exception from the core -- publishes ``test_status`` ABORTED with this node's name and
@@ -41,8 +48,11 @@ class LoopNode(ParameterNode):
     """
 
     def __init__(self, node_name: str, specs: Sequence[ParamSpec], inputs: dict[str, Input],
-                 trigger: str | None = None, **kwargs: Any) -> None:
+                 trigger: str | None = None, *, intra_process: bool = False, **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
+        self.intra_process = intra_process
+        #: How a change of the core reaches it: at once here, at the next step boundary in the composed loop.
+        self.defer: Callable[[Callable[[], None]], None] = _now
         from rtht_common.lockstep import LockstepJoin
         from rtht_common.topics import TEST_STATUS, TIMING
         from rtht_msgs.msg import TestStatus, Timing
@@ -56,7 +66,7 @@ class LoopNode(ParameterNode):
         self.trigger = trigger
         self.join = LockstepJoin(offsets(inputs))
         self.latest: dict[str, Any] = {}
-        self._used: dict[str, Any] = {}  # realtime: the sample of each input the previous step used
+        self._pending: int | None = None  # realtime: the trigger's step waiting for its other inputs
         self.qos = loop_qos(self.mode, str(self.values['qos.reliability']))
         self.timing = TimingMonitor(rate=self.rate, mode=self.mode)
         self.stopped = False
@@ -65,11 +75,11 @@ class LoopNode(ParameterNode):
         self._status_publisher = self.create_publisher(TestStatus, TEST_STATUS, status_qos())
         self._timing_publisher = self.create_publisher(Timing, TIMING, status_qos())
         self.create_subscription(TestStatus, TEST_STATUS, self._on_status, status_qos())
-        subscriptions = {each.topic: self._subscribe(message_type(each.topic), each.topic, stream)
-                         for stream, each in inputs.items()}
+        subscriptions = {} if intra_process else {
+            each.topic: self._subscribe(message_type(each.topic), each.topic, stream) for stream, each in inputs.items()}
         self.ready: Any = None
-        if subscriptions:  # a node with subscriptions of its own (the link) announces once it made them
-            self.announce_ready(subscriptions)
+        if subscriptions or intra_process:  # a node with subscriptions of its own (the link) announces once it made them
+            self.announce_ready(subscriptions)  # intra-process: its inputs are direct, it is ready at once
         self.create_timer(float(self.values['timing.report_interval']), self.publish_timing)
         from rtht_common.guard import InputGuard
         from rtht_common.topics import FIELDS
@@ -79,12 +89,15 @@ class LoopNode(ParameterNode):
                                 ordered=self.realtime)
         self.watchdog_periods = int(self.values.get('watchdog.periods', 0))
         self._last_input: float | None = None  # monotonic time of the last accepted input, once running
-        if self.watchdog_periods and inputs:
+        if self.watchdog_periods and inputs and not intra_process:
             self.create_timer(0.05, self._watch)
 
     def _on_change(self, changed: dict[str, Any]) -> None:
-        self.values.update(changed)
-        self.on_parameters_changed(changed)
+        def apply() -> None:
+            self.values.update(changed)
+            self.on_parameters_changed(changed)
+
+        self.defer(apply)
 
     def check_parameters(self, values: dict[str, Any]) -> str | None:
         """Reason to reject a combination of parameter values (override where needed)."""
@@ -121,8 +134,14 @@ class LoopNode(ParameterNode):
         self._last_input = time.monotonic()
         if self.realtime:
             self.latest[stream] = msg
-            if stream == self.trigger and self._run_step(int(msg.step), self._held_inputs(int(msg.step))):
-                self.timing.step_done(time.monotonic())
+            if self.trigger is None:
+                return
+            if stream == self.trigger:
+                if self._pending is not None:  # its other inputs did not come in time: run it with what is held
+                    self._run_pending()
+                self._pending = int(msg.step)
+            if self._pending is not None and self._complete(self._pending):
+                self._run_pending()
             return
         try:
             self.join.offer(stream, int(msg.step), msg)
@@ -139,21 +158,36 @@ class LoopNode(ParameterNode):
             if self._run_step(step, inputs):
                 self.timing.step_done(time.monotonic())
 
+    def _complete(self, step: int) -> bool:
+        """Realtime: whether every input holds the sample lockstep would use for ``step``."""
+        return all(self._expected(name, step) for name in self.inputs)
+
+    def _expected(self, name: str, step: int) -> bool:
+        source = step + self.inputs[name].offset
+        held = self.latest.get(name)
+        return source < 0 or (held is not None and answered_step(held) == source)
+
+    def _run_pending(self) -> None:
+        step, self._pending = self._pending, None
+        if step is not None and not self.stopped and self._run_step(step, self._held_inputs(step)):
+            self.timing.step_done(time.monotonic())
+
     def _held_inputs(self, step: int) -> dict[str, Any]:
-        """Realtime: the newest sample of every input for ``step``, with the timing figures:
-        an input with no new sample since the previous step is counted late, and the age of
-        the one used (in steps) goes to the input ages."""
+        """Realtime: the newest sample of every input for ``step`` (at rest before the first step
+        an input comes from), with the timing figures: an input that is not the sample lockstep
+        would use is counted late, with the step, and the age of the one used (in steps) goes
+        to the input ages."""
         inputs = {}
-        for name in self.inputs:
-            held = self.latest.get(name)
+        for name, each in self.inputs.items():
+            source = step + each.offset
+            held = None if source < 0 else self.latest.get(name)
             inputs[name] = held
-            if name == self.trigger:
+            if name == self.trigger or source < 0:
                 continue
-            if held is None or held is self._used.get(name):
-                self.timing.late()
+            if not self._expected(name, step):
+                self.timing.late(step=step)
             if held is not None:
-                self.timing.input_age(max(0, step - answered_step(held)))
-            self._used[name] = held
+                self.timing.input_age(max(0, source - answered_step(held)))
         return inputs
 
     def _run_step(self, step: int, inputs: dict[str, Any]) -> bool:
@@ -172,7 +206,8 @@ class LoopNode(ParameterNode):
     def publish_timing(self) -> None:
         """Publish this node's timing figures (``timing`` topic; the recorder keeps them)."""
         stamp = None if self._epoch_ns is None else stamp_ns(self._epoch_ns, max(self.last_step, 0), self.rate)
-        self._timing_publisher.publish(timing_message(self.get_name(), self.timing.report(), stamp))
+        self._timing_publisher.publish(timing_message(self.get_name(), self.timing.report(), stamp,
+                                                          self.timing.take_steps()))
 
     def _clock_agrees(self, step: int, inputs: dict[str, Any]) -> bool:
         """Check the inputs' stamps against this node's ``rate`` (they must agree)."""
@@ -242,7 +277,7 @@ class LoopNode(ParameterNode):
         self.guard = InputGuard(self.guard.fields, max_consecutive=self.guard.max_consecutive, ordered=self.realtime)
         self.timing = TimingMonitor(rate=self.rate, mode=self.mode)
         self.latest = {}
-        self._used = {}
+        self._pending = None
         self._epoch_ns = None
         self._last_input = None
         self.last_step = -1
@@ -256,6 +291,10 @@ class LoopNode(ParameterNode):
 
     def on_end(self) -> None:
         """The test ended (override to stop timers and hold safe)."""
+
+
+def _now(change: Callable[[], None]) -> None:
+    change()
 
 
 def screen(guard: Any, timing: TimingMonitor, stream: str, msg: Any, *, realtime: bool) -> tuple[bool, str | None]:

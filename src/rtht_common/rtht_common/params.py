@@ -216,6 +216,20 @@ def timing_specs() -> tuple[ParamSpec, ...]:
     )
 
 
+def clock_specs() -> tuple[ParamSpec, ...]:
+    """What the clock thread asks of the OS in real time (:mod:`rtht_common.scheduler`; the numerical
+    node's, which also drives the composed loop). Each is optional; a refusal is one warning line."""
+    return (
+        ParamSpec('timing.priority', 0, 'Realtime: SCHED_FIFO priority of the clock thread (1-99; 0: the normal '
+                  'scheduler). Needs CAP_SYS_NICE or an rtprio limit; refused, the test runs on with a warning',
+                  minimum=0, maximum=99, integer=True),
+        ParamSpec('timing.cpu', -1, 'Realtime: pin the clock thread to this core (-1: any core)',
+                  minimum=-1, maximum=1023, integer=True),
+        ParamSpec('timing.lock_memory', False, 'Realtime: lock the process memory (mlockall) so that no page '
+                  'fault delays a period; refused, the test runs on with a warning'),
+    )
+
+
 def reliability_spec() -> ParamSpec:
     """QoS reliability of the loop topics (every loop node and the recorder: they must agree)."""
     return ParamSpec('qos.reliability', 'reliable',

@@ -25,12 +25,16 @@ def unexpected(step: int, error: BaseException) -> str:
     return f'unexpected {type(error).__name__} at step {step}: {error}'
 
 
-def timing_message(node: str, report: TimingReport, stamp_nanoseconds: int | None) -> Any:
-    """A ``rtht_msgs/Timing`` message of a node's :class:`~rtht_common.timing.TimingReport`."""
+def timing_message(node: str, report: TimingReport, stamp_nanoseconds: int | None,
+                   steps: tuple[list[int], list[int]] = ([], [])) -> Any:
+    """A ``rtht_msgs/Timing`` message of a node's :class:`~rtht_common.timing.TimingReport`, with
+    ``steps``: the steps that overran and that were late since the previous report
+    (:meth:`~rtht_common.timing.TimingMonitor.take_steps`)."""
     from rtht_msgs.msg import Timing
 
     fields = {name: getattr(report, name) for name in TIMING_FIELDS}
     message = Timing(node=node, **fields)
+    message.overrun_steps, message.late_steps = list(steps[0]), list(steps[1])
     if stamp_nanoseconds is not None:
         message.header.stamp = to_time_msg(stamp_nanoseconds)
     return message

@@ -187,3 +187,73 @@ class Loop:
             raise LoopFault(node, error, record) from error
         self._feedback = record.reading
         return record
+
+
+@dataclass
+class Tick:
+    """What one tick of a :class:`TickedLoop` produced: ``closed`` is step ``k-1`` completed (its
+    reading, energy, ``c_D``: None at tick 0), ``opened`` step ``k``'s sample and command (None
+    once the test's steps are done)."""
+
+    index: int
+    closed: StepRecord | None
+    opened: StepRecord | None
+
+
+class TickedLoop:
+    """The phases of :class:`Loop`, in the same order, cut at the rig's sampling instant: what a
+    single real-time target runs at each deadline (all the loop in one process, in time).
+
+    Tick ``k`` (due at ``t_0 + k h``) reads the rig's sensors at the end of the period that
+    command ``k-1`` was held over (``rig_update``), runs the passivity phase of step ``k-1`` and
+    advances the numerical substructure ``k-1 -> k``; then it takes sample ``k`` and makes
+    command ``k`` (with feedback ``k-1``), which the rig holds over the next period. So the
+    feedback that answers demand ``k`` is read one period after the demand was made: a loop
+    latency of one period, the rig's own hold, which lockstep models too. The calls to the
+    cores are exactly :class:`Loop`'s, in its order, so a run of ``steps + 1`` ticks equals the
+    lockstep run of ``steps`` steps sample for sample, whatever the wall clock did. ``before``
+    (optional) runs at the start of each tick: the step boundary where run-time parameter
+    changes are applied.
+    """
+
+    def __init__(self, *, numerical: NumericalCore, transfer: TransferCore, rig: RigCore,
+                 passivity: PassivityCore, steps: int) -> None:
+        self.numerical = numerical
+        self.transfer = transfer
+        self.rig = rig
+        self.passivity = passivity
+        self.steps = steps
+        self._open: StepRecord | None = None  # step k-1: sample and command made, reading pending
+        self._feedback: Any = None  # feedback k-2 -> k-1 for the transfer phase
+        #: The step the latest tick completed (also when its transfer phase then refused step k).
+        self.closed: StepRecord | None = None
+
+    def tick(self, index: int) -> Tick:
+        """Run tick ``index``; :class:`LoopFault` (with what the step made) when a phase refuses."""
+        closed = self._open
+        self.closed = None
+        opened: StepRecord | None = None
+        node = 'rig_sim'
+        try:
+            if closed is not None:
+                closed.reading = rig_update(self.rig, closed.step, closed.command)
+                node = 'passivity'
+                closed.energy, closed.damper_rate = passivity_update(self.passivity, closed.reading, closed.sample)
+                node = 'numerical'
+                numerical_update(self.numerical, closed.reading, Damping(closed.damper_rate))
+                self._feedback = closed.reading
+                self.closed = closed
+            self._open = None
+            if self.numerical.step_index >= self.steps:
+                return Tick(index, closed, None)
+            opened = StepRecord(step=self.numerical.step_index)
+            opened.sample = self.numerical.sample()
+            node = 'transfer'
+            opened.command = transfer_update(self.transfer, opened.step, opened.sample, self._feedback)
+        except RthtError as error:
+            # The refused step: the one being closed, or (transfer) the one being opened, whose
+            # predecessor is then complete in :attr:`closed`.
+            record = opened if node == 'transfer' else closed
+            raise LoopFault(node, error, record if record is not None else StepRecord(step=index)) from error
+        self._open = opened
+        return Tick(index, closed, opened)

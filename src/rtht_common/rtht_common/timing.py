@@ -24,10 +24,11 @@ Definitions (the ``timing`` topic and ``summary.json`` use them):
 from __future__ import annotations
 
 import math
+import threading
 from array import array
-from bisect import bisect_left
 from dataclasses import dataclass
-from itertools import accumulate
+
+import numpy as np
 
 
 class Histogram:
@@ -58,7 +59,9 @@ class Histogram:
         if not self.count:
             return 0.0
         rank = max(1, math.ceil(fraction * self.count))
-        index = bisect_left(list(accumulate(self.counts)), rank)  # in C: cheap beside a 1 ms period
+        # numpy, not itertools: a report is read beside a running clock thread, and a C loop over the
+        # 10,001 bins that holds the GIL for milliseconds would delay its period.
+        index = int(np.searchsorted(np.cumsum(np.frombuffer(self.counts, dtype=np.int64)), rank))
         return min(self.maximum, (index + 1) * self.BIN) if index < self.BINS else self.maximum
 
 
@@ -126,9 +129,14 @@ class TimingMonitor:
         self._ages = 0
         self._first: float | None = None
         self._last: float | None = None
+        # The step numbers of the periods that overran and of the steps that used a late input,
+        # since the last take_steps() (the timing message carries them: the bag says which steps).
+        self._steps_lock = threading.Lock()
+        self._overrun_steps: list[int] = []
+        self._late_steps: list[int] = []
 
-    def period(self, *, nominal: float, started: float, finished: float) -> bool:
-        """Record one period (monotonic s); return whether it overran."""
+    def period(self, *, nominal: float, started: float, finished: float, step: int | None = None) -> bool:
+        """Record one period (monotonic s) of ``step``; return whether it overran."""
         if self._first is None:
             self._first = started
         self._last = finished
@@ -137,7 +145,17 @@ class TimingMonitor:
         overran = finished > nominal + self.period_s
         if overran:
             self.overruns += 1
+            if step is not None:
+                with self._steps_lock:
+                    self._overrun_steps.append(step)
         return overran
+
+    def take_steps(self) -> tuple[list[int], list[int]]:
+        """The steps that overran and the steps that were late since the previous call (then forgotten)."""
+        with self._steps_lock:
+            overran, late = self._overrun_steps, self._late_steps
+            self._overrun_steps, self._late_steps = [], []
+        return overran, late
 
     def step_done(self, now: float) -> None:
         """Record a step with no schedule (lockstep): only the wall time from first to last step."""
@@ -152,9 +170,13 @@ class TimingMonitor:
         self._age_sum += periods
         self._age_max = max(self._age_max, periods)
 
-    def late(self, count: int = 1) -> None:
-        """``count`` inputs had not arrived when the period needed them."""
+    def late(self, count: int = 1, *, step: int | None = None) -> None:
+        """``count`` inputs of ``step`` were not the samples lockstep would have used."""
         self.late_samples += count
+        if step is not None:
+            with self._steps_lock:
+                if not self._late_steps or self._late_steps[-1] != step:
+                    self._late_steps.append(step)
 
     def latency(self, seconds: float) -> None:
         """One loop latency (demand published -> answering feedback received)."""

@@ -26,3 +26,5 @@ float64 link_delay_p99_ms
 float64 link_delay_max_ms
 uint64 rejected_samples         # inputs refused on the wire (non-finite, repeated, out of order, late)
 uint64 clamped_commands         # transfer only: commands clamped to the stroke or the speed limit
+int64[] overrun_steps           # the steps whose period overran since this node's previous report
+int64[] late_steps              # the steps that used an input lockstep would not have used, since the previous report

@@ -5,13 +5,14 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from rtht_common.params import ParamSpec, rate_spec, timing_specs
+from rtht_common.params import ParamSpec, clock_specs, rate_spec, timing_specs
 from rtht_numerical.excitation import KINDS, Excitation
 from rtht_numerical.substructure import DisplacementDrive, NumericalSubstructure
 
 PARAMETERS: tuple[ParamSpec, ...] = (
     rate_spec(),
     *timing_specs(),
+    *clock_specs(),
     ParamSpec('mode', 'hybrid',
               'hybrid: numerical substructure driven by the excitation force; displacement: the demand is the '
               'excitation itself, amplitude in m (transfer-system characterisation, paper 3.3)',

@@ -3,10 +3,14 @@
 Lockstep (``timing.mode`` lockstep, the default): publishes ``displacement_demand`` and
 ``numerical_state`` for step j, waits for ``physical_feedback`` and ``passivity_damping``
 of step j, advances to j+1, and so on for ``round(duration * rate)`` steps. Realtime:
-a wall-clock timer runs period k at ``start + k / rate`` -- it advances with the newest
-``f_P`` and ``c_D`` it holds and publishes step k -- catching up after a late tick, so
-the test keeps the wall clock; an input that had not arrived is counted late, and the
-loop latency (demand published -> the feedback that answers it received) is measured.
+a clock thread (:class:`rtht_common.scheduler.ClockThread`, absolute deadlines, not an
+rclpy timer) runs period k at ``start + k / rate`` -- it advances with the newest ``f_P`` and
+``c_D`` it holds and publishes step k at its deadline -- running late periods back to back,
+so the test keeps the wall clock; an input that is not the sample lockstep would use
+(feedback and damping of step k-1) is counted late with its step, and the loop latency
+(demand published -> the feedback that answers it received) is measured. In the composed
+loop (``intra_process``) this node owns the parameters, topics and start gate, and
+:class:`rtht_bringup.composed.ComposedLoop` drives all four cores on that clock thread.
 It publishes ``test_status``: RUNNING at the start and every ``status_interval`` steps, then FINISHED, or ABORTED with a
 reason when a step stalls longer than ``lockstep.timeout``, an input is not
 finite, or the graph is incomplete at start-up. Step 0 is sent once the nodes of
@@ -27,10 +31,11 @@ from rtht_common.loop_node import answered_step, crowded_input, message_type, sc
 from rtht_common.parameters import ParameterNode, declare_parameters
 from rtht_common.process import run_node
 from rtht_common.qos import loop_qos, status_qos
+from rtht_common.scheduler import ClockThread, Privileges
 from rtht_common.stamps import stamp_ns, to_time_msg
 from rtht_common.status import status_message, timing_message, unexpected
 from rtht_common.step import AT_REST, NUMERICAL_INPUTS, numerical_update, offsets
-from rtht_common.timing import PeriodSchedule, TimingMonitor
+from rtht_common.timing import TimingMonitor
 from rtht_common.topics import (
     ACTUATOR_COMMAND,
     DISPLACEMENT_DEMAND,
@@ -45,9 +50,6 @@ from rtht_common.topics import (
 from rtht_msgs.msg import DisplacementDemand, NumericalState, TestStatus, Timing
 from rtht_numerical.config import PARAMETERS, build_core, total_steps
 
-#: Most periods run in one timer callback when the loop is behind the wall clock.
-_CATCH_UP = 50
-
 _SOURCES = {'feedback': f'{PHYSICAL_FEEDBACK} (from rig_sim)',
             'damping': f'{PASSIVITY_DAMPING} (from passivity)'}
 
@@ -57,8 +59,12 @@ class NumericalNode(ParameterNode):
 
     WAITING, RUNNING, FINISHED, ABORTED = 'waiting', 'running', 'finished', 'aborted'
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, *, intra_process: bool = False, **kwargs: Any) -> None:
         super().__init__('numerical', **kwargs)
+        self.intra_process = intra_process
+        #: Composed: the loop that drives the cores once the start gate opens (it sets itself here).
+        self.driver: Any = None
+        self.clock: ClockThread | None = None
         self.values = declare_parameters(self, PARAMETERS)
         self.rate = float(self.values['rate'])
         self.mode = str(self.values['timing.mode'])
@@ -77,15 +83,14 @@ class NumericalNode(ParameterNode):
         self._status_publisher = self.create_publisher(TestStatus, TEST_STATUS, status_qos())
         self._timing_publisher = self.create_publisher(Timing, TIMING, status_qos())
         self._latest: dict[str, Any] = {}  # realtime: newest sample of each input
-        self._used: dict[str, Any] = {}  # realtime: the sample of each input the previous period used
         self._sent: dict[int, float] = {}  # demand step -> monotonic time it was published
         self._answered = -1  # newest demand step a feedback has answered
-        self._schedule: PeriodSchedule | None = None
         self._last_feedback = 0.0
         self.create_timer(float(self.values['timing.report_interval']), self._publish_timing)
-        self._inputs = {each.topic: self.create_subscription(message_type(each.topic), each.topic,
-                                                             lambda msg, stream=stream: self._offer(stream, msg), qos)
-                        for stream, each in NUMERICAL_INPUTS.items()}
+        self._inputs = {} if intra_process else {
+            each.topic: self.create_subscription(message_type(each.topic), each.topic,
+                                                 lambda msg, stream=stream: self._offer(stream, msg), qos)
+            for stream, each in NUMERICAL_INPUTS.items()}
         self._ready: set[str] = set()  # fully qualified names of the nodes that announced READY
         self.create_subscription(TestStatus, TEST_STATUS, self._on_status, status_qos())
         self._epoch_ns = 0
@@ -107,8 +112,8 @@ class NumericalNode(ParameterNode):
             missing.append(f'a subscriber of {DISPLACEMENT_DEMAND}')
         if self._state_publisher.get_subscription_count() < 1:
             missing.append(f'a subscriber of {NUMERICAL_STATE}')
-        for topic in (PHYSICAL_FEEDBACK, PASSIVITY_DAMPING):
-            if self._inputs[topic].get_publisher_count() < 1:  # matched by this node's own reader
+        for topic, subscription in self._inputs.items():  # none in the composed loop: its inputs are direct
+            if subscription.get_publisher_count() < 1:  # matched by this node's own reader
                 missing.append(f'a publisher of {topic}')
         if self.values['start.handshake']:
             # Only each node knows whether its own readers have matched (rtht_common.handshake).
@@ -117,7 +122,9 @@ class NumericalNode(ParameterNode):
         # Every loop topic known to the graph must have a reader and a writer, the recorder's
         # included, before step 0: discovery on a loaded machine can take seconds.
         # (A topic with no endpoint at all belongs to another site: with a link, actuator_command.)
-        for topic in LOOP_TOPICS if self.values['start.all_topics'] else ():
+        # (The composed loop's own edges are direct: only its outside readers matter, and the recorder's
+        # READY covers them.)
+        for topic in LOOP_TOPICS if self.values['start.all_topics'] and not self.intra_process else ():
             publishers, subscribers = self.count_publishers(topic), self.count_subscribers(topic)
             if (publishers or subscribers or topic != ACTUATOR_COMMAND) and (publishers < 1 or subscribers < 1):
                 missing.append(f'a publisher and a subscriber of {topic}')
@@ -134,6 +141,10 @@ class NumericalNode(ParameterNode):
                             + ', '.join(missing))
         elif self.state == self.RUNNING and (crowded := crowded_input(self, NUMERICAL_INPUTS)):
             self._abort(crowded)
+        elif self.state == self.RUNNING and self.clock is not None and self.clock.error is not None:
+            self._abort(unexpected(self.core.step_index, self.clock.error))
+        elif self.state == self.RUNNING and self.intra_process:
+            pass  # the clock thread has no input to wait for: it cannot stall on one
         elif self.state == self.RUNNING and self.realtime:
             limit = float(self.values['timing.max_input_age'])
             if now - self._last_feedback > limit:
@@ -151,50 +162,52 @@ class NumericalNode(ParameterNode):
         self._last_progress = time.monotonic()
         self.get_logger().info('graph complete: test running')
         self._publish_status(TestStatus.STATE_RUNNING, 0)
-        if self.realtime:
-            now = time.monotonic()
-            self._last_feedback = now
-            self._schedule = PeriodSchedule(rate=self.rate, start=now)
-            self._schedule.next_period = 1
-            self._publish_step()
-            self.timing.period(nominal=now, started=now, finished=time.monotonic())
-            self._period_timer = self.create_timer(1.0 / self.rate, self._realtime_tick)
-        else:
-            self._publish_step()
+        if self.driver is not None:
+            self.driver.start(self)
+        elif self.realtime:
+            self._last_feedback = time.monotonic()
+            self.clock = self.make_clock(self._clock_period, self._record_period)
+            self.clock.start()
 
-    def _realtime_tick(self) -> None:
-        """Run every period that is due (one, or more after a late tick)."""
-        schedule = self._schedule
-        if self.state != self.RUNNING or schedule is None:
+    def make_clock(self, period: Any, record: Any) -> ClockThread:
+        """The clock thread of this node's ``timing.*`` (``rate=None`` in lockstep: no schedule)."""
+        privileges = Privileges(priority=int(self.values['timing.priority']), cpu=int(self.values['timing.cpu']),
+                                lock_memory=bool(self.values['timing.lock_memory']))
+        clock = ClockThread(rate=self.rate if self.realtime else None, period=period, record=record,
+                            privileges=privileges, warn=self.get_logger().warning)
+        return clock
+
+    def _clock_period(self, period: int) -> bool:
+        """Period ``k`` on the clock thread: publish step 0 (``k = 0``), or advance ``k-1 -> k``."""
+        if self.state != self.RUNNING:
+            return False
+        if period == 0:
+            self._publish_step()
+            return True
+        return self._realtime_period(period)
+
+    def _record_period(self, period: int, nominal: float | None, started: float, finished: float) -> None:
+        """The timing of period ``k``; abort when too many periods overran (judged after the first second)."""
+        if nominal is None:
+            self.timing.step_done(finished)
             return
-        # Catch up at most a batch of periods per callback, so the inputs that arrived meanwhile
-        # are taken in before the next batch (a loop that cannot keep up then shows as overruns).
-        for _ in range(min(schedule.due(time.monotonic()), _CATCH_UP)):
-            period = schedule.next_period
-            started = time.monotonic()
-            if not self._realtime_period(period):
-                return
-            schedule.next_period += 1
-            overran = self.timing.period(nominal=schedule.nominal(period), started=started,
-                                         finished=time.monotonic())
-            if overran and self.timing.periods >= self.rate:  # judged after the first second
-                limit = float(self.values['timing.max_overrun_fraction'])
-                if self.timing.overrun_fraction > limit:
-                    self._abort(f'timing degraded: {self.timing.overruns} of {self.timing.periods} periods '
-                                f'overran ({100 * self.timing.overrun_fraction:.1f} % > '
-                                f'timing.max_overrun_fraction {100 * limit:g} %)')
-                    return
+        overran = self.timing.period(nominal=nominal, started=started, finished=finished, step=period)
+        if overran and self.timing.periods >= self.rate and self.state == self.RUNNING:
+            limit = float(self.values['timing.max_overrun_fraction'])
+            if self.timing.overrun_fraction > limit:
+                self._abort(f'timing degraded: {self.timing.overruns} of {self.timing.periods} periods '
+                            f'overran ({100 * self.timing.overrun_fraction:.1f} % > '
+                            f'timing.max_overrun_fraction {100 * limit:g} %)')
 
     def _realtime_period(self, period: int) -> bool:
         """Period ``k``: step ``k-1 -> k`` with the newest inputs held, then publish step ``k``."""
         step = period - 1
         feedback, damping = self._latest.get('feedback'), self._latest.get('damping')
-        for name, held in (('feedback', feedback), ('damping', damping)):
-            if held is None or held is self._used.get(name):
-                self.timing.late()  # no new sample since the previous period: the old one holds
+        for held in (feedback, damping):
+            if held is None or answered_step(held) != step:
+                self.timing.late(step=step)  # not lockstep's sample of step k-1: the newest one holds
             if held is not None:
                 self.timing.input_age(max(0, step - answered_step(held)))
-            self._used[name] = held
         try:
             numerical_update(self.core, feedback or AT_REST, damping or AT_REST)
             return self._after_advance()
@@ -218,7 +231,13 @@ class NumericalNode(ParameterNode):
 
     # -- loop -------------------------------------------------------------------
     def _publish_step(self) -> None:
-        sample = self.core.sample()
+        self.publish_sample(self.core.sample())
+        if not self.intra_process:
+            self._sent[self.core.step_index] = time.monotonic()
+
+    def publish_sample(self, sample: Any) -> None:
+        """``numerical_state`` and ``displacement_demand`` of ``sample`` (also the composed loop's
+        publisher), and a RUNNING ``test_status`` every ``status_interval`` steps."""
         stamp = to_time_msg(stamp_ns(self._epoch_ns, sample.step, self.rate))
         demand = DisplacementDemand()
         demand.header.stamp = stamp
@@ -235,7 +254,6 @@ class NumericalNode(ParameterNode):
         state.damper_force = sample.damper_force
         state.damper_rate = sample.damper_rate
         self._state_publisher.publish(state)
-        self._sent[sample.step] = time.monotonic()
         self._demand_publisher.publish(demand)
         if sample.step and sample.step % int(self.values['status_interval']) == 0:
             self._publish_status(TestStatus.STATE_RUNNING, sample.step)
@@ -284,22 +302,31 @@ class NumericalNode(ParameterNode):
                 self.timing.latency(now - sent)
             self._answered = answered
 
+    def close(self) -> None:
+        """Shutdown: stop the clock thread (after its current period)."""
+        if self.clock is not None:
+            self.clock.stop()
+
     # -- status -----------------------------------------------------------------
     def _publish_timing(self) -> None:
         stamp = stamp_ns(self._epoch_ns, self.core.step_index, self.rate) if self._epoch_ns else None
-        self._timing_publisher.publish(timing_message(self.get_name(), self.timing.report(), stamp))
+        self._timing_publisher.publish(timing_message(self.get_name(), self.timing.report(), stamp,
+                                                          self.timing.take_steps()))
 
-    def _publish_status(self, state: int, step: int, reason: str = '') -> None:
+    def _publish_status(self, state: int, step: int, reason: str = '', *, node: str | None = None) -> None:
         stamp = stamp_ns(self._epoch_ns, step, self.rate) if self._epoch_ns else self.get_clock().now().nanoseconds
-        self._status_publisher.publish(status_message(node=self.get_name(), state=state, step=step,
+        self._status_publisher.publish(status_message(node=node or self.get_name(), state=state, step=step,
                                                       stamp_nanoseconds=stamp, total_steps=self.total_steps,
                                                       reason=reason, timing_mode=self.mode))
 
-    def _abort(self, reason: str) -> None:
+    def _abort(self, reason: str, *, node: str | None = None) -> None:
+        """End the test as ABORTED with ``reason``, reported as ``node``'s (default: this node's)."""
+        if self.state == self.ABORTED:
+            return
         self.state = self.ABORTED
         self.reason = reason
         self.get_logger().error(f'test aborted: {reason}')
-        self._publish_status(TestStatus.STATE_ABORTED, self.core.step_index, reason)
+        self._publish_status(TestStatus.STATE_ABORTED, self.core.step_index, reason, node=node)
         self._publish_timing()
 
     def _on_status(self, msg: TestStatus) -> None:

@@ -38,20 +38,26 @@ class PassivityNode(LoopNode):
     def on_step(self, step: int, inputs: dict[str, Any]) -> None:
         state = inputs['state']
         energy, damper_rate = passivity_update(self.core, inputs['feedback'] or AT_REST, state)
+        self.publish_energy(step, state.header.stamp, energy, damper_rate, state.damper_force, self.core.gain_in_force)
+
+    def publish_energy(self, step: int, stamp: Any, energy: Any, damper_rate: float, damper_force: float,
+                       gain: float) -> None:
+        """``passivity_damping[step]`` and ``energy[step]`` with the ``gain`` in force at that step
+        (also the composed loop's publisher)."""
         damping = PassivityDamping()
-        damping.header.stamp = state.header.stamp
+        damping.header.stamp = stamp
         damping.step = step
         damping.damper_rate = damper_rate
         self._damping_publisher.publish(damping)
         msg = Energy()
-        msg.header.stamp = state.header.stamp
+        msg.header.stamp = stamp
         msg.step = step
         msg.e_physical = energy.e_physical
         msg.e_numerical = energy.e_numerical
         msg.delta_e = energy.delta_e
         msg.damper_rate = damper_rate
-        msg.damper_force = state.damper_force
-        msg.gain = self.core.gain_in_force
+        msg.damper_force = damper_force
+        msg.gain = gain
         self._energy_publisher.publish(msg)
 
 

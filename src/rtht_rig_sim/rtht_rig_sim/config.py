@@ -20,6 +20,11 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     rate_spec(),
     *timing_specs(),
     *safety_specs(),
+    ParamSpec('timing.hold', 'arrival',
+              'Realtime, separate processes: arrival -- integrate each period as its command arrives (the '
+              'lockstep loop run in time: the rig\'s hold is the clock\'s period); clock -- a wall-clock timer '
+              'of the rig\'s own holds the newest command over each period, like hardware on its own clock',
+              choices=('arrival', 'clock')),
     ParamSpec('internal_rate', 20000.0, 'Internal integration rate of the rig (at least the loop rate)',
               'Hz', minimum=10000.0, maximum=1.0e6),
     ParamSpec('actuator.model', 'servo', 'Transfer-system model', choices=act.MODELS),

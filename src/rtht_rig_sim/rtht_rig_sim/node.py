@@ -2,10 +2,16 @@
 
 Lockstep: subscribes ``actuator_command`` (step j), integrates the rig over one loop
 period and publishes ``physical_feedback`` (step j: encoder ``x``, load-cell ``f``).
-Realtime: it behaves like hardware -- from the first command on, a wall-clock timer
-integrates the physics over each period with the newest command held (catching up after
-a late tick) and samples the sensors on its own clock; ``command_step`` says which
-command was held. A real rig's driver node would publish the same topic. The interlocks
+Realtime, ``timing.hold`` arrival (the default): it integrates one period as each command
+arrives and publishes the reading at once -- the lockstep loop run in time, the rig's hold
+being the clock's period (the numerical node publishes each demand at its deadline).
+``timing.hold`` clock: it behaves like hardware on its own clock -- from the first command
+on, a wall-clock timer integrates the physics over each period with the newest command
+held (catching up after a late tick) and samples the sensors on its own clock;
+``command_step`` says which command was held. In the composed loop (``intra_process``) the
+clock thread calls the core at each deadline, phase-aligned with the numerical clock, and
+this node only owns the parameters, the topic and the safe state. A real rig's driver node
+would publish the same topic. The interlocks
 (stroke, speed, acceleration, peak force) and a non-finite command end the test with
 ``test_status`` ABORTED and the reason.
 
@@ -36,6 +42,10 @@ class RigSimNode(LoopNode):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('rig_sim', PARAMETERS, RIG_INPUTS, trigger=None, **kwargs)
+        self.hold = str(self.values['timing.hold'])
+        self._own_clock = self.realtime and self.hold == 'clock' and not self.intra_process
+        if self.realtime and not self._own_clock:
+            self.trigger = 'command'  # act on each command as it arrives
         self.core = build_core(self.values)
         self._kinematic = self.values['actuator.model'] != 'servo'
         self._warned_feedforward = False
@@ -45,7 +55,7 @@ class RigSimNode(LoopNode):
             f'{self.core.substeps} internal steps per sample')
         self._schedule: PeriodSchedule | None = None
         self._applied: Any = None  # realtime: the command held over the current period
-        if self.realtime:
+        if self._own_clock:
             self._period_timer = self.create_timer(1.0 / self.rate, self._realtime_tick)
         self._hold_timer: Any = None
         from std_srvs.srv import Trigger
@@ -74,8 +84,8 @@ class RigSimNode(LoopNode):
                 return
             schedule.next_period += 1
             newest = self.latest['command']
-            if int(newest.step) <= int(self._applied.step):
-                self.timing.late()  # no new command arrived during the period: the old one holds
+            if int(newest.step) != period + 1:
+                self.timing.late(step=period + 1)  # the next period holds another command than lockstep's
             self._applied = newest
             self.timing.period(nominal=schedule.nominal(period), started=started, finished=time.monotonic())
 
@@ -83,7 +93,7 @@ class RigSimNode(LoopNode):
         timer = getattr(self, '_period_timer', None)
         if timer is not None:
             timer.cancel()
-        self.core.enter_safe_state()
+        self.defer(self.core.enter_safe_state)  # composed: at the step boundary, the clock thread stopped
         self.get_logger().warning(
             f'safe state: holding x = {self.core.safe_command:.6g} m, feed-forward ramped to zero over '
             f'{self.values["safety.ramp_time"]:g} s; reset with ros2 service call {self.get_fully_qualified_name()}'
@@ -109,7 +119,7 @@ class RigSimNode(LoopNode):
         self._reset_loop()
         self._schedule = None
         self._applied = None
-        if self.realtime:
+        if self._own_clock:
             self._period_timer = self.create_timer(1.0 / self.rate, self._realtime_tick)
         response.success = True
         response.message = 'rig re-armed at rest: it takes part in the next test'
@@ -123,11 +133,15 @@ class RigSimNode(LoopNode):
             self.get_logger().warning(
                 'force feed-forward ignored: the actuator model imposes position (use actuator.model=servo)')
         reading = rig_update(self.core, step, command)
+        stamp = to_time_msg(stamp_ns(self._epoch_ns, step, self.rate)) if self._own_clock else command.header.stamp
+        self.publish_feedback(step, int(command.step), stamp, reading)
+
+    def publish_feedback(self, step: int, command_step: int, stamp: Any, reading: Any) -> None:
+        """``physical_feedback[step]`` of the core's ``reading`` (also the composed loop's publisher)."""
         msg = PhysicalFeedback()
-        msg.header.stamp = to_time_msg(stamp_ns(self._epoch_ns, step, self.rate)) if self.realtime \
-            else command.header.stamp
+        msg.header.stamp = stamp
         msg.step = step
-        msg.command_step = command.step
+        msg.command_step = command_step
         msg.x = reading.x
         msg.f = reading.f
         self._publisher.publish(msg)

@@ -42,10 +42,14 @@ class TransferNode(LoopNode):
     def on_step(self, step: int, inputs: dict[str, Any]) -> None:
         demand = inputs['demand']
         command = transfer_update(self.core, step, demand, inputs['feedback'])
+        self.publish_command(step, demand.header.stamp, command)
+
+    def publish_command(self, step: int, stamp: Any, command: Any) -> None:
+        """``actuator_command[step]`` of the core's ``command`` (also the composed loop's publisher)."""
         if self.core.limiter is not None:
             self.timing.clamped_commands = self.core.limiter.clamped
         msg = ActuatorCommand()
-        msg.header.stamp = demand.header.stamp
+        msg.header.stamp = stamp
         msg.step = step
         msg.x = command.x
         msg.force_feedforward = command.force_feedforward

@@ -1,0 +1,213 @@
+"""The clock thread: periods on absolute deadlines, in a thread of its own (pure, no rclpy).
+
+A real-time hybrid test runs one loop step per period. rclpy's timers fire from the
+executor, after whatever callbacks are queued, with a p99 jitter of about a period on
+these machines; this scheduler does what a real-time target does instead:
+
+* **absolute deadlines**: period ``k`` is due at ``start + k / rate`` (never ``previous +
+  1/rate``, so errors do not accumulate); the thread sleeps until ``spin`` seconds before
+  the deadline (``time.sleep`` releases the GIL and the core), then spins on the monotonic
+  clock to the deadline, because a sleep overshoots by 50-100 us on Linux;
+* **a late period is counted and the schedule goes on**: a period that starts after the
+  next one was due (a stall, a GIL holder, a page fault) runs at once, and the periods that
+  fell due meanwhile run back to back until the schedule has caught up. No period is
+  skipped: each is one sample of the numerical integration, so the test keeps its number
+  of steps and its duration; every period that finished after its successor was due is an
+  overrun, with its number, in the timing figures (:class:`~rtht_common.timing.TimingMonitor`);
+* **no clock** (``rate=None``, lockstep): the same periods as fast as they go;
+* **the cyclic garbage collector is frozen and disabled** while the thread runs (its pauses
+  are milliseconds long and come at unpredictable allocations; the loop makes no reference
+  cycles, reference counting frees every message) and restored after;
+* **the GIL**: Python hands the GIL to a waiting thread only every switch interval (5 ms by
+  default): a publisher or executor thread running Python would then hold the clock thread
+  off for up to 5 ms. The scheduler sets the interval to ``switch_interval`` (0.1 ms) while
+  it runs, so a thread that wakes for its deadline gets the GIL within about 0.1 ms, inside
+  the ``spin`` margin; and the work of other threads is arranged to fall after each period's
+  step, not in the spin window before the next (:class:`TickSignal`);
+* **privileges** where the OS allows them, each optional: ``priority`` (SCHED_FIFO, 1-99,
+  for the clock thread only), ``cpu`` (affinity of the clock thread to one core),
+  ``lock_memory`` (``mlockall``: no page fault on the critical path). One warning line for
+  each one refused (``warn``); the test runs on without it.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import gc
+import os
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+#: Default margin (s) spun before each deadline instead of slept: a sleep overshoots by 50-100 us.
+SPIN = 200e-6
+#: The GIL switch interval (s) while a clock thread runs (Python's default is 5 ms).
+SWITCH_INTERVAL = 100e-6
+
+
+@dataclass(frozen=True)
+class Privileges:
+    """What the clock thread asks of the OS (``timing.priority``, ``timing.cpu``, ``timing.lock_memory``)."""
+
+    priority: int = 0  # SCHED_FIFO priority of the clock thread, 0: the normal scheduler
+    cpu: int = -1  # the core the clock thread runs on, -1: any
+    lock_memory: bool = False  # mlockall(MCL_CURRENT | MCL_FUTURE) for the process
+
+
+def _mlockall() -> None:
+    libc = ctypes.CDLL(ctypes.util.find_library('c') or 'libc.so.6', use_errno=True)
+    mcl_current, mcl_future = 1, 2
+    if libc.mlockall(mcl_current | mcl_future) != 0:
+        errno = ctypes.get_errno()
+        raise OSError(errno, os.strerror(errno))
+
+
+def apply_privileges(privileges: Privileges, warn: Callable[[str], None]) -> list[str]:
+    """Ask the OS for ``privileges`` for the *calling* thread (call it on the clock thread);
+    return what was granted. A refusal is one ``warn`` line, and the test runs on without it."""
+    granted = []
+    if privileges.lock_memory:
+        try:
+            _mlockall()
+            granted.append('memory locked')
+        except OSError as error:
+            warn(f'timing.lock_memory refused by the OS ({error.strerror or error}): running with pageable '
+                 'memory (a page fault can delay a period)')
+    if privileges.cpu >= 0:
+        try:
+            os.sched_setaffinity(0, {privileges.cpu})
+            granted.append(f'cpu {privileges.cpu}')
+        except (OSError, ValueError) as error:
+            warn(f'timing.cpu={privileges.cpu} refused by the OS ({getattr(error, "strerror", None) or error}): '
+                 'the clock thread runs on any core')
+    if privileges.priority > 0:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(privileges.priority))
+            granted.append(f'SCHED_FIFO {privileges.priority}')
+        except (OSError, AttributeError) as error:
+            warn(f'timing.priority={privileges.priority} (SCHED_FIFO) refused by the OS '
+                 f'({getattr(error, "strerror", None) or error}; it needs CAP_SYS_NICE or an rtprio limit): '
+                 'the clock thread runs at normal priority')
+    return granted
+
+
+class TickSignal:
+    """Wakes a helper thread (the DDS publisher) right after a period's step, so that its work
+    falls in the idle part of the period rather than in the clock thread's spin window."""
+
+    def __init__(self) -> None:
+        self._event = threading.Event()
+
+    def set(self) -> None:
+        self._event.set()
+
+    def wait(self, timeout: float) -> bool:
+        woken = self._event.wait(timeout)
+        self._event.clear()
+        return woken
+
+
+class ClockThread:
+    """Runs ``period(k) -> bool`` for ``k = first, first + 1, ...`` on absolute deadlines until it
+    returns False or :meth:`stop` is called.
+
+    ``record(k, nominal, started, finished)`` is called after each period (monotonic s; the
+    timing monitor's job); with ``rate=None`` there is no schedule and ``nominal`` is None.
+    ``now`` and ``sleep`` are injectable for tests. The thread is a daemon: a process that
+    exits does not wait for it (the nodes stop it on shutdown).
+    """
+
+    def __init__(self, *, rate: float | None, period: Callable[[int], bool],
+                 record: Callable[[int, float | None, float, float], None] | None = None,
+                 privileges: Privileges = Privileges(), warn: Callable[[str], None] = print,
+                 first: int = 0, spin: float = SPIN, switch_interval: float = SWITCH_INTERVAL,
+                 now: Callable[[], float] = time.monotonic, sleep: Callable[[float], None] = time.sleep,
+                 name: str = 'rtht-clock') -> None:
+        if rate is not None and not rate > 0.0:
+            raise ValueError(f'rate must be > 0 Hz or None (no clock), got {rate!r}')
+        self.rate = rate
+        self._period = period
+        self._record = record
+        self.privileges = privileges
+        self._warn = warn
+        self.first = first
+        self.spin = min(spin, 0.5 / rate) if rate else spin
+        self.switch_interval = switch_interval
+        self._now = now
+        self._sleep = sleep
+        self._stopping = threading.Event()
+        self._thread = threading.Thread(target=self._main, name=name, daemon=True)
+        self.start_time: float | None = None
+        self.periods_run = 0
+        self.granted: list[str] = []
+        self.error: BaseException | None = None
+
+    def start(self, start_time: float | None = None) -> None:
+        """Start the thread; period ``first`` is due at ``start_time`` (default: now)."""
+        self.start_time = self._now() if start_time is None else start_time
+        self._thread.start()
+
+    def stop(self, timeout: float | None = 5.0) -> None:
+        """Ask the thread to stop after its current period and wait for it (not from the thread itself)."""
+        self._stopping.set()
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(timeout)
+
+    @property
+    def running(self) -> bool:
+        return self._thread.is_alive()
+
+    def join(self, timeout: float | None = None) -> None:
+        self._thread.join(timeout)
+
+    def nominal(self, k: int) -> float | None:
+        """Deadline (monotonic s) of period ``k`` (None without a clock)."""
+        if self.rate is None or self.start_time is None:
+            return None
+        return self.start_time + (k - self.first) / self.rate
+
+    def wait_until(self, deadline: float) -> None:
+        """Sleep until ``spin`` before ``deadline``, then spin to it."""
+        remaining = deadline - self._now() - self.spin
+        if remaining > 0.0:
+            self._sleep(remaining)
+        while self._now() < deadline:
+            pass
+
+    def run(self) -> None:
+        """The schedule itself, on the calling thread (what the thread runs; tests call it directly)."""
+        k = self.first
+        while not self._stopping.is_set():
+            nominal = self.nominal(k)
+            if nominal is not None:
+                self.wait_until(nominal)
+            started = self._now()
+            go_on = self._period(k)
+            finished = self._now()
+            self.periods_run += 1
+            if self._record is not None:
+                self._record(k, nominal, started, finished)
+            if not go_on:
+                return
+            k += 1
+
+    def _main(self) -> None:
+        self.granted = apply_privileges(self.privileges, self._warn)
+        switch_interval = sys.getswitchinterval()
+        frozen = gc.isenabled()
+        if frozen:
+            gc.freeze()
+            gc.disable()
+        sys.setswitchinterval(self.switch_interval)
+        try:
+            self.run()
+        except BaseException as error:  # noqa: BLE001 - kept for the owner to report, never lost in a thread
+            self.error = error
+        finally:
+            sys.setswitchinterval(switch_interval)
+            if frozen:
+                gc.enable()
+                gc.unfreeze()

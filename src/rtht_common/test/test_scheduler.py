@@ -1,0 +1,92 @@
+"""The clock thread's schedule, on an injected clock: absolute deadlines, late periods, refusals."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from rtht_common.scheduler import ClockThread, Privileges, apply_privileges
+
+
+class FakeClock:
+    """A monotonic clock that advances only when slept on or when a period 'works'."""
+
+    def __init__(self) -> None:
+        self.t = 100.0
+
+    def now(self) -> float:
+        self.t += 1e-7  # a read costs a little: a spin loop terminates
+        return self.t
+
+    def sleep(self, seconds: float) -> None:
+        self.t += seconds
+
+
+def _run(rate: float | None, work: dict[int, float], periods: int) -> list[tuple[int, float | None, float, float]]:
+    clock = FakeClock()
+    records = []
+
+    def period(k: int) -> bool:
+        clock.t += work.get(k, 1e-5)
+        return k + 1 < periods
+
+    thread = ClockThread(rate=rate, period=period, record=lambda *row: records.append(row),
+                         now=clock.now, sleep=clock.sleep)
+    thread.start_time = clock.t
+    thread.run()
+    return records
+
+
+def test_periods_start_on_absolute_deadlines() -> None:
+    records = _run(1000.0, {}, 50)
+    assert len(records) == 50
+    start = records[0][1]
+    for k, nominal, started, _ in records:
+        assert nominal == pytest.approx(start + k / 1000.0)
+        assert 0.0 <= started - nominal < 1e-5  # spun to the deadline, not slept past it
+
+
+def test_a_late_period_is_run_and_the_schedule_goes_on_without_drift() -> None:
+    records = _run(1000.0, {10: 3.5e-3}, 30)  # period 10 works for 3.5 periods
+    assert [k for k, *_ in records] == list(range(30))  # no period skipped
+    late = [k for k, nominal, started, _ in records if started - nominal > 1e-4]
+    assert late == [11, 12, 13]  # run back to back (2.5, 1.5, 0.5 ms late) until caught up
+    k, nominal, started, _ = records[20]
+    assert nominal == pytest.approx(records[0][1] + 0.020) and started - nominal < 1e-5  # back on schedule
+
+
+def test_without_a_clock_the_periods_run_back_to_back() -> None:
+    records = _run(None, {}, 20)
+    assert len(records) == 20 and all(nominal is None for _, nominal, _, _ in records)
+
+
+def test_refused_privileges_give_one_warning_line_each_and_the_run_goes_on(monkeypatch: pytest.MonkeyPatch) -> None:
+    def refuse(*_: object) -> None:
+        raise PermissionError(1, 'Operation not permitted')
+
+    monkeypatch.setattr(os, 'sched_setscheduler', refuse)
+    monkeypatch.setattr(os, 'sched_setaffinity', refuse)
+    monkeypatch.setattr('rtht_common.scheduler._mlockall', refuse)
+    warnings: list[str] = []
+    granted = apply_privileges(Privileges(priority=80, cpu=1, lock_memory=True), warnings.append)
+    assert granted == []
+    assert len(warnings) == 3
+    assert any('timing.priority=80 (SCHED_FIFO) refused' in line and 'normal priority' in line for line in warnings)
+    assert any('timing.cpu=1 refused' in line for line in warnings)
+    assert any('timing.lock_memory refused' in line for line in warnings)
+
+
+def test_the_clock_thread_runs_its_periods_and_reports_a_refusal(monkeypatch: pytest.MonkeyPatch) -> None:
+    def refuse(*_: object) -> None:
+        raise PermissionError(1, 'Operation not permitted')
+
+    monkeypatch.setattr(os, 'sched_setscheduler', refuse)
+    warnings: list[str] = []
+    seen: list[int] = []
+    thread = ClockThread(rate=2000.0, period=lambda k: seen.append(k) or k < 9, warn=warnings.append,
+                         privileges=Privileges(priority=10))
+    thread.start()
+    thread.join(5.0)
+    assert seen == list(range(10)) and thread.error is None
+    assert len(warnings) == 1 and 'SCHED_FIFO' in warnings[0]
