@@ -87,7 +87,7 @@ def reference_steps_per_second(steps: int) -> float:
     return steps / (time.perf_counter() - started)
 
 
-def graph_run(*, timing: str, composed: bool, duration: float, rate: float = 1000.0) -> dict:
+def graph_run(*, timing: str, composed: bool, duration: float, rate: float = 1000.0, priority: int = 0) -> dict:
     from rtht_bringup.launcher import run_test
 
     nodes = ('numerical', 'transfer', 'rig_sim', 'passivity')
@@ -96,9 +96,53 @@ def graph_run(*, timing: str, composed: bool, duration: float, rate: float = 100
     config['numerical'].update(SINE, duration=duration)
     config['passivity']['b'] = 25.0
     config['rig_sim']['internal_rate'] = max(20000.0, rate)
+    config['numerical']['timing.priority'] = priority
     with tempfile.TemporaryDirectory() as directory:
         result = run_test(config, Path(directory) / 'run', progress=None, composed=composed)
-    return result.summary['timing']
+    timing = dict(result.summary['timing'])
+    timing['recorded'] = min(result.summary['counts'].get(topic, 0) for topic in
+                             ('displacement_demand', 'physical_feedback', 'energy'))
+    return timing
+
+
+def bare_clock_thread(rate: float, seconds: float, priority: int = 0) -> dict:
+    """The baseline: a bare :class:`~rtht_common.scheduler.ClockThread` running this project's own
+    step (:class:`rtht_common.step.TickedLoop` over the cores: servo rig, cubic specimen, sine
+    excitation) on absolute deadlines, no ROS at all -- what Python itself holds on this machine."""
+    from rtht_analysis.graph import LOOP_NODES, resolve_graph
+    from rtht_common.scheduler import ClockThread, Privileges
+    from rtht_common.step import TickedLoop
+    from rtht_common.timing import TimingMonitor
+    from rtht_numerical import config as numerical_config
+    from rtht_passivity import config as passivity_config
+    from rtht_rig_sim import config as rig_config
+    from rtht_transfer import config as transfer_config
+
+    config = {'numerical': {**SINE, 'duration': seconds, 'rate': rate}, 'passivity': {'b': 25.0, 'rate': rate},
+              'rig_sim': {'specimen.model': 'cubic', 'rate': rate, 'internal_rate': max(20000.0, rate)},
+              'transfer': {'rate': rate}}
+    values = resolve_graph(config, LOOP_NODES)
+    steps = numerical_config.total_steps(values['numerical'])
+    loop = TickedLoop(numerical=numerical_config.build_core(values['numerical']),
+                      transfer=transfer_config.build_core(values['transfer']),
+                      rig=rig_config.build_core(values['rig_sim']),
+                      passivity=passivity_config.build_core(values['passivity']), steps=steps)
+    monitor = TimingMonitor(rate=rate, mode='realtime')
+    work: list[float] = []
+
+    def record(k: int, nominal: float | None, started: float, finished: float) -> None:
+        if nominal is not None:
+            monitor.period(nominal=nominal, started=started, finished=finished, step=k)
+            work.append(finished - started)
+
+    clock = ClockThread(rate=rate, period=lambda k: loop.tick(k).opened is not None, record=record,
+                        privileges=Privileges(priority=priority))
+    clock.start()
+    clock.join()
+    report = monitor.report()
+    work.sort()
+    return {'overrun_fraction': report.overrun_fraction, 'period_jitter_p99_ms': report.period_jitter_p99_ms,
+            'step_p50_ms': 1e3 * work[len(work) // 2]}
 
 
 def highest_rate(composed: bool, duration: float, ladder: tuple[float, ...]) -> float:
@@ -115,9 +159,11 @@ def highest_rate(composed: bool, duration: float, ladder: tuple[float, ...]) -> 
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument('--quick', action='store_true', help='shorter runs (a smoke test of the bench)')
+    parser.add_argument('--ladder', action='store_true', help='also the highest rate under 0.1 % overruns')
+    parser.add_argument('--seconds', type=float, default=60.0, help='length of each timed run (s)')
     args = parser.parse_args()
     loops = 2000 if args.quick else 5000
-    duration = 2.0 if args.quick else 5.0
+    duration = 2.0 if args.quick else args.seconds
     rows: list[str] = []
 
     ceiling_separate = ring('events', 4, loops)
@@ -135,16 +181,32 @@ def main() -> None:
     separate = graph_run(timing='lockstep', composed=False, duration=duration)['steps_per_second']
     rows.append(f'lockstep, reference loop (pure Python, no DDS): {reference:8.0f} steps/s')
     rows.append(f'lockstep, composed (one process):               {composed:8.0f} steps/s '
-                f'({composed / ceiling_process:.2f}x its ceiling)')
+                f'({composed / ceiling_process:.2f}x its ceiling, {composed / reference:.2f}x the pure step)')
     rows.append(f'lockstep, separate processes:                   {separate:8.0f} steps/s '
                 f'({separate / ceiling_separate:.2f}x its ceiling)')
 
-    for label, is_composed in (('composed', True), ('separate processes', False)):
-        timing = graph_run(timing='realtime', composed=is_composed, duration=duration)
-        rows.append(f'realtime 1 kHz, {label}: overruns {100 * timing["overrun_fraction"]:.2f} %, period jitter p99 '
-                    f'{timing["period_jitter_p99_ms"]:.3f} ms, loop latency p50/p99 '
-                    f'{timing["loop_latency_p50_ms"]:.3f}/{timing["loop_latency_p99_ms"]:.3f} ms, '
-                    f'late samples {timing["late_samples"]}')
+    for rate in (1000.0, 4096.0):
+        for priority in (0, 50):
+            base = bare_clock_thread(rate, duration, priority)
+            rows.append(f'BASELINE bare clock thread {rate:g} Hz, priority {priority}: overruns '
+                        f'{100 * base["overrun_fraction"]:.3f} %, jitter p99 {base["period_jitter_p99_ms"]:.3f} ms, '
+                        f'step p50 {base["step_p50_ms"]:.3f} ms')
+            runs = [('composed', True)] + ([('separate processes', False)] if rate == 1000.0 else [])
+            for label, is_composed in runs:
+                timing = graph_run(timing='realtime', composed=is_composed, duration=duration, rate=rate,
+                                   priority=priority)
+                over = timing['overrun_fraction']
+                ratio = f'{over / base["overrun_fraction"]:.1f}x' if base['overrun_fraction'] else 'baseline 0'
+                rows.append(f'  realtime {rate:g} Hz, {label}, priority {priority}: overruns {100 * over:.3f} % '
+                            f'({ratio}), jitter p99 {timing["period_jitter_p99_ms"]:.3f} ms '
+                            f'({timing["period_jitter_p99_ms"] / max(base["period_jitter_p99_ms"], 1e-3):.1f}x), '
+                            f'loop latency p50/p99 {timing["loop_latency_p50_ms"]:.3f}/'
+                            f'{timing["loop_latency_p99_ms"]:.3f} ms, late samples {timing["late_samples"]} '
+                            f'({100 * timing["late_samples"] / max(1, timing["nodes"]["numerical"]["periods"]):.2f} '
+                            f'% of steps), steps recorded {timing["recorded"]}/{timing["nodes"]["numerical"]["periods"]}')
+    if not args.ladder:
+        print('\n'.join(rows))
+        return
     ladder = (250.0, 500.0, 1000.0, 2000.0, 4000.0)
     for label, is_composed in (('composed', True), ('separate processes', False)):
         rows.append(f'realtime, highest rate with < 0.1 % overruns, {label}: '

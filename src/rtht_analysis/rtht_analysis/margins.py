@@ -7,14 +7,18 @@ the critical stiffness where the spectral radius of the closed loop reaches one,
 the delay margin of the open loop against stiffness. ``latency`` adds a command
 latency (the command reaches the actuator that much later than in lockstep).
 
-Real time. The numerical node publishes demand ``j`` at ``t_j``; the rig holds the
-command from its first period boundary after the command arrives, for one period, and the
-numerical node uses the feedback at its first tick after that feedback arrived. The loop
-latency ``L`` the timing block measures (demand published -> the feedback that answers it
-received) spans exactly that, so the numerical node uses the answer to demand ``j`` at
-``t_j + ceil(L rate) / rate``, where lockstep uses it at ``t_j``: in the sampled loop that is
-:func:`realtime_latency` = ``ceil(L rate)`` whole periods of extra delay (the rig's periods
-are not aligned with the numerical node's, which this leaves out).
+Real time. Lockstep already models one period between demand ``j`` and the feedback that
+answers it: the rig holds command ``j`` over one period. In the composed loop the clock
+thread reads that feedback one period after it made the demand and uses it in the same tick
+(:class:`rtht_common.step.TickedLoop`): a loop latency ``L`` (demand made -> the feedback that
+answers it read, the timing block's) of one period plus the computing time is the lockstep
+loop. With separate processes the numerical node publishes demand ``j`` at its deadline and
+uses the newest feedback at its next deadline: a feedback that arrived within the period is
+lockstep's, and each whole period of latency beyond adds one period of delay. So
+:func:`realtime_latency` = ``max(0, ceil((L - m) rate) - 1)`` whole periods of extra delay,
+``m`` = :data:`COMPUTE_MARGIN` for the computing time after the deadline. (With the rig on its
+own clock, ``timing.hold`` clock, its periods are not aligned with the numerical node's,
+which this leaves out.)
 """
 
 from __future__ import annotations
@@ -58,9 +62,15 @@ def actuator_step(rig: dict[str, Any], h: float) -> ActuatorStep:
     return ideal_step()
 
 
+#: Computing time (s) after a deadline that a loop latency may include and still be one period.
+COMPUTE_MARGIN = 1e-4
+
+
 def realtime_latency(loop_latency: float, rate: float) -> float:
-    """Extra delay (s) of a realtime loop over lockstep, from its measured loop latency (s)."""
-    return max(1, math.ceil(loop_latency * rate - 1e-9)) / rate  # never less than the rig's one period
+    """Extra delay (s) of a realtime loop over lockstep, from its measured loop latency (s): none up
+    to one period plus :data:`COMPUTE_MARGIN` (the rig's hold, which lockstep models), then one
+    period for each whole period beyond."""
+    return max(0, math.ceil((loop_latency - COMPUTE_MARGIN) * rate - 1e-9) - 1) / rate
 
 
 def sampled_loop(config: dict[str, dict[str, Any]], *, latency: float = 0.0) -> SampledLoop:

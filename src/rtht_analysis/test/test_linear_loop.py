@@ -178,16 +178,20 @@ def test_a_compensated_loop_is_refused_rather_than_analysed_wrongly() -> None:
 
 
 def test_a_realtime_loop_is_the_lockstep_loop_delayed_by_whole_periods_of_its_latency() -> None:
-    """Real time uses the answer to demand j ceil(L rate) periods after lockstep does; the boundary
-    is that of the lockstep loop with that much command delay, and lower than lockstep's."""
+    """Real time uses the answer to demand j one period after it was made, as lockstep does, when the
+    loop latency is at most a period (plus the computing margin); each whole period beyond delays it
+    one more. The boundary is that of the lockstep loop with that much command delay."""
     from rtht_analysis.margins import realtime_latency
 
-    assert realtime_latency(0.0023, 1000.0) == pytest.approx(0.003)
-    assert realtime_latency(0.002, 1000.0) == pytest.approx(0.002)
-    assert realtime_latency(0.0, 1000.0) == pytest.approx(0.001)  # never less than the rig's period
+    assert realtime_latency(0.0023, 1000.0) == pytest.approx(0.002)
+    assert realtime_latency(0.002, 1000.0) == pytest.approx(0.001)
+    assert realtime_latency(0.00109, 1000.0) == 0.0  # one period + computing time: the lockstep loop
+    assert realtime_latency(0.0, 1000.0) == 0.0
     config = {'rig_sim': {'actuator.model': 'servo'}}
+    assert margins_table(config, low=1000.0, high=2000.0, points=2, latency=0.00105,
+                         timing='realtime').critical == pytest.approx(sampled_loop(config).critical_stiffness())
     realtime = margins_table(config, low=1000.0, high=2000.0, points=2, latency=0.0023, timing='realtime')
-    delayed = sampled_loop(config, latency=0.003).critical_stiffness()
+    delayed = sampled_loop(config, latency=0.002).critical_stiffness()
     lockstep = sampled_loop(config).critical_stiffness()
     assert realtime.critical == pytest.approx(delayed, rel=1e-9)
     assert realtime.critical is not None and lockstep is not None and realtime.critical < lockstep

@@ -36,7 +36,7 @@ from collections.abc import Callable
 from typing import Any
 
 from rtht_common.process import run_nodes
-from rtht_common.scheduler import TickSignal
+from rtht_common.scheduler import Privileges, TickSignal, apply_privileges
 from rtht_common.stamps import stamp_ns, to_time_msg
 from rtht_common.status import unexpected
 from rtht_common.step import LoopFault, Tick, TickedLoop
@@ -87,8 +87,8 @@ class ComposedLoop:
         self._ticks = TickedLoop(numerical=numerical.core, transfer=self.transfer.core, rig=self.rig.core,
                                  passivity=self.passivity.core, steps=numerical.total_steps)
         self._running = True
-        self._publisher.start()
         numerical.clock = numerical.make_clock(self._period, self._record)
+        self._publisher.start()
         numerical.clock.start()
 
     def close(self) -> None:
@@ -162,6 +162,11 @@ class ComposedLoop:
 
     # -- publisher thread ---------------------------------------------------------
     def _publish_loop(self) -> None:
+        clock = self.numerical.clock
+        if clock is not None and clock.privileges.priority > 1:
+            # Just below the clock: a publisher thread preempted by another process while it holds the
+            # GIL would hold the clock thread off for a scheduler time slice (milliseconds).
+            apply_privileges(Privileges(priority=clock.privileges.priority - 1), self.numerical.get_logger().warning)
         while True:
             self._signal.wait(0.05)
             while self._outbox:

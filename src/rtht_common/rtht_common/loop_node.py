@@ -257,7 +257,8 @@ class LoopNode(ParameterNode):
         if msg.state == self._test_status_type.STATE_RUNNING and not self.stopped:
             if self._last_input is None:
                 self._last_input = time.monotonic()  # the test runs: the watchdog starts
-            if int(msg.step) > 0 and self.last_step < 0 and self.inputs and self._joined_late(msg):
+            if int(msg.step) > 0 and self.last_step < 0 and self.inputs and not self.intra_process \
+                    and self._joined_late(msg):
                 return
         if msg.state == self._test_status_type.STATE_RUNNING and msg.timing_mode and msg.timing_mode != self.mode:
             self.fault(f'timing mode mismatch: {msg.node} runs timing.mode={msg.timing_mode}, this node '

@@ -168,13 +168,16 @@ class NumericalNode(ParameterNode):
             self._last_feedback = time.monotonic()
             self.clock = self.make_clock(self._clock_period, self._record_period)
             self.clock.start()
+        else:
+            self._publish_step()  # lockstep: each step follows when its inputs have arrived
 
     def make_clock(self, period: Any, record: Any) -> ClockThread:
         """The clock thread of this node's ``timing.*`` (``rate=None`` in lockstep: no schedule)."""
         privileges = Privileges(priority=int(self.values['timing.priority']), cpu=int(self.values['timing.cpu']),
                                 lock_memory=bool(self.values['timing.lock_memory']))
         clock = ClockThread(rate=self.rate if self.realtime else None, period=period, record=record,
-                            privileges=privileges, warn=self.get_logger().warning)
+                            privileges=privileges, warn=self.get_logger().warning,
+                            spin=float(self.values['timing.spin']))
         return clock
 
     def _clock_period(self, period: int) -> bool:
@@ -187,7 +190,10 @@ class NumericalNode(ParameterNode):
         return self._realtime_period(period)
 
     def _record_period(self, period: int, nominal: float | None, started: float, finished: float) -> None:
-        """The timing of period ``k``; abort when too many periods overran (judged after the first second)."""
+        """The timing of period ``k``; abort when too many periods overran (judged after the first second).
+        The period that ends the test (it only closes the last step) is not one of the test's periods."""
+        if self.state == self.FINISHED:
+            return
         if nominal is None:
             self.timing.step_done(finished)
             return

@@ -1,0 +1,96 @@
+"""Integration: the composed loop (``rtht run --composed``), intra-process on one clock thread.
+
+Behaviour only, never timing: a real-time composed run is the lockstep run sample for sample
+(the cores are called in lockstep's order, on deadlines); ``b`` set through the parameter
+service mid-run takes effect at one step boundary; the recorder, a reader in another process,
+gets every sample of every loop topic, at 1 kHz and at 4096 Hz. How well the deadlines hold
+is measured in ``bench/realtime.py``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rtht_analysis.bag import read_test_bag
+from rtht_analysis.reference import run_reference
+from rtht_bringup.launcher import run_test
+from rtht_common.topics import FIELDS
+
+pytestmark = pytest.mark.graph
+
+#: Real time on every loop node, judged by its physics only (a loaded host may overrun).
+REALTIME = {'timing.mode': 'realtime', 'timing.max_overrun_fraction': 1.0, 'timing.max_input_age': 5.0}
+CUBIC_SINE = {'excitation.type': 'sine', 'excitation.amplitude': 10.0, 'excitation.frequency': 5.0}
+
+
+def _realtime(config: dict, rate: float = 1000.0) -> dict:
+    out = {node: {**REALTIME, 'rate': rate, **config.get(node, {})}
+           for node in ('numerical', 'transfer', 'rig_sim', 'passivity')}
+    out['rig_sim'].setdefault('internal_rate', max(20000.0, rate))
+    return out
+
+
+def _assert_every_step_recorded(bag_path: Path, steps: int) -> None:
+    bag = read_test_bag(bag_path)
+    for topic in FIELDS:
+        assert bag.traces[topic]['step'].tolist() == list(range(steps)), f'{topic}: not every step in the bag'
+
+
+def test_a_realtime_composed_run_equals_the_lockstep_reference_sample_for_sample(tmp_path: Path) -> None:
+    config = _realtime({'numerical': {**CUBIC_SINE, 'duration': 2.0}, 'rig_sim': {'specimen.model': 'cubic'},
+                        'passivity': {'b': 25.0}})
+    result = run_test(config, tmp_path / 'run', progress=None, composed=True)
+    summary = result.summary
+    assert summary['outcome'] == 'finished', summary['reason']
+    timing = summary['timing']
+    assert timing['mode'] == 'realtime' and timing['late_samples'] == 0 and timing['first_late_steps'] == []
+    # In time: 2 s of periods on the wall clock (late periods run back to back, none is skipped).
+    assert timing['nodes']['numerical']['periods'] == 2000
+    assert 1.9 < timing['test_wall_time_s'] < 4.0
+    reference = run_reference({node: {k: v for k, v in values.items() if not k.startswith('timing.')}
+                               for node, values in config.items()})
+    bag = read_test_bag(result.bag)
+    for topic, columns in FIELDS.items():
+        for name in columns:
+            assert np.array_equal(bag.traces[topic][name], reference.traces[topic][name]), f'{topic}.{name}'
+    assert np.max(np.abs(bag.traces['physical_feedback']['x'])) > 1e-3
+
+
+def test_b_set_through_the_parameter_service_mid_run_changes_at_one_step_boundary(tmp_path: Path) -> None:
+    from rtht_common.testing import ParameterChanger
+
+    tuner = ParameterChanger(node='passivity', name='b', value=25.0, at_step=1000)
+    config = _realtime({'numerical': {**CUBIC_SINE, 'duration': 4.0, 'status_interval': 100,
+                                      'start.required_nodes': ['transfer', 'rig_sim', 'passivity', 'recorder',
+                                                               'tuner']},
+                        'rig_sim': {'actuator.model': 'delay', 'specimen.model': 'linear'},
+                        'passivity': {'b': 1.0}})
+    result = run_test(config, tmp_path / 'run', progress=None, composed=True)
+    assert tuner.join().successful
+    assert result.summary['outcome'] == 'finished', result.summary['reason']
+    energy = read_test_bag(result.bag).traces['energy']
+    gain = energy['gain']
+    switch = int(np.argmax(gain == 25.0))
+    assert gain[0] == 1.0 and 1000 <= switch < gain.size
+    assert np.all(gain[:switch] == 1.0) and np.all(gain[switch:] == 25.0)
+    # The run from the switch on is the lockstep loop with b changed at that very step.
+    reference = run_reference({node: {k: v for k, v in values.items() if not k.startswith(('timing.', 'start.'))}
+                               for node, values in config.items()}, gains={switch: 25.0})
+    assert np.array_equal(energy['delta_e'], reference.traces['energy']['delta_e'])
+
+
+def test_the_bag_holds_every_step_of_a_4096_hz_composed_run(tmp_path: Path) -> None:
+    config = _realtime({'numerical': {**CUBIC_SINE, 'duration': 2.0}, 'passivity': {'b': 25.0}}, rate=4096.0)
+    result = run_test(config, tmp_path / 'run', progress=None, composed=True)
+    assert result.summary['outcome'] == 'finished', result.summary['reason']
+    _assert_every_step_recorded(result.bag, 8192)
+
+
+def test_lockstep_composed_hands_every_sample_to_the_outside_reader(tmp_path: Path) -> None:
+    config = {'numerical': {**CUBIC_SINE, 'duration': 3.0}, 'passivity': {'b': 25.0}}
+    result = run_test(config, tmp_path / 'run', progress=None, composed=True)
+    assert result.summary['outcome'] == 'finished', result.summary['reason']
+    _assert_every_step_recorded(result.bag, 3000)
