@@ -11,12 +11,12 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 LOOP_DEPTH = 20000
 
 
-#: History depth of the loop topics in real time: 5 s at 1 kHz for the recorder to catch up.
-REALTIME_DEPTH = 5000
+#: History depth of the loop topics in real time: 20 s at 1 kHz, 5 s at 4096 Hz, for the recorder to catch up.
+REALTIME_DEPTH = 20000
 
 
 def loop_qos(mode: str = 'lockstep', reliability: str = 'reliable') -> QoSProfile:
-    """QoS of the loop topics: reliable, transient local, keep last (20000 lockstep, 5000 realtime).
+    """QoS of the loop topics: reliable, transient local, keep last (20000 in both modes).
 
     ``reliability`` best_effort (realtime only; ``qos.reliability``): over a lossy network a
     reliable writer resends a lost sample after a heartbeat and its reader holds every later
