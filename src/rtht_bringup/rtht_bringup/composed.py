@@ -13,12 +13,15 @@ the start handshake, the safe state -- and :class:`ComposedLoop` runs the step:
   absolute deadlines, so the rig's hold is phase-aligned with the clock (as on the paper's
   single real-time target) and the loop latency is one period; in lockstep they run as fast
   as they go. The calls to the cores are the lockstep loop's, in its order: the same numbers;
-* **DDS off the critical path**: each tick's samples go into a queue that a publisher thread
-  drains right after the tick (woken by :class:`~rtht_common.scheduler.TickSignal`), publishing
-  every loop topic with the content and stamps the separate nodes publish, for the readers
-  outside the process (the recorder, ``ros2 topic echo``). A slow reader delays no step; in
-  lockstep, where nothing else paces the loop, the clock waits while the queue holds more
-  than :data:`LOCKSTEP_BACKLOG` steps (so a run cannot outgrow memory or the readers' history);
+* **DDS off the critical path, and out of the process**: each tick's samples are packed
+  (:data:`rtht_common.messages.TICK`) and written to a pipe without blocking; the
+  ``loop_publisher`` process (:mod:`rtht_bringup.loop_publisher`) publishes every loop topic
+  with the content and stamps the separate nodes publish, for the readers outside (the
+  recorder, ``ros2 topic echo``). No reader can delay a step, and no DDS call holds this
+  process's GIL. In real time a backlog (the publisher slower than the clock, as at 4096 Hz)
+  waits in memory and goes out after the test; in lockstep, where nothing else paces the
+  loop, the clock waits while more than :data:`LOCKSTEP_BACKLOG` ticks are unsent, so the
+  bag keeps every step;
 * **parameters at a step boundary**: a node's run-time change (``b``, ``enabled``, the
   compensator's gains) is queued by the executor thread and applied by the clock thread
   before its next tick, so no core is changed in the middle of a step;
@@ -29,49 +32,119 @@ the start handshake, the safe state -- and :class:`ComposedLoop` runs the step:
 
 from __future__ import annotations
 
+import fcntl
+import json
+import os
+import select
+import subprocess
+import sys
 import threading
 import time
 from collections import deque
 from collections.abc import Callable
+from itertools import islice
 from typing import Any
 
+from rtht_bringup.loop_publisher import LENGTH, START
+from rtht_common.messages import pack_tick
 from rtht_common.process import run_nodes
-from rtht_common.scheduler import Privileges, TickSignal, apply_privileges
-from rtht_common.stamps import stamp_ns, to_time_msg
 from rtht_common.status import unexpected
-from rtht_common.step import LoopFault, Tick, TickedLoop
+from rtht_common.step import LoopFault, TickedLoop
 from rtht_msgs.msg import TestStatus
 from rtht_numerical.node import NumericalNode
 from rtht_passivity.node import PassivityNode
 from rtht_rig_sim.node import RigSimNode
 from rtht_transfer.node import TransferNode
 
-#: Lockstep: most ticks queued for the publisher thread before the clock waits for it.
+#: Lockstep: most ticks waiting to be sent before the clock waits for the publisher process.
 LOCKSTEP_BACKLOG = 2000
+_F_SETPIPE_SZ = 1031
+
+
+class FrameWriter:
+    """Frames to a pipe without blocking the clock: what the pipe does not take now waits here,
+    in order, and is sent by the next call (or by :meth:`flush` with ``block``)."""
+
+    def __init__(self, fd: int) -> None:
+        self.fd = fd
+        os.set_blocking(fd, False)
+        try:
+            fcntl.fcntl(fd, _F_SETPIPE_SZ, 1 << 20)  # about 7,000 ticks in the pipe itself
+        except OSError:
+            pass
+        self._waiting: deque[bytes] = deque()
+
+    @property
+    def backlog(self) -> int:
+        """Frames not yet taken by the pipe."""
+        return len(self._waiting)
+
+    def send(self, frame: bytes) -> None:
+        self._waiting.append(frame)
+        self.flush()
+
+    def flush(self, *, block: bool = False, timeout: float = 60.0) -> None:
+        """Write what waits, up to 64 KiB a call, until the pipe is full (then, with ``block``, wait)."""
+        deadline = time.monotonic() + timeout
+        while self._waiting:
+            count = min(len(self._waiting), 400)  # 400 ticks: about 59 KiB
+            data = self._waiting[0] if count == 1 else b''.join(islice(self._waiting, count))
+            try:
+                written = os.write(self.fd, data)
+            except BlockingIOError:
+                written = 0
+            except BrokenPipeError:
+                self._waiting.clear()  # the publisher process is gone: nothing can take them
+                return
+            remaining = written
+            while remaining:
+                first = self._waiting[0]
+                if len(first) <= remaining:
+                    remaining -= len(first)
+                    self._waiting.popleft()
+                else:
+                    self._waiting[0] = first[remaining:]
+                    remaining = 0
+            if written < len(data):  # the pipe is full
+                if not block or time.monotonic() > deadline:
+                    return
+                select.select([], [self.fd], [], 0.1)
+
+    def close(self) -> None:
+        self.flush(block=True)
+        os.close(self.fd)
+
+
+def start_loop_publisher(ros_args: list[str]) -> tuple[subprocess.Popen[bytes], int]:
+    """Start the ``loop_publisher`` process with ``ros_args``; return it and the pipe's write end."""
+    read_fd, write_fd = os.pipe()
+    process = subprocess.Popen([sys.executable, '-m', 'rtht_bringup.loop_publisher', '--fd', str(read_fd),
+                                *ros_args], pass_fds=(read_fd,))
+    os.close(read_fd)
+    return process, write_fd
 
 
 class ComposedLoop:
     """Drives the cores of the four in-process nodes on the numerical node's clock thread."""
 
     def __init__(self, numerical: NumericalNode, transfer: TransferNode, rig: RigSimNode,
-                 passivity: PassivityNode) -> None:
+                 passivity: PassivityNode, writer: FrameWriter) -> None:
         self.numerical = numerical
         self.transfer = transfer
         self.rig = rig
         self.passivity = passivity
+        self.writer = writer
         self._boundary: deque[Callable[[], None]] = deque()  # changes for the next step boundary
         self._boundary_lock = threading.Lock()
-        self._outbox: deque[tuple[Any, ...]] = deque()
-        self._signal = TickSignal()
-        self._published = threading.Event()  # the publisher thread made room (lockstep backlog)
         self._made_at: dict[int, float] = {}  # step -> monotonic time its command was made
         self._ticks: TickedLoop | None = None
         self._running = False
-        self._closing = False
-        self._publisher = threading.Thread(target=self._publish_loop, name='rtht-publisher', daemon=True)
         for node in (transfer, rig, passivity):
             node.defer = self.at_step_boundary
         numerical.driver = self
+        settings = {'mode': numerical.mode, 'reliability': str(numerical.values['qos.reliability'])}
+        text = json.dumps(settings).encode()
+        writer.send(b'Q' + LENGTH.pack(len(text)) + text)
 
     # -- executor thread ----------------------------------------------------------
     def at_step_boundary(self, change: Callable[[], None]) -> None:
@@ -83,24 +156,20 @@ class ComposedLoop:
         change()
 
     def start(self, numerical: NumericalNode) -> None:
-        """The start gate opened (the numerical node's ``_start``): start the clock and the publisher."""
+        """The start gate opened (the numerical node's ``_start``): start the clock."""
         self._ticks = TickedLoop(numerical=numerical.core, transfer=self.transfer.core, rig=self.rig.core,
                                  passivity=self.passivity.core, steps=numerical.total_steps)
         self._running = True
+        self.writer.send(b'S' + START.pack(numerical._epoch_ns, numerical.rate))  # noqa: SLF001
         numerical.clock = numerical.make_clock(self._period, self._record)
-        self._publisher.start()
         numerical.clock.start()
 
     def close(self) -> None:
-        """Stop the clock thread and publish what it left (shutdown: Ctrl-C, SIGTERM)."""
+        """Stop the clock thread and send what it left (shutdown: Ctrl-C, SIGTERM, the end)."""
         clock = self.numerical.clock
         if clock is not None:
             clock.stop()
         self._end_boundary()
-        self._closing = True
-        self._signal.set()
-        if self._publisher.is_alive():
-            self._publisher.join(5.0)
 
     # -- clock thread -------------------------------------------------------------
     def _period(self, index: int) -> bool:
@@ -110,23 +179,25 @@ class ComposedLoop:
             return self._end_boundary()
         while self._boundary:
             self._boundary.popleft()()
-        if not numerical.realtime:
-            while len(self._outbox) > LOCKSTEP_BACKLOG and not self._closing:
-                self._published.wait(0.1)
-                self._published.clear()
+        if not numerical.realtime and self.writer.backlog > LOCKSTEP_BACKLOG:
+            self.writer.flush(block=True)
         try:
             tick = ticks.tick(index)
         except LoopFault as fault:
             gain = self.passivity.core.gain_in_force
             if fault.node == 'transfer' and ticks.closed is not None:  # step k-1 was completed first
-                self._outbox.append(('tick', Tick(index, ticks.closed, None), gain))
-            self._outbox.append(('tick', Tick(index, fault.record, None), gain))
-            self._end(TestStatus.STATE_ABORTED, fault.record.step, f'step {fault.record.step}: {fault.error}',
-                      node=fault.node)
+                self.writer.send(b'T' + pack_tick(ticks.closed, None, gain))
+            refused = fault.record
+            if refused.reading is None and refused.command is None:  # its sample still counts
+                self.writer.send(b'T' + pack_tick(None, refused, gain))
+            else:
+                self.writer.send(b'T' + pack_tick(refused, None, gain))
+            numerical._abort(f'step {refused.step}: {fault.error}', node=fault.node)  # noqa: SLF001
             return self._end_boundary()
         except Exception as error:  # noqa: BLE001 - any bug must end the test, named, not stall it
-            self._end(TestStatus.STATE_ABORTED, index, unexpected(index, error), node=None)
+            numerical._abort(unexpected(index, error))  # noqa: SLF001
             return self._end_boundary()
+        self.writer.send(b'T' + pack_tick(tick.closed, tick.opened, self.passivity.core.gain_in_force))
         now = time.monotonic()
         if tick.closed is not None:
             made = self._made_at.pop(tick.closed.step, None)
@@ -134,21 +205,16 @@ class ComposedLoop:
                 numerical.timing.latency(now - made)
         if tick.opened is not None:
             self._made_at[tick.opened.step] = now
-        self._outbox.append(('tick', tick, self.passivity.core.gain_in_force))
-        self._signal.set()
-        if tick.opened is None:
-            numerical.state = numerical.FINISHED
-            self._end(TestStatus.STATE_FINISHED, numerical.core.step_index, '', node=None)
-            return self._end_boundary()
-        return True
+            return True
+        self.writer.flush(block=True)  # the test is over: hand the backlog over before FINISHED
+        numerical.state = numerical.FINISHED
+        numerical._publish_status(TestStatus.STATE_FINISHED, numerical.core.step_index)  # noqa: SLF001
+        numerical._publish_timing()  # noqa: SLF001
+        numerical.get_logger().info(f'test finished after {numerical.core.step_index} steps')
+        return self._end_boundary()
 
     def _record(self, index: int, nominal: float | None, started: float, finished: float) -> None:
         self.numerical._record_period(index, nominal, started, finished)  # noqa: SLF001 - the node's own figures
-
-    def _end(self, state: int, step: int, reason: str, *, node: str | None) -> None:
-        """Queue the final status after the samples (the publisher thread sends it in order)."""
-        self._outbox.append(('end', state, step, reason, node))
-        self._signal.set()
 
     def _end_boundary(self) -> bool:
         """The clock stops: changes queued from now on apply at once; those pending apply now."""
@@ -160,58 +226,8 @@ class ComposedLoop:
             change()
         return False
 
-    # -- publisher thread ---------------------------------------------------------
-    def _publish_loop(self) -> None:
-        clock = self.numerical.clock
-        if clock is not None and clock.privileges.priority > 1:
-            # Just below the clock: a publisher thread preempted by another process while it holds the
-            # GIL would hold the clock thread off for a scheduler time slice (milliseconds).
-            apply_privileges(Privileges(priority=clock.privileges.priority - 1), self.numerical.get_logger().warning)
-        while True:
-            self._signal.wait(0.05)
-            while self._outbox:
-                self._publish(self._outbox.popleft())
-                self._published.set()
-            clock = self.numerical.clock
-            if self._closing or (clock is not None and not clock.running and not self._outbox
-                                 and self.numerical.state != self.numerical.RUNNING):
-                return
 
-    def _publish(self, item: tuple[Any, ...]) -> None:
-        numerical = self.numerical
-        if item[0] == 'end':
-            _, state, step, reason, node = item
-            if state == TestStatus.STATE_FINISHED:
-                numerical._publish_status(state, step)  # noqa: SLF001
-                numerical._publish_timing()  # noqa: SLF001
-                numerical.get_logger().info(f'test finished after {step} steps')
-            else:
-                numerical._abort(reason, node=node)  # noqa: SLF001
-            return
-        _, tick, gain = item
-        now = time.monotonic()
-        closed, opened = tick.closed, tick.opened
-        if closed is not None and closed.reading is not None:
-            stamp = self._stamp(closed.step)
-            self.rig.publish_feedback(closed.step, closed.step, stamp, closed.reading)
-            self.rig.timing.step_done(now)
-            if closed.energy is not None and closed.damper_rate is not None:
-                self.passivity.publish_energy(closed.step, stamp, closed.energy, closed.damper_rate,
-                                              closed.sample.damper_force, gain)
-                self.passivity.timing.step_done(now)
-        if opened is not None:
-            numerical.publish_sample(opened.sample)
-            if opened.command is not None:
-                self.transfer.publish_command(opened.step, self._stamp(opened.step), opened.command)
-                self.transfer.timing.step_done(now)
-        elif closed is not None and closed.reading is None and closed.command is None:
-            numerical.publish_sample(closed.sample)  # a step refused before its command: its sample still counts
-
-    def _stamp(self, step: int) -> Any:
-        return to_time_msg(stamp_ns(self.numerical._epoch_ns, step, self.numerical.rate))  # noqa: SLF001
-
-
-def _composed_nodes() -> list[Callable[[], Any]]:
+def _composed_nodes(writer: FrameWriter) -> list[Callable[[], Any]]:
     """The four nodes, intra-process, and the loop that drives them (made when the last is)."""
     made: dict[str, Any] = {}
 
@@ -220,7 +236,7 @@ def _composed_nodes() -> list[Callable[[], Any]]:
             node = cls(intra_process=True)
             made[name] = node
             if len(made) == 4:
-                loop = ComposedLoop(made['numerical'], made['transfer'], made['rig_sim'], made['passivity'])
+                loop = ComposedLoop(made['numerical'], made['transfer'], made['rig_sim'], made['passivity'], writer)
                 node.close = loop.close  # run_nodes closes the nodes on shutdown: the clock first
             return node
         return build
@@ -231,4 +247,15 @@ def _composed_nodes() -> list[Callable[[], Any]]:
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run rtht_bringup composed_node``."""
-    return run_nodes(_composed_nodes(), args)
+    argv = list(sys.argv if args is None else args)
+    ros_args = argv[argv.index('--ros-args'):] if '--ros-args' in argv else []
+    publisher, write_fd = start_loop_publisher(ros_args)
+    writer = FrameWriter(write_fd)
+    try:
+        return run_nodes(_composed_nodes(writer), argv)
+    finally:
+        writer.close()  # the publisher process publishes the rest, waits for its readers, exits
+        try:
+            publisher.wait(timeout=120.0)
+        except subprocess.TimeoutExpired:
+            publisher.kill()

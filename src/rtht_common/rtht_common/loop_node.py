@@ -75,11 +75,14 @@ class LoopNode(ParameterNode):
         self._status_publisher = self.create_publisher(TestStatus, TEST_STATUS, status_qos())
         self._timing_publisher = self.create_publisher(Timing, TIMING, status_qos())
         self.create_subscription(TestStatus, TEST_STATUS, self._on_status, status_qos())
-        subscriptions = {} if intra_process else {
-            each.topic: self._subscribe(message_type(each.topic), each.topic, stream) for stream, each in inputs.items()}
+        subscriptions = {} if intra_process else {each.topic: self._subscribe(message_type(each.topic), each.topic,
+                                                                               stream)
+                                                  for stream, each in inputs.items()}
         self.ready: Any = None
-        if subscriptions or intra_process:  # a node with subscriptions of its own (the link) announces once it made them
-            self.announce_ready(subscriptions)  # intra-process: its inputs are direct, it is ready at once
+        # A node with subscriptions of its own (the link) announces once it made them; intra-process, its
+        # inputs are direct: it is ready at once.
+        if subscriptions or intra_process:
+            self.announce_ready(subscriptions)
         self.create_timer(float(self.values['timing.report_interval']), self.publish_timing)
         from rtht_common.guard import InputGuard
         from rtht_common.topics import FIELDS

@@ -28,6 +28,7 @@ from rtht_common.guard import InputGuard
 from rtht_common.handshake import ready_name
 from rtht_common.lockstep import LockstepError, LockstepJoin
 from rtht_common.loop_node import answered_step, crowded_input, message_type, screen
+from rtht_common.messages import demand_and_state
 from rtht_common.parameters import ParameterNode, declare_parameters
 from rtht_common.process import run_node
 from rtht_common.qos import loop_qos, status_qos
@@ -78,8 +79,10 @@ class NumericalNode(ParameterNode):
         self.state = self.WAITING
         self.reason = ''
         qos = loop_qos(self.mode, str(self.values['qos.reliability']))
-        self._demand_publisher = self.create_publisher(DisplacementDemand, DISPLACEMENT_DEMAND, qos)
-        self._state_publisher = self.create_publisher(NumericalState, NUMERICAL_STATE, qos)
+        if not intra_process:  # composed: the loop's publisher process is the one publisher of the loop topics
+            self._demand_publisher = self.create_publisher(DisplacementDemand, DISPLACEMENT_DEMAND, qos)
+            self._state_publisher = self.create_publisher(NumericalState, NUMERICAL_STATE, qos)
+        self._status_step = 0  # composed: the last step a RUNNING status was published for
         self._status_publisher = self.create_publisher(TestStatus, TEST_STATUS, status_qos())
         self._timing_publisher = self.create_publisher(Timing, TIMING, status_qos())
         self._latest: dict[str, Any] = {}  # realtime: newest sample of each input
@@ -108,10 +111,16 @@ class NumericalNode(ParameterNode):
         # A required node is named relative to this node's namespace, or in full (another site's).
         required = {name: ready_name(name, namespace) for name in self.values['start.required_nodes']}
         missing = [f'node {name}' for name, qualified in required.items() if qualified not in present]
-        if self._demand_publisher.get_subscription_count() < 1:
-            missing.append(f'a subscriber of {DISPLACEMENT_DEMAND}')
-        if self._state_publisher.get_subscription_count() < 1:
-            missing.append(f'a subscriber of {NUMERICAL_STATE}')
+        if self.intra_process:
+            # The composed loop's own edges are direct; its publisher process must be up, and the recorder's
+            # READY says that its readers matched.
+            missing += [f'a publisher of {topic} (loop_publisher)' for topic in LOOP_TOPICS
+                        if self.count_publishers(topic) < 1]
+        else:
+            if self._demand_publisher.get_subscription_count() < 1:
+                missing.append(f'a subscriber of {DISPLACEMENT_DEMAND}')
+            if self._state_publisher.get_subscription_count() < 1:
+                missing.append(f'a subscriber of {NUMERICAL_STATE}')
         for topic, subscription in self._inputs.items():  # none in the composed loop: its inputs are direct
             if subscription.get_publisher_count() < 1:  # matched by this node's own reader
                 missing.append(f'a publisher of {topic}')
@@ -144,7 +153,13 @@ class NumericalNode(ParameterNode):
         elif self.state == self.RUNNING and self.clock is not None and self.clock.error is not None:
             self._abort(unexpected(self.core.step_index, self.clock.error))
         elif self.state == self.RUNNING and self.intra_process:
-            pass  # the clock thread has no input to wait for: it cannot stall on one
+            # The clock thread has no input to wait for (it cannot stall on one); progress is told from here,
+            # off its critical path.
+            interval = int(self.values['status_interval'])
+            reached = self.core.step_index // interval * interval
+            if reached > self._status_step:
+                self._status_step = reached
+                self._publish_status(TestStatus.STATE_RUNNING, reached)
         elif self.state == self.RUNNING and self.realtime:
             limit = float(self.values['timing.max_input_age'])
             if now - self._last_feedback > limit:
@@ -242,23 +257,9 @@ class NumericalNode(ParameterNode):
             self._sent[self.core.step_index] = time.monotonic()
 
     def publish_sample(self, sample: Any) -> None:
-        """``numerical_state`` and ``displacement_demand`` of ``sample`` (also the composed loop's
-        publisher), and a RUNNING ``test_status`` every ``status_interval`` steps."""
-        stamp = to_time_msg(stamp_ns(self._epoch_ns, sample.step, self.rate))
-        demand = DisplacementDemand()
-        demand.header.stamp = stamp
-        demand.step = sample.step
-        demand.x = sample.x
-        demand.v = sample.v
-        state = NumericalState()
-        state.header.stamp = stamp
-        state.step = sample.step
-        state.x = sample.x
-        state.v = sample.v
-        state.excitation = sample.excitation
-        state.interface_force = sample.interface_force
-        state.damper_force = sample.damper_force
-        state.damper_rate = sample.damper_rate
+        """``numerical_state`` and ``displacement_demand`` of ``sample``, and a RUNNING ``test_status``
+        every ``status_interval`` steps."""
+        demand, state = demand_and_state(sample, to_time_msg(stamp_ns(self._epoch_ns, sample.step, self.rate)))
         self._state_publisher.publish(state)
         self._demand_publisher.publish(demand)
         if sample.step and sample.step % int(self.values['status_interval']) == 0:

@@ -11,6 +11,7 @@ from __future__ import annotations
 from typing import Any
 
 from rtht_common.loop_node import LoopNode
+from rtht_common.messages import energy_messages
 from rtht_common.process import run_node
 from rtht_common.step import AT_REST, PASSIVITY_INPUTS, passivity_update
 from rtht_common.topics import ENERGY, PASSIVITY_DAMPING
@@ -24,8 +25,9 @@ class PassivityNode(LoopNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('passivity', PARAMETERS, PASSIVITY_INPUTS, trigger='state', **kwargs)
         self.core = build_core(self.values)
-        self._damping_publisher = self.create_publisher(PassivityDamping, PASSIVITY_DAMPING, self.qos)
-        self._energy_publisher = self.create_publisher(Energy, ENERGY, self.qos)
+        if not self.intra_process:  # composed: the loop's publisher process publishes them
+            self._damping_publisher = self.create_publisher(PassivityDamping, PASSIVITY_DAMPING, self.qos)
+            self._energy_publisher = self.create_publisher(Energy, ENERGY, self.qos)
 
     def on_parameters_changed(self, changed: dict[str, Any]) -> None:
         if 'b' in changed:
@@ -42,24 +44,10 @@ class PassivityNode(LoopNode):
 
     def publish_energy(self, step: int, stamp: Any, energy: Any, damper_rate: float, damper_force: float,
                        gain: float) -> None:
-        """``passivity_damping[step]`` and ``energy[step]`` with the ``gain`` in force at that step
-        (also the composed loop's publisher)."""
-        damping = PassivityDamping()
-        damping.header.stamp = stamp
-        damping.step = step
-        damping.damper_rate = damper_rate
+        """``passivity_damping[step]`` and ``energy[step]`` with the ``gain`` in force at that step."""
+        damping, msg = energy_messages(step, stamp, energy, damper_rate, damper_force, gain)
         self._damping_publisher.publish(damping)
-        msg = Energy()
-        msg.header.stamp = stamp
-        msg.step = step
-        msg.e_physical = energy.e_physical
-        msg.e_numerical = energy.e_numerical
-        msg.delta_e = energy.delta_e
-        msg.damper_rate = damper_rate
-        msg.damper_force = damper_force
-        msg.gain = gain
         self._energy_publisher.publish(msg)
-
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run rtht_passivity passivity_node``."""

@@ -28,6 +28,7 @@ import time
 from typing import Any
 
 from rtht_common.loop_node import LoopNode
+from rtht_common.messages import feedback_message
 from rtht_common.process import run_node
 from rtht_common.stamps import from_time_msg, stamp_ns, to_time_msg
 from rtht_common.step import RIG_INPUTS, rig_update
@@ -49,7 +50,9 @@ class RigSimNode(LoopNode):
         self.core = build_core(self.values)
         self._kinematic = self.values['actuator.model'] != 'servo'
         self._warned_feedforward = False
-        self._publisher = self.create_publisher(PhysicalFeedback, PHYSICAL_FEEDBACK, self.qos)
+        # Composed: the loop's publisher process is the one publisher of the loop topics.
+        self._publisher = None if self.intra_process else self.create_publisher(PhysicalFeedback, PHYSICAL_FEEDBACK,
+                                                                                 self.qos)
         self.get_logger().info(
             f'actuator {self.values["actuator.model"]}, specimen {self.values["specimen.model"]}, '
             f'{self.core.substeps} internal steps per sample')
@@ -137,15 +140,8 @@ class RigSimNode(LoopNode):
         self.publish_feedback(step, int(command.step), stamp, reading)
 
     def publish_feedback(self, step: int, command_step: int, stamp: Any, reading: Any) -> None:
-        """``physical_feedback[step]`` of the core's ``reading`` (also the composed loop's publisher)."""
-        msg = PhysicalFeedback()
-        msg.header.stamp = stamp
-        msg.step = step
-        msg.command_step = command_step
-        msg.x = reading.x
-        msg.f = reading.f
-        self._publisher.publish(msg)
-
+        """``physical_feedback[step]`` of the core's ``reading``."""
+        self._publisher.publish(feedback_message(step, command_step, stamp, reading))
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run rtht_rig_sim rig_sim_node``."""

@@ -13,6 +13,7 @@ from typing import Any
 
 from rtht_common.errors import ConfigError
 from rtht_common.loop_node import LoopNode
+from rtht_common.messages import command_message
 from rtht_common.process import run_node
 from rtht_common.step import TRANSFER_INPUTS, transfer_update
 from rtht_common.topics import ACTUATOR_COMMAND
@@ -26,7 +27,9 @@ class TransferNode(LoopNode):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('transfer', PARAMETERS, TRANSFER_INPUTS, trigger='demand', **kwargs)
         self.core = build_core(self.values)
-        self._publisher = self.create_publisher(ActuatorCommand, ACTUATOR_COMMAND, self.qos)
+        # Composed: the loop's publisher process is the one publisher of the loop topics.
+        self._publisher = None if self.intra_process else self.create_publisher(ActuatorCommand, ACTUATOR_COMMAND,
+                                                                                 self.qos)
 
     def check_parameters(self, values: dict[str, Any]) -> str | None:
         try:
@@ -45,16 +48,10 @@ class TransferNode(LoopNode):
         self.publish_command(step, demand.header.stamp, command)
 
     def publish_command(self, step: int, stamp: Any, command: Any) -> None:
-        """``actuator_command[step]`` of the core's ``command`` (also the composed loop's publisher)."""
+        """``actuator_command[step]`` of the core's ``command``."""
         if self.core.limiter is not None:
             self.timing.clamped_commands = self.core.limiter.clamped
-        msg = ActuatorCommand()
-        msg.header.stamp = stamp
-        msg.step = step
-        msg.x = command.x
-        msg.force_feedforward = command.force_feedforward
-        self._publisher.publish(msg)
-
+        self._publisher.publish(command_message(step, stamp, command))
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run rtht_transfer transfer_node``."""

@@ -1,0 +1,170 @@
+"""The composed loop's DDS mouthpiece: a process of its own that publishes the loop topics.
+
+The composed loop (:mod:`rtht_bringup.composed`) runs every step on one clock thread. A DDS
+publication of a loop message to a reader in another process costs 60-100 us here with the
+GIL held (rclpy holds it around ``rcl_publish``), six a step: a publisher *thread* beside the
+clock thread would hold the GIL for about half of every 1 ms period, and whenever the OS
+preempted it there, the clock thread would wait a time slice. So the samples leave the
+clock's process through a pipe (one ``os.write`` of 148 bytes a step, non-blocking, the
+GIL released) and this process -- node ``loop_publisher``, started by the composed process
+with the same ROS arguments, so in the same namespace and domain -- publishes them, with
+the content and stamps the separate nodes publish (:mod:`rtht_common.messages`), for the
+readers outside the process (the recorder, ``ros2 topic echo``, another host). It is the
+one publisher of each loop topic of the composed graph.
+
+Frames on the pipe: ``Q`` + JSON (timing mode and reliability: the publishers are made),
+``S`` + start (epoch ns, rate), ``T`` + :data:`rtht_common.messages.TICK`. At the end of the
+pipe (the composed process closed it, or died) it publishes what it has, waits for every
+reader to acknowledge (reliable QoS, up to ``ACK_TIMEOUT``) and exits. It ignores SIGINT and
+SIGTERM: the composed process ends it by closing the pipe, after its last sample.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import struct
+import sys
+from typing import Any
+
+from rtht_common.messages import (
+    TICK,
+    command_message,
+    demand_and_state,
+    energy_messages,
+    feedback_message,
+    stamp,
+    unpack_tick,
+)
+
+#: Seconds to wait at the end for the readers to acknowledge every sample.
+ACK_TIMEOUT = 30.0
+START = struct.Struct('<qd')
+LENGTH = struct.Struct('<I')
+
+
+class LoopPublisher:
+    """The six loop-topic publishers of the composed graph, fed by frames."""
+
+    def __init__(self, node: Any) -> None:
+        self.node = node
+        self.publishers: dict[str, Any] = {}
+        self.epoch_ns = 0
+        self.rate = 1.0
+
+    def configure(self, settings: dict[str, str]) -> None:
+        from rtht_common.loop_node import message_type
+        from rtht_common.qos import loop_qos
+        from rtht_common.topics import LOOP_TOPICS
+
+        qos = loop_qos(settings['mode'], settings['reliability'])
+        self.publishers = {topic: self.node.create_publisher(message_type(topic), topic, qos)
+                           for topic in LOOP_TOPICS}
+
+    def start(self, epoch_ns: int, rate: float) -> None:
+        self.epoch_ns, self.rate = epoch_ns, rate
+
+    def tick(self, data: memoryview, offset: int) -> None:
+        from rtht_common.topics import (
+            ACTUATOR_COMMAND,
+            DISPLACEMENT_DEMAND,
+            ENERGY,
+            NUMERICAL_STATE,
+            PASSIVITY_DAMPING,
+            PHYSICAL_FEEDBACK,
+        )
+
+        parts = unpack_tick(data, offset)
+        closed, opened, publish = parts['closed'], parts['opened'], self.publishers
+        if closed is not None and parts['reading'] is not None:
+            header = stamp(self.epoch_ns, closed, self.rate)
+            publish[PHYSICAL_FEEDBACK].publish(feedback_message(closed, closed, header, parts['reading']))
+            if parts['energy'] is not None:
+                damping, energy = energy_messages(closed, header, parts['energy'], parts['damper_rate'],
+                                                  parts['damper_force'], parts['gain'])
+                publish[PASSIVITY_DAMPING].publish(damping)
+                publish[ENERGY].publish(energy)
+        if opened is not None:
+            header = stamp(self.epoch_ns, opened, self.rate)
+            demand, state = demand_and_state(parts['sample'], header)
+            publish[NUMERICAL_STATE].publish(state)
+            publish[DISPLACEMENT_DEMAND].publish(demand)
+            if parts['command'] is not None:
+                publish[ACTUATOR_COMMAND].publish(command_message(opened, header, parts['command']))
+
+    def wait_for_readers(self, timeout: float) -> None:
+        from rclpy.duration import Duration
+
+        for publisher in self.publishers.values():
+            publisher.wait_for_all_acked(Duration(seconds=timeout))
+
+
+def serve(fd: int, publisher: LoopPublisher) -> None:
+    """Read frames from ``fd`` until its end, publishing each."""
+    buffer = bytearray()
+    while True:
+        chunk = os.read(fd, 1 << 16)
+        if not chunk:
+            return
+        buffer += chunk
+        offset = _frames(memoryview(buffer), publisher)
+        del buffer[:offset]
+
+
+def _frames(view: memoryview, publisher: LoopPublisher) -> int:
+    """Handle every complete frame of ``view``; return how many bytes they took."""
+    offset = 0
+    size = len(view)
+    while offset < size:
+        kind = view[offset:offset + 1].tobytes()
+        if kind == b'T':
+            if offset + 1 + TICK.size > size:
+                break
+            publisher.tick(view, offset + 1)
+            offset += 1 + TICK.size
+        elif kind == b'S':
+            if offset + 1 + START.size > size:
+                break
+            publisher.start(*START.unpack_from(view, offset + 1))
+            offset += 1 + START.size
+        elif kind == b'Q':
+            if offset + 1 + LENGTH.size > size:
+                break
+            (length,) = LENGTH.unpack_from(view, offset + 1)
+            end = offset + 1 + LENGTH.size + length
+            if end > size:
+                break
+            publisher.configure(json.loads(view[offset + 1 + LENGTH.size:end].tobytes()))
+            offset = end
+        else:
+            raise ValueError(f'loop_publisher: unknown frame {kind!r} at byte {offset}')
+    return offset
+
+
+def main(args: list[str] | None = None) -> int:
+    """``python -m rtht_bringup.loop_publisher --fd N [--ros-args ...]`` (started by the composed node)."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    argv = list(sys.argv[1:] if args is None else args)
+    parser = argparse.ArgumentParser(prog='loop_publisher')
+    parser.add_argument('--fd', type=int, required=True)
+    own, ros_args = parser.parse_known_args(argv)
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, signal.SIG_IGN)  # the composed process ends us by closing the pipe
+    rclpy.init(args=['loop_publisher', *ros_args], signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node('loop_publisher')
+    publisher = LoopPublisher(node)
+    try:
+        serve(own.fd, publisher)
+        publisher.wait_for_readers(ACK_TIMEOUT)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
