@@ -145,6 +145,19 @@ def bare_clock_thread(rate: float, seconds: float, priority: int = 0) -> dict:
             'step_p50_ms': 1e3 * work[len(work) // 2]}
 
 
+def realtime_row(timing: dict, base: dict, *, rate: float, priority: int, label: str) -> str:
+    """One real-time run's figures, each beside the bare clock thread's as a ratio or a difference."""
+    over, periods = timing['overrun_fraction'], max(1, timing['nodes']['numerical']['periods'])
+    points = 100 * (over - base['overrun_fraction'])
+    jitter = timing['period_jitter_p99_ms'] / max(base['period_jitter_p99_ms'], 1e-3)
+    return (f'realtime {rate:g} Hz, {label}, priority {priority}: overruns {100 * over:.3f} % '
+            f'({points:+.3f} points on the baseline), jitter p99 {timing["period_jitter_p99_ms"]:.3f} ms '
+            f'({jitter:.1f}x), loop latency p50/p99 {timing["loop_latency_p50_ms"]:.3f}/'
+            f'{timing["loop_latency_p99_ms"]:.3f} ms ({timing["loop_latency_p99_ms"] * rate / 1e3:.2f} periods), '
+            f'late samples {timing["late_samples"]} ({100 * timing["late_samples"] / periods:.2f} % of steps), '
+            f'steps in the bag {timing["recorded"]}/{periods}')
+
+
 def highest_rate(composed: bool, duration: float, ladder: tuple[float, ...]) -> float:
     """The highest rate of ``ladder`` held in real time with under 0.1 % overruns (0 if none)."""
     best = 0.0
@@ -177,7 +190,9 @@ def main() -> None:
                 '(baseline of composed)')
 
     reference = reference_steps_per_second(loops)
-    composed = graph_run(timing='lockstep', composed=True, duration=duration)['steps_per_second']
+    # Long enough that the pipe and the backlog (about 9,000 steps) fill: the steady state, where the
+    # loop_publisher process paces the composed clock.
+    composed = graph_run(timing='lockstep', composed=True, duration=max(duration, 30.0))['steps_per_second']
     separate = graph_run(timing='lockstep', composed=False, duration=duration)['steps_per_second']
     rows.append(f'lockstep, reference loop (pure Python, no DDS): {reference:8.0f} steps/s')
     rows.append(f'lockstep, composed (one process):               {composed:8.0f} steps/s '
@@ -185,25 +200,19 @@ def main() -> None:
     rows.append(f'lockstep, separate processes:                   {separate:8.0f} steps/s '
                 f'({separate / ceiling_separate:.2f}x its ceiling)')
 
-    for rate in (1000.0, 4096.0):
-        for priority in (0, 50):
-            base = bare_clock_thread(rate, duration, priority)
-            rows.append(f'BASELINE bare clock thread {rate:g} Hz, priority {priority}: overruns '
-                        f'{100 * base["overrun_fraction"]:.3f} %, jitter p99 {base["period_jitter_p99_ms"]:.3f} ms, '
-                        f'step p50 {base["step_p50_ms"]:.3f} ms')
-            runs = [('composed', True)] + ([('separate processes', False)] if rate == 1000.0 else [])
-            for label, is_composed in runs:
-                timing = graph_run(timing='realtime', composed=is_composed, duration=duration, rate=rate,
-                                   priority=priority)
-                over = timing['overrun_fraction']
-                ratio = f'{over / base["overrun_fraction"]:.1f}x' if base['overrun_fraction'] else 'baseline 0'
-                rows.append(f'  realtime {rate:g} Hz, {label}, priority {priority}: overruns {100 * over:.3f} % '
-                            f'({ratio}), jitter p99 {timing["period_jitter_p99_ms"]:.3f} ms '
-                            f'({timing["period_jitter_p99_ms"] / max(base["period_jitter_p99_ms"], 1e-3):.1f}x), '
-                            f'loop latency p50/p99 {timing["loop_latency_p50_ms"]:.3f}/'
-                            f'{timing["loop_latency_p99_ms"]:.3f} ms, late samples {timing["late_samples"]} '
-                            f'({100 * timing["late_samples"] / max(1, timing["nodes"]["numerical"]["periods"]):.2f} '
-                            f'% of steps), steps recorded {timing["recorded"]}/{timing["nodes"]["numerical"]["periods"]}')
+    # (rate, priority, runs): the targets' configurations, each beside the bare clock thread at that
+    # rate and priority, measured just before it.
+    plan = ((1000.0, 0, (True, False)), (1000.0, 50, (True, False)), (4096.0, 50, (True,)), (10000.0, 50, (True,)))
+    for rate, priority, runs in plan:
+        base = bare_clock_thread(rate, duration, priority)
+        rows.append(f'BASELINE bare clock thread {rate:g} Hz, priority {priority}: overruns '
+                    f'{100 * base["overrun_fraction"]:.3f} %, jitter p99 {base["period_jitter_p99_ms"]:.3f} ms, '
+                    f'step p50 {base["step_p50_ms"]:.3f} ms')
+        for is_composed in runs:
+            timing = graph_run(timing='realtime', composed=is_composed, duration=duration, rate=rate,
+                               priority=priority)
+            rows.append('  ' + realtime_row(timing, base, rate=rate, priority=priority,
+                                            label='composed' if is_composed else 'separate processes'))
     if not args.ladder:
         print('\n'.join(rows))
         return

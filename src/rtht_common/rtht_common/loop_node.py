@@ -28,12 +28,13 @@ class LoopNode(ParameterNode):
     * **lockstep**: it joins the inputs by step (:class:`rtht_common.lockstep.LockstepJoin`)
       and calls :meth:`on_step` once per complete step, in step order;
     * **realtime**: it holds the newest sample of each input. When the trigger stream delivers
-      step ``j``, step ``j`` runs as soon as every other input holds the sample lockstep would
-      use for it (so a run whose samples all arrive in time equals lockstep); when the trigger's
-      step ``j+1`` comes first, step ``j`` runs with the newest samples held, each one that is
-      not lockstep's counted *late* with the step number (their age, in steps, goes to the
-      timing figures). A trigger of ``None`` means the subclass drives its own steps from a
-      wall-clock timer, with :attr:`latest`;
+      step ``j``, step ``j`` runs at once with the newest samples of the other inputs -- except
+      that it waits for the inputs of ``wait_for`` (the passivity node's feedback, which comes
+      after the state of its step) to hold the sample lockstep would use, or for the trigger's
+      next step, whichever comes first. A run whose samples arrive in the causal order therefore
+      equals lockstep; every input that is not lockstep's sample is counted *late* with the step
+      number (and its age, in steps, goes to the timing figures). A trigger of ``None`` means
+      the subclass drives its own steps from a wall-clock timer, with :attr:`latest`;
     * **intra-process** (``intra_process=True``, the composed loop of ``rtht run --composed``):
       no input subscription at all; the composed loop calls the cores on its clock thread and
       publishes this node's topics, and run-time parameter changes and the end of the test reach
@@ -48,9 +49,11 @@ class LoopNode(ParameterNode):
     """
 
     def __init__(self, node_name: str, specs: Sequence[ParamSpec], inputs: dict[str, Input],
-                 trigger: str | None = None, *, intra_process: bool = False, **kwargs: Any) -> None:
+                 trigger: str | None = None, *, wait_for: tuple[str, ...] = (), intra_process: bool = False,
+                 **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
         self.intra_process = intra_process
+        self.wait_for = wait_for
         #: How a change of the core reaches it: at once here, at the next step boundary in the composed loop.
         self.defer: Callable[[Callable[[], None]], None] = _now
         from rtht_common.lockstep import LockstepJoin
@@ -162,8 +165,8 @@ class LoopNode(ParameterNode):
                 self.timing.step_done(time.monotonic())
 
     def _complete(self, step: int) -> bool:
-        """Realtime: whether every input holds the sample lockstep would use for ``step``."""
-        return all(self._expected(name, step) for name in self.inputs)
+        """Realtime: whether the inputs of ``wait_for`` hold the samples lockstep would use for ``step``."""
+        return all(self._expected(name, step) for name in self.wait_for)
 
     def _expected(self, name: str, step: int) -> bool:
         source = step + self.inputs[name].offset

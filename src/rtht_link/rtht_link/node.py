@@ -32,6 +32,7 @@ from typing import Any
 from rtht_common.errors import RthtError
 from rtht_common.loop_node import LoopNode, message_type
 from rtht_common.process import run_node
+from rtht_common.scheduler import SPIN
 from rtht_common.topics import LINK_EVENTS, TEST_STATUS, TIMING
 from rtht_link.channel import DROPPED, RETRANSMITTED, LinkChannel, Transit
 from rtht_link.config import CHANNELS, PARAMETERS, build_channels, build_relays, check, far_namespace
@@ -155,14 +156,22 @@ class LinkNode(LoopNode):
             self._wake.notify()
 
     def _send_due(self) -> None:
-        """Sender thread: publish each queued sample when its arrival time comes."""
+        """Sender thread: publish each queued sample at its arrival time, on deadlines like the clock
+        thread (:mod:`rtht_common.scheduler`): it waits until ``SPIN`` before the arrival, then spins to
+        it, so the link adds the configured delay and not a wake-up's 50-100 us on top."""
         while True:
             with self._wake:
-                while not self._queue or self._queue[0][0] > time.monotonic():
+                while True:
                     if self.stopped:
                         return
-                    timeout = 0.05 if not self._queue else self._queue[0][0] - time.monotonic()
-                    self._wake.wait(timeout=max(0.0, min(timeout, 0.05)))
+                    wait = self._queue[0][0] - time.monotonic() - SPIN if self._queue else 0.05
+                    if wait <= 0.0:
+                        break
+                    self._wake.wait(timeout=min(wait, 0.05))
+                arrival = self._queue[0][0]
+            while time.monotonic() < arrival:
+                pass
+            with self._wake:
                 _, _, topic, msg, received, transit = heapq.heappop(self._queue)
             if self.stopped:
                 return

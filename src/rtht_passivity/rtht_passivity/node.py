@@ -23,7 +23,7 @@ class PassivityNode(LoopNode):
     """Thin node around :class:`rtht_passivity.observer.PassivityController`."""
 
     def __init__(self, **kwargs: Any) -> None:
-        super().__init__('passivity', PARAMETERS, PASSIVITY_INPUTS, trigger='state', **kwargs)
+        super().__init__('passivity', PARAMETERS, PASSIVITY_INPUTS, trigger='state', wait_for=('feedback',), **kwargs)
         self.core = build_core(self.values)
         if not self.intra_process:  # composed: the loop's publisher process publishes them
             self._damping_publisher = self.create_publisher(PassivityDamping, PASSIVITY_DAMPING, self.qos)
