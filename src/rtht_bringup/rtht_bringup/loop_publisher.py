@@ -1,8 +1,9 @@
 """The composed loop's DDS mouthpiece: a process of its own that publishes the loop topics.
 
 The composed loop (:mod:`rtht_bringup.composed`) runs every step on one clock thread. A DDS
-publication of a loop message to a reader in another process costs 60-100 us here with the
-GIL held (rclpy holds it around ``rcl_publish``), six a step: a publisher *thread* beside the
+publication of a loop message to a reader in another process costs 60-100 us here, and does
+not appear to release the GIL (a pure-Python thread beside a publishing loop ran at 30-44 % of
+its solo rate), six a step: a publisher *thread* beside the
 clock thread would hold the GIL for about half of every 1 ms period, and whenever the OS
 preempted it there, the clock thread would wait a time slice. So the samples leave the
 clock's process through a pipe (one ``os.write`` of 148 bytes a step, non-blocking, the

@@ -22,8 +22,8 @@ these machines; this scheduler does what a real-time target does instead:
   default): a publisher or executor thread running Python would then hold the clock thread
   off for up to 5 ms. The scheduler sets the interval to ``switch_interval`` (0.1 ms) while
   it runs, so a thread that wakes for its deadline gets the GIL within about 0.1 ms, inside
-  the ``spin`` margin; and the work of other threads is arranged to fall after each period's
-  step, not in the spin window before the next (:class:`TickSignal`);
+  the ``spin`` margin. What would hold the GIL for long runs elsewhere: the composed loop
+  publishes to DDS from a process of its own (:mod:`rtht_bringup.loop_publisher`);
 * **privileges** where the OS allows them, each optional: ``priority`` (SCHED_FIFO, 1-99,
   for the clock thread only), ``cpu`` (affinity of the clock thread to one core),
   ``lock_memory`` (``mlockall``: no page fault on the critical path). One warning line for
@@ -92,22 +92,6 @@ def apply_privileges(privileges: Privileges, warn: Callable[[str], None]) -> lis
                  f'({getattr(error, "strerror", None) or error}; it needs CAP_SYS_NICE or an rtprio limit): '
                  'the clock thread runs at normal priority')
     return granted
-
-
-class TickSignal:
-    """Wakes a helper thread (the DDS publisher) right after a period's step, so that its work
-    falls in the idle part of the period rather than in the clock thread's spin window."""
-
-    def __init__(self) -> None:
-        self._event = threading.Event()
-
-    def set(self) -> None:
-        self._event.set()
-
-    def wait(self, timeout: float) -> bool:
-        woken = self._event.wait(timeout)
-        self._event.clear()
-        return woken
 
 
 class ClockThread:

@@ -190,10 +190,9 @@ class NumericalNode(ParameterNode):
         """The clock thread of this node's ``timing.*`` (``rate=None`` in lockstep: no schedule)."""
         privileges = Privileges(priority=int(self.values['timing.priority']), cpu=int(self.values['timing.cpu']),
                                 lock_memory=bool(self.values['timing.lock_memory']))
-        clock = ClockThread(rate=self.rate if self.realtime else None, period=period, record=record,
-                            privileges=privileges, warn=self.get_logger().warning,
-                            spin=float(self.values['timing.spin']))
-        return clock
+        return ClockThread(rate=self.rate if self.realtime else None, period=period, record=record,
+                           privileges=privileges, warn=self.get_logger().warning,
+                           spin=float(self.values['timing.spin']))
 
     def _clock_period(self, period: int) -> bool:
         """Period ``k`` on the clock thread: publish step 0 (``k = 0``), or advance ``k-1 -> k``."""
@@ -253,8 +252,7 @@ class NumericalNode(ParameterNode):
     # -- loop -------------------------------------------------------------------
     def _publish_step(self) -> None:
         self.publish_sample(self.core.sample())
-        if not self.intra_process:
-            self._sent[self.core.step_index] = time.monotonic()
+        self._sent[self.core.step_index] = time.monotonic()
 
     def publish_sample(self, sample: Any) -> None:
         """``numerical_state`` and ``displacement_demand`` of ``sample``, and a RUNNING ``test_status``
