@@ -192,6 +192,8 @@ def cmd_margins(args: argparse.Namespace) -> int:
 
     from rtht_analysis.margins import margins_table, plot_margins
 
+    if args.describing_function:
+        return _describing_function(args)
     try:
         config = load_config(args.params, args.set or [], link=args.link)
         table = margins_table(config, low=args.range[0] * 1e3, high=args.range[1] * 1e3, points=args.points,
@@ -202,6 +204,25 @@ def cmd_margins(args: argparse.Namespace) -> int:
     print(json.dumps(table.as_dict(), indent=2) if args.json else table.describe())
     if args.plot is not None:
         plot_margins(table, args.plot)
+        print(f'figure: {args.plot}', file=sys.stderr if args.json else sys.stdout)
+    return EXIT_FINISHED
+
+
+def _describing_function(args: argparse.Namespace) -> int:
+    import json
+
+    from rtht_analysis.describing import describing_analysis, plot_describing
+    from rtht_analysis.graph import LOOP_NODES, resolve_graph
+
+    try:
+        values = resolve_graph(load_config(args.params, args.set or []), LOOP_NODES)
+        analysis = describing_analysis(values)
+    except ConfigError as error:
+        print(f'rtht margins: {error}', file=sys.stderr)
+        return EXIT_CONFIG
+    print(json.dumps(analysis.as_dict(), indent=2) if args.json else analysis.describe())
+    if args.plot is not None:
+        plot_describing(analysis, args.plot)
         print(f'figure: {args.plot}', file=sys.stderr if args.json else sys.stdout)
     return EXIT_FINISHED
 
@@ -296,6 +317,10 @@ def build_parser() -> argparse.ArgumentParser:
     margins.add_argument('--latency', type=float, default=0.0,
                          help='lockstep: extra command latency (s); realtime: the loop latency measured in a run '
                               '(s; rtht analyze and summary.json give it), whole periods of it delay the loop')
+    margins.add_argument('--describing-function', action='store_true',
+                         help='friction included: the limit cycle an oscillation at the hybrid resonance reaches along '
+                              'the drive (the excitation of the params; none: the Fig. 16a drive) and the '
+                              'amplitude-dependent boundary of the b = 0 sweep (harmonic balance on the rig core)')
     margins.add_argument('--link', action='store_true',
                          help='lockstep: the sites coupled by the link emulator (adds 2 link.delay of loop delay)')
     margins.add_argument('--json', action='store_true', help='machine-readable output (SI units)')
