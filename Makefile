@@ -43,7 +43,7 @@ bench: build
 	scripts/env.sh python bench/lossy_link.py
 
 CORES := src/rtht_common/rtht_common/second_order.py src/rtht_common/rtht_common/lockstep.py \
-	src/rtht_common/rtht_common/params.py src/rtht_common/rtht_common/step.py src/rtht_common/rtht_common/guard.py \
+	src/rtht_common/rtht_common/params.py src/rtht_common/rtht_common/step.py src/rtht_analysis/rtht_analysis/describing.py src/rtht_common/rtht_common/guard.py \
 	src/rtht_common/rtht_common/scheduler.py src/rtht_common/rtht_common/messages.py \
 	src/rtht_transfer/rtht_transfer/limiter.py \
 	src/rtht_numerical/rtht_numerical/substructure.py src/rtht_link/rtht_link/channel.py src/rtht_link/rtht_link/config.py \

@@ -93,6 +93,26 @@ def test_margins_refuses_a_configuration_it_does_not_model() -> None:
 # 53 short graph runs: about 5 minutes on 2 loaded cores, 14 minutes on a host running 4.5 times slower than
 # usual (measured), so well over the default 300 s. A timeout kills rtht; its nodes then end with it.
 @pytest.mark.timeout(2000)
+def test_margins_describing_function_command(tmp_path: Path) -> None:
+    """``rtht margins --describing-function``: the prediction along the Fig. 16a drive, as JSON and a figure;
+    the physics is checked against runs of the loop in ``rtht_analysis/test/test_describing.py``."""
+    completed = subprocess.run(['rtht', 'margins', '--describing-function', '--params',
+                                'src/rtht_bringup/config/rig_calibrated.yaml', '--amplitudes', '0.05', '2', '3',
+                                '--no-sweep-boundary', '--json', '--plot', str(tmp_path / 'df.png')],
+                               capture_output=True, text=True, timeout=600)
+    assert completed.returncode == 0, completed.stderr
+    result = json.loads(completed.stdout)
+    cycle = result['limit_cycle']
+    assert cycle['drive_frequency_hz'] == 0.1 and cycle['drive_amplitude_m'] == 0.005
+    assert len(cycle['mean_growth_per_s']) == 3
+    assert cycle['verdict'] in ('limit cycle', 'decays', 'diverges', 'diverges above')
+    assert result['sweep_boundary'] is None
+    assert (tmp_path / 'df.png').stat().st_size > 0
+    refused = subprocess.run(['rtht', 'margins', '--describing-function', '--set', 'rig_sim.actuator.model=tf2'],
+                             capture_output=True, text=True, timeout=120)
+    assert refused.returncode == 2 and 'servo' in refused.stderr
+
+
 def test_quick_report_runs_every_experiment(tmp_path: Path) -> None:
     completed = subprocess.run(['rtht', 'report', '--quick', '--out', str(tmp_path / 'report')],
                                capture_output=True, text=True, timeout=1900)

@@ -155,15 +155,15 @@ class LoopModel:
     periods: int = 8
 
     def loop(self, *, amplitude: float, stiffness: float, drive_velocity: float,
-             frequencies: Sequence[float]) -> np.ndarray:
+             frequencies: Sequence[float] | np.ndarray) -> np.ndarray:
         """``L(A, w)`` at ``frequencies`` (Hz) for the specimen's tangent ``stiffness`` (N/m)."""
-        frequencies = np.asarray(frequencies, dtype=float)
+        grid = np.asarray(frequencies, dtype=float)
         rig = np.array([rig_describing_function(self.rig, rate=self.rate, amplitude=amplitude, frequency=float(f),
                                                 stiffness=stiffness, drive_velocity=drive_velocity,
                                                 settle=self.settle, periods=self.periods)
-                        for f in frequencies])
+                        for f in grid])
         numerical = numerical_response(mass=self.mass, damping=self.damping, stiffness=self.stiffness,
-                                       rate=self.rate, frequencies=frequencies)
+                                       rate=self.rate, frequencies=grid)
         return stiffness * rig * numerical
 
     def balance(self, *, amplitude: float, stiffness: float, drive_velocity: float = 0.0) -> Balance:
@@ -175,7 +175,7 @@ class LoopModel:
         crossover, so ``ln|z_p| = ln g Im(1/D)``: exact for a loop whose ``ln L`` is linear in
         ``theta``, and of the sign of ``ln g`` whenever the phase falls with frequency.
         """
-        def evaluate(frequencies: Sequence[float]) -> np.ndarray:
+        def evaluate(frequencies: Sequence[float] | np.ndarray) -> np.ndarray:
             loop = self.loop(amplitude=amplitude, stiffness=stiffness, drive_velocity=drive_velocity,
                              frequencies=frequencies)
             return np.log(-loop)  # ln g + j phi, phi = 0 at the crossover (principal branch about -180 deg)

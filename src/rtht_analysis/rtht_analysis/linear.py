@@ -95,17 +95,20 @@ def tf2_step(*, numerator: float, a1: float, a0: float, h: float) -> ActuatorSte
     return lambda k_p: (a, b)
 
 
-def servo_step(*, mass: float, kp: float, ki: float, kv: float, h: float, command_gain: float = 1.0) -> ActuatorStep:
+def servo_step(*, mass: float, kp: float, ki: float, kv: float, h: float, command_gain: float = 1.0,
+               damping: float = 0.0) -> ActuatorStep:
     """``servo`` without friction or limits: the update of :class:`ServoActuator`, linear.
 
     State ``(x, v, I)``: ``e = g c - x`` (``g`` the command gain), ``v_d = Kp e + Ki I``, ``I' = I + e h``,
-    ``v' = v + h (Kv (v_d - v) - k_P x) / M``, ``x' = x + h v'``; the specimen spring
-    acts on the armature, so the map depends on ``k_P``.
+    ``v' = v + h (Kv (v_d - v) - c v - k_P x) / M``, ``x' = x + h v'``; the specimen spring
+    acts on the armature, so the map depends on ``k_P``. ``damping`` ``c``: a viscous force on the
+    armature (N s/m; 0 in the rig, which has none: the equivalent damping of a friction law's
+    describing function, :mod:`rtht_analysis.describing`).
     """
     def step(k_p: float) -> tuple[np.ndarray, np.ndarray]:
         g = h / mass
-        # v' = v + g (kv kp (c - x) + kv ki I - kv v - k_P x)
-        dv = np.array([-g * (kv * kp + k_p), 1.0 - g * kv, g * kv * ki])
+        # v' = v + g (kv kp (c - x) + kv ki I - (kv + c) v - k_P x)
+        dv = np.array([-g * (kv * kp + k_p), 1.0 - g * (kv + damping), g * kv * ki])
         dv_c = g * kv * kp
         a = np.array([[1.0 + h * dv[0], h * dv[1], h * dv[2]], dv, [-h, 0.0, 1.0]])
         b = command_gain * np.array([h * dv_c, dv_c, h])

@@ -211,12 +211,20 @@ def cmd_margins(args: argparse.Namespace) -> int:
 def _describing_function(args: argparse.Namespace) -> int:
     import json
 
-    from rtht_analysis.describing import describing_analysis, plot_describing
+    import numpy as np
+
+    from rtht_analysis.describing import SWEEP_AMPLITUDES, describing_analysis, plot_describing
     from rtht_analysis.graph import LOOP_NODES, resolve_graph
 
     try:
         values = resolve_graph(load_config(args.params, args.set or []), LOOP_NODES)
-        analysis = describing_analysis(values)
+        low, high, count = args.amplitudes
+        if not (0.0 < low < high and count >= 2):
+            raise ConfigError(f'--amplitudes needs 0 < LOW < HIGH (mm) and at least 2 points; got {low:g} {high:g} '
+                              f'{count:g}')
+        amplitudes = tuple(float(a) for a in np.geomspace(low * 1e-3, high * 1e-3, int(count)))
+        sweep = None if args.no_sweep_boundary else SWEEP_AMPLITUDES
+        analysis = describing_analysis(values, amplitudes=amplitudes, sweep_amplitudes=sweep)
     except ConfigError as error:
         print(f'rtht margins: {error}', file=sys.stderr)
         return EXIT_CONFIG
@@ -321,6 +329,10 @@ def build_parser() -> argparse.ArgumentParser:
                          help='friction included: the limit cycle an oscillation at the hybrid resonance reaches along '
                               'the drive (the excitation of the params; none: the Fig. 16a drive) and the '
                               'amplitude-dependent boundary of the b = 0 sweep (harmonic balance on the rig core)')
+    margins.add_argument('--amplitudes', type=float, nargs=3, default=[0.02, 20.0, 13], metavar=('LOW', 'HIGH', 'N'),
+                         help='--describing-function: N oscillation amplitudes, log-spaced over LOW-HIGH (mm)')
+    margins.add_argument('--no-sweep-boundary', action='store_true',
+                         help='--describing-function: leave out the b = 0 sweep boundary (the slower half)')
     margins.add_argument('--link', action='store_true',
                          help='lockstep: the sites coupled by the link emulator (adds 2 link.delay of loop delay)')
     margins.add_argument('--json', action='store_true', help='machine-readable output (SI units)')

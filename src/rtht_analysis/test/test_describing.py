@@ -1,0 +1,100 @@
+"""The describing-function analysis against textbook values, the exact linear loop and runs of the loop."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from rtht_analysis import describing as df
+from rtht_analysis.graph import resolve_graph
+from rtht_analysis.linear import SampledLoop, servo_step
+from rtht_analysis.margins import sampled_loop
+from rtht_analysis.reference import run_reference
+from rtht_bringup.config import load_config, shared_params
+from rtht_rig_sim.specimen import Specimen
+
+
+def calibrated(**rig: object) -> dict:
+    config = load_config([shared_params('rig_calibrated.yaml')], [])
+    return {**config['rig_sim'], **rig}
+
+
+def test_relay_describing_function_is_the_textbook_value() -> None:
+    """Ideal relay of level M: N(A) = 4 M / (pi A), real (Gelb and Vander Velde)."""
+    for amplitude in (0.1, 1.0, 7.0):
+        value = df.nonlinearity_df(lambda x: 3.0 * np.sign(x), amplitude)
+        assert value.real == pytest.approx(4.0 * 3.0 / (math.pi * amplitude), rel=1e-4)
+        assert abs(value.imag) < 1e-9
+
+
+def test_coulomb_friction_on_a_moving_mass_is_equivalent_damping() -> None:
+    """F_C sign(v) for x = A sin(w t): the first harmonic is j 4 F_C / (pi A), damping 4 F_C / (pi A w)."""
+    amplitude, omega, level = 0.002, 2 * math.pi * 5.0, 10.0
+    times = np.arange(20000) / 20000.0  # five whole periods
+    force = level * np.sign(amplitude * omega * np.cos(omega * times))
+    harmonic = df.first_harmonic(times, force, omega) / amplitude
+    assert harmonic.imag == pytest.approx(4.0 * level / (math.pi * amplitude), rel=2e-3)
+    assert abs(harmonic.real) < 1e-3 * abs(harmonic.imag)
+
+
+@pytest.mark.parametrize(('amplitude', 'frequency'), [(0.005, 8.0), (0.01, 1.0)])
+def test_servo_with_coulomb_friction_is_the_servo_with_equivalent_damping(amplitude: float, frequency: float) -> None:
+    """The rig core's describing function (Coulomb friction on the servo's armature, sliding throughout)
+    equals the linear servo with the textbook equivalent damping on the armature's own amplitude."""
+    level = 10.0
+    rig = resolve_graph({'rig_sim': calibrated(**{'friction.model': 'coulomb', 'friction.coulomb': level})})['rig_sim']
+    measured = df.rig_describing_function(rig, rate=1000.0, amplitude=amplitude, frequency=frequency, stiffness=2130.0)
+    omega = 2 * math.pi * frequency
+    damping = 4.0 * level / (math.pi * abs(measured) * amplitude * omega)
+    servo = servo_step(mass=2.0, kp=rig['actuator.kp'], ki=rig['actuator.ki'], kv=rig['actuator.kv'], h=1.0 / 20000.0,
+                       command_gain=rig['actuator.command_gain'], damping=damping)
+    loop = SampledLoop(actuator=servo, mass=1.0, damping=10.0, stiffness=1000.0, rate=1000.0, substeps=20)
+    period, gain = loop._period(2130.0)  # noqa: SLF001 - the rig map over one period
+    z = np.exp(1j * omega / 1000.0)
+    linear = (z * np.linalg.solve(z * np.eye(period.shape[0]) - period, gain.astype(complex)))[0]
+    assert abs(measured / linear - 1.0) < 5e-3
+
+
+def test_without_friction_the_loop_is_the_exact_sampled_loop() -> None:
+    """Frictionless: L(A, w) is the linear loop's frequency response, and k_crit is its boundary."""
+    config = {'rig_sim': calibrated(**{'friction.model': 'coulomb', 'friction.coulomb': 0.0, 'friction.static': 0.0})}
+    model = df.loop_model(resolve_graph(config))
+    frequencies = np.array([6.0, 9.0, 12.0])
+    ours = model.loop(amplitude=0.001, stiffness=2130.0, drive_velocity=0.0, frequencies=frequencies)
+    exact = sampled_loop(config).frequency_response(2130.0, frequencies)
+    np.testing.assert_allclose(ours, exact, rtol=1e-6)
+    assert df.critical_stiffness(model, 0.001) == pytest.approx(sampled_loop(config).critical_stiffness(), rel=5e-3)
+
+
+def _envelope(x: np.ndarray, rate: float, seconds: float) -> np.ndarray:
+    window = round(rate * seconds)
+    return np.array([np.max(np.abs(x[i:i + window])) for i in range(0, x.size - window + 1, window)])
+
+
+def test_prediction_against_runs_of_the_loop() -> None:
+    """The calibrated rig on a 1.6 N/mm spring, b = 0: an oscillation below the predicted threshold dies
+    out, and ones started below and above the predicted limit cycle settle within 20 % of it, at its
+    frequency."""
+    rig = calibrated(**{'specimen.model': 'linear', 'specimen.stiffness': 1600.0})
+    config = {'rig_sim': rig, 'passivity': {'b': 0.0}}
+    model = df.loop_model(resolve_graph(config))
+    cycle = df.limit_cycle(model, Specimen(model='linear', stiffness=1600.0), np.geomspace(5e-5, 5e-3, 11),
+                           drive=None, workers=2)
+    assert cycle.verdict == 'limit cycle'
+    assert cycle.threshold is not None and cycle.amplitude is not None and cycle.cycle_frequency is not None
+    assert cycle.threshold < cycle.amplitude
+    for kick in (0.003, 0.015, 0.15):  # impulse areas (N s): below the threshold, below and above the cycle
+        run = run_reference({**config, 'numerical': {'excitation.type': 'impulse', 'excitation.amplitude': kick / 0.01,
+                                                     'excitation.pulse_width': 0.01, 'duration': 12.0}})
+        assert run.outcome == 'finished'
+        x = run.traces['physical_feedback']['x']
+        envelope = _envelope(x, run.rate, 1.0)
+        if envelope[0] < cycle.threshold:
+            assert envelope[-1] < 0.05 * cycle.threshold, 'below the threshold the oscillation must die out'
+            continue
+        assert envelope[-1] == pytest.approx(cycle.amplitude, rel=0.2)
+        tail = x[-4000:] - np.mean(x[-4000:])
+        crossings = np.count_nonzero(np.diff(np.sign(tail)) > 0)
+        assert crossings / 4.0 == pytest.approx(cycle.cycle_frequency, rel=0.1)
