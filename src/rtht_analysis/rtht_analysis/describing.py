@@ -449,8 +449,8 @@ class DescribingAnalysis:
         elif cycle.verdict == 'diverges above':
             assert cycle.threshold is not None
             lines.append(f'prediction: an oscillation below {1e3 * cycle.threshold:.3g} mm decays, one above it grows '
-                         f'without bound up to {1e3 * cycle.amplitudes[-1]:g} mm (an unstable limit cycle at the '
-                         'threshold)')
+                         f'(at every amplitude analysed, up to {1e3 * cycle.amplitudes[-1]:g} mm): the threshold is an '
+                         'unstable limit cycle')
         elif cycle.verdict == 'diverges':
             lines.append(f'prediction: diverges (grows at every amplitude up to {1e3 * cycle.amplitudes[-1]:g} mm)')
         else:
