@@ -108,9 +108,9 @@ def test_margins_describing_function_command(tmp_path: Path) -> None:
     assert cycle['verdict'] in ('limit cycle', 'decays', 'diverges', 'diverges above')
     assert result['sweep_boundary'] is None
     assert (tmp_path / 'df.png').stat().st_size > 0
-    refused = subprocess.run(['rtht', 'margins', '--describing-function', '--set', 'rig_sim.actuator.model=tf2'],
+    refused = subprocess.run(['rtht', 'margins', '--describing-function', '--set', 'numerical.mode=displacement'],
                              capture_output=True, text=True, timeout=120)
-    assert refused.returncode == 2 and 'servo' in refused.stderr
+    assert refused.returncode == 2 and 'displacement' in refused.stderr
 
 
 def test_quick_report_runs_every_experiment(tmp_path: Path) -> None:

@@ -13,7 +13,7 @@ its friction law, its internal steps, the command held over each period exactly 
 graph holds it) is run and the first harmonic of the sampled ``x_P[j]`` is taken by least
 squares against ``1, t, sin, cos`` (the constant and the ramp are the drive's). The ratio
 ``R(A, w) = X_P / A`` is the sampled describing function of the transfer system; the
-specimen is its tangent stiffness ``k`` along the drive (a spring on the armature). There
+specimen is a spring on the armature at its stiffness along the drive (below). There
 is no closed form for a servo with LuGre friction, hence the numerical harmonic balance;
 :func:`nonlinearity_df` is the textbook integral for static nonlinearities (the relay),
 used to check the method.
@@ -30,16 +30,21 @@ decays. The growth rate follows from one Newton step of ``1 + L(z) = 0`` off the
 circle (``dL/dz = dL/dtheta / (j z)``): ``sigma = rate ln|z_p|`` (1/s).
 
 **Along the drive.** The test's drive (for Fig. 16a a 0.1 Hz sine) is slow against the
-oscillation; at each phase of it the tangent stiffness ``k(x_0)`` and the drive velocity
+oscillation; at each phase of it the specimen's stiffness about ``x_0`` and the drive velocity
 ``v_0`` set ``sigma(A; x_0, v_0)``, and the oscillation's amplitude over a drive period
 changes by the mean ``sigma_bar(A)``. The predicted limit cycle is the amplitude where
 ``sigma_bar`` falls through zero (stable); none when it is negative at every amplitude;
 divergence when it is positive at every amplitude up to the largest analysed.
 
+**The specimen.** An oscillation of amplitude ``A`` about ``x_0`` feels the specimen's own
+describing function (:func:`specimen_stiffness`): for the cubic spring
+``k1 + 3 k3 x_0^2 + (3/4) k3 A^2``, the tangent stiffness at ``x_0`` plus what the amplitude adds.
+
 **The b = 0 sweep (Fig. 10).** Without a drive (``v_0 = 0``), the stiffness ``k_crit(A)`` where
-``g(A) = 1`` is the amplitude-dependent boundary; the stiffening specimen loses stability
-at the amplitude where its tangent stiffness ``k1 + 3 k3 A^2`` reaches ``k_crit(A)`` (the
-paper's convention in section 5.1).
+``g(A) = 1`` is the amplitude-dependent boundary of the loop; the stiffening specimen loses
+stability for good above the amplitude where its describing-function stiffness
+``k1 + (3/4) k3 A^2`` reaches ``k_crit(A)``. The paper (section 5.1) states the boundary as the
+tangent stiffness ``k1 + 3 k3 A^2`` at that amplitude, which is reported beside it.
 """
 
 from __future__ import annotations
@@ -56,6 +61,7 @@ from rtht_common.errors import ConfigError
 from rtht_common.second_order import transition
 from rtht_rig_sim import config as rig_config
 from rtht_rig_sim.specimen import Specimen
+from rtht_transfer import config as transfer_config
 
 #: Interlocks off in the describing-function runs (the rig alone, driven by a known command).
 _NO_LIMITS = {'limits.displacement': 1e3, 'limits.velocity': 1e6, 'limits.acceleration': 1e9, 'limits.force': 1e9}
@@ -82,27 +88,52 @@ def first_harmonic(times: np.ndarray, samples: np.ndarray, omega: float) -> comp
     return complex(coefficients[2], coefficients[3])
 
 
+def specimen_stiffness(specimen: Specimen, *, offset: float, amplitude: float) -> float:
+    """Describing-function stiffness (N/m) of the specimen for ``x = x_0 + A sin(theta)``.
+
+    The first harmonic of ``f_P`` over ``A``: the tangent stiffness for a small ``A``; for the cubic
+    spring ``k1 + 3 k3 x_0^2 + (3/4) k3 A^2`` (a test checks it), which is what an oscillation of
+    amplitude ``A`` feels, where the tangent at its peak ``k1 + 3 k3 (x_0 + A)^2`` overstates it.
+    """
+    if amplitude <= 0.0:
+        return specimen.tangent_stiffness(offset)
+    return nonlinearity_df(lambda x: np.array([specimen.force(offset + v) for v in x]), amplitude, points=256).real
+
+
 def rig_describing_function(rig: Mapping[str, Any], *, rate: float, amplitude: float, frequency: float,
                             stiffness: float, drive_velocity: float = 0.0, settle: float = 0.3,
-                            periods: int = 8) -> complex:
-    """``R(A, w)``: the sampled rig's first harmonic of ``x_P[j]`` over the command's ``A``.
+                            periods: int = 8, transfer: Mapping[str, Any] | None = None) -> complex:
+    """``R(A, w)``: the sampled transfer system's first harmonic of ``x_P[j]`` over the demand's ``A``.
 
     ``rig``: the rig_sim values (resolved); the specimen is replaced by a linear spring at the
-    tangent stiffness ``stiffness`` (N/m). The command is ``v0 t_j + A sin(w t_j)`` held over
-    each period (m); the first ``settle`` seconds (at least two periods of the oscillation) are
-    left out and the harmonic is fitted over ``periods`` whole periods that follow.
+    tangent stiffness ``stiffness`` (N/m). The demand is ``x_N = v0 t_j + A sin(w t_j)`` (m) with
+    its exact velocity; ``transfer`` (the transfer node's resolved values; None: the demand is
+    the command) turns it into the command and feed-forward force, with the previous reading
+    as feedback, as the graph's transfer node does, so a compensator (friction feed-forward,
+    inverse model, ...) is part of ``R``. The command is held over each period by the rig core;
+    the first ``settle`` seconds (at least two periods of the oscillation) are left out and the
+    harmonic is fitted over ``periods`` whole periods that follow.
     """
     values = {**rig, **_NO_LIMITS, 'rate': rate, 'specimen.model': 'linear', 'specimen.stiffness': stiffness,
               'encoder.resolution': 0.0, 'load_cell.noise': 0.0}
     core = rig_config.build_core(values)
+    chain = transfer_config.build_core({**transfer, 'rate': rate}) if transfer is not None else None
     omega = 2.0 * math.pi * frequency
     start = max(settle, 2.0 / frequency)
     steps = math.ceil((start + periods / frequency) * rate)
     first = math.ceil(start * rate)
     times = np.arange(1, steps + 1) / rate
     x = np.empty(steps)
+    reading: float | None = None
     for j, t in enumerate(times):
-        x[j] = core.step(j, drive_velocity * t + amplitude * math.sin(omega * t)).x
+        demand = drive_velocity * t + amplitude * math.sin(omega * t)
+        if chain is None:
+            x[j] = core.step(j, demand).x
+        else:
+            velocity = drive_velocity + amplitude * omega * math.cos(omega * t)
+            command = chain.step(step=j, x_demand=demand, v_demand=velocity, x_feedback=reading)
+            x[j] = core.step(j, command.x, command.force_feedforward).x
+        reading = float(x[j])
     return first_harmonic(times[first:], x[first:], omega) / amplitude
 
 
@@ -146,6 +177,7 @@ class LoopModel:
     """
 
     rig: dict[str, Any]
+    transfer: dict[str, Any] | None
     mass: float
     damping: float
     stiffness: float
@@ -160,7 +192,7 @@ class LoopModel:
         grid = np.asarray(frequencies, dtype=float)
         rig = np.array([rig_describing_function(self.rig, rate=self.rate, amplitude=amplitude, frequency=float(f),
                                                 stiffness=stiffness, drive_velocity=drive_velocity,
-                                                settle=self.settle, periods=self.periods)
+                                                settle=self.settle, periods=self.periods, transfer=self.transfer)
                         for f in grid])
         numerical = numerical_response(mass=self.mass, damping=self.damping, stiffness=self.stiffness,
                                        rate=self.rate, frequencies=grid)
@@ -211,14 +243,15 @@ class LoopModel:
 
 
 def loop_model(values: Mapping[str, Mapping[str, Any]]) -> LoopModel:
-    """The :class:`LoopModel` of resolved graph values (``numerical`` and ``rig_sim``)."""
+    """The :class:`LoopModel` of resolved graph values (``numerical``, ``rig_sim`` and, if there, ``transfer``)."""
     numerical, rig = values['numerical'], values['rig_sim']
     mass, stiffness = float(numerical['mass']), float(numerical['stiffness'])
     # The band spans the hybrid resonance of the emulated system at the specimen's stiffness at rest.
     resonance = math.sqrt((stiffness + float(rig['specimen.stiffness'])) / mass) / (2.0 * math.pi)
     band = tuple(float(f) for f in resonance * np.geomspace(0.45, 2.0, 7))
-    return LoopModel(rig=dict(rig), mass=mass, damping=float(numerical['damping']), stiffness=stiffness,
-                     rate=float(numerical['rate']), band=band)
+    transfer = dict(values['transfer']) if 'transfer' in values else None
+    return LoopModel(rig=dict(rig), transfer=transfer, mass=mass, damping=float(numerical['damping']),
+                     stiffness=stiffness, rate=float(numerical['rate']), band=band)
 
 
 @dataclass(frozen=True)
@@ -294,7 +327,8 @@ def limit_cycle(model: LoopModel, specimen: Specimen, amplitudes: Sequence[float
     Without a drive the oscillation is about rest on the specimen's stiffness there.
     """
     points = drive.points(drive_points) if drive is not None else [(0.0, 0.0)]
-    jobs = [(float(a), specimen.tangent_stiffness(x0), v0) for a in amplitudes for x0, v0 in points]
+    jobs = [(float(a), specimen_stiffness(specimen, offset=x0, amplitude=float(a)), v0)
+            for a in amplitudes for x0, v0 in points]
     balances = _map_balances(model, jobs, workers)
     per = len(points)
     growth = [float(np.mean([b.growth for b in balances[i:i + per]])) for i in range(0, len(balances), per)]
@@ -323,18 +357,31 @@ def limit_cycle(model: LoopModel, specimen: Specimen, amplitudes: Sequence[float
 
 @dataclass
 class SweepBoundary:
-    """The amplitude-dependent boundary of the b = 0 sweep: ``k_crit(A)`` and where the specimen meets it."""
+    """The amplitude-dependent boundary of the b = 0 sweep: ``k_crit(A)`` and where the specimen meets it.
+
+    ``equivalent``: the specimen's describing-function stiffness at each amplitude about rest (what
+    the oscillation feels); ``tangent``: its tangent stiffness at ``|x_P| = A`` (the paper's convention
+    in section 5.1). ``loss_amplitude``: the amplitude above which ``equivalent >= k_crit`` at every
+    amplitude analysed (None: stable at the largest); ``loss_tangent``: the tangent stiffness there,
+    the figure to set beside the paper's 2.4 N/mm. ``unstable_small``: the loop is already unstable
+    at the smallest amplitude (friction's lag: the oscillation grows from there to a limit cycle or on).
+    """
 
     amplitudes: np.ndarray
     critical: np.ndarray
+    equivalent: np.ndarray
     tangent: np.ndarray
     loss_amplitude: float | None
-    loss_stiffness: float | None
+    loss_tangent: float | None
+    unstable_small: bool
 
     def as_dict(self) -> dict[str, Any]:
         return {'amplitude_m': [float(a) for a in self.amplitudes],
                 'critical_stiffness_N_per_m': [None if not math.isfinite(k) else float(k) for k in self.critical],
-                'loss_amplitude_m': self.loss_amplitude, 'loss_stiffness_N_per_m': self.loss_stiffness}
+                'equivalent_stiffness_N_per_m': [float(k) for k in self.equivalent],
+                'tangent_stiffness_N_per_m': [float(k) for k in self.tangent],
+                'loss_amplitude_m': self.loss_amplitude, 'loss_tangent_stiffness_N_per_m': self.loss_tangent,
+                'unstable_at_smallest_amplitude': self.unstable_small}
 
 
 def critical_stiffness(model: LoopModel, amplitude: float, *, low: float = 1000.0, high: float = 8000.0,
@@ -367,7 +414,7 @@ def critical_stiffness(model: LoopModel, amplitude: float, *, low: float = 1000.
 
 def sweep_boundary(model: LoopModel, specimen: Specimen, amplitudes: Sequence[float], *,
                    workers: int = 1) -> SweepBoundary:
-    """``k_crit(A)`` over ``amplitudes`` (m) and the first amplitude where the tangent stiffness reaches it."""
+    """``k_crit(A)`` over ``amplitudes`` (m) against the specimen's stiffness at each (see :class:`SweepBoundary`)."""
     grid = np.asarray(amplitudes, dtype=float)
     if workers > 1:
         from concurrent.futures import ProcessPoolExecutor
@@ -376,20 +423,22 @@ def sweep_boundary(model: LoopModel, specimen: Specimen, amplitudes: Sequence[fl
             critical = np.array(list(pool.map(critical_stiffness, [model] * grid.size, [float(a) for a in grid])))
     else:
         critical = np.array([critical_stiffness(model, float(a)) for a in grid])
+    equivalent = np.array([specimen_stiffness(specimen, offset=0.0, amplitude=float(a)) for a in grid])
     tangent = np.array([specimen.tangent_stiffness(float(a)) for a in grid])
-    margin = tangent - critical
-    loss_amplitude = loss_stiffness = None
-    above = np.nonzero(margin >= 0.0)[0]
-    if above.size:
-        i = int(above[0])
-        if i == 0:
+    margin = equivalent - critical
+    loss_amplitude = loss_tangent = None
+    if margin[-1] >= 0.0:
+        stable = np.nonzero(margin < 0.0)[0]
+        if stable.size == 0:
             loss_amplitude = float(grid[0])
         else:
-            weight = -margin[i - 1] / (margin[i] - margin[i - 1])
-            loss_amplitude = float(grid[i - 1] + weight * (grid[i] - grid[i - 1]))
-        loss_stiffness = specimen.tangent_stiffness(loss_amplitude)
-    return SweepBoundary(amplitudes=grid, critical=critical, tangent=tangent, loss_amplitude=loss_amplitude,
-                         loss_stiffness=loss_stiffness)
+            i = int(stable[-1])
+            weight = -margin[i] / (margin[i + 1] - margin[i])
+            loss_amplitude = float(grid[i] + weight * (grid[i + 1] - grid[i]))
+        loss_tangent = specimen.tangent_stiffness(loss_amplitude)
+    return SweepBoundary(amplitudes=grid, critical=critical, equivalent=equivalent, tangent=tangent,
+                         loss_amplitude=loss_amplitude, loss_tangent=loss_tangent,
+                         unstable_small=bool(margin[0] >= 0.0))
 
 
 #: The drive of the paper's Fig. 16a: 0.1 Hz, 5 mm on the emulated system (section 5.3).
@@ -456,37 +505,36 @@ class DescribingAnalysis:
         else:
             lines.append('prediction: no limit cycle (an oscillation of any analysed amplitude decays)')
         if self.boundary is not None:
+            boundary = self.boundary
             lines += ['', 'b = 0 sweep, oscillation about rest (paper Fig. 10: 2.4 N/mm at 8 mm)',
-                      f'{"amplitude (mm)":>14} | {"k_crit (N/mm)":>13}']
-            for a, k in zip(self.boundary.amplitudes, self.boundary.critical, strict=True):
+                      f'{"amplitude (mm)":>14} | {"k_crit (N/mm)":>13} | {"specimen DF (N/mm)":>18} | '
+                      f'{"tangent (N/mm)":>14}']
+            for a, k, e, t in zip(boundary.amplitudes, boundary.critical, boundary.equivalent, boundary.tangent,
+                                  strict=True):
                 text = 'stable' if not math.isfinite(k) else f'{k / 1e3:13.3f}'
-                lines.append(f'{1e3 * a:14.4g} | {text:>13}')
-            if self.boundary.loss_amplitude is None:
-                lines.append('the specimen\'s tangent stiffness stays below k_crit over these amplitudes')
+                lines.append(f'{1e3 * a:14.4g} | {text:>13} | {e / 1e3:18.3f} | {t / 1e3:14.3f}')
+            if boundary.unstable_small:
+                lines.append(f'unstable already at {1e3 * boundary.amplitudes[0]:g} mm (friction\'s lag at small '
+                             'amplitude)')
+            if boundary.loss_amplitude is None:
+                lines.append('stable at the largest amplitude analysed: the specimen stays below k_crit there')
             else:
-                assert self.boundary.loss_stiffness is not None
-                loss = self.boundary.loss_amplitude
-                lines.append(f'the specimen\'s tangent stiffness reaches k_crit at |x_P| = {1e3 * loss:.2f} mm '
-                             f'({self.boundary.loss_stiffness / 1e3:.3f} N/mm)')
+                assert boundary.loss_tangent is not None
+                lines.append(f'loses stability for good above |x_P| = {1e3 * boundary.loss_amplitude:.2f} mm, where '
+                             f'the specimen\'s tangent stiffness is {boundary.loss_tangent / 1e3:.3f} N/mm')
         return '\n'.join(lines)
 
 
 def describing_analysis(values: Mapping[str, Mapping[str, Any]], *, amplitudes: Sequence[float] = AMPLITUDES,
                         sweep_amplitudes: Sequence[float] | None = SWEEP_AMPLITUDES,
                         drive_points: int = 4, workers: int | None = None) -> DescribingAnalysis:
-    """The describing-function analysis of resolved graph values (compensator none, b = 0).
+    """The describing-function analysis of resolved graph values (b = 0; the transfer node's compensators included).
 
     ``sweep_amplitudes`` None leaves the sweep boundary out; ``workers``: processes for the rig
     runs (default: one per CPU).
     """
     workers = workers if workers is not None else (os.cpu_count() or 1)
     rig = values['rig_sim']
-    if rig['actuator.model'] != 'servo':
-        raise ConfigError('the describing-function analysis needs actuator.model servo (the model with friction)')
-    transfer = values['transfer']
-    if transfer['compensator'] != 'none' or transfer['friction_compensation.enabled']:
-        raise ConfigError('the describing-function analysis is of the uncompensated loop (transfer.compensator none, '
-                          'friction compensation off: the paper\'s Fig. 16a uncompensated case)')
     if values['numerical']['mode'] != 'hybrid':
         raise ConfigError('numerical.mode is displacement: there is no hybrid loop to analyse')
     model = loop_model(values)
@@ -521,7 +569,9 @@ def plot_describing(analysis: DescribingAnalysis, path: Any) -> None:
         boundary = analysis.boundary
         right.plot(1e3 * boundary.amplitudes, np.where(np.isfinite(boundary.critical), boundary.critical, np.nan) / 1e3,
                    'o-', label='k_crit(A): loop gain 1')
-        right.plot(1e3 * boundary.amplitudes, boundary.tangent / 1e3, 'k-', lw=1, label='specimen tangent stiffness')
+        right.plot(1e3 * boundary.amplitudes, boundary.equivalent / 1e3, 'k-', lw=1,
+                   label='specimen describing-function stiffness')
+        right.plot(1e3 * boundary.amplitudes, boundary.tangent / 1e3, 'k:', lw=1, label='specimen tangent stiffness')
         used.append(right)
         right.axhline(2.4, color='grey', ls='--', lw=0.8, label='paper: 2.4 N/mm at 8 mm')
         right.set_xlabel('oscillation amplitude about rest (mm)')

@@ -98,3 +98,49 @@ def test_prediction_against_runs_of_the_loop() -> None:
         tail = x[-4000:] - np.mean(x[-4000:])
         crossings = np.count_nonzero(np.diff(np.sign(tail)) > 0)
         assert crossings / 4.0 == pytest.approx(cycle.cycle_frequency, rel=0.1)
+
+
+def test_cubic_specimen_describing_function() -> None:
+    """First harmonic of k1 x + k3 x^3 about x0: k1 + 3 k3 x0^2 + (3/4) k3 A^2 (exact)."""
+    specimen = Specimen(model='cubic')
+    k1, k3 = specimen.stiffness, specimen.cubic_stiffness
+    for offset, amplitude in ((0.0, 0.008), (0.005, 0.002), (-0.003, 0.01)):
+        expected = k1 + 3.0 * k3 * offset ** 2 + 0.75 * k3 * amplitude ** 2
+        assert df.specimen_stiffness(specimen, offset=offset, amplitude=amplitude) == pytest.approx(expected, rel=1e-9)
+
+
+def _kicked(config: dict, kick: float, seconds: float) -> tuple[float, float, str]:
+    """Envelope of x_P over the first and the last half second after an impulse of ``kick`` N s, and the outcome."""
+    run = run_reference({**config, 'numerical': {'excitation.type': 'impulse', 'excitation.amplitude': kick / 0.01,
+                                                 'excitation.pulse_width': 0.01, 'duration': seconds}})
+    envelope = _envelope(run.traces['physical_feedback']['x'], run.rate, 0.5)
+    return float(envelope[0]), float(envelope[-1]), run.outcome
+
+
+@pytest.mark.parametrize(('rig', 'transfer'), [
+    ({'actuator.model': 'tf2', 'specimen.model': 'cubic'}, {}),  # the paper's G(s)
+    (None, {'friction_compensation.enabled': True}),  # the calibrated rig, compensated as the paper's tests were
+], ids=['papers_g_of_s', 'calibrated_rig_compensated'])
+def test_sweep_boundary_against_kicked_runs(rig: dict | None, transfer: dict) -> None:
+    """b = 0 on the cubic specimen: a free oscillation about rest kicked 8 % below the predicted loss
+    amplitude decays, one kicked 8 % above it grows (the Fig. 10 boundary, in runs)."""
+    if rig is None:
+        config = load_config([shared_params('rig_calibrated.yaml')], [])
+        rig, transfer = config['rig_sim'], {**config['transfer'], **transfer}
+    config = {'rig_sim': rig, 'transfer': transfer, 'passivity': {'b': 0.0}}
+    model = df.loop_model(resolve_graph(config))
+    boundary = df.sweep_boundary(model, Specimen(model='cubic'), (0.006, 0.008, 0.010), workers=2)
+    loss = boundary.loss_amplitude
+    assert loss is not None and not boundary.unstable_small
+    omega = 2.0 * math.pi * 8.9  # the hybrid resonance: a kick of I N s starts about I / (m omega) of x_N
+    for factor, grows in ((0.92, False), (1.08, True)):
+        target = factor * loss
+        kick = target * omega  # first guess, then one correction on the measured start
+        first, _, _ = _kicked(config, kick, 0.5)
+        kick *= target / first
+        first, last, outcome = _kicked(config, kick, 6.0)
+        assert first == pytest.approx(target, rel=0.03)
+        if grows:
+            assert outcome == 'aborted' or last > 1.2 * first
+        else:
+            assert outcome == 'finished' and last < first
