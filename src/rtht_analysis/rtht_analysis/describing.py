@@ -475,16 +475,23 @@ class DescribingAnalysis:
     """``rtht margins --describing-function``: the limit cycle along the drive and the sweep's boundary."""
 
     drive_source: str
-    cycle: LimitCycle
+    cycle: LimitCycle | None
     boundary: SweepBoundary | None
 
     def as_dict(self) -> dict[str, Any]:
-        return {'drive': self.drive_source, 'limit_cycle': self.cycle.as_dict(),
+        return {'drive': self.drive_source, 'limit_cycle': None if self.cycle is None else self.cycle.as_dict(),
                 'sweep_boundary': None if self.boundary is None else self.boundary.as_dict()}
 
     def describe(self) -> str:
         """The tables ``rtht margins --describing-function`` prints."""
+        lines = self._cycle_lines() if self.cycle is not None else []
+        if self.boundary is not None:
+            lines += self._boundary_lines()
+        return '\n'.join(lines).strip('\n')
+
+    def _cycle_lines(self) -> list[str]:
         cycle = self.cycle
+        assert cycle is not None
         lines = [f'describing-function analysis along {self.drive_source}',
                  f'{"amplitude (mm)":>14} | {"mean growth (1/s)":>17} | {"crossover (Hz)":>14}']
         for a, g, f in zip(cycle.amplitudes, cycle.growth, cycle.frequency, strict=True):
@@ -504,25 +511,27 @@ class DescribingAnalysis:
             lines.append(f'prediction: diverges (grows at every amplitude up to {1e3 * cycle.amplitudes[-1]:g} mm)')
         else:
             lines.append('prediction: no limit cycle (an oscillation of any analysed amplitude decays)')
-        if self.boundary is not None:
-            boundary = self.boundary
-            lines += ['', 'b = 0 sweep, oscillation about rest (paper Fig. 10: 2.4 N/mm at 8 mm)',
-                      f'{"amplitude (mm)":>14} | {"k_crit (N/mm)":>13} | {"specimen DF (N/mm)":>18} | '
-                      f'{"tangent (N/mm)":>14}']
-            for a, k, e, t in zip(boundary.amplitudes, boundary.critical, boundary.equivalent, boundary.tangent,
-                                  strict=True):
-                text = 'stable' if not math.isfinite(k) else f'{k / 1e3:13.3f}'
-                lines.append(f'{1e3 * a:14.4g} | {text:>13} | {e / 1e3:18.3f} | {t / 1e3:14.3f}')
-            if boundary.unstable_small:
-                lines.append(f'unstable already at {1e3 * boundary.amplitudes[0]:g} mm (friction\'s lag at small '
-                             'amplitude)')
-            if boundary.loss_amplitude is None:
-                lines.append('stable at the largest amplitude analysed: the specimen stays below k_crit there')
-            else:
-                assert boundary.loss_tangent is not None
-                lines.append(f'loses stability for good above |x_P| = {1e3 * boundary.loss_amplitude:.2f} mm, where '
-                             f'the specimen\'s tangent stiffness is {boundary.loss_tangent / 1e3:.3f} N/mm')
-        return '\n'.join(lines)
+        return lines
+
+    def _boundary_lines(self) -> list[str]:
+        boundary = self.boundary
+        assert boundary is not None
+        lines = ['', 'b = 0 sweep, oscillation about rest (paper Fig. 10: 2.4 N/mm at 8 mm)',
+                  f'{"amplitude (mm)":>14} | {"k_crit (N/mm)":>13} | {"specimen DF (N/mm)":>18} | '
+                  f'{"tangent (N/mm)":>14}']
+        for a, k, e, t in zip(boundary.amplitudes, boundary.critical, boundary.equivalent, boundary.tangent,
+                              strict=True):
+            text = 'stable' if not math.isfinite(k) else f'{k / 1e3:13.3f}'
+            lines.append(f'{1e3 * a:14.4g} | {text:>13} | {e / 1e3:18.3f} | {t / 1e3:14.3f}')
+        if boundary.unstable_small:
+            lines.append(f'unstable already at the smallest amplitude analysed, {1e3 * boundary.amplitudes[0]:g} mm')
+        if boundary.loss_amplitude is None:
+            lines.append('stable at the largest amplitude analysed: the specimen stays below k_crit there')
+        else:
+            assert boundary.loss_tangent is not None
+            lines.append(f'loses stability for good above |x_P| = {1e3 * boundary.loss_amplitude:.2f} mm, where '
+                         f'the specimen\'s tangent stiffness is {boundary.loss_tangent / 1e3:.3f} N/mm')
+        return lines
 
 
 def describing_analysis(values: Mapping[str, Mapping[str, Any]], *, amplitudes: Sequence[float] = AMPLITUDES,
@@ -530,7 +539,8 @@ def describing_analysis(values: Mapping[str, Mapping[str, Any]], *, amplitudes: 
                         drive_points: int = 4, workers: int | None = None) -> DescribingAnalysis:
     """The describing-function analysis of resolved graph values (b = 0; the transfer node's compensators included).
 
-    ``sweep_amplitudes`` None leaves the sweep boundary out; ``workers``: processes for the rig
+    Fewer than two ``amplitudes`` leave the limit cycle out, ``sweep_amplitudes`` None the sweep
+    boundary; ``workers``: processes for the rig
     runs (default: one per CPU).
     """
     workers = workers if workers is not None else (os.cpu_count() or 1)
@@ -541,20 +551,28 @@ def describing_analysis(values: Mapping[str, Mapping[str, Any]], *, amplitudes: 
     specimen = Specimen(model=str(rig['specimen.model']), stiffness=float(rig['specimen.stiffness']),
                         cubic_stiffness=float(rig['specimen.cubic_stiffness']))
     drive, source = drive_of(values)
-    cycle = limit_cycle(model, specimen, amplitudes, drive=drive, drive_points=drive_points, workers=workers)
+    cycle = (limit_cycle(model, specimen, amplitudes, drive=drive, drive_points=drive_points, workers=workers)
+             if len(amplitudes) >= 2 else None)
     boundary = sweep_boundary(model, specimen, sweep_amplitudes, workers=workers) if sweep_amplitudes else None
     return DescribingAnalysis(drive_source=source, cycle=cycle, boundary=boundary)
 
 
 def plot_describing(analysis: DescribingAnalysis, path: Any) -> None:
     """Mean growth rate against amplitude along the drive, and the sweep's ``k_crit(A)`` beside the
-    specimen's tangent stiffness."""
+    specimen's describing-function and tangent stiffness (either panel only if analysed)."""
     from rtht_analysis.plotting import pyplot, save
 
-    panels = 2 if analysis.boundary is not None else 1
-    figure, axes = pyplot().subplots(1, panels, figsize=(6 * panels, 4.2), squeeze=False)
-    left = axes[0][0]
-    cycle = analysis.cycle
+    panels = [p for p in ('cycle', 'boundary') if getattr(analysis, p) is not None]
+    figure, axes = pyplot().subplots(1, len(panels), figsize=(6 * len(panels), 4.2), squeeze=False)
+    used = list(axes[0])
+    if analysis.cycle is not None:
+        _plot_cycle(used[0], analysis.cycle)
+    if analysis.boundary is not None:
+        _plot_boundary(used[-1], analysis.boundary)
+    save(figure, used, path, dpi=120)
+
+
+def _plot_cycle(left: Any, cycle: LimitCycle) -> None:
     left.semilogx(1e3 * cycle.amplitudes, cycle.growth, 'o-')
     left.axhline(0.0, color='k', lw=0.8)
     if cycle.amplitude is not None:
@@ -562,20 +580,17 @@ def plot_describing(analysis: DescribingAnalysis, path: Any) -> None:
         left.legend(fontsize=8)
     left.set_xlabel('oscillation amplitude (mm)')
     left.set_ylabel('mean growth rate over the drive (1/s)')
-    left.set_title('Describing function, b = 0, uncompensated', fontsize=10)
-    used = [left]
-    if analysis.boundary is not None:
-        right = axes[0][1]
-        boundary = analysis.boundary
-        right.plot(1e3 * boundary.amplitudes, np.where(np.isfinite(boundary.critical), boundary.critical, np.nan) / 1e3,
-                   'o-', label='k_crit(A): loop gain 1')
-        right.plot(1e3 * boundary.amplitudes, boundary.equivalent / 1e3, 'k-', lw=1,
-                   label='specimen describing-function stiffness')
-        right.plot(1e3 * boundary.amplitudes, boundary.tangent / 1e3, 'k:', lw=1, label='specimen tangent stiffness')
-        used.append(right)
-        right.axhline(2.4, color='grey', ls='--', lw=0.8, label='paper: 2.4 N/mm at 8 mm')
-        right.set_xlabel('oscillation amplitude about rest (mm)')
-        right.set_ylabel('stiffness (N/mm)')
-        right.set_title('b = 0 sweep: amplitude-dependent boundary', fontsize=10)
-        right.legend(fontsize=8)
-    save(figure, used, path, dpi=120)
+    left.set_title('Describing function, b = 0, along the drive', fontsize=10)
+
+
+def _plot_boundary(right: Any, boundary: SweepBoundary) -> None:
+    right.plot(1e3 * boundary.amplitudes, np.where(np.isfinite(boundary.critical), boundary.critical, np.nan) / 1e3,
+               'o-', label='k_crit(A): loop gain 1')
+    right.plot(1e3 * boundary.amplitudes, boundary.equivalent / 1e3, 'k-', lw=1,
+               label='specimen describing-function stiffness')
+    right.plot(1e3 * boundary.amplitudes, boundary.tangent / 1e3, 'k:', lw=1, label='specimen tangent stiffness')
+    right.axhline(2.4, color='grey', ls='--', lw=0.8, label='paper: 2.4 N/mm at 8 mm')
+    right.set_xlabel('oscillation amplitude about rest (mm)')
+    right.set_ylabel('stiffness (N/mm)')
+    right.set_title('b = 0 sweep: amplitude-dependent boundary', fontsize=10)
+    right.legend(fontsize=8)

@@ -16,7 +16,7 @@ import numpy as np
 
 from rtht_analysis import calibration as cal
 from rtht_analysis import metrics
-from rtht_analysis.margins import PAPER_CRITICAL_STIFFNESS
+from rtht_analysis.margins import PAPER_CRITICAL_DISPLACEMENT, PAPER_CRITICAL_STIFFNESS
 from rtht_analysis.plotting import bode, pyplot, save
 
 #: Gain b of the experiments behind a pure delay (paper section 4; the paper does not state it).
@@ -263,8 +263,40 @@ def _fmt(value: float, digits: int = 3) -> str:
     return 'n/a' if value is None or (isinstance(value, float) and not math.isfinite(value)) else f'{value:.{digits}g}'
 
 
+def describing_rows(describing: dict[str, Any]) -> list[tuple[str, str, str, str, str]]:
+    """Rows of the describing-function analysis (:mod:`rtht_analysis.describing`): ``describing`` maps
+    ``calibrated`` (the calibrated rig with friction compensation, as the paper's tests ran unless stated) and
+    ``tf2`` (the paper's G(s)) to their b = 0 sweep boundary, ``fig16a`` to the uncompensated Fig. 16a drive."""
+    rows = []
+    for key, label in (('calibrated', 'calibrated rig with friction compensation'), ('tf2', "the paper's G(s)")):
+        boundary = describing[key].boundary if key in describing else None
+        if boundary is None:
+            continue
+        if boundary.loss_amplitude is None:
+            ours, agree = 'stable up to the largest amplitude analysed', 'differs'
+        else:
+            ours = (f'{1e3 * boundary.loss_amplitude:.1f} mm ({boundary.loss_tangent / 1e3:.2f} N/mm tangent)'
+                    + ('; unstable from the smallest amplitude too' if boundary.unstable_small else ''))
+            agree = _relative(boundary.loss_amplitude, PAPER_CRITICAL_DISPLACEMENT)
+        rows.append(('Fig. 10', f'b = 0 on the cubic specimen: amplitude above which an oscillation grows '
+                     f'(describing function), {label}', '8 mm (2.4 N/mm tangent)', ours, agree))
+    cycle = describing['fig16a'].cycle if 'fig16a' in describing else None
+    if cycle is not None:
+        if cycle.verdict == 'limit cycle':
+            ours = f'limit cycle of {1e3 * cycle.amplitude:.3g} mm at {cycle.cycle_frequency:.1f} Hz'
+        elif cycle.verdict == 'diverges above':
+            ours = f'grows without bound above {1e3 * cycle.threshold:.3g} mm (no bounded limit cycle)'
+        else:
+            ours = cycle.verdict
+        rows.append(('Fig. 16a', 'describing function along the 0.1 Hz drive, uncompensated',
+                     'sustained limit cycle at the hybrid resonance', ours,
+                     'agrees' if cycle.verdict == 'limit cycle' else 'differs'))
+    return rows
+
+
 def comparison_rows(named: dict[str, Experiment], tables: list[Any], *, sweeps: list[cal.Sweep],
-                    targets: list[cal.Target], gain_match: float | None) -> list[tuple[str, str, str, str, str]]:
+                    targets: list[cal.Target], gain_match: float | None,
+                    describing: dict[str, Any] | None = None) -> list[tuple[str, str, str, str, str]]:
     rows: list[tuple[str, str, str, str, str]] = []
 
     def outcome(name: str) -> str:
@@ -307,6 +339,7 @@ def comparison_rows(named: dict[str, Experiment], tables: list[Any], *, sweeps: 
                  f"{_relative(servo.critical, tf2.critical)} from the paper's G(s) in the same loop"))
     rows.append(('Fig. 10', "same with the paper's G(s) as the actuator (tf2)", '2.4 N/mm', _boundary(tf2),
                  _relative(tf2.critical, PAPER_CRITICAL_STIFFNESS)))
+    rows += [row for row in describing_rows(describing or {}) if row[0] == 'Fig. 10']
     for gain in (0.0, 1.0, 25.0):
         result = named[f'fig11_sweep_cubic_b{gain:g}'].result
         paper = 'unstable' if gain == 0 else 'stable'
@@ -350,6 +383,7 @@ def comparison_rows(named: dict[str, Experiment], tables: list[Any], *, sweeps: 
                  f"{_fmt(lags['passivity+lag'])} deg",
                  (f"lag compensation removes {_fmt(100 * (1 - lags['passivity+lag'] / lags['passivity']))} % of it "
                   f"(paper {100 * (1 - 13.7 / 35.3):.0f} %)") if reduced else 'lag compensation does not reduce it'))
+    rows += [row for row in describing_rows(describing or {}) if row[0] == 'Fig. 16a']
     return rows
 
 
@@ -380,7 +414,8 @@ def sensitivity_sentence(rows: list[SensitivityRow], *, boundary: float | None, 
 
 def discussion(named: dict[str, Experiment], rows: list[tuple[str, str, str, str, str]], tables: list[Any],
                quick: bool, *, gain_match: float | None = None,
-               sensitivity_rows: list[SensitivityRow] | None = None) -> list[str]:
+               sensitivity_rows: list[SensitivityRow] | None = None,
+               describing: dict[str, Any] | None = None) -> list[str]:
     """Discussion bullets written from the measured outcomes (never from expectations)."""
     bullets = []
     if quick:
@@ -417,6 +452,16 @@ def discussion(named: dict[str, Experiment], rows: list[tuple[str, str, str, str
                f"difference cannot be traced further from its text." if unit_gain else '')
             + f" The calibrated rig (friction left out of the linear model) loses stability at "
               f"{servo / 1e3:.2f} N/mm, {_relative(servo, tf2)} from the paper's G(s) in the same loop.")
+    described = {row[1]: row for row in describing_rows(describing or {})}
+    if described:
+        bullets.append('- Describing function (friction and the cubic spring by harmonic balance, `rtht margins '
+                       '--describing-function`, section below): '
+                       + '; '.join(f'{name}: {row[3]}' for name, row in described.items())
+                       + ". An oscillation of amplitude A on the cubic spring feels its describing-function "
+                         "stiffness k1 + 3/4 k3 A^2, not the tangent k1 + 3 k3 A^2 at its peak: the loop loses "
+                         "stability where the former reaches the linear boundary, and the paper's 2.4 N/mm is the "
+                         "tangent stiffness there. The Fig. 10 rows above read the linear boundary as a tangent "
+                         "stiffness, which puts the same loop's loss at a smaller amplitude.")
     lc = {case: named[f'fig16_0.1Hz_{case}'].result.get('sine', {}).get('limit_cycle_amplitude_m', math.nan)
           for case in ('uncompensated', 'friction', 'friction+lag', 'passivity')}
     outcomes = {case: named[f'fig16_0.1Hz_{case}'].result['outcome'] for case in lc}
@@ -473,7 +518,7 @@ def gain_table(rows: list[GainRow], match: float | None) -> list[str]:
 def report_text(runs: list[Experiment], rows: list[tuple[str, str, str, str, str]], tables: list[Any],
                 quick: bool, wall: float, *, calibration: str = '', gains: tuple[list[GainRow], float | None]
                 = ([], None), sensitivity_rows: list[SensitivityRow] | None = None,
-                sensitivity_note: str = '') -> list[str]:
+                sensitivity_note: str = '', describing: dict[str, Any] | None = None) -> list[str]:
     named = by_name(runs)
     lines = ['# Passivity control for nonlinear real-time hybrid tests: the paper re-run in simulation', '',
              'Generated by `rtht report`' + (' --quick (shortened runs: numbers NOT comparable)' if quick else '')
@@ -483,7 +528,8 @@ def report_text(runs: list[Experiment], rows: list[tuple[str, str, str, str, str
              '| figure | quantity | paper | ours | agreement |', '|---|---|---|---|---|']
     lines += [f'| {a} | {b} | {c} | {d} | {e} |' for a, b, c, d, e in rows]
     lines += ['', '### Where the simulation agrees and where it does not, and why', '']
-    lines += discussion(named, rows, tables, quick, gain_match=gains[1], sensitivity_rows=sensitivity_rows) + ['']
+    lines += discussion(named, rows, tables, quick, gain_match=gains[1], sensitivity_rows=sensitivity_rows,
+                        describing=describing) + ['']
     lines += ['## Fig. 7: actuator with the specimen, swept at 0.5-2 mm, with and without friction compensation', '',
               '![Fig. 7](figures/fig7_actuator.png)', '',
               '## Calibration (Fig. 7, Fig. 15 and the boundary)', '',
@@ -513,6 +559,14 @@ def report_text(runs: list[Experiment], rows: list[tuple[str, str, str, str, str
                 ('Fig. 17c: 20 Hz', 'fig17_20Hz.png')]
     for title, image in sections:
         lines += [f'## {title}', '', f'![{title}](figures/{image})', '']
+    if describing:
+        lines += ['## Describing function: the friction limit cycle and the sweep boundary (Fig. 10, 16a)', '',
+                  '![describing function](figures/describing.png)', '']
+        titles = {'fig16a': 'calibrated rig, uncompensated, along the Fig. 16a drive',
+                  'calibrated': 'calibrated rig with friction compensation, b = 0 sweep',
+                  'tf2': "the paper's G(s), b = 0 sweep"}
+        for key, analysis in describing.items():
+            lines += [f'{titles.get(key, key)}:', '', '```', analysis.describe(), '```', '']
     lines += ['## Delay margins (Fig. 10)', '', '```'] + [t.describe() for t in tables] + ['```', '',
               '## Runs', '', '| run | figure | outcome | steps | peak delta_e (J) | wall (s) |',
               '|---|---|---|---|---|---|']

@@ -122,6 +122,36 @@ def experiments() -> list[Experiment]:
     return runs
 
 
+def describing_analyses(*, quick: bool) -> dict[str, Any]:
+    """The describing-function analyses of the report: the uncompensated calibrated rig along the Fig. 16a
+    drive, and the b = 0 sweep boundary of the calibrated rig with friction compensation and of the paper's
+    G(s). ``quick``: coarse grids (the pipeline only)."""
+    from rtht_analysis.describing import SWEEP_AMPLITUDES, describing_analysis
+    from rtht_analysis.graph import LOOP_NODES, resolve_graph
+
+    rig = calibrated_rig()
+    amplitudes = (1e-4, 1e-3) if quick else tuple(float(a) for a in np.geomspace(2e-5, 0.02, 13))
+    sweep = (0.008,) if quick else SWEEP_AMPLITUDES
+    compensated = merged(rig, {'transfer': {'friction_compensation.enabled': True}})
+    return {
+        'fig16a': describing_analysis(resolve_graph(rig, LOOP_NODES), amplitudes=amplitudes, sweep_amplitudes=None,
+                                      drive_points=2 if quick else 4),
+        'calibrated': describing_analysis(resolve_graph(compensated, LOOP_NODES), amplitudes=(),
+                                          sweep_amplitudes=sweep),
+        'tf2': describing_analysis(resolve_graph({'rig_sim': {'actuator.model': 'tf2'}}, LOOP_NODES), amplitudes=(),
+                                   sweep_amplitudes=sweep),
+    }
+
+
+def plot_describing_pair(analyses: dict[str, Any], path: Path) -> None:
+    """The Fig. 16a growth curve and the compensated rig's sweep boundary in one figure."""
+    from rtht_analysis.describing import DescribingAnalysis, plot_describing
+
+    combined = DescribingAnalysis(drive_source=analyses['fig16a'].drive_source, cycle=analyses['fig16a'].cycle,
+                                  boundary=analyses['calibrated'].boundary)
+    plot_describing(combined, path)
+
+
 def _run_all(runs: list[Experiment], out: Path, quick: bool) -> None:
     runs_dir = out / 'runs'
     for index, experiment in enumerate(runs, 1):
@@ -211,10 +241,13 @@ def write_report(out: Path, *, quick: bool = False, progress: Any = sys.stdout) 
             'variants of the calibrated rig (one change each; F_C = 10 N throughout) and of the compensator\'s '
             'friction estimate. Computed with the in-process reference loop, which the integration tests hold '
             'equal to the node graph sample for sample.')
+    print('describing-function analysis (rig core)', file=progress, flush=True)
+    analyses = describing_analyses(quick=quick)
+    plot_describing_pair(analyses, figures / 'describing.png')
     rows = comparison_rows(named, tables, sweeps=calibration.sweeps, targets=calibration.targets,
-                           gain_match=gains[1])
+                           gain_match=gains[1], describing=analyses)
     lines = report_text(runs, rows, tables, quick, time.monotonic() - started, calibration=describe(calibration),
-                        gains=gains, sensitivity_rows=variants, sensitivity_note=note)
+                        gains=gains, sensitivity_rows=variants, sensitivity_note=note, describing=analyses)
     path = out / 'REPORT.md'
     path.write_text('\n'.join(lines) + '\n')
     print(f'report: {path}', file=progress)
