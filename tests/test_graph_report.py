@@ -90,9 +90,6 @@ def test_margins_refuses_a_configuration_it_does_not_model() -> None:
     assert completed.returncode == 2 and 'compensator=none' in completed.stderr
 
 
-# 53 short graph runs: about 5 minutes on 2 loaded cores, 14 minutes on a host running 4.5 times slower than
-# usual (measured), so well over the default 300 s. A timeout kills rtht; its nodes then end with it.
-@pytest.mark.timeout(2000)
 def test_margins_describing_function_command(tmp_path: Path) -> None:
     """``rtht margins --describing-function``: the prediction along the Fig. 16a drive, as JSON and a figure;
     the physics is checked against runs of the loop in ``rtht_analysis/test/test_describing.py``."""
@@ -113,6 +110,9 @@ def test_margins_describing_function_command(tmp_path: Path) -> None:
     assert refused.returncode == 2 and 'displacement' in refused.stderr
 
 
+# 53 short graph runs: about 5 minutes on 2 loaded cores, 14 minutes on a host running 4.5 times slower than
+# usual (measured), so well over the default 300 s. A timeout kills rtht; its nodes then end with it.
+@pytest.mark.timeout(2000)
 def test_quick_report_runs_every_experiment(tmp_path: Path) -> None:
     completed = subprocess.run(['rtht', 'report', '--quick', '--out', str(tmp_path / 'report')],
                                capture_output=True, text=True, timeout=1900)
@@ -120,8 +120,9 @@ def test_quick_report_runs_every_experiment(tmp_path: Path) -> None:
     report = (tmp_path / 'report' / 'REPORT.md').read_text()
     assert "## Our figures beside the paper's" in report and '--quick' in report
     for figure in ('fig7_actuator', 'fig8_frf', 'fig10_margins', 'fig11_frf', 'fig12_energy', 'fig13_step',
-                   'fig14_impulse', 'fig16_0.1Hz', 'fig17_20Hz'):
+                   'fig14_impulse', 'fig16_0.1Hz', 'fig17_20Hz', 'describing'):
         assert (tmp_path / 'report' / 'figures' / f'{figure}.png').stat().st_size > 0
         assert f'figures/{figure}.png' in report
     assert '| Fig. 8 | 20 kN/m, 3 ms delay, b = 0 | unstable | aborted | agrees |' in report
     assert '## Calibration (Fig. 7, Fig. 15 and the boundary)' in report and '| calibrated rig |' in report
+    assert '| Fig. 16a | describing function along the 0.1 Hz drive, uncompensated |' in report
