@@ -188,8 +188,6 @@ def cmd_analyze(args: argparse.Namespace) -> int:
 
 
 def cmd_margins(args: argparse.Namespace) -> int:
-    import json
-
     from rtht_analysis.margins import margins_table, plot_margins
 
     if args.describing_function:
@@ -201,18 +199,21 @@ def cmd_margins(args: argparse.Namespace) -> int:
     except ConfigError as error:
         print(f'rtht margins: {error}', file=sys.stderr)
         return EXIT_CONFIG
-    print(json.dumps(table.as_dict(), indent=2) if args.json else table.describe())
+    return _print_analysis(args, table, plot_margins)
+
+
+def _print_analysis(args: argparse.Namespace, analysis: Any, plot: Any) -> int:
+    """Print an analysis (``--json`` or its table) and draw it to ``--plot`` if given."""
+    import json
+
+    print(json.dumps(analysis.as_dict(), indent=2) if args.json else analysis.describe())
     if args.plot is not None:
-        plot_margins(table, args.plot)
+        plot(analysis, args.plot)
         print(f'figure: {args.plot}', file=sys.stderr if args.json else sys.stdout)
     return EXIT_FINISHED
 
 
 def _describing_function(args: argparse.Namespace) -> int:
-    import json
-
-    import numpy as np
-
     from rtht_analysis.describing import SWEEP_AMPLITUDES, describing_analysis, plot_describing
     from rtht_analysis.graph import LOOP_NODES, resolve_graph
 
@@ -228,11 +229,7 @@ def _describing_function(args: argparse.Namespace) -> int:
     except ConfigError as error:
         print(f'rtht margins: {error}', file=sys.stderr)
         return EXIT_CONFIG
-    print(json.dumps(analysis.as_dict(), indent=2) if args.json else analysis.describe())
-    if args.plot is not None:
-        plot_describing(analysis, args.plot)
-        print(f'figure: {args.plot}', file=sys.stderr if args.json else sys.stdout)
-    return EXIT_FINISHED
+    return _print_analysis(args, analysis, plot_describing)
 
 
 def cmd_report(args: argparse.Namespace) -> int:
