@@ -57,8 +57,8 @@ from typing import Any
 
 import numpy as np
 
+from rtht_analysis.linear import numerical_zoh
 from rtht_common.errors import ConfigError
-from rtht_common.second_order import transition
 from rtht_rig_sim import config as rig_config
 from rtht_rig_sim.specimen import Specimen
 from rtht_transfer import config as transfer_config
@@ -143,9 +143,7 @@ def numerical_response(*, mass: float, damping: float, stiffness: float, rate: f
 
     The numerical substructure's exact ZOH ``z[j+1] = Phi z[j] + Gamma u[j]``, as the node steps it.
     """
-    phi = transition(mass=mass, damping=damping, stiffness=stiffness, h=1.0 / rate)
-    a = np.array([[phi.p11, phi.p12], [phi.p21, phi.p22]])
-    gamma = np.array([(1.0 - phi.p11) / stiffness, -phi.p21 / stiffness])
+    a, gamma = numerical_zoh(mass=mass, damping=damping, stiffness=stiffness, rate=rate)
     z = np.exp(2j * np.pi * np.asarray(frequencies, dtype=float) / rate)
     out = np.empty(z.size, dtype=complex)
     for i, zi in enumerate(z):
@@ -309,15 +307,15 @@ def _balance_point(model: LoopModel, amplitude: float, stiffness: float, drive_v
     return model.balance(amplitude=amplitude, stiffness=stiffness, drive_velocity=drive_velocity)
 
 
-def _map_balances(model: LoopModel, jobs: list[tuple[float, float, float]], workers: int) -> list[Balance]:
-    """Balances of ``(amplitude, stiffness, drive_velocity)`` jobs, over ``workers`` processes (each a
-    deterministic rig run, so the order of evaluation does not change a number)."""
+def _map(function: Callable[..., Any], model: LoopModel, jobs: Sequence[tuple[float, ...]], workers: int) -> list[Any]:
+    """``function(model, *job)`` for each job, over ``workers`` processes (each job a set of
+    deterministic rig runs, so where it runs does not change a number)."""
     if workers <= 1 or len(jobs) < 2:
-        return [_balance_point(model, *job) for job in jobs]
+        return [function(model, *job) for job in jobs]
     from concurrent.futures import ProcessPoolExecutor
 
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        return list(pool.map(_balance_point, [model] * len(jobs), *zip(*jobs, strict=True)))
+        return list(pool.map(function, [model] * len(jobs), *zip(*jobs, strict=True)))
 
 
 def limit_cycle(model: LoopModel, specimen: Specimen, amplitudes: Sequence[float], *, drive: Drive | None,
@@ -329,7 +327,7 @@ def limit_cycle(model: LoopModel, specimen: Specimen, amplitudes: Sequence[float
     points = drive.points(drive_points) if drive is not None else [(0.0, 0.0)]
     jobs = [(float(a), specimen_stiffness(specimen, offset=x0, amplitude=float(a)), v0)
             for a in amplitudes for x0, v0 in points]
-    balances = _map_balances(model, jobs, workers)
+    balances = _map(_balance_point, model, jobs, workers)
     per = len(points)
     growth = [float(np.mean([b.growth for b in balances[i:i + per]])) for i in range(0, len(balances), per)]
     frequency = [float(np.mean([b.frequency for b in balances[i:i + per]])) for i in range(0, len(balances), per)]
@@ -416,13 +414,7 @@ def sweep_boundary(model: LoopModel, specimen: Specimen, amplitudes: Sequence[fl
                    workers: int = 1) -> SweepBoundary:
     """``k_crit(A)`` over ``amplitudes`` (m) against the specimen's stiffness at each (see :class:`SweepBoundary`)."""
     grid = np.asarray(amplitudes, dtype=float)
-    if workers > 1:
-        from concurrent.futures import ProcessPoolExecutor
-
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            critical = np.array(list(pool.map(critical_stiffness, [model] * grid.size, [float(a) for a in grid])))
-    else:
-        critical = np.array([critical_stiffness(model, float(a)) for a in grid])
+    critical = np.array(_map(critical_stiffness, model, [(float(a),) for a in grid], workers))
     equivalent = np.array([specimen_stiffness(specimen, offset=0.0, amplitude=float(a)) for a in grid])
     tangent = np.array([specimen.tangent_stiffness(float(a)) for a in grid])
     margin = equivalent - critical

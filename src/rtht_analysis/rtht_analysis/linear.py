@@ -139,6 +139,15 @@ def with_latency(actuator: ActuatorStep, steps: int) -> ActuatorStep:
     return step
 
 
+def numerical_zoh(*, mass: float, damping: float, stiffness: float, rate: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(Phi, Gamma)`` of the numerical substructure over ``1/rate``: ``z[j+1] = Phi z[j] + Gamma u[j]``
+    with the force ``u`` held, the exact ZOH the node steps (:mod:`rtht_common.second_order`)."""
+    phi = transition(mass=mass, damping=damping, stiffness=stiffness, h=1.0 / rate)
+    a = np.array([[phi.p11, phi.p12], [phi.p21, phi.p22]])
+    gamma = np.array([(1.0 - phi.p11) / stiffness, -phi.p21 / stiffness])
+    return a, gamma
+
+
 @dataclass(frozen=True)
 class SampledLoop:
     """The linearised lockstep loop of one configuration (b = 0, compensator none).
@@ -171,10 +180,17 @@ class SampledLoop:
         return m, b
 
     def _numerical(self) -> tuple[np.ndarray, np.ndarray]:
-        phi = transition(mass=self.mass, damping=self.damping, stiffness=self.stiffness, h=1.0 / self.rate)
-        a = np.array([[phi.p11, phi.p12], [phi.p21, phi.p22]])
-        gamma = np.array([(1.0 - phi.p11) / self.stiffness, -phi.p21 / self.stiffness])
-        return a, gamma
+        return numerical_zoh(mass=self.mass, damping=self.damping, stiffness=self.stiffness, rate=self.rate)
+
+    def rig_response(self, k_p: float, frequencies: np.ndarray) -> np.ndarray:
+        """The rig's sampled response ``X_P / C`` at ``frequencies`` (Hz): ``e1 z (zI - M)^-1 B`` of
+        :meth:`_period` (command ``j`` held over the period that ends at ``x_P[j]``)."""
+        m, b = self._period(k_p)
+        out = np.empty(len(frequencies), dtype=complex)
+        for i, f in enumerate(frequencies):
+            z = np.exp(2j * np.pi * f / self.rate)
+            out[i] = z * np.linalg.solve(z * np.eye(m.shape[0]) - m, b.astype(complex))[0]
+        return out
 
     def open_loop(self, k_p: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(A, B, C)`` from the load-cell force fed to the numerical substructure to the one read.

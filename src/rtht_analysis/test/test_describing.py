@@ -51,9 +51,7 @@ def test_servo_with_coulomb_friction_is_the_servo_with_equivalent_damping(amplit
     servo = servo_step(mass=2.0, kp=rig['actuator.kp'], ki=rig['actuator.ki'], kv=rig['actuator.kv'], h=1.0 / 20000.0,
                        command_gain=rig['actuator.command_gain'], damping=damping)
     loop = SampledLoop(actuator=servo, mass=1.0, damping=10.0, stiffness=1000.0, rate=1000.0, substeps=20)
-    period, gain = loop._period(2130.0)  # noqa: SLF001 - the rig map over one period
-    z = np.exp(1j * omega / 1000.0)
-    linear = (z * np.linalg.solve(z * np.eye(period.shape[0]) - period, gain.astype(complex)))[0]
+    linear = loop.rig_response(2130.0, np.array([frequency]))[0]
     assert abs(measured / linear - 1.0) < 5e-3
 
 
