@@ -142,3 +142,31 @@ def test_sweep_boundary_against_kicked_runs(rig: dict | None, transfer: dict) ->
             assert outcome == 'aborted' or last > 1.2 * first
         else:
             assert outcome == 'finished' and last < first
+
+
+def test_the_frictionless_reserve_along_the_fig16a_drive_against_a_run() -> None:
+    """The ceiling of issue 18's Fig. 16a target: the calibrated servo without friction, b = 0, driven
+    at 0.1 Hz and 5 mm on the cubic specimen. The drive-averaged growth rate the analysis predicts for a
+    small oscillation at the hybrid resonance is the decay rate of the start-up transient in a run of the
+    loop (what is left of x_P once the drive and its harmonics are removed), within 25 %. It is small
+    (about -0.05 /s): friction, which only adds lag to this loop, can only raise it."""
+    rig = calibrated(**{'friction.model': 'coulomb', 'friction.coulomb': 0.0, 'friction.static': 0.0})
+    config = {'rig_sim': rig, 'passivity': {'b': 0.0}}
+    model = df.loop_model(resolve_graph(config))
+    cycle = df.limit_cycle(model, Specimen(model='cubic'), (1e-4,), drive=df.FIG16A_DRIVE, workers=2)
+    predicted = float(cycle.growth[0])
+    assert -0.1 < predicted < 0.0
+    drive = df.FIG16A_DRIVE
+    omega = 2.0 * math.pi * drive.frequency
+    force = drive.amplitude * abs(complex(1000.0 + 2130.0 - omega ** 2, 10.0 * omega))  # 5 mm on the emulated system
+    run = run_reference({**config, 'numerical': {'excitation.type': 'sine', 'excitation.frequency': drive.frequency,
+                                                 'excitation.amplitude': force, 'duration': 80.0}})
+    assert run.outcome == 'finished'
+    x = run.traces['physical_feedback']['x']
+    t = np.arange(x.size) / run.rate
+    basis = np.column_stack([np.ones_like(t)] + [f(2.0 * math.pi * n * drive.frequency * t)
+                                                 for n in range(1, 6) for f in (np.sin, np.cos)])
+    spurious = x - basis @ np.linalg.lstsq(basis, x, rcond=None)[0]
+    envelope = _envelope(spurious, run.rate, 10.0)  # a whole drive period per window
+    measured = math.log(envelope[-2] / envelope[1]) / 50.0  # 10-20 s against 60-70 s
+    assert measured == pytest.approx(predicted, rel=0.25)
