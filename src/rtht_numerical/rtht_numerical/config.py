@@ -5,8 +5,12 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from rtht_common.errors import ConfigError
 from rtht_common.params import ParamSpec, clock_specs, rate_spec, timing_specs
 from rtht_numerical.excitation import KINDS, Excitation
+from rtht_numerical.ground import record_of
+from rtht_numerical.mdof import LinearSubstructure
+from rtht_numerical.structure import StructureModel, load_model, single_dof
 from rtht_numerical.substructure import DisplacementDrive, NumericalSubstructure
 
 PARAMETERS: tuple[ParamSpec, ...] = (
@@ -17,6 +21,12 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               'hybrid: numerical substructure driven by the excitation force; displacement: the demand is the '
               'excitation itself, amplitude in m (transfer-system characterisation, paper 3.3)',
               choices=('hybrid', 'displacement')),
+    ParamSpec('model', 'sdof',
+              'sdof: one mass-spring-damper (mass, damping, stiffness below; the paper\'s Table 2); linear: the '
+              'structure of model_file (M, C, K, interface DOF, physical share; see rtht_numerical.structure)',
+              choices=('sdof', 'linear')),
+    ParamSpec('model_file', '', 'Model file of a linear numerical substructure (.yaml, .npz or .mat) '
+              'for model linear'),
     ParamSpec('mass', 1.0, 'Numerical substructure mass m (paper Table 2)', 'kg',
               minimum=0.0, exclusive_minimum=True),
     ParamSpec('damping', 10.0, 'Numerical substructure damper rate c (Table 2)', 'N s/m', minimum=0.0),
@@ -33,6 +43,11 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('excitation.f_end', 50.0, 'Sweep end frequency', 'Hz', minimum=0.0),
     ParamSpec('excitation.sweep_duration', 50.0, 'Sweep duration (then f_end holds)', 's',
               minimum=0.0, exclusive_minimum=True),
+    ParamSpec('excitation.record', '', 'Ground-motion record file for excitation.type ground_motion (PEER .AT2, '
+              'MATLAB .mat, or two-column text: time in s, acceleration)'),
+    ParamSpec('excitation.record_units', 'g', 'Unit of the record\'s acceleration', choices=('g', 'm/s^2')),
+    ParamSpec('excitation.scale', 1.0, 'Scale factor on the ground-motion record'),
+    ParamSpec('excitation.trailing_zeros', 0.0, 'Rest appended after the ground-motion record', 's', minimum=0.0),
     ParamSpec('excitation.pulse_width', 0.01, 'Impulse (rectangular pulse) width', 's',
               minimum=0.0, exclusive_minimum=True),
     ParamSpec('lockstep.timeout', 5.0,
@@ -74,10 +89,32 @@ def build_excitation(values: Mapping[str, Any]) -> Excitation:
     )
 
 
-def build_core(values: Mapping[str, Any]) -> NumericalSubstructure | DisplacementDrive:
-    """The numerical substructure core (or the displacement drive) of a resolved parameter set."""
+def build_model(values: Mapping[str, Any]) -> StructureModel:
+    """The structure of a resolved parameter set: the model file's, or the single DOF of mass, damping, stiffness."""
+    if values['model'] == 'linear':
+        if not str(values['model_file']):
+            raise ConfigError('numerical.model_file: model linear needs a model file (.yaml, .npz or .mat)')
+        return load_model(str(values['model_file']))
+    return single_dof(mass=float(values['mass']), damping=float(values['damping']),
+                      stiffness=float(values['stiffness']))
+
+
+def build_core(values: Mapping[str, Any]) -> NumericalSubstructure | LinearSubstructure | DisplacementDrive:
+    """The numerical substructure core (or the displacement drive) of a resolved parameter set.
+
+    ``model sdof`` without a ground motion is today's core; a model file, or a ground motion
+    (which needs the influence of the base on the mass), takes :class:`LinearSubstructure`.
+    """
+    ground_motion = values['excitation.type'] == 'ground_motion'
     if values['mode'] == 'displacement':
+        if ground_motion:
+            raise ConfigError('numerical.excitation.type ground_motion drives a structure: it needs mode hybrid')
         return DisplacementDrive(rate=float(values['rate']), excitation=build_excitation(values))
+    if values['model'] == 'linear' or ground_motion:
+        return LinearSubstructure(model=build_model(values), rate=float(values['rate']),
+                                  excitation=build_excitation(values),
+                                  ground=record_of(values) if ground_motion else None,
+                                  displacement_limit=float(values['limits.displacement']))
     return NumericalSubstructure(
         mass=float(values['mass']),
         damping=float(values['damping']),

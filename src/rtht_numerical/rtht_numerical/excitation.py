@@ -5,7 +5,8 @@ Kinds: ``none``; ``step`` (``f = A`` for ``t >= 0``, paper Fig. 9 and 13); ``imp
 (``A sin(2 pi f t)``, Fig. 16 and 17); ``sweep``: linear chirp from ``f_start`` to
 ``f_end`` over ``sweep_duration`` with phase
 ``phi(t) = 2 pi (f0 t + (f1 - f0) t^2 / (2 T))``, continuing phase-continuously at
-``f_end`` after ``T`` (section 5.1: 15 N, 0.1 -> 50 Hz over 50 s).
+``f_end`` after ``T`` (section 5.1: 15 N, 0.1 -> 50 Hz over 50 s); ``ground_motion``: no force (the
+record of :mod:`rtht_numerical.ground` drives the structure through its base instead).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from dataclasses import dataclass
 
 from rtht_common.errors import ConfigError
 
-KINDS = ('none', 'step', 'impulse', 'sine', 'sweep')
+KINDS = ('none', 'step', 'impulse', 'sine', 'sweep', 'ground_motion')
 
 
 @dataclass(frozen=True)
@@ -41,7 +42,7 @@ class Excitation:
     def value(self, t: float) -> float:
         """Excitation force at time ``t`` (N)."""
         kind = self.kind
-        if kind == 'none':
+        if kind in ('none', 'ground_motion'):
             return 0.0
         if kind == 'step':
             return self.amplitude if t >= 0.0 else 0.0
