@@ -12,6 +12,8 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
+        ('share/' + package_name + '/config/models', glob('config/models/*')),
+        ('share/' + package_name + '/config/records', glob('config/records/*')),
         ('bin', ['bin/rtht']),
     ],
     install_requires=['setuptools'],

@@ -68,6 +68,9 @@ class TestBag:
     #: node -> the steps whose period overran, and the steps that used a late input (real time).
     overrun_steps: dict[str, list[int]] = field(default_factory=dict)
     late_steps: dict[str, list[int]] = field(default_factory=dict)
+    #: A linear model's every DOF from ``numerical_state``: ``step``, ``x`` and ``v`` (rows by step, columns by
+    #: DOF); empty for the single-DOF model.
+    dofs: dict[str, np.ndarray] = field(default_factory=dict)
 
     def final_status(self) -> dict[str, Any] | None:
         """The first FINISHED or ABORTED status, else None (test cut short)."""
@@ -162,6 +165,7 @@ def _read(path: Path) -> TestBag:
     rows: dict[str, Rows] = {}
     stamps: dict[str, dict[str, list[int]]] = {}
     events: list[tuple[str, int, int, float]] = []
+    dof_rows: list[tuple[int, np.ndarray, np.ndarray]] = []
     custom = custom_data(path)
     with Reader(path) as reader:
         home = (custom.get('rtht.namespace') or '').rstrip('/')
@@ -197,6 +201,9 @@ def _read(path: Path) -> TestBag:
                 rows.setdefault(where, {}).setdefault(topic, []).append(
                     (float(msg.step),) + tuple(float(getattr(msg, name)) for name in FIELDS[topic]))
                 stamps.setdefault(where, {}).setdefault(topic, []).append(timestamp)
+                if topic == 'numerical_state' and not where and len(getattr(msg, 'dof_x', ())):
+                    dof_rows.append((int(msg.step), np.asarray(msg.dof_x, dtype=float),
+                                     np.asarray(msg.dof_v, dtype=float)))
     for where in rows:
         traces = {topic: _table(rows[where][topic], stamps[where][topic], FIELDS[topic]) for topic in rows[where]}
         if where:
@@ -207,6 +214,10 @@ def _read(path: Path) -> TestBag:
         else:  # not carried by the recorder's site: the site that does carry it
             source = next((far for far in bag.far.values() if topic in far), None)
             bag.traces[topic] = source[topic] if source is not None else _table([], [], columns)
+    if dof_rows:
+        dof_rows.sort(key=lambda row: row[0])
+        bag.dofs = {'step': np.array([row[0] for row in dof_rows], dtype=np.int64),
+                    'x': np.vstack([row[1] for row in dof_rows]), 'v': np.vstack([row[2] for row in dof_rows])}
     if events:
         bag.link_events = {'topic': np.array([e[0] for e in events]),
                            'step': np.array([e[1] for e in events], dtype=np.int64),

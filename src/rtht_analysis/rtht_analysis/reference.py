@@ -39,6 +39,8 @@ class ReferenceRun:
     #: With a link: what site B saw (``displacement_demand`` through the link, its own
     #: ``physical_feedback``); ``traces`` is site A's view, as the recorder at site A keeps it.
     far_traces: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
+    #: A linear model's every DOF: ``x`` and ``v``, one row per numerical sample (empty for the single DOF).
+    dofs: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def run_reference(config: GraphConfig, *, gains: Mapping[int, float] | None = None,
@@ -61,6 +63,7 @@ def run_reference(config: GraphConfig, *, gains: Mapping[int, float] | None = No
     outcome, reason = 'finished', ''
     links = link_config.build_relays(values['link']) if link else None
     loop = Loop(numerical=numerical, transfer=transfer, rig=rig, passivity=passivity, links=links)
+    dof_rows: list[tuple[tuple[float, ...], tuple[float, ...]]] = []
     step = 0
     for step in range(total):
         if gains and step in gains:
@@ -71,6 +74,8 @@ def run_reference(config: GraphConfig, *, gains: Mapping[int, float] | None = No
             record = fault.record
             outcome, reason = 'aborted', str(fault)
         _record(rows, record, passivity.gain_in_force, far_rows if link else None)
+        if record.sample.dof_x:
+            dof_rows.append((record.sample.dof_x, record.sample.dof_v))
         if outcome != 'finished':
             break
     else:
@@ -83,8 +88,9 @@ def run_reference(config: GraphConfig, *, gains: Mapping[int, float] | None = No
     for topic, far in far_rows.items() if link else ():
         table = np.array(far, dtype=float).reshape(-1, len(FIELDS[topic]))
         far_traces[topic] = {name: table[:, i] for i, name in enumerate(FIELDS[topic])}
+    dofs = {'x': np.array([x for x, _ in dof_rows]), 'v': np.array([v for _, v in dof_rows])} if dof_rows else {}
     return ReferenceRun(outcome=outcome, reason=reason, steps=step, total_steps=total,
-                        rate=float(values['numerical']['rate']), traces=traces, far_traces=far_traces)
+                        rate=float(values['numerical']['rate']), traces=traces, far_traces=far_traces, dofs=dofs)
 
 
 def _fields(sample: Any, topic: str) -> tuple[float, ...]:

@@ -46,6 +46,7 @@ from itertools import islice
 from typing import Any
 
 from rtht_bringup.loop_publisher import LENGTH, START
+from rtht_common.errors import ConfigError
 from rtht_common.messages import pack_tick
 from rtht_common.process import run_nodes
 from rtht_common.status import unexpected
@@ -139,6 +140,9 @@ class ComposedLoop:
         self._made_at: dict[int, float] = {}  # step -> monotonic time its command was made
         self._ticks: TickedLoop | None = None
         self._running = False
+        if numerical.core.sample().dof_x:
+            raise ConfigError('numerical.model linear (or a ground motion) is not run by the composed loop yet: its '
+                              'per-DOF state does not travel through the loop publisher; run without --composed')
         for node in (transfer, rig, passivity):
             node.defer = self.at_step_boundary
         numerical.driver = self

@@ -112,7 +112,8 @@ class LinearSubstructure:
         damper_force = self._damper_rate * self.v
         return NumericalSample(step=self.step_index, x=self.x, v=self.v, excitation=self.external(self.time()),
                                interface_force=self._f_physical + damper_force, damper_force=damper_force,
-                               damper_rate=self._damper_rate)
+                               damper_rate=self._damper_rate, dof_x=tuple(self._z[:self.size].tolist()),
+                               dof_v=tuple(self._z[self.size:].tolist()))
 
     # -- stepping ----------------------------------------------------------------------------------------
     def _discretise(self, damper_rate: float) -> tuple[np.ndarray, np.ndarray]:

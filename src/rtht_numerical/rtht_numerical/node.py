@@ -100,6 +100,16 @@ class NumericalNode(ParameterNode):
         self._created = time.monotonic()
         self._last_progress = self._created
         self._timer = self.create_timer(0.05, self._tick)
+        model = getattr(self.core, 'model', None)
+        if model is not None:  # a linear model (or a ground motion): its modes, and the record
+            for line in model.describe().splitlines():
+                self.get_logger().info(line.strip())
+            ground = getattr(self.core, 'ground', None)
+            if ground is not None:
+                self.get_logger().info(f'ground motion {ground.describe()}')
+                if ground.undersampled:
+                    self.get_logger().warning('the record is sampled faster than 1 kHz: the loop samples it '
+                                              'by linear interpolation, without an anti-alias filter')
         self.get_logger().info(
             f'{self.total_steps} steps at {self.rate:g} Hz, excitation {self.values["excitation.type"]}; '
             f'waiting for {", ".join(self.values["start.required_nodes"]) or "no node"}')

@@ -37,6 +37,8 @@ class NumericalSample:
     interface_force: float
     damper_force: float
     damper_rate: float = 0.0  # c_D applied over the period that ended at this sample (N s/m)
+    dof_x: tuple[float, ...] = ()  # every DOF of a linear model (m); empty for the single DOF
+    dof_v: tuple[float, ...] = ()  # every DOF's velocity (m/s)
 
 
 class NumericalSubstructure:

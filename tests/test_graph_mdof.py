@@ -1,0 +1,55 @@
+"""A linear MDOF numerical substructure under a ground motion, through the node graph.
+
+The example of the README's "Your own structure": the three-storey frame of
+``config/models/three_storey.yaml`` with its first storey's spring on the rig, shaken by the
+synthetic pulse of ``config/records/pulse_0.05g.txt``. The graph's bag equals the in-process
+reference loop sample for sample, every DOF included.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rtht_analysis.bag import read_test_bag
+from rtht_analysis.reference import run_reference
+from rtht_bringup.config import shared_params
+from rtht_bringup.launcher import LaunchError, run_test
+from rtht_common.topics import FIELDS
+
+pytestmark = pytest.mark.graph
+
+
+def frame_config() -> dict:
+    return {
+        'numerical': {'model': 'linear', 'model_file': str(shared_params('models/three_storey.yaml')),
+                      'excitation.type': 'ground_motion',
+                      'excitation.record': str(shared_params('records/pulse_0.05g.txt')),
+                      'excitation.trailing_zeros': 1.0, 'duration': 1.5},
+        'rig_sim': {'specimen.model': 'linear', 'specimen.stiffness': 2130.0, 'friction.coulomb': 1.0},
+        'passivity': {'b': 25.0},
+    }
+
+
+def test_an_mdof_test_through_the_graph_equals_the_reference_every_dof(tmp_path: Path) -> None:
+    config = frame_config()
+    result = run_test(config, tmp_path / 'run', progress=None)
+    assert result.summary['outcome'] == 'finished', result.summary
+    reference = run_reference(config)
+    bag = read_test_bag(result.bag)
+    for topic, columns in FIELDS.items():
+        for name in columns:
+            assert np.array_equal(bag.traces[topic][name], reference.traces[topic][name]), f'{topic}.{name}'
+    assert bag.dofs['step'].tolist() == list(range(1500))
+    assert bag.dofs['x'].shape == (1500, 3)
+    np.testing.assert_array_equal(bag.dofs['x'], reference.dofs['x'])
+    np.testing.assert_array_equal(bag.dofs['v'], reference.dofs['v'])
+    assert np.max(np.abs(bag.dofs['x'][:, 2])) > np.max(np.abs(bag.dofs['x'][:, 0])) > 1e-4  # the top moves most
+    np.testing.assert_array_equal(bag.dofs['x'][:, 0], bag.traces['numerical_state']['x'])  # the interface DOF
+
+
+def test_the_composed_loop_refuses_a_linear_model(tmp_path: Path) -> None:
+    with pytest.raises(LaunchError, match='--composed does not run a linear model'):
+        run_test(frame_config(), tmp_path / 'run', progress=None, composed=True)
