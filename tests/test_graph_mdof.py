@@ -28,7 +28,7 @@ def frame_config() -> dict:
                       'excitation.type': 'ground_motion',
                       'excitation.record': str(shared_params('records/pulse_0.05g.txt')),
                       'excitation.trailing_zeros': 1.0, 'duration': 1.5},
-        'rig_sim': {'specimen.model': 'linear', 'specimen.stiffness': 2130.0, 'friction.coulomb': 1.0},
+        'rig_sim': {'specimen.model': 'linear', 'specimen.stiffness': 1000.0, 'friction.coulomb': 1.0},
         'passivity': {'b': 25.0},
     }
 
@@ -53,3 +53,21 @@ def test_an_mdof_test_through_the_graph_equals_the_reference_every_dof(tmp_path:
 def test_the_composed_loop_refuses_a_linear_model(tmp_path: Path) -> None:
     with pytest.raises(LaunchError, match='--composed does not run a linear model'):
         run_test(frame_config(), tmp_path / 'run', progress=None, composed=True)
+
+
+def test_rtht_analyze_of_an_mdof_bag_gives_every_dof_against_the_monolithic_structure(tmp_path: Path) -> None:
+    import subprocess
+
+    result = run_test(frame_config(), tmp_path / 'run', progress=None)
+    out = subprocess.run(['rtht', 'analyze', str(result.bag), '--json'], capture_output=True, text=True, check=True)
+    import json
+
+    dofs = json.loads(out.stdout)['dofs']
+    assert [row['name'] for row in dofs['per_dof']] == ['floor 1', 'floor 2', 'floor 3']
+    for row in dofs['per_dof']:
+        # A stable loop with a well-matched servo: the hybrid test tracks the monolithic structure closely.
+        assert 0.0 < row['normalised_error_rms'] < 0.1, row
+        assert row['peak_m'] == pytest.approx(row['reference_peak_m'], rel=0.1)
+    assert 0.0 < dofs['interface_tracking_error_rms_m'] < 0.2 * dofs['per_dof'][0]['rms_m']
+    text = subprocess.run(['rtht', 'analyze', str(result.bag)], capture_output=True, text=True, check=True).stdout
+    assert 'per DOF against the monolithic structure' in text and 'floor 3' in text

@@ -91,6 +91,8 @@ def analyse(bag_path: Path, values: dict[str, dict[str, Any]]) -> tuple[dict[str
             'amplitude_db': (20 * np.log10(np.abs(hybrid_h))).tolist(),
             'phase_deg': np.degrees(np.unwrap(np.angle(hybrid_h))).tolist(),
         }
+    if bag.dofs:
+        result['dofs'] = _dofs(bag, values, steps, x_n, x_p)
     result['energy'] = _energies(bag, steps)
     result['timing'] = summary['timing']
     if summary['timing']:
@@ -113,6 +115,34 @@ def _implied_boundary(values: dict[str, dict[str, Any]], timing: dict[str, Any])
     return {'latency_used_s': latency, 'extra_delay_s': table.extra_delay,
             'critical_stiffness_N_per_m': table.critical, 'critical_displacement_m': table.critical_displacement,
             'sentence': table.boundary_sentence()}
+
+
+def _dofs(bag: TestBag, values: dict[str, dict[str, Any]], steps: int, x_n: np.ndarray,
+          x_p: np.ndarray) -> dict[str, Any]:
+    """Per-DOF peak and RMS of a linear model's test against the monolithic structure
+    (:func:`rtht_analysis.emulated.emulated_structure`), and the tracking error at the interface."""
+    from rtht_analysis.emulated import emulated_structure
+    from rtht_numerical.config import build_model
+
+    model = build_model(values['numerical'])
+    count = min(steps, bag.dofs['x'].shape[0])
+    measured = bag.dofs['x'][:count]
+    reference = emulated_structure(values, count) if count > 1 else np.zeros_like(measured)
+    rows = []
+    for dof in range(model.size):
+        x, ref = measured[:, dof], reference[:, dof]
+        error = x - ref
+        ref_rms = float(np.sqrt(np.mean(ref ** 2))) if count else 0.0
+        rows.append({'dof': dof, 'name': model.dof_names[dof] if model.dof_names else f'DOF {dof}',
+                     'peak_m': float(np.max(np.abs(x))) if count else 0.0,
+                     'rms_m': float(np.sqrt(np.mean(x ** 2))) if count else 0.0,
+                     'reference_peak_m': float(np.max(np.abs(ref))) if count else 0.0, 'reference_rms_m': ref_rms,
+                     'error_rms_m': float(np.sqrt(np.mean(error ** 2))) if count else 0.0,
+                     'normalised_error_rms': float(np.sqrt(np.mean(error ** 2))) / ref_rms if ref_rms > 0 else math.nan})
+    tracking = x_p[:steps] - x_n[:steps]
+    return {'interface_dof': model.interface, 'per_dof': rows,
+            'interface_tracking_error_rms_m': float(np.sqrt(np.mean(tracking ** 2))) if tracking.size else 0.0,
+            'interface_tracking_error_peak_m': float(np.max(np.abs(tracking))) if tracking.size else 0.0}
 
 
 def _energies(bag: TestBag, steps: int) -> dict[str, Any]:
@@ -173,6 +203,15 @@ def format_summary(result: dict[str, Any]) -> str:
     if sweep:
         lines.append(f"  sweep x_P/f: peak {sweep['peak_db']:.1f} dB at {sweep['peak_hz']:.2f} Hz (emulated "
                      f"{sweep['emulated_peak_db']:.1f} dB at {sweep['emulated_peak_hz']:.2f} Hz)")
+    dofs = result.get('dofs')
+    if dofs:
+        lines.append(f"  per DOF against the monolithic structure (interface DOF {dofs['interface_dof']}; tracking "
+                     f"error there RMS {1e3 * dofs['interface_tracking_error_rms_m']:.4f} mm, peak "
+                     f"{1e3 * dofs['interface_tracking_error_peak_m']:.4f} mm):")
+        for row in dofs['per_dof']:
+            lines.append(f"    {row['name']}: peak {1e3 * row['peak_m']:.4f} mm (monolithic "
+                         f"{1e3 * row['reference_peak_m']:.4f}), RMS {1e3 * row['rms_m']:.4f} mm (monolithic "
+                         f"{1e3 * row['reference_rms_m']:.4f}), error RMS {100 * row['normalised_error_rms']:.2f} %")
     timing = result.get('timing')
     if timing:
         lines.append(f'  {timing_line(timing)}')

@@ -16,21 +16,77 @@ from typing import Any
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from rtht_numerical.config import build_excitation
+from rtht_numerical.config import build_excitation, build_model
+from rtht_numerical.ground import record_of
 from rtht_rig_sim.specimen import Specimen
 
 
+def is_structure(numerical: Mapping[str, Any]) -> bool:
+    """Whether the numerical substructure of these values is a linear model (a model file or a ground motion)."""
+    return numerical['mode'] == 'hybrid' and (numerical['model'] == 'linear'
+                                              or numerical['excitation.type'] == 'ground_motion')
+
+
+def _specimen(rig: Mapping[str, Any]) -> Specimen:
+    return Specimen(model=str(rig['specimen.model']), stiffness=float(rig['specimen.stiffness']),
+                    cubic_stiffness=float(rig['specimen.cubic_stiffness']))
+
+
+def emulated_structure(values: Mapping[str, Mapping[str, Any]], steps: int) -> np.ndarray:
+    """Every DOF's ``x`` of the monolithic structure at ``t_j = j / rate``, ``j < steps`` (rows by step, m).
+
+    The whole structure with the physical substructure's model in it: the numerical substructure
+    ``M_N, C_N, K_N`` of the model file, the file's ``m_P`` and ``c_P`` added back at the interface DOF,
+    and the restoring force of ``rig_sim``'s specimen law there (linear or cubic); the same excitation
+    force (continuous in time) and ground motion (the record, linear between its points, the whole
+    structure's ``-M i a_g``). Integrated with ``solve_ivp`` (DOP853, rtol 1e-10) with steps no longer
+    than the record's (its kinks) or, for an impulse, a quarter sample.
+    """
+    numerical, rig = values['numerical'], values['rig_sim']
+    rate = float(numerical['rate'])
+    times = np.arange(steps) / rate
+    model = build_model(numerical)
+    excitation = build_excitation(numerical)
+    ground = record_of(numerical) if numerical['excitation.type'] == 'ground_motion' else None
+    specimen = _specimen(rig)
+    n, i = model.size, model.interface
+    m_n, c_n, k_n = model.numerical()
+    m_n[i, i] += model.share.mass
+    c_n[i, i] += model.share.damping
+    inverse = np.linalg.inv(m_n)
+    inertia = model.mass @ model.influence
+
+    def rhs(t: float, state: np.ndarray) -> np.ndarray:
+        x, v = state[:n], state[n:]
+        force = model.load * excitation.value(t) - (inertia * ground.at(t) if ground is not None else 0.0)
+        force = force - c_n @ v - k_n @ x
+        force[i] -= specimen.force(float(x[i]))
+        return np.concatenate([v, inverse @ force])
+
+    max_step = np.inf
+    if excitation.kind == 'impulse':
+        max_step = 0.25 / rate
+    if ground is not None:
+        max_step = float(np.min(np.diff(ground.times)))
+    end = float(times[-1]) if steps > 1 else 0.0
+    solution = solve_ivp(rhs, (0.0, end), np.zeros(2 * n), method='DOP853', t_eval=times, rtol=1e-10, atol=1e-13,
+                         max_step=max_step)
+    return np.asarray(solution.y[:n]).T
+
+
 def emulated_displacement(values: Mapping[str, Mapping[str, Any]], steps: int) -> np.ndarray:
-    """``x`` of the emulated system at ``t_j = j / rate``, ``j < steps`` (m)."""
+    """``x`` of the emulated system at ``t_j = j / rate``, ``j < steps`` (m); the interface DOF's for a
+    linear model (:func:`emulated_structure`)."""
     numerical, rig = values['numerical'], values['rig_sim']
     rate = float(numerical['rate'])
     excitation = build_excitation(numerical)
     times = np.arange(steps) / rate
     if numerical['mode'] == 'displacement':
         return np.array([excitation.value(t) for t in times])
+    if is_structure(numerical):
+        return emulated_structure(values, steps)[:, build_model(numerical).interface]
     mass, damping, stiffness = float(numerical['mass']), float(numerical['damping']), float(numerical['stiffness'])
-    specimen = Specimen(model=str(rig['specimen.model']), stiffness=float(rig['specimen.stiffness']),
-                        cubic_stiffness=float(rig['specimen.cubic_stiffness']))
+    specimen = _specimen(rig)
 
     def rhs(t: float, state: np.ndarray) -> list[float]:
         x, v = state

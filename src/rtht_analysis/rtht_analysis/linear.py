@@ -148,6 +148,23 @@ def numerical_zoh(*, mass: float, damping: float, stiffness: float, rate: float)
     return a, gamma
 
 
+def structure_zoh(mass: np.ndarray, damping: np.ndarray, stiffness: np.ndarray, *, interface: int,
+                  rate: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(Phi, Gamma)`` of a linear MDOF numerical substructure over ``1/rate`` for a force held at the
+    ``interface`` DOF (state ``[x, x']``), the exact ZOH :class:`rtht_numerical.mdof.LinearSubstructure` steps."""
+    from scipy import linalg
+
+    n = mass.shape[0]
+    inverse = np.linalg.inv(mass)
+    augmented = np.zeros((2 * n + 1, 2 * n + 1))
+    augmented[:n, n:2 * n] = np.eye(n)
+    augmented[n:2 * n, :n] = -inverse @ stiffness
+    augmented[n:2 * n, n:2 * n] = -inverse @ damping
+    augmented[n:2 * n, 2 * n] = inverse[:, interface]
+    exponential = linalg.expm(augmented / rate)
+    return exponential[:2 * n, :2 * n], exponential[:2 * n, 2 * n]
+
+
 @dataclass(frozen=True)
 class SampledLoop:
     """The linearised lockstep loop of one configuration (b = 0, compensator none).
@@ -163,6 +180,10 @@ class SampledLoop:
     rate: float
     substeps: int
     latency_steps: int = 0
+    #: A linear MDOF numerical substructure instead of ``mass, damping, stiffness``: its ``(Phi, Gamma)``
+    #: (:func:`structure_zoh`) and the index of the interface DOF's displacement in its state.
+    structure: tuple[np.ndarray, np.ndarray] | None = None
+    interface: int = 0
 
     def _period(self, k_p: float) -> tuple[np.ndarray, np.ndarray]:
         """Rig map over one period with the command held: ``z_R[j] = M z_R[j-1] + B c[j]``.
@@ -180,6 +201,8 @@ class SampledLoop:
         return m, b
 
     def _numerical(self) -> tuple[np.ndarray, np.ndarray]:
+        if self.structure is not None:
+            return self.structure
         return numerical_zoh(mass=self.mass, damping=self.damping, stiffness=self.stiffness, rate=self.rate)
 
     def rig_response(self, k_p: float, frequencies: np.ndarray) -> np.ndarray:
@@ -204,21 +227,23 @@ class SampledLoop:
         phi, gamma = self._numerical()
         m, b_r = self._period(k_p)
         n_r = m.shape[0]
+        n_n = phi.shape[0]  # 2 for the single DOF, 2n for a linear model
+        out = self.interface  # x_N[j]: the interface DOF's displacement in z_N
         periods = self.latency_steps // self.substeps
-        size = 2 + n_r + periods
+        size = n_n + n_r + periods
         a = np.zeros((size, size))
-        a[:2, :2] = phi
-        a[2:2 + n_r, 2:2 + n_r] = m
+        a[:n_n, :n_n] = phi
+        a[n_n:n_n + n_r, n_n:n_n + n_r] = m
         if periods == 0:
-            a[2:2 + n_r, 0] = b_r  # z_R[j] = M z_R[j-1] + B x_N[j]
+            a[n_n:n_n + n_r, out] = b_r  # z_R[j] = M z_R[j-1] + B x_N[j]
         else:
-            a[2:2 + n_r, size - 1] = b_r  # z_R[j] = M z_R[j-1] + B x_N[j-P]
-            a[2 + n_r, 0] = 1.0  # q_1[j+1] = x_N[j]
+            a[n_n:n_n + n_r, size - 1] = b_r  # z_R[j] = M z_R[j-1] + B x_N[j-P]
+            a[n_n + n_r, out] = 1.0  # q_1[j+1] = x_N[j]
             for k in range(1, periods):
-                a[2 + n_r + k, 2 + n_r + k - 1] = 1.0  # q_k+1[j+1] = q_k[j]
+                a[n_n + n_r + k, n_n + n_r + k - 1] = 1.0  # q_k+1[j+1] = q_k[j]
         b = np.zeros(size)
-        b[:2] = gamma
-        c = k_p * a[2, :]  # y[j] = k_P x_P[j] = k_P (first row of the rig update)
+        b[:n_n] = gamma
+        c = k_p * a[n_n, :]  # y[j] = k_P x_P[j] = k_P (first row of the rig update)
         return a, b, c
 
     def closed_loop(self, k_p: float) -> np.ndarray:

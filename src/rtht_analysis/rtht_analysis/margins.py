@@ -37,6 +37,7 @@ from rtht_analysis.linear import (
     delay_step,
     ideal_step,
     servo_step,
+    structure_zoh,
     tf2_step,
 )
 from rtht_common.errors import ConfigError
@@ -91,9 +92,18 @@ def sampled_loop(config: dict[str, dict[str, Any]], *, latency: float = 0.0) -> 
     rate = float(numerical['rate'])
     substeps = substeps_for(rate, max(float(rig['internal_rate']), rate))
     h = 1.0 / rate / substeps
+    structure, interface = None, 0
+    if numerical['model'] == 'linear':  # the model file's numerical substructure, at its interface DOF
+        from rtht_numerical.config import build_model
+
+        model = build_model(numerical)
+        m_n, c_n, k_n = model.numerical()
+        structure = structure_zoh(m_n, c_n, k_n, interface=model.interface, rate=rate)
+        interface = model.interface
     return SampledLoop(actuator=actuator_step(rig, h), mass=float(numerical['mass']),
                        damping=float(numerical['damping']), stiffness=float(numerical['stiffness']),
-                       rate=rate, substeps=substeps, latency_steps=round(latency / h))
+                       rate=rate, substeps=substeps, latency_steps=round(latency / h), structure=structure,
+                       interface=interface)
 
 
 @dataclass

@@ -51,8 +51,12 @@ def cmd_run(args: argparse.Namespace) -> int:
               '(drop --composed, or --link/--sites/--site)', file=sys.stderr)
         return EXIT_CONFIG
     numerical = config.get('numerical', {})
-    if numerical.get('excitation.type', 'none') == 'none' or numerical.get('excitation.amplitude', 0.0) == 0.0:
-        print('rtht run: warning: no excitation (numerical.excitation.type none or amplitude 0): nothing will '
+    ground_motion = numerical.get('excitation.type') == 'ground_motion'
+    if numerical.get('excitation.type', 'none') == 'none' or (
+            not ground_motion and numerical.get('excitation.amplitude', 0.0) == 0.0) or (
+            ground_motion and numerical.get('excitation.scale', 1.0) == 0.0):
+        print('rtht run: warning: no excitation (numerical.excitation.type none, amplitude 0 or a ground motion '
+              'scaled by 0): nothing will '
               'move and every figure will be zero; set one, e.g. --set numerical.excitation.type=sine '
               '--set numerical.excitation.amplitude=10.0 --set numerical.excitation.frequency=5.0',
               file=sys.stderr)

@@ -5,16 +5,18 @@
 #     --set numerical.excitation.type=ground_motion \
 #     --set numerical.excitation.record=src/rtht_bringup/config/records/pulse_0.05g.txt \
 #     --set numerical.excitation.trailing_zeros=3 --set numerical.duration=4 \
-#     --set rig_sim.specimen.model=linear --set rig_sim.specimen.stiffness=2130
-# Floors of 1 kg; storeys of 3 kN/m; the specimen (2.13 kN/m, the paper's spring at rest)
-# braces the first floor to the ground, so the whole structure's K[0][0] holds it and
-# physical.stiffness takes it out again: the numerical substructure is the bare frame.
+#     --set rig_sim.specimen.model=linear --set rig_sim.specimen.stiffness=1000
+# Floors of 1 kg; storeys of 3 kN/m; the specimen, a 1 kN/m spring, braces the first floor
+# to the ground, so the whole structure's K[0][0] holds it and physical.stiffness takes it
+# out again: the numerical substructure is the bare frame. `rtht margins` puts this loop's
+# boundary at 1.74 N/mm with the default servo (1.48 N/mm with the paper's G(s)): a 1 kN/m
+# specimen is stable without passivity control, the paper's 2.13 N/mm spring would not be.
 mass:
   - [1.0, 0.0, 0.0]
   - [0.0, 1.0, 0.0]
   - [0.0, 0.0, 1.0]
 stiffness:
-  - [8130.0, -3000.0, 0.0]
+  - [7000.0, -3000.0, 0.0]
   - [-3000.0, 6000.0, -3000.0]
   - [0.0, -3000.0, 3000.0]
 damping:
@@ -24,5 +26,5 @@ influence: [1.0, 1.0, 1.0]
 physical:
   mass: 0.0
   damping: 0.0
-  stiffness: 2130.0      # the linear specimen of rig_sim (N/m)
+  stiffness: 1000.0      # the linear specimen of rig_sim (N/m)
 dof_names: [floor 1, floor 2, floor 3]
