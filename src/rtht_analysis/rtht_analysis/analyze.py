@@ -138,7 +138,8 @@ def _dofs(bag: TestBag, values: dict[str, dict[str, Any]], steps: int, x_n: np.n
                      'peak_m': float(np.max(np.abs(x))) if count else 0.0,
                      'rms_m': float(np.sqrt(np.mean(x ** 2))) if count else 0.0,
                      'reference_peak_m': float(np.max(np.abs(ref))) if count else 0.0, 'reference_rms_m': ref_rms,
-                     'error_rms_m': error_rms, 'normalised_error_rms': error_rms / ref_rms if ref_rms > 0 else math.nan})
+                     'error_rms_m': error_rms,
+                     'normalised_error_rms': error_rms / ref_rms if ref_rms > 0 else math.nan})
     tracking = x_p[:steps] - x_n[:steps]
     return {'interface_dof': model.interface, 'per_dof': rows,
             'interface_tracking_error_rms_m': float(np.sqrt(np.mean(tracking ** 2))) if tracking.size else 0.0,
