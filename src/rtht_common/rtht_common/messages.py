@@ -45,8 +45,9 @@ def demand_and_state(sample: Any, header_stamp: Any) -> tuple[Any, Any]:
     state.interface_force = sample.interface_force
     state.damper_force = sample.damper_force
     state.damper_rate = sample.damper_rate
-    if sample.dof_x:  # a linear model: every DOF (empty arrays for the single DOF)
-        state.dof_x = list(sample.dof_x)
+    dof_x = getattr(sample, 'dof_x', ())  # a linear model: every DOF (empty for the single DOF and the composed loop)
+    if dof_x:
+        state.dof_x = list(dof_x)
         state.dof_v = list(sample.dof_v)
     return demand, state
 
