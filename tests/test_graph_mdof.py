@@ -71,3 +71,20 @@ def test_rtht_analyze_of_an_mdof_bag_gives_every_dof_against_the_monolithic_stru
     assert 0.0 < dofs['interface_tracking_error_rms_m'] < 0.2 * dofs['per_dof'][0]['rms_m']
     text = subprocess.run(['rtht', 'analyze', str(result.bag)], capture_output=True, text=True, check=True).stdout
     assert 'per DOF against the monolithic structure' in text and 'floor 3' in text
+
+
+@pytest.mark.parametrize(('sets', 'message'), [
+    (['numerical.model=linear', 'numerical.model_file=/nonexistent/frame.yaml'], 'model file not found'),
+    (['numerical.excitation.type=ground_motion', 'numerical.excitation.record=/nonexistent/el_centro.AT2'],
+     'record file not found'),
+    (['numerical.excitation.type=ground_motion'], 'needs a record file'),
+])
+def test_rtht_run_refuses_a_bad_model_or_record_before_launching(tmp_path: Path, sets: list[str], message: str) -> None:
+    import subprocess
+
+    command = ['rtht', 'run', '--out', str(tmp_path / 'run')] + [a for s in sets for a in ('--set', s)]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2, done.stderr
+    errors = [line for line in done.stderr.splitlines() if line.startswith('rtht run:') and 'warning' not in line]
+    assert len(errors) == 1 and message in errors[0], done.stderr
+    assert not (tmp_path / 'run').exists()

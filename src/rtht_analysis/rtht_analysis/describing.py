@@ -539,6 +539,9 @@ def describing_analysis(values: Mapping[str, Mapping[str, Any]], *, amplitudes: 
     rig = values['rig_sim']
     if values['numerical']['mode'] != 'hybrid':
         raise ConfigError('numerical.mode is displacement: there is no hybrid loop to analyse')
+    if values['numerical'].get('model', 'sdof') != 'sdof':
+        raise ConfigError('the describing-function analysis is derived for the single-DOF numerical substructure '
+                          '(numerical.model sdof); rtht margins without --describing-function takes a model file')
     model = loop_model(values)
     specimen = Specimen(model=str(rig['specimen.model']), stiffness=float(rig['specimen.stiffness']),
                         cubic_stiffness=float(rig['specimen.cubic_stiffness']))

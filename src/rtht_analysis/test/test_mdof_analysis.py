@@ -86,3 +86,28 @@ def test_the_frames_boundary_against_runs_of_the_loop(factor: float) -> None:
                                'rig_sim': {**rig, 'specimen.stiffness': factor * critical},
                                'passivity': {'b': 0.0}})
     assert (growth > 0.0) == (factor > 1.0), growth
+
+
+def test_todays_test_through_a_one_dof_model_file_is_the_same_run(tmp_path: Path) -> None:
+    """The paper's section 4 test (servo with friction, passivity on) with the numerical substructure given
+    as a one-DOF model file: every trace of the reference loop equal, bit for bit (the same code path)."""
+    path = tmp_path / 'one.yaml'
+    path.write_text(yaml.safe_dump({'mass': [[1.0]], 'stiffness': [[3130.0]], 'damping': [[10.0]],
+                                    'interface_dof': 0, 'physical': {'stiffness': 2130.0}}))
+    base = {'numerical': {'excitation.type': 'sweep', 'excitation.amplitude': 15.0, 'excitation.f_start': 5.0,
+                          'excitation.f_end': 15.0, 'excitation.sweep_duration': 2.0, 'duration': 2.0},
+            'rig_sim': {'friction.coulomb': 3.0, 'specimen.model': 'cubic'}, 'passivity': {'b': 25.0}}
+    today = run_reference(base)
+    model = run_reference({**base, 'numerical': {**base['numerical'], 'model': 'linear', 'model_file': str(path)}})
+    for topic, trace in today.traces.items():
+        for name, values in trace.items():
+            assert np.array_equal(model.traces[topic][name], values), f'{topic}.{name}'
+    assert model.dofs['x'].shape == (2000, 1)
+
+
+def test_the_describing_function_refuses_a_model_file() -> None:
+    from rtht_analysis.describing import describing_analysis
+    from rtht_common.errors import ConfigError
+
+    with pytest.raises(ConfigError, match='single-DOF'):
+        describing_analysis(frame_values(), amplitudes=(1e-3,), sweep_amplitudes=None)

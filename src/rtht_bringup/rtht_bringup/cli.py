@@ -35,6 +35,17 @@ def _print_summary(summary: dict[str, Any]) -> None:
         print(timing_line(summary['timing']))
 
 
+def _check_numerical(config: Any) -> None:
+    """Build the numerical core before launching, so that a bad model file or ground-motion record is one
+    line here rather than a node that exits (the files are read again by the node)."""
+    numerical = config.get('numerical', {})
+    if numerical.get('model') == 'linear' or numerical.get('excitation.type') == 'ground_motion':
+        from rtht_analysis.graph import LOOP_NODES, resolve_graph
+        from rtht_numerical.config import build_core
+
+        build_core(resolve_graph({'numerical': dict(numerical)}, LOOP_NODES)['numerical'])
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from rtht_bringup.launcher import LaunchError, run_test
 
@@ -43,6 +54,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         sets.append(f'*.timing.mode={args.timing}')
     try:
         config = load_config(args.params, sets, link=args.link)
+        _check_numerical(config)
     except ConfigError as error:
         print(f'rtht run: {error}', file=sys.stderr)
         return EXIT_CONFIG

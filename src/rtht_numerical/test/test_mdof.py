@@ -260,3 +260,4 @@ def test_the_params_build_the_cores(tmp_path: Path) -> None:
         numerical_config.build_core(resolve(numerical_config.PARAMETERS, {'model': 'linear'}))
     with pytest.raises(ConfigError, match='needs a record file'):
         numerical_config.build_core(resolve(numerical_config.PARAMETERS, {'excitation.type': 'ground_motion'}))
+
