@@ -19,7 +19,8 @@ held inputs: with the state ``z = [x, x']`` and the three input columns ``B = M_
 (Van Loan), ``z+ = Phi z + Gamma [f, f_P, a_g]``; the exponential is taken of the system
 balanced to ``[w x, x']`` and transformed back (exact; a lower Pade degree, without
 squaring). ``A`` depends on ``c_D``, so the matrices are computed once for ``c_D = 0`` and
-again whenever ``c_D`` changes (the last one is kept): with passivity control acting that is one matrix exponential per step, which ``bench/`` measures.
+again whenever ``c_D`` changes (the last one is kept): with passivity control acting that is
+one matrix exponential per step, which ``bench/mdof_step.py`` measures.
 A one-DOF model with a positive stiffness takes the single-DOF core's closed form
 (:class:`rtht_common.second_order.SecondOrderZOH`), so today's test run through a one-DOF
 model file is the same code path, bit for bit.
