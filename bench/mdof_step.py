@@ -5,7 +5,7 @@ Two cases per size: ``c_D`` held at zero (the step's matrices are cached: two sm
 products) and ``c_D`` changing every step, as it does while passivity control acts (one matrix
 exponential of size 2n + 3 per step). The last column is the share of a 1 kHz period. Then the
 whole reference loop (rig, transfer, passivity included) in steps per second at 3 DOF against the
-single DOF.
+single DOF, and the bare clock thread of ``bench/realtime.py`` at 1 kHz with each.
 
 Usage: scripts/env.sh python bench/mdof_step.py
 """
@@ -69,6 +69,18 @@ def main() -> None:
         rates[name] = run.steps / (time.perf_counter() - started)
     print(f"reference loop: single DOF {rates['single DOF']:.0f} steps/s (baseline), 3-DOF frame under a ground "
           f"motion {rates['3-DOF frame']:.0f} steps/s ({rates['3-DOF frame'] / rates['single DOF']:.2f}x)")
+    # The real-time question at the benchmark's size: the bare clock thread of bench/realtime.py (absolute
+    # deadlines, no ROS) at 1 kHz, passivity on, with today's loop and with the frame's.
+    from realtime import bare_clock_thread
+
+    seconds = 10.0
+    ground = {key: value for key, value in frame['numerical'].items() if key != 'duration'}
+    ground['excitation.trailing_zeros'] = seconds
+    for name, numerical, rig in (('single DOF (baseline)', None, None),
+                                 ('3-DOF frame', ground, frame['rig_sim'])):
+        row = bare_clock_thread(1000.0, seconds, 0, numerical=numerical, rig=rig)
+        print(f"bare clock thread 1 kHz, {name}: overruns {100 * row['overrun_fraction']:.3f} %, jitter p99 "
+              f"{row['period_jitter_p99_ms']:.3f} ms, step p50 {row['step_p50_ms']:.3f} ms")
 
 
 if __name__ == '__main__':

@@ -105,10 +105,12 @@ def graph_run(*, timing: str, composed: bool, duration: float, rate: float = 100
     return timing
 
 
-def bare_clock_thread(rate: float, seconds: float, priority: int = 0) -> dict:
+def bare_clock_thread(rate: float, seconds: float, priority: int = 0, numerical: dict | None = None,
+                      rig: dict | None = None) -> dict:
     """The baseline: a bare :class:`~rtht_common.scheduler.ClockThread` running this project's own
     step (:class:`rtht_common.step.TickedLoop` over the cores: servo rig, cubic specimen, sine
-    excitation) on absolute deadlines, no ROS at all -- what Python itself holds on this machine."""
+    excitation) on absolute deadlines, no ROS at all -- what Python itself holds on this machine.
+    ``numerical``, ``rig``: overrides of the two nodes' parameters (``bench/mdof_step.py``: a model file)."""
     from rtht_analysis.graph import LOOP_NODES, resolve_graph
     from rtht_common.scheduler import ClockThread, Privileges
     from rtht_common.step import TickedLoop
@@ -118,8 +120,10 @@ def bare_clock_thread(rate: float, seconds: float, priority: int = 0) -> dict:
     from rtht_rig_sim import config as rig_config
     from rtht_transfer import config as transfer_config
 
-    config = {'numerical': {**SINE, 'duration': seconds, 'rate': rate}, 'passivity': {'b': 25.0, 'rate': rate},
-              'rig_sim': {'specimen.model': 'cubic', 'rate': rate, 'internal_rate': max(20000.0, rate)},
+    config = {'numerical': {**(SINE if numerical is None else numerical), 'duration': seconds, 'rate': rate},
+              'passivity': {'b': 25.0, 'rate': rate},
+              'rig_sim': {'specimen.model': 'cubic', **(rig or {}), 'rate': rate,
+                          'internal_rate': max(20000.0, rate)},
               'transfer': {'rate': rate}}
     values = resolve_graph(config, LOOP_NODES)
     steps = numerical_config.total_steps(values['numerical'])
