@@ -73,14 +73,16 @@ def _envelope_growth(config: dict) -> float:
     return math.log(windows[-1] / windows[2]) / (len(windows) - 3)  # per second, after the kick
 
 
+@pytest.mark.parametrize(('actuator', 'published'), [('tf2', 1392.2), ('servo', 1700.7)])
 @pytest.mark.parametrize('factor', [0.85, 1.15])
-def test_the_frames_boundary_against_runs_of_the_loop(factor: float) -> None:
-    """The paper's G(s) on the frame (b = 0): rtht margins' critical stiffness k_crit; a linear specimen of
-    0.85 k_crit kicked at the interface decays, one of 1.15 k_crit grows."""
-    rig = {'actuator.model': 'tf2', 'specimen.model': 'linear'}
+def test_the_frames_boundary_against_runs_of_the_loop(factor: float, actuator: str, published: float) -> None:
+    """The example frame (b = 0) with the paper's G(s) and the default servo: rtht margins' critical
+    stiffness k_crit (the README's 1.39 and 1.70 N/mm); a linear specimen of 0.85 k_crit kicked at the
+    interface decays, one of 1.15 k_crit grows."""
+    rig = {'actuator.model': actuator, 'specimen.model': 'linear'}
     numerical = {'model': 'linear', 'model_file': str(FRAME)}
     critical = sampled_loop({'numerical': numerical, 'rig_sim': rig}).critical_stiffness()
-    assert critical is not None and 1000.0 < critical < 2130.0
+    assert critical == pytest.approx(published, rel=1e-3)
     growth = _envelope_growth({'numerical': {**numerical, 'excitation.type': 'impulse', 'excitation.amplitude': 50.0,
                                              'excitation.pulse_width': 0.01, 'duration': 10.0},
                                'rig_sim': {**rig, 'specimen.stiffness': factor * critical},

@@ -9,7 +9,7 @@
 # Floors of 1 kg; storeys of 3 kN/m; the specimen, a 1 kN/m spring, braces the first floor
 # to the ground, so the whole structure's K[0][0] holds it and physical.stiffness takes it
 # out again: the numerical substructure is the bare frame. `rtht margins` puts this loop's
-# boundary at 1.74 N/mm with the default servo (1.48 N/mm with the paper's G(s)): a 1 kN/m
+# boundary at 1.70 N/mm with the default servo (1.39 N/mm with the paper's G(s)): a 1 kN/m
 # specimen is stable without passivity control, the paper's 2.13 N/mm spring would not be.
 mass:
   - [1.0, 0.0, 0.0]
