@@ -11,6 +11,9 @@
   <exec_depend>rtht_msgs</exec_depend>
   <exec_depend>rtht_common</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 
