@@ -16,7 +16,7 @@ import pytest
 from rtht_analysis.bag import read_test_bag
 from rtht_analysis.reference import run_reference
 from rtht_bringup.config import shared_params
-from rtht_bringup.launcher import LaunchError, run_test
+from rtht_bringup.launcher import run_test
 from rtht_common.topics import FIELDS
 
 pytestmark = pytest.mark.graph
@@ -50,9 +50,18 @@ def test_an_mdof_test_through_the_graph_equals_the_reference_every_dof(tmp_path:
     np.testing.assert_array_equal(bag.dofs['x'][:, 0], bag.traces['numerical_state']['x'])  # the interface DOF
 
 
-def test_the_composed_loop_refuses_a_linear_model(tmp_path: Path) -> None:
-    with pytest.raises(LaunchError, match='--composed does not run a linear model'):
-        run_test(frame_config(), tmp_path / 'run', progress=None, composed=True)
+def test_the_composed_loop_carries_every_dof(tmp_path: Path) -> None:
+    """One process for the four loop nodes (the DOF frame travels to the publisher process with its tick)."""
+    config = frame_config()
+    result = run_test(config, tmp_path / 'run', progress=None, composed=True)
+    assert result.summary['outcome'] == 'finished', result.summary
+    reference = run_reference(config)
+    bag = read_test_bag(result.bag)
+    for topic, columns in FIELDS.items():
+        for name in columns:
+            assert np.array_equal(bag.traces[topic][name], reference.traces[topic][name]), f'{topic}.{name}'
+    np.testing.assert_array_equal(bag.dofs['x'], reference.dofs['x'])
+    np.testing.assert_array_equal(bag.dofs['v'], reference.dofs['v'])
 
 
 def test_rtht_analyze_of_an_mdof_bag_gives_every_dof_against_the_monolithic_structure(tmp_path: Path) -> None:

@@ -46,8 +46,7 @@ from itertools import islice
 from typing import Any
 
 from rtht_bringup.loop_publisher import LENGTH, START
-from rtht_common.errors import ConfigError
-from rtht_common.messages import pack_tick
+from rtht_common.messages import pack_dofs, pack_tick
 from rtht_common.process import run_nodes
 from rtht_common.status import unexpected
 from rtht_common.step import LoopFault, TickedLoop
@@ -140,15 +139,20 @@ class ComposedLoop:
         self._made_at: dict[int, float] = {}  # step -> monotonic time its command was made
         self._ticks: TickedLoop | None = None
         self._running = False
-        if numerical.core.sample().dof_x:
-            raise ConfigError('numerical.model linear (or a ground motion) is not run by the composed loop yet: its '
-                              'per-DOF state does not travel through the loop publisher; run without --composed')
         for node in (transfer, rig, passivity):
             node.defer = self.at_step_boundary
         numerical.driver = self
         settings = {'mode': numerical.mode, 'reliability': str(numerical.values['qos.reliability'])}
         text = json.dumps(settings).encode()
         writer.send(b'Q' + LENGTH.pack(len(text)) + text)
+
+    def _send_tick(self, closed: Any, opened: Any, gain: float) -> None:
+        """A tick to the publisher process, its opened sample's DOF frame first (a linear model's every DOF)."""
+        if opened is not None:
+            dofs = pack_dofs(opened.sample)
+            if dofs:
+                self.writer.send(b'D' + dofs)
+        self.writer.send(b'T' + pack_tick(closed, opened, gain))
 
     # -- executor thread ----------------------------------------------------------
     def at_step_boundary(self, change: Callable[[], None]) -> None:
@@ -193,7 +197,7 @@ class ComposedLoop:
                 self.writer.send(b'T' + pack_tick(ticks.closed, None, gain))
             refused = fault.record
             if refused.reading is None and refused.command is None:  # its sample still counts
-                self.writer.send(b'T' + pack_tick(None, refused, gain))
+                self._send_tick(None, refused, gain)
             else:
                 self.writer.send(b'T' + pack_tick(refused, None, gain))
             numerical._abort(f'step {refused.step}: {fault.error}', node=fault.node)  # noqa: SLF001
@@ -201,7 +205,7 @@ class ComposedLoop:
         except Exception as error:  # noqa: BLE001 - any bug must end the test, named, not stall it
             numerical._abort(unexpected(index, error))  # noqa: SLF001
             return self._end_boundary()
-        self.writer.send(b'T' + pack_tick(tick.closed, tick.opened, self.passivity.core.gain_in_force))
+        self._send_tick(tick.closed, tick.opened, self.passivity.core.gain_in_force)
         now = time.monotonic()
         if tick.closed is not None:
             made = self._made_at.pop(tick.closed.step, None)

@@ -179,10 +179,6 @@ def run_test(config: GraphConfig, out: Path, *, namespace: str = '', progress: I
 
     if composed and (link or sites or site):
         raise LaunchError('--composed runs the four loop nodes in one process: it cannot split them into sites')
-    numerical = config.get('numerical', {})
-    if composed and (numerical.get('model') == 'linear' or numerical.get('excitation.type') == 'ground_motion'):
-        raise LaunchError('--composed does not run a linear model or a ground motion yet (its per-DOF state does not '
-                          'travel through the loop publisher): drop --composed')
     if site is not None and site not in ('a', 'b'):
         raise LaunchError(f'site must be A or B; got {site!r}')
     if not sites:

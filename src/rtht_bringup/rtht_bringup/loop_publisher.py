@@ -14,7 +14,9 @@ readers outside the process (the recorder, ``ros2 topic echo``, another host). I
 one publisher of each loop topic of the composed graph.
 
 Frames on the pipe: ``Q`` + JSON (timing mode and reliability: the publishers are made),
-``S`` + start (epoch ns, rate), ``T`` + :data:`rtht_common.messages.TICK`. At the end of the
+``S`` + start (epoch ns, rate), ``T`` + :data:`rtht_common.messages.TICK`, ``D`` + a linear
+model's every DOF (:func:`rtht_common.messages.pack_dofs`) before the tick whose sample it
+belongs to. At the end of the
 pipe (the composed process closed it, or died) it publishes what it has, waits for every
 reader to acknowledge (reliable QoS, up to ``ACK_TIMEOUT``) and exits. It ignores SIGINT and
 SIGTERM: the composed process ends it by closing the pipe, after its last sample.
@@ -37,6 +39,7 @@ from rtht_common.messages import (
     energy_messages,
     feedback_message,
     stamp,
+    unpack_dofs,
     unpack_tick,
 )
 
@@ -67,6 +70,10 @@ class LoopPublisher:
     def start(self, epoch_ns: int, rate: float) -> None:
         self.epoch_ns, self.rate = epoch_ns, rate
 
+    def dofs(self, dof_x: tuple[float, ...], dof_v: tuple[float, ...]) -> None:
+        """The DOF frame of the next tick's opened sample (a linear model)."""
+        self._dofs = (dof_x, dof_v)
+
     def tick(self, data: memoryview, offset: int) -> None:
         from rtht_common.topics import (
             ACTUATOR_COMMAND,
@@ -89,7 +96,12 @@ class LoopPublisher:
                 publish[ENERGY].publish(energy)
         if opened is not None:
             header = stamp(self.epoch_ns, opened, self.rate)
-            demand, state = demand_and_state(parts['sample'], header)
+            sample = parts['sample']
+            pending = getattr(self, '_dofs', None)
+            if pending is not None:
+                sample.dof_x, sample.dof_v = pending
+                self._dofs = None
+            demand, state = demand_and_state(sample, header)
             publish[NUMERICAL_STATE].publish(state)
             publish[DISPLACEMENT_DEMAND].publish(demand)
             if parts['command'] is not None:
@@ -125,6 +137,12 @@ def _frames(view: memoryview, publisher: LoopPublisher) -> int:
                 break
             publisher.tick(view, offset + 1)
             offset += 1 + TICK.size
+        elif kind == b'D':
+            dofs = unpack_dofs(view, offset + 1)
+            if dofs is None:
+                break
+            publisher.dofs(dofs[0], dofs[1])
+            offset += 1 + dofs[2]
         elif kind == b'S':
             if offset + 1 + START.size > size:
                 break

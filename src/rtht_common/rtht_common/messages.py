@@ -123,6 +123,31 @@ class _Fields:
         self.__dict__.update(values)
 
 
+#: The DOF frame of a linear model: the count ``n``, then ``n`` displacements and ``n`` velocities.
+DOF_COUNT = struct.Struct('<I')
+
+
+def pack_dofs(sample: Any) -> bytes:
+    """The DOF frame of a sample of a linear model (empty bytes for the single DOF)."""
+    dof_x = getattr(sample, 'dof_x', ())
+    if not dof_x:
+        return b''
+    count = len(dof_x)
+    return DOF_COUNT.pack(count) + struct.pack(f'<{2 * count}d', *dof_x, *sample.dof_v)
+
+
+def unpack_dofs(data: bytes | memoryview, offset: int = 0) -> tuple[tuple[float, ...], tuple[float, ...], int] | None:
+    """``(dof_x, dof_v, bytes taken)`` of a DOF frame at ``offset``; None when it is not all there yet."""
+    if offset + DOF_COUNT.size > len(data):
+        return None
+    (count,) = DOF_COUNT.unpack_from(data, offset)
+    size = DOF_COUNT.size + 16 * count
+    if offset + size > len(data):
+        return None
+    values = struct.unpack_from(f'<{2 * count}d', data, offset + DOF_COUNT.size)
+    return tuple(values[:count]), tuple(values[count:]), size
+
+
 def unpack_tick(data: bytes | memoryview, offset: int = 0) -> dict[str, Any]:
     """The parts of a packed tick: ``closed``/``opened`` step numbers (None: absent) and their fields."""
     (closed_step, has_reading, x, f, has_energy, e_p, e_n, delta_e, c_d, f_d, gain, opened_step,
