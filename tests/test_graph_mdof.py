@@ -33,9 +33,12 @@ def frame_config() -> dict:
     }
 
 
-def test_an_mdof_test_through_the_graph_equals_the_reference_every_dof(tmp_path: Path) -> None:
+@pytest.mark.parametrize('composed', [False, True], ids=['separate', 'composed'])
+def test_an_mdof_test_through_the_graph_equals_the_reference_every_dof(tmp_path: Path, composed: bool) -> None:
+    """Separate processes, and one process for the four loop nodes (composed: each tick's DOF frame travels to
+    the publisher process before it): every loop field and every DOF equal to the reference loop."""
     config = frame_config()
-    result = run_test(config, tmp_path / 'run', progress=None)
+    result = run_test(config, tmp_path / 'run', progress=None, composed=composed)
     assert result.summary['outcome'] == 'finished', result.summary
     reference = run_reference(config)
     bag = read_test_bag(result.bag)
@@ -48,20 +51,6 @@ def test_an_mdof_test_through_the_graph_equals_the_reference_every_dof(tmp_path:
     np.testing.assert_array_equal(bag.dofs['v'], reference.dofs['v'])
     assert np.max(np.abs(bag.dofs['x'][:, 2])) > np.max(np.abs(bag.dofs['x'][:, 0])) > 1e-4  # the top moves most
     np.testing.assert_array_equal(bag.dofs['x'][:, 0], bag.traces['numerical_state']['x'])  # the interface DOF
-
-
-def test_the_composed_loop_carries_every_dof(tmp_path: Path) -> None:
-    """One process for the four loop nodes (the DOF frame travels to the publisher process with its tick)."""
-    config = frame_config()
-    result = run_test(config, tmp_path / 'run', progress=None, composed=True)
-    assert result.summary['outcome'] == 'finished', result.summary
-    reference = run_reference(config)
-    bag = read_test_bag(result.bag)
-    for topic, columns in FIELDS.items():
-        for name in columns:
-            assert np.array_equal(bag.traces[topic][name], reference.traces[topic][name]), f'{topic}.{name}'
-    np.testing.assert_array_equal(bag.dofs['x'], reference.dofs['x'])
-    np.testing.assert_array_equal(bag.dofs['v'], reference.dofs['v'])
 
 
 def test_rtht_analyze_of_an_mdof_bag_gives_every_dof_against_the_monolithic_structure(tmp_path: Path) -> None:
