@@ -16,11 +16,10 @@ One step ``j -> j + 1`` holds ``f(t_j)``, ``a_g(t_j)``, ``f_P[j]`` and ``c_D[j]`
 zero-order hold as the single-DOF core, :mod:`rtht_numerical.substructure`) and is exact for
 held inputs: with the state ``z = [x, x']`` and the three input columns ``B = M_N^-1 [load,
 -e, -M i]`` (below the zero block), ``[[Phi, Gamma], [0, I]] = expm([[A, B], [0, 0]] h)``
-(Van Loan), ``z+ = Phi z + Gamma [f, f_P, a_g]``; the exponential is taken of the system
-balanced to ``[w x, x']`` and transformed back (exact; a lower Pade degree, without
-squaring). ``A`` depends on ``c_D``, so the matrices are computed once for ``c_D = 0`` and
-again whenever ``c_D`` changes (the last one is kept): with passivity control acting that is
-one matrix exponential per step, which ``bench/mdof_step.py`` measures.
+(Van Loan), ``z+ = Phi z + Gamma [f, f_P, a_g]``. ``A`` depends on ``c_D``, so the matrices
+are computed once for ``c_D = 0`` and again whenever ``c_D`` changes (the last one is kept):
+with passivity control acting that is one matrix exponential per step (of Van Loan's matrix
+built once, one column changed), which ``bench/mdof_step.py`` measures.
 A one-DOF model with a positive stiffness takes the single-DOF core's closed form
 (:class:`rtht_common.second_order.SecondOrderZOH`), so today's test run through a one-DOF
 model file is the same code path, bit for bit.
@@ -75,10 +74,11 @@ class LinearSubstructure:
         self._a0 = np.block([[np.zeros((n, n)), np.eye(n)], [-self._inverse_mass @ k_n, -self._inverse_mass @ c_n]])
         self._b = np.vstack([np.zeros((n, 3)), self._inverse_mass @ self._inputs])
         self._column = self._inverse_mass[:, model.interface]  # M_N^-1 e: where c_D enters A
-        # Balance [x, x'] as [w x, x'] (w: the fastest undamped frequency) before the exponential: an exact
-        # similarity that brings ||A h|| from w^2 h to about w h, so Pade needs a low degree and no squaring.
-        omega = math.sqrt(max(float(np.max(np.abs(np.linalg.eigvals(self._inverse_mass @ k_n)))), 1.0))
-        self._balance = np.concatenate([np.full(n, omega), np.ones(n)])
+        # Van Loan's matrix [[A, B], [0, 0]] h for c_D = 0; a c_D changes one column of its A block.
+        self._augmented = np.zeros((2 * n + 3, 2 * n + 3))
+        self._augmented[:2 * n, :2 * n] = self._a0 / rate
+        self._augmented[:2 * n, 2 * n:] = self._b / rate
+        self._damper_column = self._column / rate
         self._zero = self._discretise(0.0)
         self._last: tuple[float, tuple[np.ndarray, np.ndarray]] = (0.0, self._zero)
 
@@ -123,16 +123,13 @@ class LinearSubstructure:
 
     # -- stepping ----------------------------------------------------------------------------------------
     def _discretise(self, damper_rate: float) -> tuple[np.ndarray, np.ndarray]:
-        n2 = 2 * self.size
-        a = self._a0.copy()
+        n, n2 = self.size, 2 * self.size
+        augmented = self._augmented
         if damper_rate:
-            a[self.size:, self.size + self.interface] -= damper_rate * self._column
-        t = self._balance
-        augmented = np.zeros((n2 + 3, n2 + 3))
-        augmented[:n2, :n2] = (t[:, None] * a / t[None, :]) * self.dt
-        augmented[:n2, n2:] = (t[:, None] * self._b) * self.dt
+            augmented = augmented.copy()
+            augmented[n:n2, n + self.interface] -= damper_rate * self._damper_column
         exponential = linalg.expm(augmented)
-        return exponential[:n2, :n2] * t[None, :] / t[:, None], exponential[:n2, n2:] / t[:, None]
+        return exponential[:n2, :n2], exponential[:n2, n2:]
 
     def _matrices(self, damper_rate: float) -> tuple[np.ndarray, np.ndarray]:
         if damper_rate == 0.0:
