@@ -24,6 +24,8 @@ so a poorly excited or noisy test cannot produce a wild command.
 
 from __future__ import annotations
 
+import math
+
 from rtht_common.errors import ConfigError
 
 TIME_SCALE = 0.01
@@ -77,14 +79,19 @@ class AdaptiveCompensator:
         p = self._p
         p_phi = [p[i][0] * phi[0] + p[i][1] * phi[1] + p[i][2] * phi[2] for i in range(3)]
         denominator = self.forgetting + phi[0] * p_phi[0] + phi[1] * p_phi[1] + phi[2] * p_phi[2]
+        if not (math.isfinite(denominator) and denominator > 0.0):
+            return  # a reading too large to learn from (it overflows the update): skip it, the estimate holds
         gain = [value / denominator for value in p_phi]
         error = target - (self.theta[0] * phi[0] + self.theta[1] * phi[1] + self.theta[2] * phi[2])
-        for i in range(3):
-            self.theta[i] = min(UPPER[i], max(LOWER[i], self.theta[i] + gain[i] * error))
+        steps = [gain[i] * error for i in range(3)]
         inverse_lambda = 1.0 / self.forgetting
+        updated = [[(p[i][j] - gain[i] * p_phi[j]) * inverse_lambda for j in range(3)] for i in range(3)]
+        if not (all(math.isfinite(v) for v in steps) and all(math.isfinite(v) for row in updated for v in row)):
+            return  # the same: an update that is not finite is not applied
         for i in range(3):
-            for j in range(3):
-                p[i][j] = (p[i][j] - gain[i] * p_phi[j]) * inverse_lambda
+            self.theta[i] = min(UPPER[i], max(LOWER[i], self.theta[i] + steps[i]))
+        for i in range(3):
+            p[i][:] = updated[i]
         trace = p[0][0] + p[1][1] + p[2][2]
         if trace > _P_TRACE_MAX:
             shrink = _P_TRACE_MAX / trace

@@ -172,3 +172,21 @@ def test_friction_compensation_reduces_the_low_amplitude_phase_lag_of_the_servo(
     lag_compensated = _phase_lag(compensated[0][2000:], compensated[1][2000:], 5.0, 1000.0)
     assert lag_plain > 8.0
     assert lag_compensated < 0.3 * lag_plain
+
+
+def test_adaptive_compensator_skips_a_reading_too_large_to_learn_from() -> None:
+    """Found by the property test: feedback of 2e47 m overflows the recursive least-squares update (its
+    denominator went to zero). The update is skipped, the estimate and the covariance stay finite, and the
+    compensator goes on learning from the readings after it."""
+    adaptive = AdaptiveCompensator(rate=1000.0, forgetting=0.999)
+    for feedback in (None, None, None, None, None, 0.5, 0.0, 2.1928759091712466e47, 0.0, 18123738598751.0, 0.0):
+        adaptive.step(x_demand=0.0, v_demand=0.0, x_feedback=feedback)
+        adaptive.record_command(0.0)
+    assert all(math.isfinite(v) for v in adaptive.theta)
+    assert all(math.isfinite(v) for row in adaptive._p for v in row)  # noqa: SLF001
+    learned = adaptive.updates
+    for j in range(50):
+        x = 1e-3 * math.sin(0.2 * j)
+        adaptive.step(x_demand=x, v_demand=0.0, x_feedback=x)
+        adaptive.record_command(x)
+    assert adaptive.updates > learned
