@@ -543,8 +543,7 @@ def describing_analysis(values: Mapping[str, Mapping[str, Any]], *, amplitudes: 
         raise ConfigError('the describing-function analysis is derived for the single-DOF numerical substructure '
                           '(numerical.model sdof); rtht margins without --describing-function takes a model file')
     model = loop_model(values)
-    specimen = Specimen(model=str(rig['specimen.model']), stiffness=float(rig['specimen.stiffness']),
-                        cubic_stiffness=float(rig['specimen.cubic_stiffness']))
+    specimen = rig_config.build_specimen(rig)
     drive, source = drive_of(values)
     cycle = (limit_cycle(model, specimen, amplitudes, drive=drive, drive_points=drive_points, workers=workers)
              if len(amplitudes) >= 2 else None)

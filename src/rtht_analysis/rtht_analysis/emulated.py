@@ -18,7 +18,7 @@ from scipy.integrate import solve_ivp
 
 from rtht_numerical.config import build_excitation, build_model
 from rtht_numerical.ground import record_of
-from rtht_rig_sim.specimen import Specimen
+from rtht_rig_sim.config import build_specimen
 
 
 def is_structure(numerical: Mapping[str, Any]) -> bool:
@@ -27,17 +27,12 @@ def is_structure(numerical: Mapping[str, Any]) -> bool:
                                               or numerical['excitation.type'] == 'ground_motion')
 
 
-def _specimen(rig: Mapping[str, Any]) -> Specimen:
-    return Specimen(model=str(rig['specimen.model']), stiffness=float(rig['specimen.stiffness']),
-                    cubic_stiffness=float(rig['specimen.cubic_stiffness']))
-
-
 def emulated_structure(values: Mapping[str, Mapping[str, Any]], steps: int) -> np.ndarray:
     """Every DOF's ``x`` of the monolithic structure at ``t_j = j / rate``, ``j < steps`` (rows by step, m).
 
-    The whole structure with the physical substructure's model in it: the numerical substructure
-    ``M_N, C_N, K_N`` of the model file, the file's ``m_P`` and ``c_P`` added back at the interface DOF,
-    and the restoring force of ``rig_sim``'s specimen law there (linear or cubic); the same excitation
+    The whole structure with the physical substructure's model in it: the model file's ``M`` and ``C``
+    (the numerical substructure with the file's ``m_P`` and ``c_P`` at the interface DOF), ``K_N``, and
+    the restoring force of ``rig_sim``'s specimen law there (linear or cubic); the same excitation
     force (continuous in time) and ground motion (the record, linear between its points, the whole
     structure's ``-M i a_g``). Integrated with ``solve_ivp`` (DOP853, rtol 1e-10) with steps no longer
     than the record's (its kinks) or, for an impulse, a quarter sample.
@@ -48,12 +43,10 @@ def emulated_structure(values: Mapping[str, Mapping[str, Any]], steps: int) -> n
     model = build_model(numerical)
     excitation = build_excitation(numerical)
     ground = record_of(numerical) if numerical['excitation.type'] == 'ground_motion' else None
-    specimen = _specimen(rig)
+    specimen = build_specimen(rig)
     n, i = model.size, model.interface
-    m_n, c_n, k_n = model.numerical()
-    m_n[i, i] += model.share.mass
-    c_n[i, i] += model.share.damping
-    inverse = np.linalg.inv(m_n)
+    c_n, k_n = model.damping, model.numerical()[2]
+    inverse = np.linalg.inv(model.mass)
     inertia = model.mass @ model.influence
 
     def rhs(t: float, state: np.ndarray) -> np.ndarray:
@@ -86,7 +79,7 @@ def emulated_displacement(values: Mapping[str, Mapping[str, Any]], steps: int) -
     if is_structure(numerical):
         return emulated_structure(values, steps)[:, build_model(numerical).interface]
     mass, damping, stiffness = float(numerical['mass']), float(numerical['damping']), float(numerical['stiffness'])
-    specimen = _specimen(rig)
+    specimen = build_specimen(rig)
 
     def rhs(t: float, state: np.ndarray) -> list[float]:
         x, v = state

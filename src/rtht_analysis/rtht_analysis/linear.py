@@ -148,23 +148,6 @@ def numerical_zoh(*, mass: float, damping: float, stiffness: float, rate: float)
     return a, gamma
 
 
-def structure_zoh(mass: np.ndarray, damping: np.ndarray, stiffness: np.ndarray, *, interface: int,
-                  rate: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(Phi, Gamma)`` of a linear MDOF numerical substructure over ``1/rate`` for a force held at the
-    ``interface`` DOF (state ``[x, x']``), the exact ZOH :class:`rtht_numerical.mdof.LinearSubstructure` steps."""
-    from scipy import linalg
-
-    n = mass.shape[0]
-    inverse = np.linalg.inv(mass)
-    augmented = np.zeros((2 * n + 1, 2 * n + 1))
-    augmented[:n, n:2 * n] = np.eye(n)
-    augmented[n:2 * n, :n] = -inverse @ stiffness
-    augmented[n:2 * n, n:2 * n] = -inverse @ damping
-    augmented[n:2 * n, 2 * n] = inverse[:, interface]
-    exponential = linalg.expm(augmented / rate)
-    return exponential[:2 * n, :2 * n], exponential[:2 * n, 2 * n]
-
-
 @dataclass(frozen=True)
 class SampledLoop:
     """The linearised lockstep loop of one configuration (b = 0, compensator none).
@@ -181,7 +164,8 @@ class SampledLoop:
     substeps: int
     latency_steps: int = 0
     #: A linear MDOF numerical substructure instead of ``mass, damping, stiffness``: its ``(Phi, Gamma)``
-    #: (:func:`structure_zoh`) and the index of the interface DOF's displacement in its state.
+    #: (:meth:`rtht_numerical.mdof.LinearSubstructure.interface_zoh`) and the index of the interface DOF's
+    #: displacement in its state.
     structure: tuple[np.ndarray, np.ndarray] | None = None
     interface: int = 0
 

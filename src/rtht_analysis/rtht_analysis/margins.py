@@ -37,7 +37,6 @@ from rtht_analysis.linear import (
     delay_step,
     ideal_step,
     servo_step,
-    structure_zoh,
     tf2_step,
 )
 from rtht_common.errors import ConfigError
@@ -95,10 +94,12 @@ def sampled_loop(config: dict[str, dict[str, Any]], *, latency: float = 0.0) -> 
     structure, interface = None, 0
     if numerical['model'] == 'linear':  # the model file's numerical substructure, at its interface DOF
         from rtht_numerical.config import build_model
+        from rtht_numerical.excitation import Excitation
+        from rtht_numerical.mdof import LinearSubstructure
 
         model = build_model(numerical)
-        m_n, c_n, k_n = model.numerical()
-        structure = structure_zoh(m_n, c_n, k_n, interface=model.interface, rate=rate)
+        structure = LinearSubstructure(model=model, rate=rate, excitation=Excitation(),
+                                       closed_form=False).interface_zoh()
         interface = model.interface
     return SampledLoop(actuator=actuator_step(rig, h), mass=float(numerical['mass']),
                        damping=float(numerical['damping']), stiffness=float(numerical['stiffness']),

@@ -57,6 +57,7 @@ class LoopPublisher:
         self.publishers: dict[str, Any] = {}
         self.epoch_ns = 0
         self.rate = 1.0
+        self._dofs: tuple[tuple[float, ...], tuple[float, ...]] | None = None  # the next tick's DOF frame
 
     def configure(self, settings: dict[str, str]) -> None:
         from rtht_common.loop_node import message_type
@@ -97,9 +98,8 @@ class LoopPublisher:
         if opened is not None:
             header = stamp(self.epoch_ns, opened, self.rate)
             sample = parts['sample']
-            pending = getattr(self, '_dofs', None)
-            if pending is not None:
-                sample.dof_x, sample.dof_v = pending
+            if self._dofs is not None:
+                sample.dof_x, sample.dof_v = self._dofs
                 self._dofs = None
             demand, state = demand_and_state(sample, header)
             publish[NUMERICAL_STATE].publish(state)

@@ -70,15 +70,14 @@ class LinearSubstructure:
         if closed_form and n == 1 and k_n[0, 0] > 0.0:
             self._scalar = SecondOrderZOH(mass=float(m_n[0, 0]), damping=float(c_n[0, 0]),
                                           stiffness=float(k_n[0, 0]), h=self.dt)
-        self._inverse_mass = np.linalg.inv(m_n)
-        self._a0 = np.block([[np.zeros((n, n)), np.eye(n)], [-self._inverse_mass @ k_n, -self._inverse_mass @ c_n]])
-        self._b = np.vstack([np.zeros((n, 3)), self._inverse_mass @ self._inputs])
-        self._column = self._inverse_mass[:, model.interface]  # M_N^-1 e: where c_D enters A
+        inverse_mass = np.linalg.inv(m_n)
         # Van Loan's matrix [[A, B], [0, 0]] h for c_D = 0; a c_D changes one column of its A block.
         self._augmented = np.zeros((2 * n + 3, 2 * n + 3))
-        self._augmented[:2 * n, :2 * n] = self._a0 / rate
-        self._augmented[:2 * n, 2 * n:] = self._b / rate
-        self._damper_column = self._column / rate
+        self._augmented[:n, n:2 * n] = np.eye(n) / rate
+        self._augmented[n:2 * n, :n] = -inverse_mass @ k_n / rate
+        self._augmented[n:2 * n, n:2 * n] = -inverse_mass @ c_n / rate
+        self._augmented[n:2 * n, 2 * n:] = inverse_mass @ self._inputs / rate
+        self._damper_column = inverse_mass[:, model.interface] / rate  # M_N^-1 e h: where c_D enters A
         self._zero = self._discretise(0.0)
         self._last: tuple[float, tuple[np.ndarray, np.ndarray]] = (0.0, self._zero)
 
@@ -130,6 +129,12 @@ class LinearSubstructure:
             augmented[n:n2, n + self.interface] -= damper_rate * self._damper_column
         exponential = linalg.expm(augmented)
         return exponential[:n2, :n2], exponential[:n2, n2:]
+
+    def interface_zoh(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(Phi, Gamma_I)`` at ``c_D = 0``: the step's transition and its response to a force of +1 N held at
+        the interface DOF (what the linearised loop of :mod:`rtht_analysis.linear` closes through ``f_P``)."""
+        phi, gamma = self._zero
+        return phi, -gamma[:, 1]
 
     def _matrices(self, damper_rate: float) -> tuple[np.ndarray, np.ndarray]:
         if damper_rate == 0.0:

@@ -132,13 +132,18 @@ def build_actuator(values: Mapping[str, Any], h: float) -> act.Actuator:
     raise ConfigError(f'unknown actuator.model {model!r}')
 
 
+def build_specimen(values: Mapping[str, Any]) -> Specimen:
+    """The specimen law of a resolved parameter set."""
+    return Specimen(model=str(values['specimen.model']), stiffness=float(values['specimen.stiffness']),
+                    cubic_stiffness=float(values['specimen.cubic_stiffness']))
+
+
 def build_core(values: Mapping[str, Any]) -> Rig:
     """The rig core of a resolved parameter set."""
     rate = float(values['rate'])
     internal_rate = max(float(values['internal_rate']), rate)
     h = 1.0 / rate / substeps_for(rate, internal_rate)
-    specimen = Specimen(model=str(values['specimen.model']), stiffness=float(values['specimen.stiffness']),
-                        cubic_stiffness=float(values['specimen.cubic_stiffness']))
+    specimen = build_specimen(values)
     return Rig(rate=rate, internal_rate=internal_rate, actuator=build_actuator(values, h),
                specimen=specimen, displacement_limit=float(values['limits.displacement']),
                encoder_resolution=float(values['encoder.resolution']),
