@@ -185,6 +185,14 @@ def _vector(source: str, name: str, raw: Any, size: int) -> np.ndarray:
     return array
 
 
+def _numbers(source: str, name: str, raw: Any) -> np.ndarray:
+    """``raw`` as a flat array of floats, or one :class:`ModelError` line."""
+    try:
+        return np.array(raw, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as error:
+        raise ModelError(f'{source}: {name} must be numbers, got {raw!r} ({error})') from None
+
+
 def _symmetric(source: str, name: str, matrix: np.ndarray) -> None:
     scale = max(float(np.max(np.abs(matrix))), 1e-300)
     if float(np.max(np.abs(matrix - matrix.T))) > _SYMMETRY * scale:
@@ -241,14 +249,18 @@ def _damping(source: str, fields: Mapping[str, Any], mass: np.ndarray,
         _definite(source, 'damping', damping, strict=False)
         return damping, 'matrix'
     if ratios is not None:
-        zeta = np.array(ratios, dtype=float).reshape(-1)
+        zeta = _numbers(source, 'modal damping', ratios)
         if zeta.size not in (1, n) or not np.all(np.isfinite(zeta)) or np.any(zeta < 0.0):
             raise ModelError(f'{source}: modal damping needs one ratio >= 0 per mode ({n}) or one for all, '
                              f'got {zeta.tolist()}')
         return modal_damping(mass, stiffness, zeta), 'modal ' + ', '.join(f'{z:g}' for z in zeta)
     if rayleigh is not None:
-        zeta = np.array(rayleigh, dtype=float).reshape(-1)
-        modes = [int(m) for m in np.array(_get(fields, 'rayleigh_modes') or [0, 1]).reshape(-1)]
+        zeta = _numbers(source, 'Rayleigh damping', rayleigh)
+        raw_modes = _get(fields, 'rayleigh_modes')
+        numbers = _numbers(source, 'Rayleigh modes', [0, 1] if raw_modes is None else raw_modes)
+        if not np.all(numbers == np.round(numbers)):
+            raise ModelError(f'{source}: Rayleigh modes must be integers, got {numbers.tolist()}')
+        modes = [int(m) for m in numbers]
         if zeta.size != 2 or len(modes) != 2 or not np.all(np.isfinite(zeta)) or np.any(zeta < 0.0):
             raise ModelError(f'{source}: Rayleigh damping needs two ratios >= 0 and two modes, got {zeta.tolist()}')
         if not all(0 <= m < n for m in modes) or modes[0] == modes[1]:
@@ -305,7 +317,7 @@ def _share(source: str, raw: Any) -> PhysicalShare:
             raise ModelError(f'{source}: physical takes mass, damping and stiffness; unknown {unknown}')
         values = [raw.get(name, 0.0) for name in ('mass', 'damping', 'stiffness')]
     else:
-        values = list(np.array(raw, dtype=float).reshape(-1))
+        values = list(_numbers(source, 'physical', raw))
         if len(values) != 3:
             raise ModelError(f'{source}: physical must be [m_P, c_P, k_P], got {len(values)} values')
     numbers = [_scalar(source, f'physical.{name}', v) for name, v in zip(('mass', 'damping', 'stiffness'), values,

@@ -156,6 +156,10 @@ BAD_MODELS = [
     (frame(damping={'modal': [0.05, 0.05]}), 'one ratio >= 0 per mode'),
     (frame(influence=[1.0, 1.0]), 'influence has 2 entries'),
     (frame(damping={'viscous': 3}), 'damping must be a matrix'),
+    (frame(damping={'modal': 'abc'}), 'modal damping must be numbers'),
+    (frame(damping={'rayleigh': [0.02, 0.02], 'modes': ['a', 'b']}), 'Rayleigh modes must be numbers'),
+    (frame(damping={'rayleigh': [0.02, 0.02], 'modes': [0.5, 1]}), 'Rayleigh modes must be integers'),
+    (frame(physical='x'), 'physical must be numbers'),
 ]
 
 
