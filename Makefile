@@ -56,7 +56,9 @@ CORES := src/rtht_numerical/rtht_numerical/structure.py src/rtht_numerical/rtht_
 	src/rtht_analysis/rtht_analysis/metrics.py src/rtht_analysis/rtht_analysis/identify.py \
 	src/rtht_analysis/rtht_analysis/linear.py src/rtht_analysis/rtht_analysis/emulated.py \
 	src/rtht_analysis/rtht_analysis/graph.py src/rtht_analysis/rtht_analysis/reference.py \
-	src/rtht_analysis/rtht_analysis/calibration.py src/rtht_rig_sim/rtht_rig_sim/friction.py
+	src/rtht_analysis/rtht_analysis/calibration.py src/rtht_rig_sim/rtht_rig_sim/friction.py \
+	src/rtht_rig_sim/rtht_rig_sim/plant.py src/rtht_transfer/rtht_transfer/controller.py \
+	src/rtht_analysis/rtht_analysis/benchmark.py
 
 lint: $(DEPS)
 	$(VENV)/bin/pip install --quiet -r requirements-dev.txt

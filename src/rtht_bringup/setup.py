@@ -14,6 +14,7 @@ setup(
         ('share/' + package_name + '/config', glob('config/*.yaml')),
         ('share/' + package_name + '/config/models', glob('config/models/*')),
         ('share/' + package_name + '/config/records', glob('config/records/*')),
+        ('share/' + package_name + '/config/benchmark', glob('config/benchmark/*')),
         ('bin', ['bin/rtht']),
     ],
     install_requires=['setuptools'],

@@ -56,6 +56,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('start.timeout', 30.0,
               'Abort when the graph is not complete this long after start-up (wall time)', 's',
               minimum=0.0, exclusive_minimum=True),
+    ParamSpec('feedback_delay', 0, 'Steps by which the numerical substructure applies the load-cell force late: '
+              'f_P[j - d] over (t_j, t_j+1] (0: f_P[j], read at t_j+1; 2: the RTHS benchmark\'s Simulink order). '
+              'Linear models only', 'steps', minimum=0, maximum=1000, integer=True),
     ParamSpec('limits.displacement', 0.1, 'Hybrid-test limit: abort when |x_N| of the numerical substructure '
               'exceeds this (twice the rig\'s stroke by default)', 'm', minimum=0.0, exclusive_minimum=True),
     ParamSpec('start.required_nodes', ['transfer', 'rig_sim', 'passivity'],
@@ -114,7 +117,10 @@ def build_core(values: Mapping[str, Any]) -> NumericalSubstructure | LinearSubst
         return LinearSubstructure(model=build_model(values), rate=float(values['rate']),
                                   excitation=build_excitation(values),
                                   ground=record_of(values) if ground_motion else None,
-                                  displacement_limit=float(values['limits.displacement']))
+                                  displacement_limit=float(values['limits.displacement']),
+                                  feedback_delay=int(values['feedback_delay']))
+    if int(values['feedback_delay']):
+        raise ConfigError('numerical.feedback_delay needs numerical.model linear (a model file) or a ground motion')
     return NumericalSubstructure(
         mass=float(values['mass']),
         damping=float(values['damping']),

@@ -28,11 +28,12 @@ model file is the same code path, bit for bit.
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
 from scipy import linalg
 
-from rtht_common.errors import NonFiniteError, TestAborted, require_finite
+from rtht_common.errors import ConfigError, NonFiniteError, TestAborted, require_finite
 from rtht_common.second_order import SecondOrderZOH
 from rtht_numerical.excitation import Excitation
 from rtht_numerical.ground import GroundRecord
@@ -46,12 +47,21 @@ class LinearSubstructure:
 
     ``closed_form``: take the one-DOF closed form where it applies (False forces the matrix
     exponential, for tests of the general path).
+
+    ``feedback_delay`` (steps, default 0): apply ``f_P[j - d]`` over ``(t_j, t_{j+1}]`` instead of
+    ``f_P[j]`` (zero before the first). The RTHS benchmark's Simulink model holds the load-cell
+    force of ``t_{j-1}`` over that interval (a Unit Delay ahead of its numerical substructure),
+    while ``f_P[j]`` is read at ``t_{j+1}``: ``d = 2`` is its order.
     """
 
     def __init__(self, *, model: StructureModel, rate: float, excitation: Excitation,
                  ground: GroundRecord | None = None, displacement_limit: float = math.inf,
-                 closed_form: bool = True) -> None:
+                 closed_form: bool = True, feedback_delay: int = 0) -> None:
+        if not (isinstance(feedback_delay, int) and feedback_delay >= 0):
+            raise ConfigError(f'numerical.feedback_delay must be a whole number of steps >= 0, got {feedback_delay!r}')
         self.model = model
+        self.feedback_delay = feedback_delay
+        self._pending: deque[float] = deque([0.0] * feedback_delay)
         self.dt = 1.0 / rate
         self.rate = rate
         self.excitation = excitation
@@ -152,6 +162,9 @@ class LinearSubstructure:
             raise NonFiniteError(f'passivity damper rate c_D must be >= 0, got {damper_rate!r}')
         t = self.time()
         force, ground = self.excitation.value(t), self._ground(t)
+        measured = f_physical
+        if self._pending:
+            f_physical = self._pending[0]
         if self._scalar is not None:
             u = self._inputs[0, 0] * force - f_physical + self._inputs[0, 2] * ground
             x_new, v_new = self._scalar.step(float(self._z[0]), float(self._z[1]), u, damper_rate)
@@ -170,6 +183,9 @@ class LinearSubstructure:
             raise TestAborted(f'numerical substructure limit: |x| of {name} = {abs(z_new[peak]):.6g} m exceeds '
                               f'limits.displacement {self.displacement_limit:g} m at step {self.step_index + 1}')
         self._z = z_new
+        if self._pending:
+            self._pending.popleft()
+            self._pending.append(measured)
         self._f_physical = f_physical
         self._damper_rate = damper_rate
         self.step_index += 1

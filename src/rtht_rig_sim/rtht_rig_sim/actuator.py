@@ -17,7 +17,11 @@ the actuator (= specimen) position after one internal step ``h``.
   stick-slip, the peak force (625 N) and speed (4.7 m/s) limits, plus the
   command's feed-forward force added to the drive force.
 
-The kinematic models (ideal, delay, tf2) impose the position: a force
+Two linear plants live in :mod:`rtht_rig_sim.plant`: ``transfer_function`` (a lab's own
+identified ``N(s)/D(s)``) and ``benchmark`` (the RTHS benchmark's servo-valve, actuator,
+control-structure interaction and specimen).
+
+The kinematic models (ideal, delay, tf2, transfer_function, benchmark) impose the position: a force
 feed-forward has nothing to act on there and is ignored (the node warns once).
 """
 
@@ -33,7 +37,7 @@ from rtht_common.second_order import SecondOrderZOH
 from rtht_rig_sim.friction import LuGre, Stribeck
 from rtht_rig_sim.specimen import Specimen
 
-MODELS = ('ideal', 'delay', 'tf2', 'servo')
+MODELS = ('ideal', 'delay', 'tf2', 'servo', 'transfer_function', 'benchmark')
 
 
 class Actuator(Protocol):

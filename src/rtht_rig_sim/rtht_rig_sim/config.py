@@ -10,11 +10,19 @@ from rtht_common.errors import ConfigError
 from rtht_common.params import ParamSpec, rate_spec, safety_specs, timing_specs
 from rtht_rig_sim import actuator as act
 from rtht_rig_sim.friction import FRICTION_MODELS, LuGre, Stribeck
+from rtht_rig_sim.plant import LOAD_CELLS, BenchmarkPlant, BenchmarkPlantParameters, transfer_function_plant
 from rtht_rig_sim.rig import Rig, substeps_for
 from rtht_rig_sim.specimen import MODELS as SPECIMEN_MODELS
 from rtht_rig_sim.specimen import PAPER_CUBIC_K1, PAPER_CUBIC_K3, Specimen
 
 _GAINS = act.ServoGains()
+_BENCHMARK = BenchmarkPlantParameters()
+
+
+def _coefficients(value: Any) -> str | None:
+    if len(value) < 1:
+        return f'must list at least one coefficient (highest power of s first), got {list(value)!r}'
+    return None
 
 PARAMETERS: tuple[ParamSpec, ...] = (
     rate_spec(),
@@ -33,6 +41,32 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('actuator.tf2.numerator', 72590.0, 'b0 of G(s) = b0/(s^2 + a1 s + a0) (paper 2.3)', '1/s^2'),
     ParamSpec('actuator.tf2.a1', 223.8, 'a1 of G(s)', '1/s', minimum=0.0),
     ParamSpec('actuator.tf2.a0', 61660.0, 'a0 of G(s)', '1/s^2', minimum=0.0, exclusive_minimum=True),
+    ParamSpec('actuator.transfer_function.numerator', [72590.0], 'Numerator of x_P/u = N(s)/D(s) of the '
+              'transfer_function model, highest power of s first (default: the paper\'s G(s), section 2.3)',
+              check=_coefficients),
+    ParamSpec('actuator.transfer_function.denominator', [1.0, 223.8, 61660.0], 'Denominator D(s) of the '
+              'transfer_function model, highest power first; stable, of higher order than N(s)', check=_coefficients),
+    ParamSpec('benchmark.gain', _BENCHMARK.gain, 'RTHS benchmark plant: command gain ahead of the servo-valve '
+              '(F1_input_file.m)', minimum=0.0, exclusive_minimum=True),
+    ParamSpec('benchmark.a1_beta0', _BENCHMARK.a1_beta0, 'Benchmark servo-valve gain a1 beta0 (Table 2)',
+              'N/(m s)', minimum=0.0, exclusive_minimum=True),
+    ParamSpec('benchmark.beta1', _BENCHMARK.beta1, 'Benchmark servo-valve beta1 of s^2 + beta1 s + beta2 (Table 2)',
+              '1/s', minimum=0.0, exclusive_minimum=True),
+    ParamSpec('benchmark.beta2', _BENCHMARK.beta2, 'Benchmark servo-valve beta2 (Table 2)', '1/s^2', minimum=0.0,
+              exclusive_minimum=True),
+    ParamSpec('benchmark.a2', _BENCHMARK.a2, 'Benchmark control-structure interaction: velocity feedback a2 '
+              '(Table 2)', 'N s/m', minimum=0.0),
+    ParamSpec('benchmark.a3', _BENCHMARK.a3, 'Benchmark actuator pole a3 of 1/(s + a3) (Table 2)', '1/s',
+              minimum=0.0, exclusive_minimum=True),
+    ParamSpec('benchmark.mass', _BENCHMARK.mass, 'Benchmark experimental substructure mass m_e (Table 2)', 'kg',
+              minimum=0.0, exclusive_minimum=True),
+    ParamSpec('benchmark.stiffness', _BENCHMARK.stiffness, 'Benchmark experimental substructure stiffness k_e '
+              '(Table 2)', 'N/m', minimum=0.0, exclusive_minimum=True),
+    ParamSpec('benchmark.damping_ratio', _BENCHMARK.damping_ratio, 'Benchmark specimen damping ratio zeta_e: '
+              'c_e = 2 zeta_e sqrt(k_e m_e) (F1_input_file.m)', minimum=0.0),
+    ParamSpec('benchmark.load_cell', 'difference', 'What the load cell reads on the benchmark plant: difference -- '
+              'm_e x\'\' + c_e x\' + k_e x by backward differences over the loop period (the benchmark\'s '
+              'FEEDBACK FORCE block); actuator -- the actuator force itself', choices=LOAD_CELLS),
     ParamSpec('actuator.mass', 2.0, 'Armature mass of the servo model (Table 1)', 'kg',
               minimum=0.0, exclusive_minimum=True),
     ParamSpec('actuator.kp', _GAINS.kp, 'Servo position-loop gain (velocity demand per metre)', '1/s',
@@ -67,6 +101,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('specimen.cubic_stiffness', PAPER_CUBIC_K3,
               'Cubic term k3 of f_P = k3 x^3 + k1 x (paper: 0.0014 N/mm^3)', 'N/m^3', minimum=0.0),
     ParamSpec('encoder.resolution', 0.0, 'Encoder quantisation step (0 = off)', 'm', minimum=0.0),
+    ParamSpec('encoder.noise', 0.0, 'Encoder (displacement transducer) noise standard deviation, added before '
+              'quantisation (0 = off; the benchmark: 1.6e-5 m, its 6.25e-14 noise power at 4096 Hz)', 'm',
+              minimum=0.0),
     ParamSpec('load_cell.noise', 0.0, 'Load-cell noise standard deviation (0 = off)', 'N', minimum=0.0),
     ParamSpec('seed', 0, 'Seed of the load-cell noise generator', minimum=0, integer=True),
     ParamSpec('limits.displacement', 0.05, 'Interlock: abort the test when |x_P| exceeds this', 'm',
@@ -99,9 +136,12 @@ def build_friction(values: Mapping[str, Any]) -> Stribeck | LuGre | None:
 
 
 def check(values: Mapping[str, Any]) -> str | None:
-    """Why a combination of rig parameters is refused (the friction law's), or None."""
+    """Why a combination of rig parameters is refused (the friction law's, a transfer function that
+    is not a stable, strictly proper actuator), or None."""
     try:
         build_friction(values)
+        if values['actuator.model'] in ('transfer_function', 'benchmark'):
+            build_actuator(values, 1e-4)
     except ConfigError as error:
         return str(error)
     return None
@@ -118,6 +158,11 @@ def build_actuator(values: Mapping[str, Any], h: float) -> act.Actuator:
         return act.SecondOrderActuator(numerator=float(values['actuator.tf2.numerator']),
                                        a1=float(values['actuator.tf2.a1']),
                                        a0=float(values['actuator.tf2.a0']), h=h)
+    if model == 'transfer_function':
+        return transfer_function_plant(list(values['actuator.transfer_function.numerator']),
+                                       list(values['actuator.transfer_function.denominator']))
+    if model == 'benchmark':
+        return BenchmarkPlant(benchmark_parameters(values), load_cell=str(values['benchmark.load_cell']))
     if model == 'servo':
         return act.ServoActuator(
             mass=float(values['actuator.mass']),
@@ -130,6 +175,12 @@ def build_actuator(values: Mapping[str, Any], h: float) -> act.Actuator:
             speed_limit=float(values['actuator.speed_limit']),
         )
     raise ConfigError(f'unknown actuator.model {model!r}')
+
+
+def benchmark_parameters(values: Mapping[str, Any]) -> BenchmarkPlantParameters:
+    """The benchmark plant's parameters of a resolved parameter set."""
+    return BenchmarkPlantParameters(**{name: float(values[f'benchmark.{name}']) for name in (
+        'gain', 'a1_beta0', 'a2', 'a3', 'beta1', 'beta2', 'mass', 'stiffness', 'damping_ratio')})
 
 
 def build_specimen(values: Mapping[str, Any]) -> Specimen:
@@ -148,8 +199,9 @@ def build_core(values: Mapping[str, Any]) -> Rig:
                specimen=specimen, displacement_limit=float(values['limits.displacement']),
                encoder_resolution=float(values['encoder.resolution']),
                load_cell_noise=float(values['load_cell.noise']), seed=int(values['seed']),
+               encoder_noise=float(values['encoder.noise']),
                velocity_limit=float(values['limits.velocity']),
-               acceleration_limit=(math.inf if values['actuator.model'] in ('ideal', 'delay')
+               acceleration_limit=(math.inf if values['actuator.model'] in ('ideal', 'delay', 'transfer_function')
                                    else float(values['limits.acceleration'])),
                force_limit=float(values['limits.force']),
                ramp_time=float(values['safety.ramp_time']))

@@ -4,9 +4,12 @@ One call of :meth:`Rig.step` is one loop period ``1/rate``: the command of step
 ``j`` is held over ``(t_{j-1}, t_j]`` and the rig is integrated over that period in
 ``n = ceil(internal_rate / rate)`` internal steps (>= 10 kHz whatever the loop
 rate). It returns what the sensors read at ``t_j``: the encoder position
-(quantised to ``encoder_resolution`` when > 0) and the load-cell force ``f_P``
-(plus Gaussian noise of ``load_cell_noise`` N when > 0, from a seeded generator so
-runs stay deterministic).
+(plus Gaussian noise of ``encoder_noise`` m when > 0, then quantised to
+``encoder_resolution`` when > 0) and the load-cell force ``f_P`` (plus Gaussian noise of
+``load_cell_noise`` N when > 0). The noise comes from seeded generators, one per sensor, so
+runs stay deterministic. The load cell reads the specimen law ``f_P(x_P)``, or what an actuator
+model that senses the force itself gives (:class:`~rtht_rig_sim.plant.ForceSensing`: the RTHS
+benchmark's plant, whose specimen has mass and damping).
 
 Interlocks protect the (simulated) hardware, checked at every loop sample on the true
 motion: the stroke (``|x_P| > displacement_limit``), the speed and the acceleration of
@@ -26,6 +29,7 @@ from dataclasses import dataclass
 
 from rtht_common.errors import ConfigError, TestAborted
 from rtht_rig_sim.actuator import Actuator
+from rtht_rig_sim.plant import ForceSensing
 from rtht_rig_sim.specimen import Specimen
 
 
@@ -47,7 +51,8 @@ class Rig:
 
     def __init__(self, *, rate: float, internal_rate: float, actuator: Actuator, specimen: Specimen,
                  displacement_limit: float, encoder_resolution: float = 0.0,
-                 load_cell_noise: float = 0.0, seed: int = 0, velocity_limit: float = math.inf,
+                 load_cell_noise: float = 0.0, seed: int = 0, encoder_noise: float = 0.0,
+                 velocity_limit: float = math.inf,
                  acceleration_limit: float = math.inf, force_limit: float = math.inf,
                  ramp_time: float = 0.1) -> None:
         if not (rate > 0.0 and internal_rate > 0.0):
@@ -58,11 +63,14 @@ class Rig:
         self.substeps = substeps_for(rate, internal_rate)
         self.h = self.dt / self.substeps
         self.actuator = actuator
+        self._force_sensor: ForceSensing | None = actuator if isinstance(actuator, ForceSensing) else None
         self.specimen = specimen
         self.displacement_limit = displacement_limit
         self.encoder_resolution = encoder_resolution
         self.load_cell_noise = load_cell_noise
         self._random = random.Random(seed)
+        self.encoder_noise = encoder_noise
+        self._encoder_random = random.Random(seed + 1_000_003)  # a stream of its own: f_P's noise unchanged
         self.peak_displacement = 0.0
         self.velocity_limit = velocity_limit
         self.acceleration_limit = acceleration_limit
@@ -99,7 +107,8 @@ class Rig:
                 f'x_P = {x:.6g} m')
         velocity = (x - self._x_previous) / self.dt
         acceleration = (velocity - self._v_previous) / self.dt
-        force = specimen.force(x)
+        sensor = self._force_sensor
+        force = sensor.load_cell(x, self.dt) if sensor is not None else specimen.force(x)
         for name, value, limit, unit in (('velocity', velocity, self.velocity_limit, 'm/s'),
                                          ('acceleration', acceleration, self.acceleration_limit, 'm/s^2'),
                                          ('force', force, self.force_limit, 'N')):
@@ -108,7 +117,8 @@ class Rig:
         self._x_previous, self._v_previous = x, velocity
         self._safe_command, self._safe_force = command, force_feedforward
         resolution = self.encoder_resolution
-        x_read = round(x / resolution) * resolution if resolution > 0.0 else x
+        x_read = x + self._encoder_random.gauss(0.0, self.encoder_noise) if self.encoder_noise > 0.0 else x
+        x_read = round(x_read / resolution) * resolution if resolution > 0.0 else x_read
         if self.load_cell_noise > 0.0:
             force += self._random.gauss(0.0, self.load_cell_noise)
         return RigReading(x=x_read, f=force)

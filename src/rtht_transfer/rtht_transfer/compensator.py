@@ -27,7 +27,7 @@ from rtht_common.errors import ConfigError, NonFiniteError
 from rtht_transfer.friction import FrictionCompensator
 from rtht_transfer.limiter import CommandLimiter
 
-NAMES = ('none', 'polynomial', 'inverse_model', 'adaptive')
+NAMES = ('none', 'polynomial', 'inverse_model', 'adaptive', 'controller')
 
 
 @dataclass(frozen=True)

@@ -13,9 +13,16 @@ from typing import Any
 from rtht_common.params import ParamSpec, rate_spec, safety_specs, timing_specs
 from rtht_transfer.adaptive import AdaptiveCompensator
 from rtht_transfer.compensator import NAMES, PositionCompensator, TransferSystem
+from rtht_transfer.controller import BENCHMARK_FEEDBACK, BENCHMARK_PREFILTER, FeedbackController
 from rtht_transfer.friction import FrictionCompensator
 from rtht_transfer.inverse_model import InverseModelCompensator, design_inverse
 from rtht_transfer.limiter import CommandLimiter
+
+
+def _nonempty(value: Any) -> str | None:
+    if len(value) < 1:
+        return f'must list at least one coefficient (highest power of s first), got {list(value)!r}'
+    return None
 
 
 def _length(expected: int, form: str) -> Any:
@@ -58,6 +65,20 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               read_only=False, check=_length(3, '[1, a1, a0]')),
     ParamSpec('inverse_model.pole_factor', 10.0, 'How many times faster the added conjugate poles are',
               minimum=1.0, exclusive_minimum=True, read_only=False),
+    ParamSpec('controller.feedback.numerator', list(BENCHMARK_FEEDBACK[0]), 'Feedback filter G_C(s) on the '
+              'tracking error y_p - x_m of the controller compensator: numerator, highest power of s first '
+              '(default: the RTHS benchmark\'s PI 2 + 95/s)', read_only=False, check=_nonempty),
+    ParamSpec('controller.feedback.denominator', list(BENCHMARK_FEEDBACK[1]), 'Denominator of G_C(s)',
+              read_only=False, check=_nonempty),
+    ParamSpec('controller.prefilter.numerator', list(BENCHMARK_PREFILTER[0]), 'Pre-filter G_T(s) on the target: '
+              'numerator (default: the benchmark\'s phase lead (50.83 s + 8570.4)/(s + 8570.4); [1] and [1]: none)',
+              read_only=False, check=_nonempty),
+    ParamSpec('controller.prefilter.denominator', list(BENCHMARK_PREFILTER[1]), 'Denominator of G_T(s)',
+              read_only=False, check=_nonempty),
+    ParamSpec('controller.quantization', 0.0, 'A/D and D/A count around each discrete block of the controller '
+              '(0 = off; the benchmark: 1/2^18)', 'm', minimum=0.0, read_only=False),
+    ParamSpec('controller.saturation', 0.0, 'A/D and D/A range +/- this (0 = off; the benchmark: 3.8)', 'm',
+              minimum=0.0, read_only=False),
     ParamSpec('adaptive.forgetting', 0.999, 'RLS forgetting factor lambda (memory ~ 1/(1 - lambda) samples)',
               minimum=0.9, maximum=1.0, read_only=False),
 )
@@ -65,7 +86,10 @@ PARAMETERS: tuple[ParamSpec, ...] = (
 #: Which compensator each parameter belongs to (for rebuilding on a change).
 _OWNER = {'polynomial.order': 'polynomial', 'polynomial.delay': 'polynomial',
           'inverse_model.numerator': 'inverse_model', 'inverse_model.denominator': 'inverse_model',
-          'inverse_model.pole_factor': 'inverse_model', 'adaptive.forgetting': 'adaptive'}
+          'inverse_model.pole_factor': 'inverse_model', 'adaptive.forgetting': 'adaptive',
+          **{f'controller.{name}': 'controller' for name in (
+              'feedback.numerator', 'feedback.denominator', 'prefilter.numerator', 'prefilter.denominator',
+              'quantization', 'saturation')}}
 
 
 def build_compensator(name: str, values: Mapping[str, Any]) -> PositionCompensator:
@@ -82,11 +106,20 @@ def build_compensator(name: str, values: Mapping[str, Any]) -> PositionCompensat
                                        pole_factor=float(values['inverse_model.pole_factor']), rate=rate)
     if name == 'adaptive':
         return AdaptiveCompensator(rate=rate, forgetting=float(values['adaptive.forgetting']))
+    if name == 'controller':
+        return FeedbackController(
+            rate=rate, feedback=(list(values['controller.feedback.numerator']),
+                                 list(values['controller.feedback.denominator'])),
+            prefilter=(list(values['controller.prefilter.numerator']),
+                       list(values['controller.prefilter.denominator'])),
+            quantization=float(values['controller.quantization']), saturation=float(values['controller.saturation']))
     raise ValueError(name)
 
 
 def check_model(values: Mapping[str, Any]) -> None:
-    """Raise ConfigError when the inverse-model parameters cannot be inverted."""
+    """Raise ConfigError when the inverse-model parameters cannot be inverted or the controller's
+    transfer functions are not a stable, proper controller."""
+    build_compensator('controller', values)
     design_inverse(numerator=list(values['inverse_model.numerator']),
                    denominator=list(values['inverse_model.denominator']),
                    pole_factor=float(values['inverse_model.pole_factor']), rate=float(values['rate']))

@@ -1,0 +1,126 @@
+"""A discrete feedback controller in the transfer system (pure, no rclpy).
+
+Today's other compensators are feed-forward: they shape the command from the demand alone. This
+one closes a loop on the measured position, in the shape of the RTHS benchmark's sample
+controller (Silva et al., MSSP 135 (2020) 106381, section 5, Figs. 13 and 15; the companion
+``controller_model.slx``)::
+
+    y_p = G_T(z) y_n             the pre-filter on the target y_n (phase lead)
+    u   = G_C(z) (y_p - x_m)     the feedback filter on the tracking error (PI)
+
+``G_T`` and ``G_C`` are continuous transfer functions given by numerator and denominator
+(highest power of s first), discretised by Tustin's method at the loop rate
+(``scipy.signal.cont2discrete(..., method='bilinear')``, the ``c2dm(..., 'tustin')`` of the
+benchmark's ``F2_controller.m``). The PI's integral carries the steady state. ``x_m`` is the
+encoder reading at the same instant as the demand (the feedback of step ``j-1``, read at
+``t_j``), which is the benchmark's order too: its controller samples ``y_n(t_j)`` and
+``x_m(t_j)`` and its command is held over ``(t_j, t_{j+1}]``.
+
+Like every compensator, the controller is stepped at every sample, selected or not (so that a
+switch is possible at any step); its integral then integrates another compensator's tracking
+error, which the bumpless hand-over absorbs at the switch.
+
+Each converter of the benchmark's controller is modelled where it sits: an A/D converter before
+each discrete block (saturate, then quantise) and a D/A converter after it (quantise, then
+saturate), with ``quantization`` (a count, in the command's unit) and ``saturation`` (the
+converters' range); 0 leaves either out. The benchmark's are 1/2^18 and 3.8 (its volts carry
+metres one to one).
+
+Benchmark defaults: ``G_C = 2 + 95/s`` (its Eq. (23)) and
+``G_T = (50.8316 s + 8570.40)/(s + 8570.40)`` (its Eq. (24), with the full-precision
+coefficients stored in its ``Controller_2018_6_11_15_20_29.mat``; unit static gain).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from rtht_common.errors import ConfigError
+
+#: The benchmark's sample controller (module docstring).
+BENCHMARK_FEEDBACK = ((2.0, 95.0), (1.0, 0.0))
+BENCHMARK_PREFILTER = ((50.83163360273612, 8570.397339444286), (1.0, 8570.397339444286))
+
+
+class DiscreteFilter:
+    """A continuous transfer function ``N(s)/D(s)`` discretised by Tustin at ``rate``, as a state
+    space ``w[j+1] = A w[j] + B e[j]``, ``y[j] = C w[j] + D e[j]`` (direct feed-through: the output
+    of a sample depends on that sample's input, as in the benchmark's discrete blocks)."""
+
+    def __init__(self, *, numerator: Sequence[float], denominator: Sequence[float], rate: float,
+                 name: str = 'controller') -> None:
+        from scipy import signal
+
+        num = np.atleast_1d(np.asarray(numerator, dtype=float))
+        den = np.atleast_1d(np.asarray(denominator, dtype=float))
+        if den.size < 1 or den[0] == 0.0 or not (np.all(np.isfinite(num)) and np.all(np.isfinite(den))):
+            raise ConfigError(f'{name}: the denominator must be finite with a non-zero leading coefficient; '
+                              f'got {den.tolist()}')
+        if np.trim_zeros(num, 'f').size > den.size:
+            raise ConfigError(f'{name}: the transfer function must be proper (numerator order <= denominator '
+                              f'order); got {num.tolist()} / {den.tolist()}')
+        if not rate > 0.0:
+            raise ConfigError(f'{name}: rate must be > 0 Hz, got {rate!r}')
+        poles = np.roots(den) if den.size > 1 else np.zeros(0)
+        if poles.size and np.max(poles.real) > 1e-12:
+            raise ConfigError(f'{name}: the controller is unstable (poles {np.round(poles, 3).tolist()}); the '
+                              f'benchmark refuses an unstable controller')
+        if den.size == 1:
+            self.a, self.b = np.zeros((0, 0)), np.zeros(0)
+            self.c, self.d = np.zeros(0), float(num[-1] / den[0])
+        else:
+            a, b, c, d = signal.tf2ss(num, den)
+            ad, bd, cd, dd, _ = signal.cont2discrete((a, b, c, d), 1.0 / rate, method='bilinear')
+            self.a, self.b, self.c, self.d = ad, bd[:, 0], cd[0], float(dd[0, 0])
+        self.w = np.zeros(self.a.shape[0])
+
+    def step(self, value: float) -> float:
+        """One sample: the output for input ``value``, then the state update."""
+        if not self.a.size:
+            return self.d * value
+        output = float(self.c @ self.w) + self.d * value
+        self.w = self.a @ self.w + self.b * value
+        return output
+
+
+class FeedbackController:
+    """The benchmark-shaped controller (module docstring): pre-filter, error, feedback filter,
+    with the A/D and D/A converters around each discrete block."""
+
+    def __init__(self, *, rate: float, feedback: tuple[Sequence[float], Sequence[float]] = BENCHMARK_FEEDBACK,
+                 prefilter: tuple[Sequence[float], Sequence[float]] = BENCHMARK_PREFILTER,
+                 quantization: float = 0.0, saturation: float = 0.0) -> None:
+        if not (quantization >= 0.0 and math.isfinite(quantization)):
+            raise ConfigError(f'controller.quantization must be >= 0, got {quantization!r}')
+        if not (saturation >= 0.0 and math.isfinite(saturation)):
+            raise ConfigError(f'controller.saturation must be >= 0, got {saturation!r}')
+        self.prefilter = DiscreteFilter(numerator=prefilter[0], denominator=prefilter[1], rate=rate,
+                                        name='controller.prefilter')
+        self.feedback = DiscreteFilter(numerator=feedback[0], denominator=feedback[1], rate=rate,
+                                       name='controller.feedback')
+        self.quantization = quantization
+        self.saturation = saturation
+
+    def _saturate(self, value: float) -> float:
+        limit = self.saturation
+        return min(max(value, -limit), limit) if limit > 0.0 else value
+
+    def _quantise(self, value: float) -> float:
+        count = self.quantization
+        return round(value / count) * count if count > 0.0 else value
+
+    def _through(self, block: DiscreteFilter, value: float) -> float:
+        """A/D (saturate, quantise), the discrete block, D/A (quantise, saturate)."""
+        return self._saturate(self._quantise(block.step(self._quantise(self._saturate(value)))))
+
+    def step(self, *, x_demand: float, v_demand: float, x_feedback: float | None) -> float:
+        """Command of one sample from the target ``x_demand`` and the measured ``x_feedback`` (m)."""
+        target = self._through(self.prefilter, x_demand)
+        measured = 0.0 if x_feedback is None else x_feedback
+        return self._through(self.feedback, target - measured)
+
+    def record_command(self, command: float) -> None:
+        """Nothing to learn: the controller's state is its own."""
