@@ -248,6 +248,27 @@ def _describing_function(args: argparse.Namespace) -> int:
     return _print_analysis(args, analysis, plot_describing)
 
 
+def cmd_benchmark(args: argparse.Namespace) -> int:
+    import json
+
+    from rtht_bringup.benchmark import run_benchmark
+    from rtht_bringup.launcher import LaunchError
+
+    try:
+        result = run_benchmark(args.case, Path(args.out), perturbed=args.perturbed, seed=args.seed, order=args.order,
+                               noise=not args.no_noise, gain=args.gain, duration=args.duration,
+                               graph=not args.in_process, composed=args.composed,
+                               progress=None if args.quiet else sys.stderr)
+    except ConfigError as error:
+        print(f'rtht benchmark: {error}', file=sys.stderr)
+        return EXIT_CONFIG
+    except LaunchError as error:
+        print(f'rtht benchmark: {error}', file=sys.stderr)
+        return EXIT_FAILURE
+    print(json.dumps(result.as_dict(), indent=2) if args.json else result.describe())
+    return EXIT_FINISHED
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     from rtht_bringup.launcher import LaunchError
     from rtht_bringup.report import write_report
@@ -294,6 +315,24 @@ def build_parser() -> argparse.ArgumentParser:
                       help='the two sites coupled by the link emulator (e.g. --set link.delay=0.002)')
     demo.add_argument('--sites', action='store_true', help='each site on a host of its own (network namespaces)')
     demo.set_defaults(func=cmd_demo)
+    bench = sub.add_parser('benchmark', help='the RTHS benchmark (Silva et al. 2020): a partitioning case through the '
+                                             'graph, J1-J9 beside the published table')
+    bench.add_argument('--case', type=int, default=1, help='partitioning case 1-4 (Table 1; default 1)')
+    bench.add_argument('--perturbed', type=int, default=0, metavar='K',
+                       help='K runs of the uncertain plant (Table 2) instead of the nominal one; J = their mean')
+    bench.add_argument('--seed', type=int, default=0, help='seed of the plant draws and the sensor noise')
+    bench.add_argument('--order', choices=('benchmark', 'ours'), default='benchmark',
+                       help="step order: the benchmark's Simulink (default) or our loop's (see README)")
+    bench.add_argument('--gain', type=float, default=0.0, help='passivity gain b (default 0: the benchmark has none)')
+    bench.add_argument('--no-noise', action='store_true', help='leave out the sensor noise')
+    bench.add_argument('--duration', type=float, default=41.18, help='seconds of the record to run (default all)')
+    bench.add_argument('--composed', action='store_true', help='the four loop nodes in one process')
+    bench.add_argument('--in-process', action='store_true',
+                       help='the in-process reference loop instead of the graph (same numbers, no ROS)')
+    bench.add_argument('--out', default='runs/benchmark', help='output directory (replaced)')
+    bench.add_argument('--json', action='store_true', help='one JSON object: J1..J9, std, runs, published')
+    bench.add_argument('--quiet', action='store_true', help='no progress output')
+    bench.set_defaults(func=cmd_benchmark)
     report = sub.add_parser('report', help="re-run the paper's experiments and write REPORT.md")
     report.add_argument('--out', type=Path, default=Path('report'), help='output directory (default report/)')
     report.add_argument('--quick', action='store_true', help='shortened runs (smoke test)')
