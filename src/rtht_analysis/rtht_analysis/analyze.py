@@ -93,6 +93,10 @@ def analyse(bag_path: Path, values: dict[str, dict[str, Any]]) -> tuple[dict[str
         }
     if bag.dofs:
         result['dofs'] = _dofs(bag, values, steps, x_n, x_p)
+        if values['rig_sim']['actuator.model'] == 'benchmark' and bag.dofs['x'].shape[1] >= 3 and steps > 60:
+            from rtht_analysis.benchmark import bag_criteria
+
+            result['benchmark'] = bag_criteria(bag, values)
     result['energy'] = _energies(bag, steps)
     result['timing'] = summary['timing']
     if summary['timing']:
@@ -204,6 +208,12 @@ def format_summary(result: dict[str, Any]) -> str:
     if sweep:
         lines.append(f"  sweep x_P/f: peak {sweep['peak_db']:.1f} dB at {sweep['peak_hz']:.2f} Hz (emulated "
                      f"{sweep['emulated_peak_db']:.1f} dB at {sweep['emulated_peak_hz']:.2f} Hz)")
+    criteria = result.get('benchmark')
+    if criteria:
+        from rtht_analysis.benchmark import summary_table
+
+        lines.append('  RTHS benchmark criteria (F4_evaluation.m; J1 ms, J2-J9 %):')
+        lines.extend('  ' + line for line in summary_table({'this test': criteria}).splitlines())
     dofs = result.get('dofs')
     if dofs:
         lines.append(f"  per DOF against the monolithic structure (interface DOF {dofs['interface_dof']}; tracking "

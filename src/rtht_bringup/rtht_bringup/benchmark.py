@@ -177,9 +177,11 @@ def run_benchmark(case: int, out: Path, *, perturbed: int = 0, seed: int = 0, or
     from rtht_bringup.config import write_params_file
     from rtht_rig_sim.plant import BenchmarkPlantParameters
 
-    result = BenchmarkResult(case=case, order=order, published=published(case))
+    if case not in (1, 2, 3, 4):
+        raise ConfigError(f'--case must be 1, 2, 3 or 4 (the benchmark\'s partitioning cases); got {case!r}')
     if perturbed < 0:
         raise ConfigError(f'--perturbed must be >= 0 runs; got {perturbed!r}')
+    result = BenchmarkResult(case=case, order=order, published=published(case))
     nominal = BenchmarkPlantParameters()
     rng = np.random.default_rng(seed)
     plants = [('nominal', nominal)] if perturbed == 0 else [

@@ -1,0 +1,108 @@
+"""The RTHS benchmark (Silva et al. 2020) through our loop: against an independent simulation of its
+Simulink model, against its published table, through the graph, and from the command line."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from benchmark_emulation import emulate
+from rtht_analysis.bag import read_test_bag
+from rtht_analysis.benchmark import NAMES, published
+from rtht_analysis.reference import run_reference
+from rtht_bringup.benchmark import benchmark_config, data_path, run_benchmark, write_model
+from rtht_bringup.config import shared_params
+from rtht_bringup.launcher import run_test
+from rtht_common.topics import FIELDS
+from rtht_rig_sim.plant import BenchmarkPlantParameters
+
+
+def config_of(tmp_path: Path, case: int, *, order: str = 'benchmark', noise: bool = False, duration: float = 6.0):
+    plant = BenchmarkPlantParameters()
+    model = write_model(tmp_path / 'model.yaml', case, plant)
+    return benchmark_config(case, model, plant, order=order, noise=noise, duration=duration)
+
+
+@pytest.mark.parametrize('order', ['benchmark', 'ours'])
+def test_our_loop_equals_an_independent_simulation_of_the_benchmarks_simulink_model(tmp_path: Path, order) -> None:
+    """Case 3, the first 6 s (El Centro starts at 5 s): every floor and the measured displacement of the
+    in-process loop (the graph's own phases) equal the block-by-block emulation of the benchmark's model
+    (tests/benchmark_emulation.py) to rounding, in the benchmark's step order and in ours."""
+    run = run_reference(config_of(tmp_path, 3, order=order))
+    assert run.outcome == 'finished', run.reason
+    truth = emulate(str(data_path('Case_3.mat')), str(data_path('ElCentroAccelNoScaling.mat')), seconds=6.0,
+                    order=order)
+    y_n = run.dofs['x']
+    scale = np.max(np.abs(truth['y_n']))
+    assert scale > 1e-4  # it moves
+    np.testing.assert_allclose(y_n, truth['y_n'][:y_n.shape[0]], rtol=0, atol=1e-9 * scale)
+    x_m = np.concatenate([[0.0], run.traces['physical_feedback']['x'][:-1]])  # x_m(t_j) is feedback j-1
+    np.testing.assert_allclose(x_m, truth['x_m'][:x_m.size], rtol=0, atol=1e-9 * scale)
+
+
+@pytest.mark.benchmark
+def test_case_1_lands_on_the_published_table() -> None:
+    """The whole record, nominal plant, with the benchmark's sensor noise: J1-J9 within 0.5 points of the
+    preprint's Table 3 (J1, a whole number of samples, exactly)."""
+    result = run_benchmark(1, Path('/tmp') / 'rtht-benchmark-case1', graph=False, progress=None)
+    ours, table = result.runs[0]['J'], published(1)
+    assert ours['J1'] == table['J1']
+    for name in NAMES[1:]:
+        assert abs(ours[name] - table[name]) <= 0.5, (name, ours[name], table[name])
+
+
+@pytest.mark.graph
+def test_the_benchmark_through_the_graph_equals_the_reference_loop(tmp_path: Path) -> None:
+    """The benchmark's plant, controller and case 2 structure in separate processes, shaken by the short
+    synthetic pulse (so that a second of test moves): the bag equals the in-process loop sample for sample."""
+    config = config_of(tmp_path, 2, noise=True, duration=1.0)
+    config['numerical']['excitation.record'] = str(shared_params('records/pulse_0.05g.txt'))
+    config['numerical']['excitation.record_units'] = 'g'
+    config['numerical']['excitation.trailing_zeros'] = 1.0
+    result = run_test(config, tmp_path / 'run', progress=None)
+    assert result.summary['outcome'] == 'finished', result.summary
+    reference = run_reference(config)
+    bag = read_test_bag(result.bag)
+    for topic, columns in FIELDS.items():
+        for name in columns:
+            assert np.array_equal(bag.traces[topic][name], reference.traces[topic][name]), f'{topic}.{name}'
+    np.testing.assert_array_equal(bag.dofs['x'], reference.dofs['x'])
+    assert np.max(np.abs(bag.dofs['x'][:, 0])) > 1e-4
+    analysis = subprocess.run(['rtht', 'analyze', str(result.bag), '--json'], capture_output=True, text=True,
+                              check=True)
+    criteria = json.loads(analysis.stdout)['benchmark']
+    assert set(criteria) == set(NAMES)
+
+
+def test_rtht_benchmark_json_of_perturbed_runs_and_rtht_analyze_of_their_bags(tmp_path: Path) -> None:
+    out = tmp_path / 'bench'
+    completed = subprocess.run(['rtht', 'benchmark', '--case', '2', '--perturbed', '2', '--seed', '4',
+                                '--duration', '6', '--in-process', '--json', '--quiet', '--out', str(out)],
+                               capture_output=True, text=True, check=True)
+    result = json.loads(completed.stdout)
+    assert [run['label'] for run in result['runs']] == ['perturbed 1', 'perturbed 2']
+    for name in NAMES:
+        values = [run['J'][name] for run in result['runs']]
+        assert result[name] == pytest.approx(np.mean(values))
+        assert result['std'][name] == pytest.approx(np.std(values, ddof=1))
+    assert result['published'] == published(2)
+    plants = [run['plant'] for run in result['runs']]
+    assert plants[0]['stiffness'] != plants[1]['stiffness'] != 1190e3
+    assert json.loads((out / 'perturbed_1' / 'criteria.json').read_text()) == result['runs'][0]['J']
+
+
+@pytest.mark.parametrize(('arguments', 'message'), [
+    (['--case', '5'], '--case must be 1, 2, 3 or 4'),
+    (['--duration', '0'], '--duration must be in'),
+    (['--perturbed', '-1'], '--perturbed must be >= 0'),
+    (['--gain', '-1'], '--gain (passivity b) must be >= 0'),
+])
+def test_rtht_benchmark_refuses_bad_options_in_one_line(tmp_path: Path, arguments, message) -> None:
+    completed = subprocess.run(['rtht', 'benchmark', '--in-process', '--out', str(tmp_path / 'b'), *arguments],
+                               capture_output=True, text=True)
+    assert completed.returncode == 2, completed
+    assert completed.stderr.strip().count('\n') == 0 and message in completed.stderr, completed.stderr
