@@ -51,7 +51,8 @@ def emulate(case_file: str, record_file: str, *, seconds: float, order: str = 'b
     b_ns = np.block([[np.zeros((n, 2))], [np.column_stack([-(inverse @ mass) @ np.ones(n), -inverse[:, 0]])]])
     phi_n, gamma_n, *_ = signal.cont2discrete((a_ns, b_ns, np.eye(2 * n), np.zeros((2 * n, 2))), dt, method='zoh')
     gain, a1b0, a2, a3, beta1, beta2 = 1.0261, 2.1283e13, 4.2297e6, 3.3, 425.0, 9.9976e4
-    # z = [x, x', F, q, q']: m_e x'' + c_e x' + k_e x = F; F' = q - a3 F - a2 x'; q'' + beta1 q' + beta2 q = a1b0 (gain u - x)
+    # z = [x, x', F, q, q']: m_e x'' + c_e x' + k_e x = F; F' = q - a3 F - a2 x';
+    # q'' + beta1 q' + beta2 q = a1b0 (gain u - x)
     a_p = np.array([[0, 1, 0, 0, 0], [-k_e / m_e, -c_e / m_e, 1 / m_e, 0, 0], [0, -a2, -a3, 1, 0], [0, 0, 0, 0, 1],
                     [-a1b0, 0, 0, -beta2, -beta1]], dtype=float)
     b_p = np.array([[0], [0], [0], [0], [a1b0 * gain]], dtype=float)

@@ -56,3 +56,18 @@ def tolerant_loop(*, realtime: bool = True, **numerical: Any) -> dict[str, dict[
     config['numerical'].update(NUMERICAL, **numerical)
     config['rig_sim'].update(RIG)
     return config
+
+
+def assert_traces_equal(bag: Any, reference: Any) -> None:
+    """Every loop field of every topic, and every DOF of a linear model, equal between a bag and the
+    in-process reference loop (``np.array_equal``: sample for sample, bit for bit)."""
+    import numpy as np
+
+    from rtht_common.topics import FIELDS
+
+    for topic, columns in FIELDS.items():
+        for name in columns:
+            assert np.array_equal(bag.traces[topic][name], reference.traces[topic][name]), f'{topic}.{name}'
+    for name in ('x', 'v'):
+        if reference.dofs:
+            np.testing.assert_array_equal(bag.dofs[name], reference.dofs[name])

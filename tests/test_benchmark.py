@@ -9,15 +9,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from benchmark_emulation import emulate
+from loops import assert_traces_equal
+
 from rtht_analysis.bag import read_test_bag
 from rtht_analysis.benchmark import NAMES, published
 from rtht_analysis.reference import run_reference
 from rtht_bringup.benchmark import benchmark_config, data_path, run_benchmark, write_model
 from rtht_bringup.config import shared_params
 from rtht_bringup.launcher import run_test
-from rtht_common.topics import FIELDS
 from rtht_rig_sim.plant import BenchmarkPlantParameters
 
 
@@ -67,10 +67,7 @@ def test_the_benchmark_through_the_graph_equals_the_reference_loop(tmp_path: Pat
     assert result.summary['outcome'] == 'finished', result.summary
     reference = run_reference(config)
     bag = read_test_bag(result.bag)
-    for topic, columns in FIELDS.items():
-        for name in columns:
-            assert np.array_equal(bag.traces[topic][name], reference.traces[topic][name]), f'{topic}.{name}'
-    np.testing.assert_array_equal(bag.dofs['x'], reference.dofs['x'])
+    assert_traces_equal(bag, reference)
     assert np.max(np.abs(bag.dofs['x'][:, 0])) > 1e-4
     analysis = subprocess.run(['rtht', 'analyze', str(result.bag), '--json'], capture_output=True, text=True,
                               check=True)

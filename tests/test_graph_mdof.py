@@ -12,12 +12,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from loops import assert_traces_equal
 
 from rtht_analysis.bag import read_test_bag
 from rtht_analysis.reference import run_reference
 from rtht_bringup.config import shared_params
 from rtht_bringup.launcher import run_test
-from rtht_common.topics import FIELDS
 
 pytestmark = pytest.mark.graph
 
@@ -42,13 +42,9 @@ def test_an_mdof_test_through_the_graph_equals_the_reference_every_dof(tmp_path:
     assert result.summary['outcome'] == 'finished', result.summary
     reference = run_reference(config)
     bag = read_test_bag(result.bag)
-    for topic, columns in FIELDS.items():
-        for name in columns:
-            assert np.array_equal(bag.traces[topic][name], reference.traces[topic][name]), f'{topic}.{name}'
+    assert_traces_equal(bag, reference)
     assert bag.dofs['step'].tolist() == list(range(1500))
     assert bag.dofs['x'].shape == (1500, 3)
-    np.testing.assert_array_equal(bag.dofs['x'], reference.dofs['x'])
-    np.testing.assert_array_equal(bag.dofs['v'], reference.dofs['v'])
     assert np.max(np.abs(bag.dofs['x'][:, 2])) > np.max(np.abs(bag.dofs['x'][:, 0])) > 1e-4  # the top moves most
     np.testing.assert_array_equal(bag.dofs['x'][:, 0], bag.traces['numerical_state']['x'])  # the interface DOF
 

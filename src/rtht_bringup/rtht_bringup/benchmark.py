@@ -13,7 +13,8 @@ Silva et al., MSSP 135 (2020) 106381 (preprint V23 and its companion code, see
 * **rig_sim**: the ``benchmark`` plant (servo-valve, actuator, CSI, specimen), its sensor noise
   (1.6e-5 m and 2.18 N standard deviation: the noise powers 6.25e-14 and 1.16e-3 of its
   band-limited white noise at 4096 Hz), its actuator capacity (8.9 kN) as the force interlock.
-* **passivity**: ``b = 0`` (the benchmark has no passivity control) unless asked.
+* **passivity**: ``b = 0`` (the benchmark has no passivity control) unless asked; its limits raised
+  to the frame's scale (``limits.delta_e`` 10 kJ, ``limits.damper_rate`` 1e6 N s/m).
 
 ``order``: ``benchmark`` (default) reproduces the Simulink model's step order -- the load cell is
 its FEEDBACK FORCE block (differences) and the numerical substructure applies the force two steps
@@ -33,6 +34,7 @@ import json
 import math
 import shutil
 import sys
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -115,7 +117,9 @@ def benchmark_config(case: int, model_file: Path, plant: Any, *, order: str = 'b
         'transfer': {'compensator': 'controller', 'controller.quantization': QUANTIZATION,
                      'controller.saturation': SATURATION, 'limits.displacement': 0.05},
         'rig_sim': rig,
-        'passivity': {'b': gain, 'enabled': gain > 0.0},
+        # The frame's energies are kJ-scale (case 3 and 4's spurious energy passes 100 J, the paper rig's
+        # limit): the hybrid-test limits are raised to what the structure can hold.
+        'passivity': {'b': gain, 'enabled': gain > 0.0, 'limits.delta_e': 1.0e4, 'limits.damper_rate': 1.0e6},
     }
     for node in ('numerical', 'transfer', 'rig_sim', 'passivity'):
         config[node]['rate'] = RATE
@@ -170,11 +174,14 @@ class BenchmarkResult:
 
 def run_benchmark(case: int, out: Path, *, perturbed: int = 0, seed: int = 0, order: str = 'benchmark',
                   noise: bool = True, gain: float = 0.0, duration: float = DURATION, graph: bool = True,
-                  composed: bool = False, progress: IO[str] | None = sys.stderr) -> BenchmarkResult:
+                  composed: bool = False, sets: Sequence[str] = (),
+                  progress: IO[str] | None = sys.stderr) -> BenchmarkResult:
     """Run case ``case`` (nominal, or ``perturbed`` draws of the uncertain plant from ``seed``) and
-    compute J1-J9 of each run; ``graph`` False runs the in-process reference loop instead."""
+    compute J1-J9 of each run; ``graph`` False runs the in-process reference loop instead. ``sets``:
+    ``NODE.PARAM=VALUE`` overrides on top of the benchmark's configuration (your own controller)."""
     from rtht_analysis.benchmark import bag_criteria, published
-    from rtht_bringup.config import write_params_file
+    from rtht_analysis.graph import resolve_graph
+    from rtht_bringup.config import ALL_NODES, apply_sets, write_params_file
     from rtht_rig_sim.plant import BenchmarkPlantParameters
 
     if case not in (1, 2, 3, 4):
@@ -191,8 +198,9 @@ def run_benchmark(case: int, out: Path, *, perturbed: int = 0, seed: int = 0, or
     for index, (label, plant) in enumerate(plants):
         directory = out / label.replace(' ', '_')
         model = write_model(directory / 'model.yaml', case, plant)
-        config = benchmark_config(case, model, plant, order=order, noise=noise, gain=gain, seed=seed + index,
-                                  duration=duration)
+        config = apply_sets(benchmark_config(case, model, plant, order=order, noise=noise, gain=gain,
+                                             seed=seed + index, duration=duration), sets, ALL_NODES)
+        resolve_graph(config, ALL_NODES)
         if progress is not None:
             print(f'rtht benchmark: case {case}, {label}: running {round(duration * RATE)} steps '
                   f'({"the graph" if graph else "in-process reference loop"})', file=progress)

@@ -257,7 +257,7 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     try:
         result = run_benchmark(args.case, Path(args.out), perturbed=args.perturbed, seed=args.seed, order=args.order,
                                noise=not args.no_noise, gain=args.gain, duration=args.duration,
-                               graph=not args.in_process, composed=args.composed,
+                               graph=not args.in_process, composed=args.composed, sets=args.set or [],
                                progress=None if args.quiet else sys.stderr)
     except ConfigError as error:
         print(f'rtht benchmark: {error}', file=sys.stderr)
@@ -326,6 +326,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument('--gain', type=float, default=0.0, help='passivity gain b (default 0: the benchmark has none)')
     bench.add_argument('--no-noise', action='store_true', help='leave out the sensor noise')
     bench.add_argument('--duration', type=float, default=41.18, help='seconds of the record to run (default all)')
+    bench.add_argument('--set', action='append', metavar='NODE.PARAM=VALUE',
+                       help='override the benchmark configuration, e.g. transfer.controller.lead_time=0.004')
     bench.add_argument('--composed', action='store_true', help='the four loop nodes in one process')
     bench.add_argument('--in-process', action='store_true',
                        help='the in-process reference loop instead of the graph (same numbers, no ROS)')

@@ -79,6 +79,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               '(0 = off; the benchmark: 1/2^18)', 'm', minimum=0.0, read_only=False),
     ParamSpec('controller.saturation', 0.0, 'A/D and D/A range +/- this (0 = off; the benchmark: 3.8)', 'm',
               minimum=0.0, read_only=False),
+    ParamSpec('controller.lead_time', 0.0, 'Controller compensator: predict the target this far ahead, x_N + tau x_N\' '
+              '(0 = the benchmark\'s controller)', 's', minimum=0.0, maximum=0.1, read_only=False),
     ParamSpec('adaptive.forgetting', 0.999, 'RLS forgetting factor lambda (memory ~ 1/(1 - lambda) samples)',
               minimum=0.9, maximum=1.0, read_only=False),
 )
@@ -89,7 +91,7 @@ _OWNER = {'polynomial.order': 'polynomial', 'polynomial.delay': 'polynomial',
           'inverse_model.pole_factor': 'inverse_model', 'adaptive.forgetting': 'adaptive',
           **{f'controller.{name}': 'controller' for name in (
               'feedback.numerator', 'feedback.denominator', 'prefilter.numerator', 'prefilter.denominator',
-              'quantization', 'saturation')}}
+              'quantization', 'saturation', 'lead_time')}}
 
 
 def build_compensator(name: str, values: Mapping[str, Any]) -> PositionCompensator:
@@ -112,7 +114,8 @@ def build_compensator(name: str, values: Mapping[str, Any]) -> PositionCompensat
                                  list(values['controller.feedback.denominator'])),
             prefilter=(list(values['controller.prefilter.numerator']),
                        list(values['controller.prefilter.denominator'])),
-            quantization=float(values['controller.quantization']), saturation=float(values['controller.saturation']))
+            quantization=float(values['controller.quantization']), saturation=float(values['controller.saturation']),
+            lead_time=float(values['controller.lead_time']))
     raise ValueError(name)
 
 

@@ -5,8 +5,8 @@ one closes a loop on the measured position, in the shape of the RTHS benchmark's
 controller (Silva et al., MSSP 135 (2020) 106381, section 5, Figs. 13 and 15; the companion
 ``controller_model.slx``)::
 
-    y_p = G_T(z) y_n             the pre-filter on the target y_n (phase lead)
-    u   = G_C(z) (y_p - x_m)     the feedback filter on the tracking error (PI)
+    y_p = G_T(z) (y_n + tau y_n')   the pre-filter on the target y_n (phase lead)
+    u   = G_C(z) (y_p - x_m)        the feedback filter on the tracking error (PI)
 
 ``G_T`` and ``G_C`` are continuous transfer functions given by numerator and denominator
 (highest power of s first), discretised by Tustin's method at the loop rate
@@ -19,6 +19,11 @@ encoder reading at the same instant as the demand (the feedback of step ``j-1``,
 Like every compensator, the controller is stepped at every sample, selected or not (so that a
 switch is possible at any step); its integral then integrates another compensator's tracking
 error, which the bumpless hand-over absorbs at the switch.
+
+``lead_time`` ``tau`` (s, default 0: the benchmark's controller) predicts the target that far
+ahead to first order with the numerical substructure's own velocity ``y_n'`` (the demand's
+``v``), which the graph has exactly, so no difference amplifies noise: a delay compensation in
+front of the loop, ours, not the benchmark's.
 
 Each converter of the benchmark's controller is modelled where it sits: an A/D converter before
 each discrete block (saturate, then quantise) and a D/A converter after it (quantise, then
@@ -92,7 +97,10 @@ class FeedbackController:
 
     def __init__(self, *, rate: float, feedback: tuple[Sequence[float], Sequence[float]] = BENCHMARK_FEEDBACK,
                  prefilter: tuple[Sequence[float], Sequence[float]] = BENCHMARK_PREFILTER,
-                 quantization: float = 0.0, saturation: float = 0.0) -> None:
+                 quantization: float = 0.0, saturation: float = 0.0, lead_time: float = 0.0) -> None:
+        if not (lead_time >= 0.0 and math.isfinite(lead_time)):
+            raise ConfigError(f'controller.lead_time must be >= 0 s, got {lead_time!r}')
+        self.lead_time = lead_time
         if not (quantization >= 0.0 and math.isfinite(quantization)):
             raise ConfigError(f'controller.quantization must be >= 0, got {quantization!r}')
         if not (saturation >= 0.0 and math.isfinite(saturation)):
@@ -118,7 +126,7 @@ class FeedbackController:
 
     def step(self, *, x_demand: float, v_demand: float, x_feedback: float | None) -> float:
         """Command of one sample from the target ``x_demand`` and the measured ``x_feedback`` (m)."""
-        target = self._through(self.prefilter, x_demand)
+        target = self._through(self.prefilter, x_demand + self.lead_time * v_demand)
         measured = 0.0 if x_feedback is None else x_feedback
         return self._through(self.feedback, target - measured)
 

@@ -63,3 +63,12 @@ def test_a_bad_controller_is_one_line(numerator, denominator, message) -> None:
     with pytest.raises(ConfigError, match=message) as error:
         FeedbackController(rate=RATE, feedback=(numerator, denominator))
     assert '\n' not in str(error.value)
+
+
+def test_the_lead_time_predicts_the_target_with_the_demand_velocity() -> None:
+    """x_N + tau x_N' ahead of the pre-filter: with no pre-filter and a proportional G_C = 1 the command
+    is that prediction minus the measurement."""
+    controller = FeedbackController(rate=RATE, feedback=([1.0], [1.0]), prefilter=([1.0], [1.0]), lead_time=0.004)
+    assert controller.step(x_demand=0.01, v_demand=0.5, x_feedback=0.002) == pytest.approx(0.01 + 0.004 * 0.5 - 0.002)
+    with pytest.raises(ConfigError, match='lead_time'):
+        FeedbackController(rate=RATE, lead_time=-1.0)
