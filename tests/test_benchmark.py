@@ -13,7 +13,8 @@ from benchmark_emulation import emulate
 from loops import assert_traces_equal
 
 from rtht_analysis.bag import read_test_bag
-from rtht_analysis.benchmark import NAMES, published
+from rtht_analysis.benchmark import NAMES, bag_criteria, published
+from rtht_analysis.graph import LOOP_NODES, resolve_graph
 from rtht_analysis.reference import run_reference
 from rtht_bringup.benchmark import benchmark_config, data_path, run_benchmark, write_model
 from rtht_bringup.config import shared_params
@@ -55,6 +56,17 @@ def test_case_1_lands_on_the_published_table() -> None:
         assert abs(ours[name] - table[name]) <= 0.5, (name, ours[name], table[name])
 
 
+@pytest.mark.benchmark
+def test_a_lead_time_beats_the_sample_controller_on_case_4() -> None:
+    """The moonshot's controller (the sample controller with the target predicted 5 ms ahead) against the
+    sample controller's published J2-J9 on the most sensitive case, nominal plant: every one lower."""
+    result = run_benchmark(4, Path('/tmp') / 'rtht-benchmark-case4-lead', graph=False, progress=None,
+                           sets=['transfer.controller.lead_time=0.005'])
+    ours, table = result.runs[0]['J'], published(4)
+    for name in NAMES[1:]:
+        assert ours[name] < table[name], (name, ours[name], table[name])
+
+
 @pytest.mark.graph
 def test_the_benchmark_through_the_graph_equals_the_reference_loop(tmp_path: Path) -> None:
     """The benchmark's plant, controller and case 2 structure in separate processes, shaken by the short
@@ -72,7 +84,7 @@ def test_the_benchmark_through_the_graph_equals_the_reference_loop(tmp_path: Pat
     analysis = subprocess.run(['rtht', 'analyze', str(result.bag), '--json'], capture_output=True, text=True,
                               check=True)
     criteria = json.loads(analysis.stdout)['benchmark']
-    assert set(criteria) == set(NAMES)
+    assert criteria == bag_criteria(reference, resolve_graph(config, LOOP_NODES))
 
 
 def test_rtht_benchmark_json_of_perturbed_runs_and_rtht_analyze_of_their_bags(tmp_path: Path) -> None:
