@@ -59,7 +59,11 @@ def actuator_step(rig: dict[str, Any], h: float) -> ActuatorStep:
                         a0=float(rig['actuator.tf2.a0']), h=h)
     if model == 'delay':
         return delay_step(delay=float(rig['actuator.delay']), h=h)
-    return ideal_step()
+    if model == 'ideal':
+        return ideal_step()
+    # A model the linear loop does not describe yet is refused, not replaced by another one's boundary.
+    raise ConfigError(f'rtht margins describes the ideal, delay, tf2 and servo actuators; actuator.model {model} '
+                      f'(a linear plant of its own) is not modelled here: run the test and read rtht analyze')
 
 
 #: Computing time (s) after a deadline that a loop latency may include and still be one period.

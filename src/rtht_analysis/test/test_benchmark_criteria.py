@@ -49,3 +49,12 @@ def test_the_criteria_refuse_one_floor_and_short_records() -> None:
 
 def test_the_measured_displacement_is_aligned_to_the_demand_instants() -> None:
     assert measured_at_demand_instants(np.array([1.0, 2.0, 3.0])).tolist() == [0.0, 1.0, 2.0]
+
+
+@pytest.mark.parametrize('model', ['benchmark', 'transfer_function'])
+def test_rtht_margins_refuses_a_plant_it_does_not_model(model: str) -> None:
+    """The linear loop of rtht margins has no model of these plants: a refusal, not another plant's boundary."""
+    from rtht_analysis.margins import margins_table
+
+    with pytest.raises(ConfigError, match=f'actuator.model {model}'):
+        margins_table({'rig_sim': {'actuator.model': model}}, low=1000.0, high=2000.0, points=2)
