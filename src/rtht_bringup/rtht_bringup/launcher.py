@@ -291,6 +291,10 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
                     # (it can beat this process to the final status under load).
                     recorder_done = True
                     break
+                if code == 0 and _interrupted(executor, context):
+                    # A node stops with 0 on SIGINT: a Ctrl-C reached the whole process group, this
+                    # process too, and the run is interrupted, not aborted by a dying node.
+                    raise ExternalShutdownException()
                 reason = f'node {name} {_exit_text(code)} before the test ended'
                 # Every other node stops on this ABORTED; the recorder closes the bag with the reason.
                 node.get_logger().error(f'aborting the test: {reason}')
@@ -364,6 +368,15 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
     if not summary['bag_complete']:
         raise LaunchError(f'the bag {bag} is incomplete ({summary["counts"]}); see {logs["recorder"]}')
     return RunResult(summary=summary, out=out, bag=bag, wall_time=wall, logs=logs)
+
+
+def _interrupted(executor: Any, context: Any, grace: float = 1.0) -> bool:
+    """Whether this process got the SIGINT that made a node exit with 0: rclpy's signal handler shuts
+    the context down, possibly a moment after the node (which got the same Ctrl-C) already exited."""
+    deadline = time.monotonic() + grace
+    while context.ok() and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+    return not context.ok()
 
 
 def _exit_text(code: int) -> str:
