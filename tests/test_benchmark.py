@@ -108,6 +108,7 @@ def test_rtht_benchmark_json_of_perturbed_runs_and_rtht_analyze_of_their_bags(tm
     (['--case', '5'], '--case must be 1, 2, 3 or 4'),
     (['--duration', '0'], '--duration must be in'),
     (['--perturbed', '-1'], '--perturbed must be >= 0'),
+    (['--duration', '3'], 'El Centro starts at 5 s'),
     (['--gain', '-1'], '--gain (passivity b) must be >= 0'),
 ])
 def test_rtht_benchmark_refuses_bad_options_in_one_line(tmp_path: Path, arguments, message) -> None:

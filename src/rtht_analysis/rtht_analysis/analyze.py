@@ -92,11 +92,15 @@ def analyse(bag_path: Path, values: dict[str, dict[str, Any]]) -> tuple[dict[str
             'phase_deg': np.degrees(np.unwrap(np.angle(hybrid_h))).tolist(),
         }
     if bag.dofs:
-        result['dofs'] = _dofs(bag, values, steps, x_n, x_p)
+        from rtht_analysis.emulated import emulated_structure
+
+        count = min(steps, bag.dofs['x'].shape[0])
+        reference = emulated_structure(values, count) if count > 1 else np.zeros_like(bag.dofs['x'][:count])
+        result['dofs'] = _dofs(bag, values, steps, x_n, x_p, reference)
         if values['rig_sim']['actuator.model'] == 'benchmark' and bag.dofs['x'].shape[1] >= 3 and steps > 60:
             from rtht_analysis.benchmark import bag_criteria
 
-            result['benchmark'] = bag_criteria(bag, values)
+            result['benchmark'] = bag_criteria(bag, values, reference=reference)
     result['energy'] = _energies(bag, steps)
     result['timing'] = summary['timing']
     if summary['timing']:
@@ -122,16 +126,14 @@ def _implied_boundary(values: dict[str, dict[str, Any]], timing: dict[str, Any])
 
 
 def _dofs(bag: TestBag, values: dict[str, dict[str, Any]], steps: int, x_n: np.ndarray,
-          x_p: np.ndarray) -> dict[str, Any]:
+          x_p: np.ndarray, reference: np.ndarray) -> dict[str, Any]:
     """Per-DOF peak and RMS of a linear model's test against the monolithic structure
     (:func:`rtht_analysis.emulated.emulated_structure`), and the tracking error at the interface."""
-    from rtht_analysis.emulated import emulated_structure
     from rtht_numerical.config import build_model
 
     model = build_model(values['numerical'])
-    count = min(steps, bag.dofs['x'].shape[0])
+    count = reference.shape[0]
     measured = bag.dofs['x'][:count]
-    reference = emulated_structure(values, count) if count > 1 else np.zeros_like(measured)
     rows = []
     for dof in range(model.size):
         x, ref = measured[:, dof], reference[:, dof]

@@ -150,9 +150,9 @@ def bag_criteria(bag: Any, values: Mapping[str, Mapping[str, Any]], *, reference
 def summary_table(rows: Mapping[str, Mapping[str, float]], *, title: str = '') -> str:
     """A text table: one row per entry of ``rows`` (label -> J1..J9)."""
     lines = [title] if title else []
-    lines.append(f"{'':<24}" + ''.join(f'{name:>8}' for name in NAMES))
-    lines.append(f"{'':<24}" + ''.join(f"{'(' + UNITS[name] + ')':>8}" for name in NAMES))
+    lines.append(f"{'':<24}" + ''.join(f' {name:>8}' for name in NAMES))
+    lines.append(f"{'':<24}" + ''.join(f" {'(' + UNITS[name] + ')':>8}" for name in NAMES))
     for label, row in rows.items():
         lines.append(f'{label:<24}' + ''.join(
-            f"{row[name]:>8.{1 if name == 'J1' else 2}f}" if name in row else f"{'-':>8}" for name in NAMES))
+            f" {row[name]:>8.{1 if name == 'J1' else 2}f}" if name in row else f" {'-':>8}" for name in NAMES))
     return '\n'.join(lines)

@@ -52,6 +52,7 @@ DISPLACEMENT_NOISE = math.sqrt(6.25e-14 * RATE)  # Simulink band-limited white n
 FORCE_NOISE = math.sqrt(1.16e-3 * RATE)
 QUANTIZATION = 1.0 / 2 ** 18
 SATURATION = 3.8
+RECORD_START = 5.0  # ElCentroAccelNoScaling.mat is zero before 5 s
 FORCE_CAPACITY = 8900.0  # F4_evaluation.m: the actuator capacity
 ORDERS = ('benchmark', 'ours')
 
@@ -188,6 +189,11 @@ def run_benchmark(case: int, out: Path, *, perturbed: int = 0, seed: int = 0, or
         raise ConfigError(f'--case must be 1, 2, 3 or 4 (the benchmark\'s partitioning cases); got {case!r}')
     if perturbed < 0:
         raise ConfigError(f'--perturbed must be >= 0 runs; got {perturbed!r}')
+    if not (0.0 < duration <= DURATION):
+        raise ConfigError(f'--duration must be in (0, {DURATION:g}] s; got {duration!r}')
+    if RECORD_START + 1.0 > duration:
+        raise ConfigError(f'--duration must be at least {RECORD_START + 1.0:g} s: El Centro starts at '
+                          f'{RECORD_START:g} s and J1-J9 of a test that has not moved mean nothing; got {duration!r}')
     result = BenchmarkResult(case=case, order=order, published=published(case))
     nominal = BenchmarkPlantParameters()
     rng = np.random.default_rng(seed)
