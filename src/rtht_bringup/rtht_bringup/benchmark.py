@@ -182,7 +182,7 @@ def run_benchmark(case: int, out: Path, *, perturbed: int = 0, seed: int = 0, or
     ``NODE.PARAM=VALUE`` overrides on top of the benchmark's configuration (your own controller)."""
     from rtht_analysis.benchmark import bag_criteria, published
     from rtht_analysis.graph import resolve_graph
-    from rtht_bringup.config import ALL_NODES, apply_sets, write_params_file
+    from rtht_bringup.config import ALL_NODES, TEST_NODES, apply_sets, write_params_file
     from rtht_rig_sim.plant import BenchmarkPlantParameters
 
     if case not in (1, 2, 3, 4):
@@ -206,7 +206,7 @@ def run_benchmark(case: int, out: Path, *, perturbed: int = 0, seed: int = 0, or
         model = write_model(directory / 'model.yaml', case, plant)
         config = apply_sets(benchmark_config(case, model, plant, order=order, noise=noise, gain=gain,
                                              seed=seed + index, duration=duration), sets, ALL_NODES)
-        resolve_graph(config, ALL_NODES)
+        resolve_graph(config, TEST_NODES)
         if progress is not None:
             print(f'rtht benchmark: case {case}, {label}: running {round(duration * RATE)} steps '
                   f'({"the graph" if graph else "in-process reference loop"})', file=progress)

@@ -10,6 +10,7 @@ configuration, 1 a node failed to start or died.
 from __future__ import annotations
 
 import argparse
+import errno
 import sys
 from pathlib import Path
 from typing import Any
@@ -72,11 +73,18 @@ def cmd_run(args: argparse.Namespace) -> int:
               'move and every figure will be zero; set one, e.g. --set numerical.excitation.type=sine '
               '--set numerical.excitation.amplitude=10.0 --set numerical.excitation.frequency=5.0',
               file=sys.stderr)
+    args.view = args.view or any(option is not None for option in (args.view_port, args.view_host,
+                                                                    args.view_read_only))
+    if args.view:
+        reason = _view_options(config, args)
+        if reason:
+            print(f'rtht run: {reason}', file=sys.stderr)
+            return EXIT_CONFIG
     try:
         result = run_test(config, args.out, namespace=args.namespace, storage=args.storage,
                           progress=None if args.quiet else sys.stderr, label=str(args.out),
                           composed=args.composed, link=args.link, sites=args.sites,
-                          site=None if args.site is None else args.site.lower())
+                          site=None if args.site is None else args.site.lower(), view=args.view)
     except LaunchError as error:
         print(f'rtht run: {error}', file=sys.stderr)
         return EXIT_FAILURE
@@ -85,6 +93,41 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f'bag: {result.bag}')
     print(f'summary: {result.out / "summary.json"}')
     return EXIT_FINISHED if result.summary['outcome'] == 'finished' else EXIT_ABORTED
+
+
+def _view_options(config: dict[str, dict[str, Any]], args: argparse.Namespace) -> str:
+    """Put ``--view-host/--view-port/--view-read-only`` into ``config['view']``, check that the port is
+    free and print the address to open; the reason it cannot serve, else ''."""
+    import socket
+
+    from rtht_view.params import PARAMETERS
+
+    if args.site is not None and args.site.lower() == 'b':
+        return '--view serves at site A (with the recorder): start it there'
+    values = config.setdefault('view', {})
+    specs = {spec.name: spec for spec in PARAMETERS}
+    for name, given in (('host', args.view_host), ('port', args.view_port), ('read_only', args.view_read_only)):
+        if given is not None:
+            try:
+                values[name] = specs[name].accept(given)
+            except ConfigError as error:
+                return f'--view-{name.replace("_", "-")}: {error}'
+    host = str(values.get('host', specs['host'].default))
+    port = int(values.get('port', specs['port'].default))
+    if port == 0:
+        return '--view-port 0 (any port) is for ros2 run; give rtht run a port to open, e.g. 8765'
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        try:
+            probe.bind((host, port))
+        except OSError as error:
+            if error.errno == errno.EADDRINUSE:
+                return (f'--view: port {port} on {host} is in use (another view or program); '
+                        'choose another with --view-port')
+            return f'--view: cannot serve on {host}:{port}: {error.strerror}'
+    mode = ' (read-only)' if values.get('read_only') else ''
+    print(f'live view{mode}: ws://{host}:{port} -- in Foxglove: Open connection > Foxglove WebSocket > this URL; '
+          'layout: share/rtht_view/layouts/rtht_live.json', file=sys.stderr, flush=True)
+    return ''
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
@@ -304,6 +347,13 @@ def build_parser() -> argparse.ArgumentParser:
                      help='run each site on a host of its own: a network namespace per site (needs root)')
     run.add_argument('--site', choices=('A', 'B', 'a', 'b'),
                      help='start one site only, for two machines: each host runs its site with the same params')
+    run.add_argument('--view', action='store_true',
+                     help='serve a live view of the test for Foxglove (WebSocket; gain and abort from it)')
+    run.add_argument('--view-port', type=int, metavar='P', help='port of the live view (default 8765)')
+    run.add_argument('--view-host', metavar='H',
+                     help='address the live view binds to (default 127.0.0.1; 0.0.0.0 exposes it)')
+    run.add_argument('--view-read-only', action='store_const', const=True,
+                     help='the live view refuses parameter sets and the abort')
     run.set_defaults(func=cmd_run)
     demo = sub.add_parser('demo', help="the paper's stability experiment (section 5.1) with b = 0, 1, 25")
     demo.add_argument('--out', default='runs/demo', help='output directory (replaced)')

@@ -19,9 +19,16 @@ from rtht_analysis.graph import LOOP_NODES, GraphConfig, resolve_graph
 from rtht_bringup import recorder_params
 from rtht_common.errors import ConfigError
 from rtht_common.params import ParamSpec, suggestion
+from rtht_view import params as view_params
 
-#: Every node of a test: the loop nodes and the recorder.
-ALL_NODES: dict[str, tuple[ParamSpec, ...]] = {**LOOP_NODES, 'recorder': recorder_params.PARAMETERS}
+#: Every node of a test: the loop nodes, the recorder and the live view (``rtht run --view``).
+ALL_NODES: dict[str, tuple[ParamSpec, ...]] = {**LOOP_NODES, 'recorder': recorder_params.PARAMETERS,
+                                               'view': view_params.PARAMETERS}
+#: Nodes that watch the test rather than take part: a wildcard (``*``, ``/**``) does not reach them, and
+#: their ``rate`` (the view's: how often it sends) is not the loop rate.
+OBSERVERS = ('view',)
+#: The nodes that take part in the test (whose rates must agree).
+TEST_NODES: dict[str, tuple[ParamSpec, ...]] = {node: specs for node, specs in ALL_NODES.items() if node not in OBSERVERS}
 
 
 def _flatten(prefix: str, tree: Mapping[str, Any], out: dict[str, Any]) -> None:
@@ -36,7 +43,7 @@ def _flatten(prefix: str, tree: Mapping[str, Any], out: dict[str, Any]) -> None:
 def _section_targets(where: str, key: Any, node_specs: Mapping[str, tuple[ParamSpec, ...]]) -> list[str]:
     node = str(key).rstrip('/').split('/')[-1]
     if node in ('**', '*'):
-        return list(node_specs)
+        return [name for name in node_specs if name not in OBSERVERS]
     if node not in node_specs:
         raise ConfigError(f'{where}: unknown node {node!r}{suggestion(node, node_specs)} '
                           f'(known: {", ".join(node_specs)})')
@@ -132,7 +139,7 @@ def load_config(params: Path | Sequence[Path] | None, sets: Sequence[str], *, li
         for node, values in read_params_file(path, ALL_NODES).items():
             config.setdefault(node, {}).update(values)
     config = apply_sets(config, sets, ALL_NODES)
-    resolve_graph(config, ALL_NODES, link=link)
+    resolve_graph(config, TEST_NODES, link=link)
     return config
 
 

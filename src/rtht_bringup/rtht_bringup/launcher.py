@@ -41,8 +41,11 @@ NODES: tuple[tuple[str, str, str], ...] = (
     ('numerical', 'rtht_numerical', 'numerical_node'),
 )
 #: The site of each node in a distributed test (``site_a``: the numerical side).
-SITE_OF = {'recorder': 'a', 'passivity': 'a', 'numerical': 'a', 'link': 'a', 'rig_sim': 'b', 'transfer': 'b'}
+SITE_OF = {'recorder': 'a', 'passivity': 'a', 'numerical': 'a', 'link': 'a', 'rig_sim': 'b', 'transfer': 'b',
+           'view': 'a'}
 LINK = ('link', 'rtht_link', 'link_node')
+#: ``--view``: the live view (Foxglove WebSocket), started before the loop nodes and required to be READY.
+VIEW = ('view', 'rtht_view', 'view_node')
 #: ``--composed``: the recorder, and the four loop nodes in one process.
 COMPOSED: tuple[tuple[str, str, str], ...] = (
     ('recorder', 'rtht_bringup', 'recorder_node'),
@@ -164,7 +167,7 @@ def site_namespaces(namespace: str, link: bool) -> dict[str, str]:
 def run_test(config: GraphConfig, out: Path, *, namespace: str = '', progress: IO[str] | None = sys.stderr,
              label: str = 'test', storage: str = 'sqlite3', timeout: float | None = None,
              on_running: Callable[[], None] | None = None, composed: bool = False, link: bool = False,
-             sites: bool = False, site: str | None = None) -> RunResult:
+             sites: bool = False, site: str | None = None, view: bool = False) -> RunResult:
     """Run the graph of ``config`` as five processes (or, ``composed``, the recorder and one process
     with the four loop nodes); leave ``out/bag`` and ``out/summary.json``.
 
@@ -172,8 +175,10 @@ def run_test(config: GraphConfig, out: Path, *, namespace: str = '', progress: I
     (``config['link']``); ``sites``: each site on a host of its own (network namespaces);
     ``site`` ('a' or 'b'): start that site's nodes only (site B leaves no bag: the recorder
     is at site A; its ``summary.json`` has the outcome). ``on_running`` (tests) is called
-    once the test runs. Raises :class:`LaunchError` when a node fails to start or dies
-    before the end, naming it and quoting its log.
+    once the test runs. ``view``: start the live view too (``config['view']``: host, port,
+    read_only...), at site A, and start the test only once it is READY. Raises
+    :class:`LaunchError` when a node fails to start or dies before the end, naming it and
+    quoting its log.
     """
     from rtht_bringup.netns import NetworkError, TestNetwork
 
@@ -183,19 +188,20 @@ def run_test(config: GraphConfig, out: Path, *, namespace: str = '', progress: I
         raise LaunchError(f'site must be A or B; got {site!r}')
     if not sites:
         return _run(config, out, namespace=namespace, progress=progress, label=label, storage=storage,
-                    timeout=timeout, on_running=on_running, composed=composed, link=link, site=site, network=None)
+                    timeout=timeout, on_running=on_running, composed=composed, link=link, site=site, network=None,
+                    view=view)
     try:
         with TestNetwork() as network:
             return _run(config, out, namespace=namespace, progress=progress, label=label, storage=storage,
                         timeout=timeout, on_running=on_running, composed=False, link=link, site=site,
-                        network=network)
+                        network=network, view=view)
     except NetworkError as error:
         raise LaunchError(f'cannot make the test network: {error}') from error
 
 
 def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | None, label: str, storage: str,
          timeout: float | None, on_running: Callable[[], None] | None, composed: bool, link: bool,
-         site: str | None, network: Any) -> RunResult:
+         site: str | None, network: Any, view: bool = False) -> RunResult:
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
@@ -218,6 +224,13 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
         full.setdefault('link', {})['far_namespace'] = spaces['b']
     else:
         full.pop('link', None)
+    if view:
+        required.append('view')
+        if link:
+            full.setdefault('view', {}).setdefault('nodes', ['numerical', 'passivity', 'link', f'{spaces["b"]}/transfer',
+                                                             f'{spaces["b"]}/rig_sim'])
+    else:
+        full.pop('view', None)
     full.setdefault('numerical', {}).setdefault('start.required_nodes', required)
     params = out / 'params.yaml'
     write_params_file(params, full)
@@ -225,6 +238,8 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
     processes_to_start = COMPOSED if composed else NODES
     if link:
         processes_to_start = (*NODES[:-1], LINK, NODES[-1])
+    if view:
+        processes_to_start = (processes_to_start[0], VIEW, *processes_to_start[1:])
     if site is not None:
         processes_to_start = tuple(each for each in processes_to_start if SITE_OF[each[0]] == site)
     paths = {name: executable(package, exe) for name, package, exe in processes_to_start}

@@ -1,0 +1,1 @@
+"""Live view of a running hybrid test: the Foxglove WebSocket protocol, steering and abort."""
