@@ -13,6 +13,7 @@ import struct
 import threading
 import time
 from collections.abc import Callable
+from contextlib import ExitStack
 from typing import Any
 
 from websockets.exceptions import ConnectionClosed
@@ -29,10 +30,11 @@ class ProtocolClient:
 
     def __init__(self, url: str, *, timeout: float = 20.0, open_timeout: float = 30.0, max_queue: int = 16) -> None:
         deadline = time.monotonic() + open_timeout
+        self._stack = ExitStack()
         while True:
             try:
-                self.socket = connect(url, subprotocols=[SUBPROTOCOL], max_size=None, max_queue=max_queue,
-                                      open_timeout=5.0)
+                self.socket = self._stack.enter_context(connect(url, subprotocols=[SUBPROTOCOL], max_size=None,
+                                                                max_queue=max_queue, open_timeout=5.0))
                 break
             except OSError:
                 if time.monotonic() > deadline:
@@ -112,7 +114,7 @@ class ProtocolClient:
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
                     raise AssertionError(f'timed out waiting for {what}')
-                self._lock.wait(remaining)
+                self._lock.wait(min(remaining, 0.05))  # also a condition on the server's side
 
     def send(self, message: dict[str, Any]) -> None:
         self.socket.send(json.dumps(message))
@@ -149,4 +151,11 @@ class ProtocolClient:
         return self.service_answers[call]
 
     def close(self) -> None:
-        self.socket.close()
+        self._stack.close()
+
+    def abandon(self) -> None:
+        """Drop the connection without the closing handshake (a client that stopped reading cannot do one)."""
+        import socket
+
+        self.socket.socket.shutdown(socket.SHUT_RDWR)
+        self._stack.close()
