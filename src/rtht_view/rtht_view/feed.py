@@ -1,7 +1,8 @@
 """What the live view sends, sample by sample (pure): decimation, the derived channels, the test's state.
 
 **Decimation** (``view.rate``): a loop sample is sent when its stamp falls in a newer bucket of
-``1 / view.rate`` on the test timeline than the last one sent on its channel. Every loop message
+``1 / view.rate`` on the test timeline than the last one sent on its channel; the buckets start at
+the first stamp the view saw (step 0 when it watched from the start). Every loop message
 of step ``j`` carries the stamp of step ``j`` (test start + j / rate), so all channels send the same
 steps (at 1 kHz and 100 Hz: every tenth), and the derived channels can pair them. ``view.rate`` 0
 sends every sample. ``test_status`` and ``timing`` (a few messages a second) are never decimated.
@@ -68,14 +69,17 @@ class Decimator:
         if rate < 0:
             raise ValueError(f'view rate must be >= 0 Hz, got {rate!r}')
         self.period_ns = round(1e9 / rate) if rate > 0 else 0
+        self.origin: int | None = None  # the first stamp seen, on any channel: where the buckets start
         self._last: dict[str, int] = {}
 
     def keep(self, channel: str, stamp_ns: int) -> bool:
         """Whether the sample of ``channel`` stamped ``stamp_ns`` is sent (and note it if so)."""
         if not self.period_ns:
             return True
-        bucket = stamp_ns // self.period_ns
-        if bucket <= self._last.get(channel, -1):
+        if self.origin is None:
+            self.origin = stamp_ns
+        bucket = (stamp_ns - self.origin) // self.period_ns
+        if channel in self._last and bucket <= self._last[channel]:
             return False
         self._last[channel] = bucket
         return True

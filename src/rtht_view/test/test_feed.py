@@ -43,7 +43,7 @@ def test_every_channel_sends_the_same_steps_at_the_view_rate() -> None:
     sent = {key: [step for step in range(1000) if feed.wants(key, _stamp(step))]
             for key in ('demand', 'feedback', 'energy')}
     assert sent['demand'] == sent['feedback'] == sent['energy']
-    assert len(sent['demand']) == 100 and sent['demand'] == list(range(sent['demand'][0], 1000, 10))
+    assert sent['demand'] == list(range(0, 1000, 10))  # from the first stamp seen: step 0
 
 
 def test_rate_zero_sends_every_sample_and_status_is_never_decimated() -> None:
@@ -58,13 +58,14 @@ def test_rate_zero_sends_every_sample_and_status_is_never_decimated() -> None:
 def test_decimation_sends_at_most_one_sample_per_period_and_never_goes_back(stamps: list[int], rate: float) -> None:
     decimator = Decimator(rate)
     kept = [stamp for stamp in stamps if decimator.keep('x', stamp)]
-    buckets = [stamp // decimator.period_ns for stamp in kept]
+    origin = stamps[0] if stamps else 0
+    buckets = [(stamp - origin) // decimator.period_ns for stamp in kept]
     assert buckets == sorted(set(buckets))
     # every bucket with a sample that arrived after all earlier buckets is sent
-    high = -1
+    high: int | None = None
     for stamp in stamps:
-        bucket = stamp // decimator.period_ns
-        if bucket > high:
+        bucket = (stamp - origin) // decimator.period_ns
+        if high is None or bucket > high:
             assert bucket in buckets
             high = bucket
 
