@@ -161,3 +161,32 @@ def test_a_node_started_by_ros2_run_stops_cleanly_on_sigterm_and_ctrl_c(graph: G
     bag = read_test_bag(graph.bag)
     assert bag.traces['energy']['step'].size > 0
     assert bag.traces['energy']['step'].tolist() == list(range(bag.traces['energy']['step'].size))
+
+
+@pytest.mark.timeout(600)
+def test_the_view_started_by_ros2_run_aborts_the_test_on_ros2_service_call(graph: Graph) -> None:
+    import socket
+
+    with socket.socket() as probe:
+        probe.bind(('127.0.0.1', 0))
+        port = probe.getsockname()[1]
+    graph.start('recorder', 'rtht_bringup', 'recorder_node', '-p', f'output:={graph.bag}')
+    graph.start('view', 'rtht_view', 'view_node', '-p', f'port:={port}')
+    for name, (package, executable, *parameters) in NODES.items():
+        if name != 'numerical':
+            graph.start(name, package, executable, *parameters)
+    package, executable, *parameters = NODES['numerical']
+    parameters = [p.replace('duration:=20.0', 'duration:=600.0').replace('recorder]', 'recorder, view]')
+                  for p in parameters]
+    graph.start('numerical', package, executable, *parameters)
+    until_ok('topic', 'echo', '/energy', '--once', '--no-daemon', contains='delta_e:')
+    answer = until_ok('service', 'call', '/view/abort', 'std_srvs/srv/Trigger', contains='response:')
+    assert 'success=True' in answer and 'operator abort' in answer
+    recorder = graph.processes['recorder']
+    recorder.wait(timeout=120.0)  # the recorder closes the bag on the ABORTED status and exits
+    assert recorder.returncode == 0, (graph.directory / 'recorder.log').read_text()
+    bag = read_test_bag(graph.bag)
+    final = bag.final_status()
+    assert final is not None and final['node'] == 'view' and final['reason'] == 'operator abort'
+    assert bag.traces['energy']['step'].size < 600_000
+    assert f'live view on ws://127.0.0.1:{port}' in (graph.directory / 'view.log').read_text()
