@@ -43,6 +43,7 @@ bench: build
 	scripts/env.sh python bench/lossy_link.py
 	scripts/env.sh python bench/mdof_step.py
 	scripts/env.sh python bench/benchmark_graph.py
+	scripts/env.sh python bench/view.py
 
 CORES := src/rtht_numerical/rtht_numerical/structure.py src/rtht_numerical/rtht_numerical/ground.py src/rtht_numerical/rtht_numerical/mdof.py src/rtht_common/rtht_common/second_order.py src/rtht_common/rtht_common/lockstep.py \
 	src/rtht_common/rtht_common/params.py src/rtht_common/rtht_common/step.py src/rtht_analysis/rtht_analysis/describing.py src/rtht_common/rtht_common/guard.py \

@@ -28,6 +28,7 @@ setup(
     entry_points={
         'console_scripts': [
             'recorder_node = rtht_bringup.recorder:main',
+            'recorder_view_node = rtht_bringup.recorder:main_with_view',
             'composed_node = rtht_bringup.composed:main',
             'rtht = rtht_bringup.cli:main',
         ],

@@ -44,8 +44,9 @@ NODES: tuple[tuple[str, str, str], ...] = (
 SITE_OF = {'recorder': 'a', 'passivity': 'a', 'numerical': 'a', 'link': 'a', 'rig_sim': 'b', 'transfer': 'b',
            'view': 'a'}
 LINK = ('link', 'rtht_link', 'link_node')
-#: ``--view``: the live view (Foxglove WebSocket), started before the loop nodes and required to be READY.
-VIEW = ('view', 'rtht_view', 'view_node')
+#: ``--view``: the recorder's process also serves the live view (node ``view``, fed the samples the recorder
+#: receives: no DDS readers of its own), which the test waits for (READY).
+RECORDER_WITH_VIEW = ('recorder', 'rtht_bringup', 'recorder_view_node')
 #: ``--composed``: the recorder, and the four loop nodes in one process.
 COMPOSED: tuple[tuple[str, str, str], ...] = (
     ('recorder', 'rtht_bringup', 'recorder_node'),
@@ -239,7 +240,8 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
     if link:
         processes_to_start = (*NODES[:-1], LINK, NODES[-1])
     if view:
-        processes_to_start = (processes_to_start[0], VIEW, *processes_to_start[1:])
+        processes_to_start = tuple(RECORDER_WITH_VIEW if name == 'recorder' else (name, package, exe)
+                                   for name, package, exe in processes_to_start)
     if site is not None:
         processes_to_start = tuple(each for each in processes_to_start if SITE_OF[each[0]] == site)
     paths = {name: executable(package, exe) for name, package, exe in processes_to_start}

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import struct
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -78,6 +79,7 @@ class RecorderNode(ParameterNode):
         self._writer.set_custom_data('rtht.namespace', self.get_namespace())
         store = typestore()
         self.counts: dict[str, int] = {}
+        self._taps: list[Callable[[str, bytes], None]] = []
         self._ended_at: float | None = None
         self._final_step = 0
         self._last_message = time.monotonic()
@@ -120,13 +122,22 @@ class RecorderNode(ParameterNode):
                                     seen=timing_subscription)
         self.get_logger().info(f'recording to {self.path}')
 
+    def add_tap(self, tap: Callable[[str, bytes], None]) -> None:
+        """Hand every sample of this site's loop topics (relative name, serialized message) to ``tap``
+        as it is recorded: the live view in this process reads them so, without DDS readers of its own."""
+        self._taps.append(tap)
+
     def _make_callback(self, topic: str, connection: Any) -> Any:
         is_status = topic == TEST_STATUS
+        tapped = topic in LOOP_TOPICS
 
         def callback(raw: bytes) -> None:
             if self._writer is None:
                 return
             self._writer.write(connection, _stamp_of(raw), raw)
+            if tapped:
+                for tap in self._taps:
+                    tap(topic, raw)
             self.counts[topic] += 1
             self._last_message = time.monotonic()
             if is_status and self._ended_at is None:
@@ -187,3 +198,24 @@ class RecorderNode(ParameterNode):
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run rtht_bringup recorder_node``."""
     return run_node(RecorderNode, args)
+
+
+def main_with_view(args: list[str] | None = None) -> int:
+    """Entry point of ``recorder_view_node`` (``rtht run --view``): the recorder and the live view in one
+    process, the view fed the samples the recorder receives (:meth:`RecorderNode.add_tap`).
+
+    A view of its own (``view_node``) is one more DDS reader of every loop topic: at 1 kHz that cost
+    about a third of a core in the view and more in every loop publisher on this project's 2-core
+    host, and raised a composed real-time test's overruns from about 1 % to over 20 %
+    (``bench/view.py``). Sharing the recorder's readers costs a stamp check per sample.
+    """
+    from rtht_common.process import run_nodes
+    from rtht_view.node import ViewNode
+
+    nodes: list[RecorderNode] = []
+
+    def recorder() -> RecorderNode:
+        nodes.append(RecorderNode())
+        return nodes[0]
+
+    return run_nodes([recorder, lambda: ViewNode(source=nodes[0])], args, lead=True)

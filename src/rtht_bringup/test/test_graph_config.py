@@ -94,10 +94,10 @@ def test_a_missing_params_file_is_named(tmp_path: Path) -> None:
 
 
 def test_readme_documents_every_parameter() -> None:
-    from rtht_bringup.recorder_params import PARAMETERS as RECORDER
+    from rtht_bringup.config import ALL_NODES
 
     readme = (Path(__file__).resolve().parents[3] / 'README.md').read_text()
-    for node, specs in {**LOOP_NODES, 'recorder': RECORDER}.items():
+    for node, specs in ALL_NODES.items():
         for spec in specs:
             assert f'`{spec.name}`' in readme, f'README lacks {node}.{spec.name}'
 

@@ -57,11 +57,12 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     return run_nodes([factory], args)
 
 
-def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = None) -> int:
+def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = None, *,
+              lead: bool = False) -> int:
     """Jazzy ``main`` of one or more nodes in one process, on one executor (``rtht run --composed``).
 
     A node whose start-up parameters are rejected prints the reason and the process exits 2.
-    With one node, its ``is_done()`` (if any) ends the spin.
+    With one node (or ``lead``: the first of them), its ``is_done()`` (if any) ends the spin.
     """
     from rclpy.signals import SignalHandlerOptions
 
@@ -84,7 +85,7 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
             # (reference counting still frees every message).
             gc.freeze()
             gc.disable()
-        is_done = getattr(nodes[0], 'is_done', None) if len(nodes) == 1 else None
+        is_done = getattr(nodes[0], 'is_done', None) if len(nodes) == 1 or lead else None
 
         def done() -> bool:
             return bool(terminated) or (is_done is not None and bool(is_done()))

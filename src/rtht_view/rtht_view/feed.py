@@ -105,6 +105,16 @@ class ViewFeed:
         self.stamp_ns: int | None = None
         self.status: Any = None
 
+    def derived_from(self, key: str) -> tuple[str, ...]:
+        """The derived channels a loop topic feeds."""
+        if key == self.energy:
+            return (DELTA_E,)
+        return (TRACKING_ERROR,) if key in (self.demand, self.feedback) else ()
+
+    def note(self, stamp_ns: int) -> None:
+        """A sample that was not decoded (nobody watches its channels): only its stamp is kept."""
+        self.stamp_ns = stamp_ns if self.stamp_ns is None else max(self.stamp_ns, stamp_ns)
+
     def wants(self, key: str, stamp_ns: int) -> bool:
         """Whether a sample of ``key`` stamped ``stamp_ns`` is to be sent (decoded at all)."""
         return key in self.unsampled or self.decimator.keep(key, stamp_ns)

@@ -3,9 +3,13 @@
 A thin node around :mod:`rtht_view.feed` (what is sent), :mod:`rtht_view.steering` (what may be
 set) and :mod:`rtht_view.server` (the Foxglove WebSocket protocol):
 
-* it subscribes to every loop topic (raw, best effort, volatile: a view can never hold up a
-  writer or receive a backlog of history), decodes only the samples it sends (``rate``) and
-  relays ``test_status`` and ``timing`` whole;
+* it reads every loop topic (raw, best effort, volatile: a view can never hold up a writer or
+  receive a backlog of history) without a Python callback per sample: the readers belong to a
+  helper node, ``view_samples``, that no executor spins, and a timer takes what has arrived
+  every ``poll_interval`` (the middleware queues it meanwhile, in C++). Of what it takes it
+  decodes only the samples it sends (``rate``). A callback per sample cost the view about a
+  third of a core at 1 kHz on this project's 2-core host (six topics); it relays ``test_status``
+  and ``timing`` (a few messages a second) through ordinary subscriptions;
 * it offers the run-time parameters of ``nodes`` as ``<node>.<parameter>``, kept current from
   ``/parameter_events``; a set from the view is a ``set_parameters`` request to the owning node;
 * the abort -- the protocol service and the ROS service ``~/abort`` (``std_srvs/srv/Trigger``,
@@ -55,6 +59,10 @@ from rtht_view.server import ViewServer
 from rtht_view.steering import READ_ONLY, ParameterTable, Refused, RemoteParameter, coerce
 
 _STAMP = struct.Struct('<iI')
+#: Samples a loop-topic reader holds between two takes (at 1 kHz and a 5 ms poll: about 5).
+_READER_DEPTH = 1000
+#: How often the timer takes what the readers hold (s).
+POLL_INTERVAL = 0.005
 #: ROS parameter types (rcl_interfaces/msg/ParameterType) as ``ros2 param describe`` names them.
 _KINDS = {ParameterType.PARAMETER_BOOL: 'bool', ParameterType.PARAMETER_INTEGER: 'integer',
           ParameterType.PARAMETER_DOUBLE: 'double', ParameterType.PARAMETER_STRING: 'string',
@@ -79,14 +87,19 @@ def message_definitions() -> dict[str, MessageDefinition]:
 
 
 def _sample_qos() -> QoSProfile:
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=_READER_DEPTH, reliability=ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.VOLATILE)
 
 
 class ViewNode(ParameterNode):
-    """The live view (see the module docstring); ``view_port`` overrides the port (tests: 0 = any free)."""
+    """The live view (see the module docstring).
 
-    def __init__(self, **kwargs: Any) -> None:
+    ``source``: a node of the same process that receives the loop topics already (the recorder,
+    ``rtht run --view``) and hands each sample to ``source.add_tap(callable(topic, raw))``; the view
+    then has no loop readers of its own.
+    """
+
+    def __init__(self, *, source: Any = None, **kwargs: Any) -> None:
         super().__init__('view', **kwargs)
         self.values = declare_parameters(self, PARAMETERS)
         self.read_only = bool(self.values['read_only'])
@@ -103,11 +116,27 @@ class ViewNode(ParameterNode):
                                  backlog=int(self.values['backlog']), channels=channels, steering=self,
                                  abort_service=self.resolve_service_name('~/abort'),
                                  on_refusal=lambda reason: self.get_logger().warning(reason))
+        self._types = {key: getattr(rtht_msg, type_name.rsplit('/', 1)[-1]) for key, type_name in LOOP_TOPICS.items()}
+        #: The channels each loop topic feeds: its own, and the derived ones made from it.
+        self._feeds = {key: (key, *self.feed.derived_from(key)) for key in LOOP_TOPICS}
         subscriptions = {}
-        for key, type_name in LOOP_TOPICS.items():
-            message_type = getattr(rtht_msg, type_name.rsplit('/', 1)[-1])
-            subscriptions[key] = self.create_subscription(
-                message_type, key, self._sample_callback(key, message_type), _sample_qos(), raw=True)
+        self._readers: list[tuple[str, Any, Any]] = []
+        self._sample_node: Any = None
+        if source is not None:
+            source.add_tap(self._on_sample)
+        else:
+            # The loop topics' readers: on a node of their own that no executor spins (no callback per
+            # sample); the timer takes what they hold.
+            from rclpy.node import Node
+
+            self._sample_node = Node('view_samples', namespace=self.get_namespace(), context=self.context,
+                                     use_global_arguments=False, start_parameter_services=False,
+                                     enable_rosout=False)
+            for key, message_type in self._types.items():
+                subscriptions[key] = self._sample_node.create_subscription(message_type, key, _never_called,
+                                                                           _sample_qos(), raw=True)
+                self._readers.append((key, message_type, subscriptions[key]))
+            self.create_timer(POLL_INTERVAL, self._take_samples)
         self.create_subscription(rtht_msg.TestStatus, TEST_STATUS, lambda msg: self._relay(TEST_STATUS, msg),
                                  status_qos())
         self.create_subscription(rtht_msg.Timing, TIMING, lambda msg: self._relay(TIMING, msg), status_qos())
@@ -127,13 +156,26 @@ class ViewNode(ParameterNode):
                                'Open connection > Foxglove WebSocket')
 
     # -- samples ----------------------------------------------------------------
-    def _sample_callback(self, key: str, message_type: Any) -> Any:
-        def on_sample(raw: bytes) -> None:
-            sec, nanosec = _STAMP.unpack_from(raw, 4)
-            if self.feed.wants(key, sec * 1_000_000_000 + nanosec):
-                self.server.send(self.feed.offer(key, deserialize_message(raw, message_type)))
+    def _take_samples(self) -> None:
+        """Take every sample the readers hold; decode and send those the feed wants."""
+        for key, message_type, reader in self._readers:
+            with reader.handle:
+                while True:
+                    taken = reader.handle.take_message(message_type, True)
+                    if taken is None:
+                        break
+                    self._on_sample(key, taken[0])
 
-        return on_sample
+    def _on_sample(self, key: str, raw: bytes) -> None:
+        """One serialized loop sample: decoded and sent if the feed wants it (``rate``) and a client
+        is subscribed to a channel it feeds (nobody watching costs a stamp check a sample)."""
+        sec, nanosec = _STAMP.unpack_from(raw, 4)
+        stamp = sec * 1_000_000_000 + nanosec
+        if self.feed.wants(key, stamp):
+            if self.server.watched(self._feeds[key]):
+                self.server.send(self.feed.offer(key, deserialize_message(raw, self._types[key])))
+            else:
+                self.feed.note(stamp)
 
     def _relay(self, key: str, msg: Any) -> None:
         self.server.send(self.feed.offer(key, msg))
@@ -230,7 +272,7 @@ class ViewNode(ParameterNode):
         if status is not None and status.state in ended:
             raise Refused(f'nothing to abort: the test has ended ({status.node}: '
                           f'{"finished" if status.state == ended[0] else "aborted"} at step {status.step})')
-        step = self.feed.step
+        step = max(self.feed.step, int(status.step) if status is not None else 0)
         self._status_publisher.publish(status_message(
             node=self.get_name(), state=rtht_msg.TestStatus.STATE_ABORTED, step=step,
             stamp_nanoseconds=self.feed.stamp_ns if self.feed.stamp_ns is not None
@@ -251,6 +293,12 @@ class ViewNode(ParameterNode):
     def close(self) -> None:
         """Stop serving (the process is ending)."""
         self.server.stop()
+        if self._sample_node is not None:
+            self._sample_node.destroy_node()
+
+
+def _never_called(_: Any) -> None:
+    """The readers' callback: their node is never spun; :meth:`ViewNode._take_samples` takes from them."""
 
 
 def main(args: list[str] | None = None) -> int:

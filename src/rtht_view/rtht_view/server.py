@@ -110,10 +110,17 @@ class ViewServer:
     def url(self) -> str:
         return f'ws://{self.host}:{self.port}'
 
+    def watched(self, keys: tuple[str, ...]) -> bool:
+        """Whether a client is subscribed to any of the channels ``keys``."""
+        return any(self.channels[key].has_sinks() for key in keys)
+
     def send(self, outgoing: list[Outgoing]) -> None:
-        """Log each message on its channel at its stamp, and the test time now and then."""
+        """Log each message on its channel at its stamp (those nobody is subscribed to are skipped), and
+        the test time now and then."""
         for each in outgoing:
-            self.channels[each.channel].log(each.data, log_time=each.log_time)
+            channel = self.channels[each.channel]
+            if channel.has_sinks():
+                channel.log(each.data, log_time=each.log_time)
         if outgoing and outgoing[-1].log_time - self._time_sent >= _TIME_INTERVAL_NS:
             self._time_sent = outgoing[-1].log_time
             self.server.broadcast_time(self._time_sent)
