@@ -60,7 +60,9 @@ CORES := src/rtht_numerical/rtht_numerical/structure.py src/rtht_numerical/rtht_
 	src/rtht_analysis/rtht_analysis/graph.py src/rtht_analysis/rtht_analysis/reference.py \
 	src/rtht_analysis/rtht_analysis/calibration.py src/rtht_rig_sim/rtht_rig_sim/friction.py \
 	src/rtht_rig_sim/rtht_rig_sim/plant.py src/rtht_transfer/rtht_transfer/controller.py \
-	src/rtht_analysis/rtht_analysis/benchmark.py
+	src/rtht_analysis/rtht_analysis/benchmark.py \
+	src/rtht_view/rtht_view/schema.py src/rtht_view/rtht_view/feed.py src/rtht_view/rtht_view/steering.py \
+	src/rtht_view/rtht_view/params.py
 
 lint: $(DEPS)
 	$(VENV)/bin/pip install --quiet -r requirements-dev.txt

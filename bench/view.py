@@ -24,6 +24,9 @@ from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'tests'))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from realtime import bare_clock_thread  # noqa: E402
 
 SINE = {'excitation.type': 'sine', 'excitation.amplitude': 10.0, 'excitation.frequency': 5.0}
 
@@ -83,11 +86,15 @@ def main() -> None:
     kinds = {'no view': (False, False), 'view, no client': (True, False), 'view, a client on every channel':
              (True, True)}
     results: dict[str, list[dict[str, Any]]] = {kind: [] for kind in kinds}
+    machine = []
     for _ in range(args.repeat):
+        # What Python itself holds on the machine right now (bench/realtime.py's baseline), per round.
+        machine.append(bare_clock_thread(args.rate, 5.0)['overrun_fraction'])
         for kind, (view, client) in kinds.items():
             results[kind].append(run(view=view, client=client, duration=args.duration, rate=args.rate))
     base = sum(t['overrun_fraction'] for t in results['view, no client']) / args.repeat
-    print(f'live view cost, realtime composed {args.rate:g} Hz, {args.duration:g} s runs x {args.repeat}:')
+    print(f'live view cost, realtime composed {args.rate:g} Hz, {args.duration:g} s runs x {args.repeat} '
+          f'(bare clock thread before each round: {", ".join(f"{100 * m:.3f}" for m in machine)} % overruns):')
     for kind, timings in results.items():
         over = sum(t['overrun_fraction'] for t in timings) / len(timings)
         jitter = max(t['period_jitter_p99_ms'] for t in timings)

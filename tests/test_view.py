@@ -82,9 +82,9 @@ def test_the_view_shows_the_bags_samples_and_steers_b_at_one_step_boundary(tmp_p
                                                                        'value': 1.0}]
         assert client.set_parameter('passivity.b', 25, 'set')[0]['value'] == 25.0  # a whole number: sent as 25.0
         refusals = []
-        for request, value in (('negative', -1.0), ('text', 'abc')):
+        for count, (request, value) in enumerate((('negative', -1.0), ('text', 'abc'))):
             assert client.set_parameter('passivity.b', value, request)[0]['value'] == 25.0
-            client.wait(lambda count=len(refusals): len(client.statuses) > count, f'the refusal of {value!r}')
+            client.wait(lambda count=count: len(client.statuses) > count, f'the refusal of {value!r}')
             refusals.append(client.statuses[-1])
         everything = client.get_parameters([], 'all')
     finally:
@@ -178,7 +178,8 @@ def test_rtht_run_view_on_a_port_in_use_is_one_line_and_exit_2(tmp_path: Path) -
         port = taken.getsockname()[1]
         done = subprocess.run(['rtht', 'run', '--out', str(tmp_path / 'run'), '--view', '--view-port', str(port),
                                '--set', 'numerical.duration=1.0', '--set', 'numerical.excitation.type=sine',
-                               '--set', 'numerical.excitation.amplitude=5.0'], capture_output=True, text=True, timeout=120)
+                               '--set', 'numerical.excitation.amplitude=5.0'],
+                              capture_output=True, text=True, timeout=120)
     assert done.returncode == 2
     assert done.stderr.strip() == (f'rtht run: --view: port {port} on 127.0.0.1 is in use (another view or '
                                    'program); choose another with --view-port')

@@ -28,7 +28,8 @@ ALL_NODES: dict[str, tuple[ParamSpec, ...]] = {**LOOP_NODES, 'recorder': recorde
 #: their ``rate`` (the view's: how often it sends) is not the loop rate.
 OBSERVERS = ('view',)
 #: The nodes that take part in the test (whose rates must agree).
-TEST_NODES: dict[str, tuple[ParamSpec, ...]] = {node: specs for node, specs in ALL_NODES.items() if node not in OBSERVERS}
+TEST_NODES: dict[str, tuple[ParamSpec, ...]] = {node: specs for node, specs in ALL_NODES.items()
+                                                if node not in OBSERVERS}
 
 
 def _flatten(prefix: str, tree: Mapping[str, Any], out: dict[str, Any]) -> None:

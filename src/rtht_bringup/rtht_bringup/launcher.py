@@ -228,8 +228,8 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
     if view:
         required.append('view')
         if link:
-            full.setdefault('view', {}).setdefault('nodes', ['numerical', 'passivity', 'link', f'{spaces["b"]}/transfer',
-                                                             f'{spaces["b"]}/rig_sim'])
+            full.setdefault('view', {}).setdefault('nodes', ['numerical', 'passivity', 'link',
+                                                             f'{spaces["b"]}/transfer', f'{spaces["b"]}/rig_sim'])
     else:
         full.pop('view', None)
     full.setdefault('numerical', {}).setdefault('start.required_nodes', required)

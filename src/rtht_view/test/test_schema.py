@@ -12,7 +12,8 @@ import pytest
 from rtht_view.schema import json_schema, parse_msg, to_json, unit_of
 
 MSG = Path(__file__).resolve().parents[2] / 'rtht_msgs' / 'msg'
-DEFINITIONS = {path.stem: parse_msg(f'rtht_msgs/msg/{path.stem}', path.read_text()) for path in sorted(MSG.glob('*.msg'))}
+DEFINITIONS = {path.stem: parse_msg(f'rtht_msgs/msg/{path.stem}', path.read_text())
+               for path in sorted(MSG.glob('*.msg'))}
 
 
 def _declared_fields(text: str) -> list[str]:
