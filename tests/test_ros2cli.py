@@ -179,7 +179,15 @@ def test_the_view_started_by_ros2_run_aborts_the_test_on_ros2_service_call(graph
     parameters = [p.replace('duration:=20.0', 'duration:=600.0').replace('recorder]', 'recorder, view]')
                   for p in parameters]
     graph.start('numerical', package, executable, *parameters)
-    until_ok('topic', 'echo', '/energy', '--once', '--no-daemon', contains='delta_e:')
+    from foxglove_client import ProtocolClient
+
+    client = ProtocolClient(f'ws://127.0.0.1:{port}').start_reading()
+    try:  # the standalone view reads the topics itself (unspun readers, taken on a timer)
+        client.subscribe(['/energy', '/view/tracking_error'])
+        client.wait(lambda: len(client.samples.get('/view/tracking_error', [])) >= 3, 'the view\'s samples',
+                    timeout=120.0)
+    finally:
+        client.close()
     answer = until_ok('service', 'call', '/view/abort', 'std_srvs/srv/Trigger', contains='response:')
     assert 'success=True' in answer and 'operator abort' in answer
     recorder = graph.processes['recorder']
@@ -188,5 +196,11 @@ def test_the_view_started_by_ros2_run_aborts_the_test_on_ros2_service_call(graph
     bag = read_test_bag(graph.bag)
     final = bag.final_status()
     assert final is not None and final['node'] == 'view' and final['reason'] == 'operator abort'
-    assert bag.traces['energy']['step'].size < 600_000
+    energy = bag.traces['energy']
+    assert energy['step'].size < 600_000
+    for _, sample in client.samples['/energy']:  # what the view showed is what was recorded
+        assert sample['delta_e'] == energy['delta_e'][sample['step']] and sample['gain'] == 1.0
+    demand, feedback = bag.traces['displacement_demand'], bag.traces['physical_feedback']
+    for _, pair in client.samples['/view/tracking_error']:
+        assert pair['error'] == demand['x'][pair['step']] - feedback['x'][pair['step']]
     assert f'live view on ws://127.0.0.1:{port}' in (graph.directory / 'view.log').read_text()
