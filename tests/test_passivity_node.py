@@ -163,3 +163,38 @@ def test_an_unexpected_exception_in_a_step_aborts_the_test_naming_the_node(graph
     aborted = next(s for s in statuses if s.state == TestStatus.STATE_ABORTED)
     assert aborted.node == 'passivity'
     assert aborted.reason == 'unexpected ZeroDivisionError at step 0: float division by zero'
+
+
+@pytest.mark.parametrize(('argument', 'line'), [
+    ('bb:=1.0', "error: passivity: unknown parameter 'bb' (did you mean 'b'?) given with -p "
+                '(ros2 param list /passivity lists them)'),
+    ('passivity:bb:=1.0', "error: passivity: unknown parameter 'bb' (did you mean 'b'?) given with -p "
+                          '(ros2 param list /passivity lists them)'),
+    ('b:=-1.0', 'error: passivity: b must be >= 0 N s/(J m), got -1.0'),
+    ('b:=abc', "error: passivity: b is a double parameter in N s/(J m); got 'abc', which is text, not a number: "
+               'write a number such as 1.0'),
+])
+def test_a_refused_command_line_parameter_is_one_line_and_exit_2_before_the_node_runs(argument: str,
+                                                                                     line: str) -> None:
+    """What ``ros2 run rtht_passivity passivity_node --ros-args -p ...`` prints when it refuses a value
+    or a misspelled name (the node alone, no graph): one line, exit 2."""
+    import subprocess
+
+    from rtht_bringup.launcher import executable
+
+    done = subprocess.run([str(executable('rtht_passivity', 'passivity_node')), '--ros-args', '-p', argument],
+                          capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL)
+    assert done.returncode == 2
+    assert [text for text in (done.stdout + done.stderr).splitlines() if text.strip()] == [line]
+
+
+def test_a_parameter_for_another_node_is_not_this_nodes_business() -> None:
+    from rtht_common.parameters import command_line_parameters
+
+    class Named:
+        def get_name(self) -> str:
+            return 'passivity'
+
+    argv = ['x', '--ros-args', '-p', 'b:=1.0', '-p', 'transfer:order:=2', '--param', '/rig1/passivity:enabled:=true',
+            '--', '-p', 'ignored:=1']
+    assert command_line_parameters(Named(), argv) == ['b', 'enabled']  # type: ignore[arg-type]

@@ -17,7 +17,7 @@ import yaml
 
 from rtht_analysis.graph import LOOP_NODES, GraphConfig, resolve_graph
 from rtht_bringup import recorder_params
-from rtht_common.errors import ConfigError
+from rtht_common.errors import ConfigError, yaml_error_text
 from rtht_common.params import ParamSpec, suggestion
 from rtht_view import params as view_params
 
@@ -75,9 +75,10 @@ def read_params_file(path: Path, node_specs: Mapping[str, tuple[ParamSpec, ...]]
     """
     try:
         document = yaml.safe_load(Path(path).read_text()) or {}
-    except (OSError, yaml.YAMLError) as error:
-        reason = getattr(error, 'strerror', None) or ' '.join(str(error).split())
-        raise ConfigError(f'cannot read params file {path}: {reason}') from error
+    except OSError as error:
+        raise ConfigError(f'cannot read params file {path}: {error.strerror or error}') from error
+    except yaml.YAMLError as error:
+        raise ConfigError(f'{path}: not valid YAML: {yaml_error_text(error)}') from error
     if not isinstance(document, Mapping):
         raise ConfigError(f'{path}: a params file maps node names to ros__parameters, got {type(document).__name__}')
     config: GraphConfig = {}

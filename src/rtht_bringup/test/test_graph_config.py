@@ -66,7 +66,10 @@ def test_bad_sets_are_one_line_naming_the_option_key_and_reason(sets: list[str],
     ('recorder:\n  ros__parameters:\n    storag: mcap\n', "recorder has no parameter 'storag'"),
     ('transfer:\n  ros__parameters:\n    inverse_model:\n      numerator: [1.0, x]\n', "item 'x' is not a number"),
     ('numerical:\n  ros__parameters:\n    rate: fast\n', 'rate must be a number'),
-    (':::\n  - [', 'cannot read params file'),
+    (':::\n  - [', r"bad.yaml: not valid YAML: line 2, column 6: expected the node content, but found "
+                   r"'<stream end>' \(while parsing a flow node\)$"),
+    ('passivity:\n  ros__parameters:\n    b: [1.0\n    c: 2\n',
+     r"bad.yaml: not valid YAML: line 4, column 6: expected ',' or '\]', but got ':'"),
 ])
 def test_bad_params_files_are_one_line_naming_the_file_key_and_reason(tmp_path: Path, text: str,
                                                                        message: str) -> None:

@@ -28,3 +28,13 @@ def require_finite(name: str, value: float) -> float:
     if not math.isfinite(value):
         raise NonFiniteError(f'{name} is not finite ({value!r})')
     return value
+
+
+def yaml_error_text(error: Exception) -> str:
+    """A PyYAML error as ``line L, column C: what is wrong (context)`` -- PyYAML calls the text it
+    parsed ``<unicode string>``; the caller names the file."""
+    mark = getattr(error, 'problem_mark', None)
+    problem = getattr(error, 'problem', None) or ' '.join(str(error).split())
+    context = getattr(error, 'context', None)
+    where = f'line {mark.line + 1}, column {mark.column + 1}: ' if mark is not None else ''
+    return f'{where}{problem}' + (f' ({context})' if context else '')

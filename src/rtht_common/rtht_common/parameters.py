@@ -67,6 +67,33 @@ class ParameterNode(Node):
         return result
 
 
+def command_line_parameters(node: Node, argv: Sequence[str] | None = None) -> list[str]:
+    """Names given to ``node`` with ``-p NAME:=VALUE`` (or ``-p NODE:NAME:=VALUE`` for it) in the
+    ``--ros-args`` of ``argv`` (default: this process's command line, what ``ros2 run`` passed). A
+    params file is not read here: a ``/**`` section may hold keys meant for other nodes, as ROS
+    allows, and ``rtht run`` checks its files itself."""
+    import sys
+
+    arguments = list(sys.argv if argv is None else argv)
+    names: list[str] = []
+    in_ros = False
+    index = 0
+    while index < len(arguments):
+        token = arguments[index]
+        if token == '--ros-args':
+            in_ros = True
+        elif token == '--':
+            in_ros = False
+        elif in_ros and token in ('-p', '--param') and index + 1 < len(arguments):
+            assignment = arguments[index + 1].partition(':=')[0]
+            target, _, name = assignment.rpartition(':')
+            if not target or target.lstrip('/').split('/')[-1] == node.get_name():
+                names.append(name)
+            index += 1
+        index += 1
+    return names
+
+
 def declare_parameters(
     node: Node,
     specs: Sequence[ParamSpec],
@@ -115,8 +142,18 @@ def declare_parameters(
             value = override.value if override is not None else error
             raise ConfigError(f'{node.get_name()}: {spec.type_hint(value)}') from error
         except InvalidParameterValueException as error:
-            raise ConfigError(f'{node.get_name()}: {error}') from error
+            override = node._parameter_overrides.get(spec.name)
+            reason = spec.validate(override.value) if override is not None else None
+            raise ConfigError(f'{node.get_name()}: {reason or error}') from error
         values[spec.name] = spec.coerce(parameter.value)
+    unknown = sorted(name for name in command_line_parameters(node) if not node.has_parameter(name))
+    if unknown:
+        from rtht_common.params import suggestion
+
+        known = [name for name in by_name]
+        listing = ', '.join(f'{name!r}{suggestion(name, known)}' for name in unknown)
+        raise ConfigError(f'{node.get_name()}: unknown parameter {listing} given with -p '
+                          f'(ros2 param list /{node.get_name()} lists them)')
     if check_all is not None:
         reason = check_all(values)
         if reason is not None:

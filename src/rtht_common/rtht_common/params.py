@@ -73,17 +73,38 @@ class ParamSpec:
         integer to a double parameter); the hint shows the spelling that is accepted.
         """
         kind = self.kind()
-        example = {'double': '25.0', 'integer': '3', 'boolean': 'true', 'string': 'text',
-                   'double array': '[1.0, 2.0]', 'string array': "['a', 'b']"}[kind]
-        if kind == 'double' and isinstance(value, int) and not isinstance(value, bool):
-            example = f'{float(value)!r}'
-        elif kind == 'double array' and isinstance(value, (list, tuple)):
-            try:
-                example = '[' + ', '.join(repr(float(v)) for v in value) + ']'
-            except (TypeError, ValueError):
-                pass
         unit = f' in {self.unit}' if self.unit else ''
-        return f'{self.name} is a {kind} parameter{unit}; got {value!r}: write it as {example}'
+        article = 'an' if kind[0] in 'aeiou' else 'a'
+        head = f'{self.name} is {article} {kind} parameter{unit}; got {value!r}'
+        if kind == 'double' and isinstance(value, int) and not isinstance(value, bool):
+            return f'{head}: write it as {float(value)!r}'
+        if kind == 'double' and isinstance(value, str):
+            try:
+                number = float(value)
+            except ValueError:
+                return f'{head}, which is text, not a number: write a number such as {self._example_number()}'
+            if not math.isfinite(number):
+                return f'{head}: it must be a finite number'
+            # ROS reads 1e3 (no dot) as text; the dotted spelling is a double
+            return f'{head}, which ROS reads as text: write it as {number!r}'
+        if kind == 'double array' and isinstance(value, (list, tuple)):
+            try:
+                return f'{head}: write it as [' + ', '.join(repr(float(v)) for v in value) + ']'
+            except (TypeError, ValueError):
+                return f'{head}: write a list of numbers such as [1.0, 2.0]'
+        if kind == 'boolean':
+            return f'{head}: write true or false'
+        if kind == 'integer':
+            return f'{head}: write a whole number such as {self.default!r}'
+        if kind == 'double':
+            return f'{head}: write a number such as {self._example_number()}'
+        example = {'string': "'text'", 'double array': '[1.0, 2.0]', 'string array': "['a', 'b']"}[kind]
+        return f'{head}: write it as {example}'
+
+    def _example_number(self) -> str:
+        """A number this parameter accepts, to show in a hint (its default)."""
+        default = self.default
+        return repr(float(default)) if isinstance(default, (int, float)) and not isinstance(default, bool) else '1.0'
 
     def full_description(self) -> str:
         """Description with unit and constraints, as shown by ``ros2 param describe``."""

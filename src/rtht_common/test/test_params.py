@@ -41,3 +41,20 @@ def test_resolve_coerces_and_rejects_unknown_names() -> None:
         resolve([GAIN], {'gain': 1.0})
     with pytest.raises(ConfigError, match='b must be >= 0'):
         resolve([GAIN], {'b': -2})
+
+
+def test_type_hints_fit_the_value_typed() -> None:
+    """The hint suggests a spelling only where there is one: 25 -> 25.0, '1e3' (text to ROS) -> 1000.0;
+    text that is no number, and a non-finite number, get no made-up example."""
+    b = ParamSpec('b', 1.0, 'gain', 'N s/(J m)', minimum=0.0)
+    assert b.type_hint(25) == 'b is a double parameter in N s/(J m); got 25: write it as 25.0'
+    assert b.type_hint('1e3') == "b is a double parameter in N s/(J m); got '1e3', which ROS reads as text: " \
+                                 'write it as 1000.0'
+    assert b.type_hint('abc') == "b is a double parameter in N s/(J m); got 'abc', which is text, not a number: " \
+                                 'write a number such as 1.0'
+    assert b.type_hint('nan') == "b is a double parameter in N s/(J m); got 'nan': it must be a finite number"
+    assert '25.0' not in b.type_hint('abc') + b.type_hint('nan')
+    order = ParamSpec('order', 2, 'order', integer=True)
+    assert order.type_hint(2.5) == 'order is an integer parameter; got 2.5: write a whole number such as 2'
+    flag = ParamSpec('enabled', True, 'on')
+    assert flag.type_hint('yes') == "enabled is a boolean parameter; got 'yes': write true or false"

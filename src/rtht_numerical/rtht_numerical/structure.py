@@ -340,7 +340,9 @@ def load_model(path: str | Path) -> StructureModel:
         try:
             document = yaml.safe_load(file.read_text())
         except yaml.YAMLError as error:
-            raise ModelError(f'{source}: not valid YAML ({str(error).splitlines()[0]})') from None
+            from rtht_common.errors import yaml_error_text
+
+            raise ModelError(f'{source}: not valid YAML: {yaml_error_text(error)}') from None
         if not isinstance(document, Mapping):
             raise ModelError(f'{source}: a model file is a mapping of mass, stiffness, damping, interface_dof, ...')
         fields: dict[str, Any] = dict(document)
