@@ -136,6 +136,32 @@ def test_rtht_command_line_exit_codes_and_summary(tmp_path: Path) -> None:
                             '--out', str(tmp_path / 'still')], capture_output=True, text=True, env=env, timeout=120)
     assert still.returncode == 0 and 'nothing will move' in still.stderr
     assert '--set numerical.excitation.type=sine' in still.stderr
+    # An --out that holds a test is a configuration error (exit 2, nothing started); --overwrite replaces it.
+    again = [*rtht, 'run', '--quiet', '--set', 'numerical.duration=0.2', '--out', str(tmp_path / 'still')]
+    refused = subprocess.run(again, capture_output=True, text=True, env=env, timeout=120)
+    assert refused.returncode == 2
+    assert refused.stderr.splitlines()[-1] == (f'rtht run: {tmp_path / "still"} holds a test already '
+                                               f'({tmp_path / "still" / "bag"}): choose another --out, or add '
+                                               '--overwrite to replace it')
+    replaced = subprocess.run([*again, '--overwrite'], capture_output=True, text=True, env=env, timeout=120)
+    assert replaced.returncode == 0 and f'replacing the test in {tmp_path / "still"}' in replaced.stderr
+    # rtht analyze of the run folder finds its bag.
+    analysed = subprocess.run([*rtht, 'analyze', str(tmp_path / 'run')], capture_output=True, text=True, env=env,
+                              timeout=120)
+    assert analysed.returncode == 0 and 'aborted' in analysed.stdout, analysed.stderr
+
+
+def test_the_demo_prints_each_runs_outcome_as_it_ends_and_says_what_it_replaces(tmp_path: Path) -> None:
+    command = ['rtht', 'demo', '--gains', '0', '25', '--set', 'numerical.duration=0.3', '--out', str(tmp_path)]
+    first = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert first.returncode == 0, first.stderr
+    lines = first.stdout.splitlines()
+    ends = [index for index, line in enumerate(lines) if line.startswith(('b = 0 N s/(J m): ', 'b = 25 N s/(J m): '))]
+    table = next(index for index, line in enumerate(lines) if line.lstrip().startswith('b (N s/(J m))'))
+    assert len(ends) == 2 and ends[0] < lines.index(f'running b = 25 N s/(J m) -> {tmp_path / "b_25"}') < ends[1]
+    assert ends[1] < table and 'finished after 300 steps' in lines[ends[1]]
+    second = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert f'replacing {tmp_path / "b_0"} (the previous demo run there)' in second.stdout
 
 
 def test_an_interrupted_run_leaves_a_readable_bag(tmp_path: Path) -> None:

@@ -88,6 +88,14 @@ class BagError(RthtError):
     """A bag is missing, unreadable or not a hybrid-test bag; the message says which and why."""
 
 
+def bag_path(path: Path) -> Path:
+    """The bag of ``path``: itself, or the ``bag/`` of a run folder (what ``rtht run --out`` leaves)."""
+    path = Path(path)
+    if not (path / 'metadata.yaml').is_file() and (path / 'bag' / 'metadata.yaml').is_file():
+        return path / 'bag'
+    return path
+
+
 def read_test_bag(path: Path) -> TestBag:
     """Read a bag written by the recorder (any namespace); :class:`BagError` when it cannot."""
     path = Path(path)

@@ -73,6 +73,19 @@ def cmd_run(args: argparse.Namespace) -> int:
               'move and every figure will be zero; set one, e.g. --set numerical.excitation.type=sine '
               '--set numerical.excitation.amplitude=10.0 --set numerical.excitation.frequency=5.0',
               file=sys.stderr)
+    previous = [path for path in (args.out / 'bag', args.out / 'summary.json') if path.exists()]
+    if previous and not args.overwrite:
+        print(f'rtht run: {args.out} holds a test already ({previous[0]}): choose another --out, or add '
+              '--overwrite to replace it', file=sys.stderr)
+        return EXIT_CONFIG
+    if previous:
+        import shutil
+
+        print(f'rtht run: --overwrite: replacing the test in {args.out}', file=sys.stderr)
+        for path in (args.out / 'bag', args.out / 'logs'):
+            shutil.rmtree(path, ignore_errors=True)
+        for path in (args.out / 'summary.json', args.out / 'params.yaml'):
+            path.unlink(missing_ok=True)
     args.view = args.view or any(option is not None for option in (args.view_port, args.view_host,
                                                                     args.view_read_only))
     if args.view:
@@ -149,10 +162,11 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
-    from rtht_analysis.bag import read_test_bag
+    from rtht_analysis.bag import bag_path, read_test_bag
     from rtht_analysis.identify import identify, inverse_model_parameters
     from rtht_bringup.config import write_params_file
 
+    args.bag = bag_path(args.bag)
     try:
         bag = read_test_bag(args.bag)
     except RthtError as error:
@@ -182,12 +196,13 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
+    from rtht_analysis.bag import bag_path
     from rtht_bringup.calibrate import calibrate, describe, record_sweeps
     from rtht_bringup.config import write_params_file
     from rtht_bringup.launcher import LaunchError
 
     try:
-        bags = list(args.bags)
+        bags = [bag_path(bag) for bag in args.bags]
         if args.record is not None:
             bags += record_sweeps(args.params or [], args.set or [], args.record, duration=args.duration)
         if not bags:
@@ -227,9 +242,10 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     import json
 
     from rtht_analysis.analyze import analyse, format_summary, plot
-    from rtht_analysis.bag import read_test_bag
+    from rtht_analysis.bag import bag_path, read_test_bag
     from rtht_bringup.config import run_values
 
+    args.bag = bag_path(args.bag)  # a run folder (rtht run --out) names its bag
     try:
         read_test_bag(args.bag)  # a missing or corrupt bag is the first thing to say
         result, signals = analyse(args.bag, run_values(args.bag, args.params))
@@ -333,6 +349,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument('--set', action='append', metavar='NODE.PARAM=VALUE',
                      help='override one parameter, e.g. rig_sim.actuator.model=delay (NODE * = every node)')
     run.add_argument('--out', type=Path, required=True, help='output directory (bag/, summary.json, logs/)')
+    run.add_argument('--overwrite', action='store_true', help='replace the test an existing --out holds')
     run.add_argument('--namespace', default='', help='run the graph in this ROS namespace, e.g. /rig1')
     run.add_argument('--storage', default='sqlite3', choices=('sqlite3', 'mcap'), help='bag storage')
     run.add_argument('--quiet', action='store_true', help='no progress output')

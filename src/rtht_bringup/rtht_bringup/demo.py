@@ -22,6 +22,14 @@ def _label(gain: float) -> str:
     return f'b_{gain:g}'.replace('.', 'p')
 
 
+def run_outcome(gain: float, summary: dict, wall_time: float) -> str:
+    """The line the demo prints as a run ends: its outcome, where and why, and how long it took."""
+    steps = summary.get('steps', 0)
+    reason = f': {summary["reason"]}' if summary.get('reason') else ''
+    return (f'b = {gain:g} N s/(J m): {summary["outcome"]} after {steps} steps{reason} '
+            f'(peak |x_P| {1e3 * summary["peak_abs_x_physical"]:.2f} mm; {wall_time:.1f} s)')
+
+
 def plot_runs(runs: list[tuple[float, RunResult]], path: Path) -> None:
     """x_P and delta_e against time, one line per gain."""
     from rtht_analysis.plotting import pyplot, save
@@ -54,9 +62,12 @@ def run_demo(*, params: Sequence[Path], out: Path, gains: list[float], sets: lis
         config = load_config(params, [*sets, f'passivity.b={gain!r}'], link=link)
         run_dir = out / _label(gain)
         if clean and run_dir.exists():
+            print(f'replacing {run_dir} (the previous demo run there)', flush=True)
             shutil.rmtree(run_dir)
         print(f'running b = {gain:g} N s/(J m) -> {run_dir}', flush=True)
-        runs.append((gain, run_test(config, run_dir, label=f'b = {gain:g}', link=link, sites=sites)))
+        result = run_test(config, run_dir, label=f'b = {gain:g}', link=link, sites=sites)
+        runs.append((gain, result))
+        print(run_outcome(gain, result.summary, result.wall_time), flush=True)
     figure = out / 'stability.png'
     plot_runs(runs, figure)
     print()
