@@ -274,7 +274,7 @@ def summarise_bag(bag: TestBag) -> dict[str, Any]:
         'reason': reason,
         'steps': steps,
         'total_steps': int(final['total_steps']) if final and final['total_steps'] else None,
-        **peak_figures(bag.traces),
+        **peak_figures(bag.traces, reason),
         'counts': dict(bag.counts),
         'timing': timing,
         **({'link': link_block(bag)} if bag.link_events else {}),

@@ -172,9 +172,18 @@ def sweep_response(excitation: np.ndarray, response: np.ndarray, rate: float, *,
     return np.array(centres), np.array(values)
 
 
-def peak_figures(traces: dict[str, dict[str, np.ndarray]]) -> dict[str, float]:
-    """Peak |x_P| (m) and max delta_e (J) of a run's traces (reference or bag)."""
+def peak_figures(traces: dict[str, dict[str, np.ndarray]], reason: str = '') -> dict[str, float]:
+    """Peak |x_P| (m) and max delta_e (J) of a run's traces (reference or bag).
+
+    A run the rig aborted on its stroke never published the position that crossed the limit; the
+    peak includes it (the abort ``reason`` names it), so the summary and the reason agree.
+    """
+    from rtht_rig_sim.rig import abort_displacement
+
     x_p = traces['physical_feedback']['x']
     delta_e = traces['energy']['delta_e']
-    return {'peak_abs_x_physical': float(np.max(np.abs(x_p))) if x_p.size else 0.0,
-            'max_delta_e': float(np.max(delta_e)) if delta_e.size else 0.0}
+    peak = float(np.max(np.abs(x_p))) if x_p.size else 0.0
+    crossing = abort_displacement(reason)
+    if crossing is not None and math.isfinite(crossing):
+        peak = max(peak, abs(crossing))
+    return {'peak_abs_x_physical': peak, 'max_delta_e': float(np.max(delta_e)) if delta_e.size else 0.0}

@@ -124,4 +124,5 @@ def _record(rows: dict[str, list[tuple[float, ...]]], record: StepRecord, gain: 
 
 def summarise(run: ReferenceRun) -> dict[str, Any]:
     """The summary figures ``rtht run`` reports, from a reference run."""
-    return {'outcome': run.outcome, 'reason': run.reason, 'steps': run.steps, **peak_figures(run.traces)}
+    return {'outcome': run.outcome, 'reason': run.reason, 'steps': run.steps,
+            **peak_figures(run.traces, run.reason)}

@@ -68,3 +68,17 @@ def test_paper_section_5_1_cubic_sweep_servo_unstable_at_b0_stable_with_b() -> N
                                       'passivity': {'b': 25.0}}))
     assert unstable['outcome'] == 'aborted' and 'displacement limit' in unstable['reason']
     assert stable['outcome'] == 'finished' and stable['peak_abs_x_physical'] < 0.04
+
+
+def test_the_peak_of_a_run_aborted_on_the_stroke_is_the_position_its_reason_names() -> None:
+    """The crossing position is never published as feedback: the summary's peak includes it, so the
+    summary and the abort reason tell one peak."""
+    import re
+
+    sweep = {'excitation.type': 'sweep', 'excitation.amplitude': 15.0, 'duration': 14.0,
+             'excitation.sweep_duration': 50.0}
+    run = run_reference({'numerical': sweep, 'rig_sim': {'actuator.model': 'servo'}, 'passivity': {'b': 0.0}})
+    summary = summarise(run)
+    named = float(re.search(r'x_P = (\S+) m', summary['reason']).group(1))  # type: ignore[union-attr]
+    assert abs(named) > 0.05 > np.max(np.abs(run.traces['physical_feedback']['x']))
+    assert summary['peak_abs_x_physical'] == abs(named)

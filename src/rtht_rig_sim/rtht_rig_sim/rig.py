@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import random
+import re
 from dataclasses import dataclass
 
 from rtht_common.errors import ConfigError, TestAborted
@@ -39,6 +40,23 @@ class RigReading:
 
     x: float
     f: float
+
+
+#: The reason of a displacement-limit abort; the crossing position is never published as feedback, so
+#: a run's peak |x_P| includes it (:func:`abort_displacement`) and agrees with the reason.
+DISPLACEMENT_ABORT = 'displacement limit {limit:g} m exceeded at step {step}: x_P = {x:.6g} m'
+_DISPLACEMENT_ABORT = re.compile(r'displacement limit \S+ m exceeded at step \d+: x_P = (\S+) m')
+
+
+def abort_displacement(reason: str) -> float | None:
+    """The position (m) a displacement-limit abort reason names, else None."""
+    match = _DISPLACEMENT_ABORT.search(reason or '')
+    if match is None:
+        return None
+    try:
+        return float(match.group(1))
+    except ValueError:
+        return None
 
 
 def substeps_for(rate: float, internal_rate: float) -> int:
@@ -102,9 +120,7 @@ class Rig:
         if magnitude > self.peak_displacement:
             self.peak_displacement = magnitude
         if not math.isfinite(x) or magnitude > self.displacement_limit:
-            raise TestAborted(
-                f'displacement limit {self.displacement_limit:g} m exceeded at step {step}: '
-                f'x_P = {x:.6g} m')
+            raise TestAborted(DISPLACEMENT_ABORT.format(limit=self.displacement_limit, step=step, x=x))
         velocity = (x - self._x_previous) / self.dt
         acceleration = (velocity - self._v_previous) / self.dt
         sensor = self._force_sensor
