@@ -84,6 +84,22 @@ def test_one_host_link_b0_diverges_where_the_same_loop_without_link_is_stable(tm
     assert result.summary['outcome'] == 'aborted'
     assert result.summary['reason'].startswith('rig_sim: displacement limit 0.05 m exceeded')
     _assert_equals_reference(result.bag, config)
+    # rtht analyze gives the boundary of the loop the run had (the link's delay included) first, and the
+    # specimen above it -- as the run itself found by diverging.
+    from rtht_analysis.analyze import analyse, format_summary
+    from rtht_analysis.margins import margins_table
+    from rtht_bringup.config import run_values
+
+    analysis, _ = analyse(result.bag, run_values(result.bag))
+    stability = analysis['stability']
+    linked = margins_table(config, low=1000.0, high=2000.0, points=2, link=True).critical
+    alone = margins_table(config, low=1000.0, high=2000.0, points=2).critical
+    assert stability['link'] and stability['critical_stiffness_N_per_m'] == linked != alone
+    assert stability['specimen_above_boundary'] and stability['specimen_stiffness_N_per_m'] > linked
+    line = format_summary(analysis).splitlines()[2]
+    assert line.startswith("  stability of this run's loop (b = 0): ") and '+4 ms latency' in line
+    assert f'unstable above k_P = {linked / 1e3:.3f} N/mm' in line and line.endswith(
+        'is above it: this loop without passivity control is unstable with it')
 
 
 def test_a_lossy_jittery_link_in_lockstep_is_deterministic_and_counted(tmp_path: Path) -> None:

@@ -157,5 +157,6 @@ def test_rtht_run_timing_and_composed_options(tmp_path: Path) -> None:
     analysed = subprocess.run(['rtht', 'analyze', str(tmp_path / 'run' / 'bag'), '--plots', str(tmp_path / 'plots')],
                               capture_output=True, text=True, timeout=120)
     assert analysed.returncode == 0, analysed.stderr
-    assert 'timing: realtime' in analysed.stdout and 'stability with this timing' in analysed.stdout
+    assert 'timing: realtime' in analysed.stdout
+    assert "stability of this run's loop (b = 0): " in analysed.stdout and 'loop latency' in analysed.stdout
     assert (tmp_path / 'plots' / 'timing.png').stat().st_size > 0

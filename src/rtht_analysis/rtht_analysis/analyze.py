@@ -103,26 +103,49 @@ def analyse(bag_path: Path, values: dict[str, dict[str, Any]]) -> tuple[dict[str
             result['benchmark'] = bag_criteria(bag, values, reference=reference)
     result['energy'] = _energies(bag, steps)
     result['timing'] = summary['timing']
+    result['stability'] = loop_stability(values, summary['timing'], link=bool(bag.link_events),
+                                         peak=float(summary['peak_abs_x_physical']))
     if summary['timing']:
-        result['timing']['boundary'] = _implied_boundary(values, summary['timing'])
+        result['timing']['boundary'] = result['stability']
         signals['timings'] = bag.timings  # type: ignore[assignment]
     return result, signals
 
 
-def _implied_boundary(values: dict[str, dict[str, Any]], timing: dict[str, Any]) -> dict[str, Any]:
-    """The stability boundary of this run's loop with the timing it measured (``rtht margins``)."""
+def loop_stability(values: dict[str, dict[str, Any]], timing: dict[str, Any], *, link: bool,
+                   peak: float) -> dict[str, Any]:
+    """The stability boundary of the loop this run had (``rtht margins`` of its configuration, b = 0):
+    with the link's delay in a lockstep distributed test, with the loop latency it measured in real
+    time (which then includes any link), and where the specimen stands against it -- its stiffness
+    (the describing-function stiffness at the run's peak |x_P| for a nonlinear one, paper Eq. 20's
+    cubic law: k1 + 3/4 k3 A^2)."""
+    from rtht_analysis.describing import specimen_stiffness
     from rtht_analysis.margins import margins_table
+    from rtht_rig_sim.config import build_specimen
 
-    realtime = timing['mode'] == 'realtime'
+    realtime = bool(timing) and timing.get('mode') == 'realtime'
     latency = 1e-3 * float(timing['loop_latency_p99_ms']) if realtime else 0.0
     try:
         table = margins_table(values, low=1000.0, high=2000.0, points=2, latency=latency,
-                              timing='realtime' if realtime else 'lockstep')
+                              timing='realtime' if realtime else 'lockstep', link=link and not realtime)
     except ConfigError as error:
         return {'note': str(error)}
-    return {'latency_used_s': latency, 'extra_delay_s': table.extra_delay,
+    rig = values['rig_sim']
+    model = str(rig['specimen.model'])
+    specimen = build_specimen(rig)
+    stiffness = specimen_stiffness(specimen, offset=0.0, amplitude=peak if model != 'linear' else 0.0)
+    at = f'{stiffness / 1e3:.3f} N/mm' + (f' at the peak |x_P| {1e3 * peak:.2f} mm' if model != 'linear' else '')
+    if table.critical is None:
+        sentence = f'{table.label()}: stable over the whole stiffness range; the {model} specimen is {at}'
+        above = False
+    else:
+        above = stiffness > table.critical
+        verdict = ('above it: this loop without passivity control is unstable with it' if above
+                   else 'below it')
+        sentence = (f'{table.label()}: unstable above k_P = {table.critical / 1e3:.3f} N/mm; the {model} specimen '
+                    f'({at}) is {verdict}')
+    return {'latency_used_s': latency, 'extra_delay_s': table.extra_delay, 'link': link and not realtime,
             'critical_stiffness_N_per_m': table.critical, 'critical_displacement_m': table.critical_displacement,
-            'sentence': table.boundary_sentence()}
+            'specimen_stiffness_N_per_m': stiffness, 'specimen_above_boundary': above, 'sentence': sentence}
 
 
 def _dofs(bag: TestBag, values: dict[str, dict[str, Any]], steps: int, x_n: np.ndarray,
@@ -187,6 +210,11 @@ def format_summary(result: dict[str, Any]) -> str:
     lines = [f"{result['bag']}: {result['outcome']}" + (f" ({result['reason']})" if result['reason'] else ''),
              f"  {result['steps']} steps at {result['rate']:g} Hz, {result['mode']} mode, "
              f"excitation {result['excitation']}, stable: {'yes' if result['stable'] else 'no'}"]
+    stability = result.get('stability', {})
+    if 'sentence' in stability:
+        lines.append(f"  stability of this run's loop (b = 0): {stability['sentence']}")
+    elif 'note' in stability:
+        lines.append(f"  stability of this run's loop: not modelled ({stability['note']})")
     tracking = result.get('tracking')
     if tracking:
         lines.append(f"  tracking x_P vs x_N: J1 delay {1e3 * tracking['J1_delay_s']:.3f} ms, "
@@ -228,9 +256,6 @@ def format_summary(result: dict[str, Any]) -> str:
     timing = result.get('timing')
     if timing:
         lines.append(f'  {timing_line(timing)}')
-        boundary = timing.get('boundary', {})
-        if 'sentence' in boundary:
-            lines.append(f"  stability with this timing: {boundary['sentence']}")
     energy = result.get('energy')
     if energy:
         lines.append(f"  energy: e_P final {energy['final_e_physical_J']:.4g} J "
