@@ -204,3 +204,62 @@ def test_the_view_started_by_ros2_run_aborts_the_test_on_ros2_service_call(graph
     for _, pair in client.samples['/view/tracking_error']:
         assert pair['error'] == demand['x'][pair['step']] - feedback['x'][pair['step']]
     assert f'live view on ws://127.0.0.1:{port}' in (graph.directory / 'view.log').read_text()
+
+
+def _end_the_test(done: object) -> None:
+    """Publish ``test_status`` ABORTED (as any node may) until the run has ended."""
+    from rclpy.node import Node
+
+    from rtht_common.qos import status_qos
+    from rtht_common.status import status_message
+    from rtht_common.testing import isolated_context
+    from rtht_msgs.msg import TestStatus
+
+    with isolated_context() as context:
+        node = Node('probe_end', context=context)
+        publisher = node.create_publisher(TestStatus, 'test_status', status_qos())
+        publisher.publish(status_message(node='probe_end', state=TestStatus.STATE_ABORTED, step=0,
+                                         stamp_nanoseconds=None, reason='end of the probe'))
+        done.wait(timeout=120.0)  # type: ignore[attr-defined]
+        node.destroy_node()
+
+
+@pytest.mark.timeout(900)
+@pytest.mark.parametrize('timing', ['lockstep', 'realtime'])
+def test_ros2_param_get_through_the_daemon_answers_during_a_busy_test(tmp_path: Path, timing: str) -> None:
+    """What ``ros2`` does by itself (the daemon, which keeps the graph discovered): ``ros2 param get``
+    on a running test answers at least 19 of 20 calls, in lockstep (both cores busy) and in real time
+    (the tolerant loop, which a loaded host does not abort on timing)."""
+    import threading
+
+    from loops import tolerant_loop
+
+    from rtht_bringup.launcher import run_test
+
+    started = threading.Event()
+    result: dict[str, object] = {}
+    config = tolerant_loop(realtime=timing == 'realtime', duration=600.0)
+    config.setdefault('passivity', {})['b'] = 1.0
+    done = threading.Event()
+
+    def run() -> None:
+        try:
+            result['run'] = run_test(config, tmp_path / 'run', progress=None, on_running=started.set,
+                                     timeout=900.0)
+        except BaseException as error:  # noqa: BLE001 - the abort below ends it; anything else is reported
+            result['error'] = error
+        done.set()
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    assert started.wait(timeout=120.0), 'the test did not start'
+    ros2('daemon', 'start')
+    try:
+        answers = [ros2('param', 'get', '/passivity', 'b', timeout=30.0) for _ in range(20)]
+        good = sum('Double value is: 1.0' in answer.stdout for answer in answers)
+    finally:
+        _end_the_test(done)
+        ros2('daemon', 'stop')
+    assert good >= 19, [answer.stdout + answer.stderr for answer in answers if 'Double value' not in answer.stdout]
+    summary = result['run'].summary  # type: ignore[attr-defined]
+    assert summary['reason'] == 'probe_end: end of the probe', 'the test must run until the probe ended it'
