@@ -13,7 +13,8 @@ from pathlib import Path
 import pytest
 
 SRC = Path(__file__).resolve().parents[1] / 'src'
-NODE_PACKAGES = ('rtht_numerical', 'rtht_transfer', 'rtht_rig_sim', 'rtht_passivity', 'rtht_link', 'rtht_view')
+NODE_PACKAGES = ('rtht_numerical', 'rtht_transfer', 'rtht_rig_sim', 'rtht_passivity', 'rtht_link', 'rtht_view',
+                 'rtht_rig_driver')
 ROS = ('rclpy', 'rcl_interfaces', 'builtin_interfaces', 'std_msgs', 'rtht_msgs')
 #: The modules of rtht_common that are pure maths or declarations (no ROS at all).
 PURE_COMMON = ('errors', 'params', 'second_order', 'lockstep', 'step', 'topics')

@@ -168,7 +168,8 @@ def site_namespaces(namespace: str, link: bool) -> dict[str, str]:
 def run_test(config: GraphConfig, out: Path, *, namespace: str = '', progress: IO[str] | None = sys.stderr,
              label: str = 'test', storage: str = 'sqlite3', timeout: float | None = None,
              on_running: Callable[[], None] | None = None, composed: bool = False, link: bool = False,
-             sites: bool = False, site: str | None = None, view: bool = False) -> RunResult:
+             sites: bool = False, site: str | None = None, view: bool = False,
+             rig: tuple[str, str, str] | None = None) -> RunResult:
     """Run the graph of ``config`` as five processes (or, ``composed``, the recorder and one process
     with the four loop nodes); leave ``out/bag`` and ``out/summary.json``.
 
@@ -179,7 +180,8 @@ def run_test(config: GraphConfig, out: Path, *, namespace: str = '', progress: I
     once the test runs. ``view``: start the live view too (``config['view']``: host, port,
     read_only...), at site A, and start the test only once it is READY. Raises
     :class:`LaunchError` when a node fails to start or dies before the end, naming it and
-    quoting its log.
+    quoting its log. ``rig`` (node name, package, executable): a rig driver in place of ``rig_sim``
+    (``rtht_rig_driver``'s skeleton in the tests; its parameters are ``config[node name]``).
     """
     from rtht_bringup.netns import NetworkError, TestNetwork
 
@@ -190,19 +192,19 @@ def run_test(config: GraphConfig, out: Path, *, namespace: str = '', progress: I
     if not sites:
         return _run(config, out, namespace=namespace, progress=progress, label=label, storage=storage,
                     timeout=timeout, on_running=on_running, composed=composed, link=link, site=site, network=None,
-                    view=view)
+                    view=view, rig=rig)
     try:
         with TestNetwork() as network:
             return _run(config, out, namespace=namespace, progress=progress, label=label, storage=storage,
                         timeout=timeout, on_running=on_running, composed=False, link=link, site=site,
-                        network=network, view=view)
+                        network=network, view=view, rig=rig)
     except NetworkError as error:
         raise LaunchError(f'cannot make the test network: {error}') from error
 
 
 def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | None, label: str, storage: str,
          timeout: float | None, on_running: Callable[[], None] | None, composed: bool, link: bool,
-         site: str | None, network: Any, view: bool = False) -> RunResult:
+         site: str | None, network: Any, view: bool = False, rig: tuple[str, str, str] | None = None) -> RunResult:
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
@@ -232,18 +234,26 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
                                                              f'{spaces["b"]}/transfer', f'{spaces["b"]}/rig_sim'])
     else:
         full.pop('view', None)
+    if rig is not None:
+        if composed:
+            raise LaunchError('--composed runs rig_sim in the loop process: a rig driver runs as a node of its own')
+        required = [rig[0] if name == 'rig_sim' else name for name in required]
     full.setdefault('numerical', {}).setdefault('start.required_nodes', required)
     params = out / 'params.yaml'
     write_params_file(params, full)
 
+    site_of = {**SITE_OF, **({rig[0]: 'b'} if rig is not None else {})}
     processes_to_start = COMPOSED if composed else NODES
     if link:
         processes_to_start = (*NODES[:-1], LINK, NODES[-1])
+    if rig is not None:
+        processes_to_start = tuple(rig if name == 'rig_sim' else (name, package, exe)
+                                   for name, package, exe in processes_to_start)
     if view:
         processes_to_start = tuple(RECORDER_WITH_VIEW if name == 'recorder' else (name, package, exe)
                                    for name, package, exe in processes_to_start)
     if site is not None:
-        processes_to_start = tuple(each for each in processes_to_start if SITE_OF[each[0]] == site)
+        processes_to_start = tuple(each for each in processes_to_start if site_of[each[0]] == site)
     paths = {name: executable(package, exe) for name, package, exe in processes_to_start}
     base_args = ['--ros-args', '--params-file', str(params.resolve())]
     env = dict(os.environ)
@@ -264,9 +274,9 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
         rclpy.init(args=['--ros-args'], context=context)
         for name, _, _ in processes_to_start:
             logs[name] = logs_dir / f'{name}.log'
-            node_space = spaces[SITE_OF.get(name, 'a')]
+            node_space = spaces[site_of.get(name, 'a')]
             ros_args = base_args + (['-r', f'__ns:={node_space}'] if node_space != '/' else [])
-            prefix = [*(network.prefix(SITE_OF.get(name, 'a')) if network is not None else []), *guard]
+            prefix = [*(network.prefix(site_of.get(name, 'a')) if network is not None else []), *guard]
             with open(logs[name], 'wb') as log:
                 processes[name] = subprocess.Popen([*prefix, str(paths[name]), *ros_args], stdout=log, env=env,
                                                    stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
