@@ -151,6 +151,19 @@ def test_rtht_command_line_exit_codes_and_summary(tmp_path: Path) -> None:
     assert analysed.returncode == 0 and 'aborted' in analysed.stdout, analysed.stderr
 
 
+def test_the_readme_first_own_test_runs_and_analyses_from_its_run_folder(tmp_path: Path) -> None:
+    root = Path(__file__).resolve().parents[1]
+    out = tmp_path / 'first'
+    run = subprocess.run(['rtht', 'run', '--quiet', '--params', str(root / 'examples' / 'first_test.yaml'),
+                          '--set', 'numerical.duration=2.0', '--out', str(out)], capture_output=True, text=True,
+                         timeout=300)
+    assert run.returncode == 0 and 'outcome: finished' in run.stdout, run.stderr
+    analysed = subprocess.run(['rtht', 'analyze', str(out), '--plots', str(out / 'plots')], capture_output=True,
+                              text=True, timeout=300)
+    assert analysed.returncode == 0, analysed.stderr
+    assert "stability of this run's loop (b = 0): servo, lockstep 1000 Hz: unstable above k_P" in analysed.stdout
+
+
 def test_the_demo_prints_each_runs_outcome_as_it_ends_and_says_what_it_replaces(tmp_path: Path) -> None:
     command = ['rtht', 'demo', '--gains', '0', '25', '--set', 'numerical.duration=0.3', '--out', str(tmp_path)]
     first = subprocess.run(command, capture_output=True, text=True, timeout=300)

@@ -389,7 +389,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help='K runs of the uncertain plant (Table 2) instead of the nominal one; J = their mean')
     bench.add_argument('--seed', type=int, default=0, help='seed of the plant draws and the sensor noise')
     bench.add_argument('--order', choices=('benchmark', 'ours'), default='benchmark',
-                       help="step order: the benchmark's Simulink (default) or our loop's (see README)")
+                       help="step order: the benchmark's Simulink (default) or our loop's (see docs/benchmarks.md)")
     bench.add_argument('--gain', type=float, default=0.0, help='passivity gain b (default 0: the benchmark has none)')
     bench.add_argument('--no-noise', action='store_true', help='leave out the sensor noise')
     bench.add_argument('--duration', type=float, default=41.18, help='seconds of the record to run (default all)')

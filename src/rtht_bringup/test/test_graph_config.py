@@ -96,13 +96,15 @@ def test_a_missing_params_file_is_named(tmp_path: Path) -> None:
         load_config(tmp_path / 'none.yaml', [])
 
 
-def test_readme_documents_every_parameter() -> None:
+def test_the_parameter_reference_is_generated_from_the_declarations_and_current() -> None:
     from rtht_bringup.config import ALL_NODES
+    from rtht_bringup.docs import parameter_reference
 
-    readme = (Path(__file__).resolve().parents[3] / 'README.md').read_text()
-    for node, specs in ALL_NODES.items():
+    page = (Path(__file__).resolve().parents[3] / 'docs' / 'parameters.md').read_text()
+    assert page == parameter_reference(), 'regenerate it: python -m rtht_bringup.docs > docs/parameters.md'
+    for node, specs in ALL_NODES.items():  # and it holds every parameter, with its run-time flag
         for spec in specs:
-            assert f'`{spec.name}`' in readme, f'README lacks {node}.{spec.name}'
+            assert f'| `{spec.name}` |' in page and f'## `{node}`' in page
 
 
 def test_params_content_is_never_evaluated(tmp_path: Path) -> None:
