@@ -1,0 +1,53 @@
+"""The documentation holds: its links resolve, the README stays a page to start from, and the
+stability figures the pages quote are what the loop model computes for the configuration named."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from rtht_analysis.margins import margins_table
+
+ROOT = Path(__file__).resolve().parents[1]
+PAGES = [ROOT / 'README.md', *sorted((ROOT / 'docs').glob('*.md'))]
+SERVO = {'rig_sim': {'actuator.model': 'servo'}}
+
+
+def test_the_readme_is_a_page_to_start_from() -> None:
+    lines = (ROOT / 'README.md').read_text().splitlines()
+    assert len(lines) <= 200
+    for command in ('make demo', 'make test', 'examples/first_test.yaml', 'ros2 param set /passivity b'):
+        assert any(command in line for line in lines), command
+    for page in ('running-tests', 'real-time', 'distributed', 'safety', 'identification-and-calibration', 'analysis',
+                 'your-own-structure', 'rig-driver', 'benchmarks', 'tests', 'troubleshooting', 'parameters',
+                 'live-view'):
+        assert f'(docs/{page}.md)' in '\n'.join(lines), page
+
+
+@pytest.mark.parametrize('page', PAGES, ids=lambda path: path.name)
+def test_every_relative_link_resolves(page: Path) -> None:
+    for target in re.findall(r'\]\(([^)#\s]+)(?:#[^)]*)?\)', page.read_text()):
+        if target.startswith(('http://', 'https://', 'mailto:')):
+            continue
+        assert (page.parent / target).exists(), f'{page.name}: {target} does not exist'
+
+
+def _critical(config: dict, **options: object) -> float:
+    table = margins_table(config, low=1000.0, high=2000.0, points=2, **options)  # type: ignore[arg-type]
+    assert table.critical is not None
+    return table.critical / 1e3
+
+
+def test_the_boundaries_the_pages_quote_are_the_models() -> None:
+    real_time = (ROOT / 'docs' / 'real-time.md').read_text()
+    one_period = _critical(SERVO, timing='realtime', latency=0.0011)
+    two_more = _critical(SERVO, timing='realtime', latency=0.0025)
+    assert f'{one_period:.2f} N/mm for L ≤ 1.1 ms' in real_time
+    assert f'{two_more:.2f} N/mm with two periods of' in real_time
+    assert one_period == pytest.approx(_critical(SERVO))  # one period of latency is the lockstep loop
+    distributed = (ROOT / 'docs' / 'distributed.md').read_text()
+    linked = _critical({**SERVO, 'link': {'delay': 0.002}}, link=True)
+    assert f'at {linked:.3f} N/mm' in distributed and f'against {_critical(SERVO):.3f} N/mm without the link' \
+        in distributed
