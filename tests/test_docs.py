@@ -51,3 +51,21 @@ def test_the_boundaries_the_pages_quote_are_the_models() -> None:
     linked = _critical({**SERVO, 'link': {'delay': 0.002}}, link=True)
     assert f'at {linked:.3f} N/mm' in distributed and f'against {_critical(SERVO):.3f} N/mm without the link' \
         in distributed
+
+
+def test_the_margins_table_of_the_analysis_page_is_the_models() -> None:
+    from rtht_bringup.config import load_config, shared_params
+
+    text = (ROOT / 'docs' / 'analysis.md').read_text()
+    rows = {'`servo` (node defaults)': SERVO, '`tf2` (paper\'s G(s))': {'rig_sim': {'actuator.model': 'tf2'}},
+            '`delay` 3 ms': {'rig_sim': {'actuator.model': 'delay'}},
+            '`ideal`': {'rig_sim': {'actuator.model': 'ideal'}},
+            'calibrated rig (`rig_calibrated.yaml`, friction left out)': None}
+    for label, config in rows.items():
+        line = next(row for row in text.splitlines() if row.startswith(f'| {label} |'))
+        quoted = float(line.split('|')[2].split()[0])
+        if config is None:
+            config = load_config([shared_params('rig_calibrated.yaml')], [])  # the linear model has no friction
+        table = margins_table(config, low=1000.0, high=2000.0, points=2)
+        assert table.critical is not None
+        assert f'{table.critical / 1e3:.{len(str(quoted).split(".")[1])}f}' == str(quoted), label
