@@ -62,7 +62,7 @@ CORES := src/rtht_numerical/rtht_numerical/structure.py src/rtht_numerical/rtht_
 	src/rtht_rig_sim/rtht_rig_sim/plant.py src/rtht_transfer/rtht_transfer/controller.py \
 	src/rtht_analysis/rtht_analysis/benchmark.py \
 	src/rtht_view/rtht_view/schema.py src/rtht_view/rtht_view/feed.py src/rtht_view/rtht_view/steering.py \
-	src/rtht_view/rtht_view/params.py
+	src/rtht_view/rtht_view/params.py src/rtht_rig_driver/rtht_rig_driver/plant.py src/rtht_bringup/rtht_bringup/docs.py
 
 lint: $(DEPS)
 	$(VENV)/bin/pip install --quiet -r requirements-dev.txt
