@@ -38,16 +38,10 @@ included) is in its *additional constraints*. **run-time** parameters may change
 
 
 def _constraint(spec: ParamSpec) -> str:
+    """The spec's constraint text (what ``ros2 param describe`` shows), typeset for the page."""
     if spec.choices:
         return ' / '.join(spec.choices)
-    parts = []
-    if spec.minimum is not None:
-        parts.append(f'{">" if spec.exclusive_minimum else "≥"} {spec.minimum:g}')
-    if spec.maximum is not None:
-        parts.append(f'≤ {spec.maximum:g}')
-    if spec.integer:
-        parts.append('integer')
-    return ', '.join(parts)
+    return spec.constraint_text().replace('>=', '≥').replace('<=', '≤')
 
 
 def _cell(text: str) -> str:
