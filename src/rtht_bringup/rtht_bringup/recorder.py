@@ -21,7 +21,6 @@ database (``rtht run`` does it for you).
 
 from __future__ import annotations
 
-import struct
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -35,6 +34,7 @@ from rtht_bringup.recorder_params import PARAMETERS
 from rtht_common.parameters import ParameterNode, declare_parameters
 from rtht_common.process import run_node
 from rtht_common.qos import loop_qos, status_qos
+from rtht_common.stamps import serialized_stamp_ns
 from rtht_common.topics import (
     ACTUATOR_COMMAND,
     DISPLACEMENT_DEMAND,
@@ -49,16 +49,11 @@ from rtht_common.topics import (
 )
 from rtht_msgs import msg as rtht_msg
 
-_STAMP = struct.Struct('<iI')
 #: The loop topics of site B (transfer, rig_sim) in a distributed test.
 FAR_SITE_TOPICS = (DISPLACEMENT_DEMAND, ACTUATOR_COMMAND, PHYSICAL_FEEDBACK)
 _STORAGE = {'sqlite3': StoragePlugin.SQLITE3, 'mcap': StoragePlugin.MCAP}
 
 
-def _stamp_of(raw: bytes) -> int:
-    """Header stamp (ns) of a serialized message: it follows the 4-byte CDR encapsulation."""
-    sec, nanosec = _STAMP.unpack_from(raw, 4)
-    return sec * 1_000_000_000 + nanosec
 
 
 class RecorderNode(ParameterNode):
@@ -134,7 +129,7 @@ class RecorderNode(ParameterNode):
         def callback(raw: bytes) -> None:
             if self._writer is None:
                 return
-            self._writer.write(connection, _stamp_of(raw), raw)
+            self._writer.write(connection, serialized_stamp_ns(raw), raw)
             if tapped:
                 for tap in self._taps:
                     tap(topic, raw)

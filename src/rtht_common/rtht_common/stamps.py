@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import struct
 from typing import Any
+
+_STAMP = struct.Struct('<iI')
 
 
 def stamp_ns(epoch_ns: int, step: int, rate: float) -> int:
@@ -20,3 +23,10 @@ def to_time_msg(nanoseconds: int) -> Any:
 def from_time_msg(stamp: Any) -> int:
     """Integer ns of a ``builtin_interfaces/Time``."""
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def serialized_stamp_ns(raw: bytes) -> int:
+    """Header stamp (ns) of a serialized loop message, without deserialising it: the stamp follows
+    the 4-byte CDR encapsulation (every message of ours starts with a ``std_msgs/Header``)."""
+    sec, nanosec = _STAMP.unpack_from(raw, 4)
+    return sec * 1_000_000_000 + nanosec

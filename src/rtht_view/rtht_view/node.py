@@ -25,7 +25,6 @@ only when the view can show it from step 0.
 
 from __future__ import annotations
 
-import struct
 import threading
 import time
 from pathlib import Path
@@ -40,6 +39,7 @@ from rclpy.serialization import deserialize_message
 from rtht_common.parameters import ParameterNode, declare_parameters
 from rtht_common.process import run_node
 from rtht_common.qos import status_qos
+from rtht_common.stamps import serialized_stamp_ns
 from rtht_common.status import status_message
 from rtht_common.topics import (
     DISPLACEMENT_DEMAND,
@@ -58,7 +58,6 @@ from rtht_view.schema import MessageDefinition, parse_msg
 from rtht_view.server import ViewServer
 from rtht_view.steering import READ_ONLY, ParameterTable, Refused, RemoteParameter, coerce
 
-_STAMP = struct.Struct('<iI')
 #: Samples a loop-topic reader holds between two takes (at 1 kHz and a 5 ms poll: about 5).
 _READER_DEPTH = 1000
 #: How often the timer takes what the readers hold (s).
@@ -169,8 +168,7 @@ class ViewNode(ParameterNode):
     def _on_sample(self, key: str, raw: bytes) -> None:
         """One serialized loop sample: decoded and sent if the feed wants it (``rate``) and a client
         is subscribed to a channel it feeds (nobody watching costs a stamp check a sample)."""
-        sec, nanosec = _STAMP.unpack_from(raw, 4)
-        stamp = sec * 1_000_000_000 + nanosec
+        stamp = serialized_stamp_ns(raw)
         if self.feed.wants(key, stamp):
             if self.server.watched(self._feeds[key]):
                 self.server.send(self.feed.offer(key, deserialize_message(raw, self._types[key])))
