@@ -86,7 +86,7 @@ class LoopNode(ParameterNode):
         # inputs are direct: it is ready at once.
         if subscriptions or intra_process:
             self.announce_ready(subscriptions)
-        self.create_timer(float(self.values['timing.report_interval']), self.publish_timing)
+        self.create_timer(float(self.values['timing.report_interval']), self._report_while_running)
         from rtht_common.guard import InputGuard
         from rtht_common.topics import FIELDS
 
@@ -208,6 +208,12 @@ class LoopNode(ParameterNode):
             return False
         self.last_step = step
         return True
+
+    def _report_while_running(self) -> None:
+        """The periodic report: none once the test has ended (its last report went out at the end, and
+        the recorder closes the bag once the graph is quiet)."""
+        if not self.stopped:
+            self.publish_timing()
 
     def publish_timing(self) -> None:
         """Publish this node's timing figures (``timing`` topic; the recorder keeps them)."""

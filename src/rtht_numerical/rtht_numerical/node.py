@@ -89,7 +89,7 @@ class NumericalNode(ParameterNode):
         self._sent: dict[int, float] = {}  # demand step -> monotonic time it was published
         self._answered = -1  # newest demand step a feedback has answered
         self._last_feedback = 0.0
-        self.create_timer(float(self.values['timing.report_interval']), self._publish_timing)
+        self.create_timer(float(self.values['timing.report_interval']), self._report_while_running)
         self._inputs = {} if intra_process else {
             each.topic: self.create_subscription(message_type(each.topic), each.topic,
                                                  lambda msg, stream=stream: self._offer(stream, msg), qos)
@@ -323,6 +323,12 @@ class NumericalNode(ParameterNode):
             self.clock.stop()
 
     # -- status -----------------------------------------------------------------
+    def _report_while_running(self) -> None:
+        """The periodic report: none once the test has ended (the last one went out at the end, and the
+        recorder closes the bag once the graph is quiet)."""
+        if self.state not in (self.FINISHED, self.ABORTED):
+            self._publish_timing()
+
     def _publish_timing(self) -> None:
         stamp = stamp_ns(self._epoch_ns, self.core.step_index, self.rate) if self._epoch_ns else None
         self._timing_publisher.publish(timing_message(self.get_name(), self.timing.report(), stamp,
