@@ -22,6 +22,17 @@ from rtht_bringup.launcher import run_test
 from rtht_rig_sim.plant import BenchmarkPlantParameters
 
 
+BENCHMARKS_PAGE = Path(__file__).resolve().parents[1] / 'docs' / 'benchmarks.md'
+
+
+def assert_page_row(label: str, criteria: dict[str, float]) -> None:
+    """docs/benchmarks.md quotes ``criteria`` in the row that starts with ``label`` (J1 to 0.1 ms, the
+    rest to 0.01 points): the page shows what this test computed."""
+    row = next(line for line in BENCHMARKS_PAGE.read_text().splitlines() if line.startswith(label))
+    quoted = [cell.strip() for cell in row.strip('|').split('|')][2:]
+    assert quoted == [f'{criteria["J1"]:.1f}'] + [f'{criteria[name]:.2f}' for name in NAMES[1:]], row
+
+
 def config_of(tmp_path: Path, case: int, *, order: str = 'benchmark', noise: bool = False, duration: float = 6.0):
     plant = BenchmarkPlantParameters()
     model = write_model(tmp_path / 'model.yaml', case, plant)
@@ -54,6 +65,7 @@ def test_case_1_lands_on_the_published_table() -> None:
     assert ours['J1'] == table['J1']
     for name in NAMES[1:]:
         assert abs(ours[name] - table[name]) <= 0.5, (name, ours[name], table[name])
+    assert_page_row('| 1 | ours, `--order benchmark` |', ours)
 
 
 @pytest.mark.benchmark
@@ -65,6 +77,7 @@ def test_a_lead_time_beats_the_sample_controller_on_case_4() -> None:
     ours, table = result.runs[0]['J'], published(4)
     for name in NAMES[1:]:
         assert ours[name] < table[name], (name, ours[name], table[name])
+    assert_page_row('| 4 | lead 5 ms, nominal |', ours)
 
 
 @pytest.mark.graph

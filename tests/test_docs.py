@@ -53,19 +53,31 @@ def test_the_boundaries_the_pages_quote_are_the_models() -> None:
         in distributed
 
 
+def _decimals(quoted: str) -> int:
+    return len(quoted.split('.')[1]) if '.' in quoted else 0
+
+
 def test_the_margins_table_of_the_analysis_page_is_the_models() -> None:
+    """Every row of the analysis page's table, both columns, at the precision it is quoted, and the
+    10 kHz figure beside it."""
     from rtht_bringup.config import load_config, shared_params
 
     text = (ROOT / 'docs' / 'analysis.md').read_text()
     rows = {'`servo` (node defaults)': SERVO, '`tf2` (paper\'s G(s))': {'rig_sim': {'actuator.model': 'tf2'}},
+            '`tf2` at unit static gain (b0 = a0)': {'rig_sim': {'actuator.model': 'tf2',
+                                                                 'actuator.tf2.numerator': 61660.0}},
             '`delay` 3 ms': {'rig_sim': {'actuator.model': 'delay'}},
             '`ideal`': {'rig_sim': {'actuator.model': 'ideal'}},
-            'calibrated rig (`rig_calibrated.yaml`, friction left out)': None}
+            # the linear model has no friction: the params file as it is
+            'calibrated rig (`rig_calibrated.yaml`, friction left out)': load_config(
+                [shared_params('rig_calibrated.yaml')], [])}
     for label, config in rows.items():
-        line = next(row for row in text.splitlines() if row.startswith(f'| {label} |'))
-        quoted = float(line.split('|')[2].split()[0])
-        if config is None:
-            config = load_config([shared_params('rig_calibrated.yaml')], [])  # the linear model has no friction
+        cells = re.split(r'(?<!\\)\|', next(row for row in text.splitlines() if row.startswith(f'| {label} |')))
+        stiffness, amplitude = cells[2].split()[0], cells[3].split()[-2]
         table = margins_table(config, low=1000.0, high=2000.0, points=2)
-        assert table.critical is not None
-        assert f'{table.critical / 1e3:.{len(str(quoted).split(".")[1])}f}' == str(quoted), label
+        assert table.critical is not None and table.critical_displacement is not None
+        assert f'{table.critical / 1e3:.{_decimals(stiffness)}f}' == stiffness, label
+        assert f'{table.critical_displacement * 1e3:.{_decimals(amplitude)}f}' == amplitude, label
+    fast = _critical({node: {'rate': 10000.0} for node in ('numerical', 'transfer', 'passivity')}
+                     | {'rig_sim': {'actuator.model': 'tf2', 'rate': 10000.0}})
+    assert f'at 10 kHz ({fast:.3f} N/mm)' in text

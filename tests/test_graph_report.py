@@ -51,7 +51,13 @@ def test_a_missing_or_corrupt_bag_is_one_clear_line(tmp_path: Path, command: str
     corrupt.mkdir()
     (corrupt / 'metadata.yaml').write_text('rosbag2_bagfile_information: [not, a, bag]\n')
     answer = subprocess.run(['rtht', command, str(corrupt)], capture_output=True, text=True, timeout=120)
-    assert answer.returncode == 2 and answer.stderr.startswith(f'rtht {command}: bag {corrupt} cannot be read')
+    assert answer.returncode == 2 and answer.stderr == (
+        f'rtht {command}: bag {corrupt} cannot be read: {corrupt}/metadata.yaml is not rosbag2 metadata (it needs a '
+        "mapping rosbag2_bagfile_information: with the bag's version, storage and files)\n")
+    (corrupt / 'metadata.yaml').write_text('rosbag2_bagfile_information: {\n')  # not YAML: file, line and column
+    answer = subprocess.run(['rtht', command, str(corrupt)], capture_output=True, text=True, timeout=120)
+    assert answer.returncode == 2 and answer.stderr.startswith(
+        f'rtht {command}: bag {corrupt} cannot be read: {corrupt}/metadata.yaml, line 2, column 1: ')
     assert answer.stderr.count('\n') == 1 and 'Traceback' not in answer.stderr
 
 

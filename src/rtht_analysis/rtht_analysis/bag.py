@@ -19,7 +19,7 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
 from rtht_analysis.metrics import peak_figures
-from rtht_common.errors import RthtError
+from rtht_common.errors import RthtError, yaml_error_text
 from rtht_common.timing import TIMING_FIELDS
 from rtht_common.topics import FIELDS
 
@@ -102,10 +102,31 @@ def read_test_bag(path: Path) -> TestBag:
     if not (path / 'metadata.yaml').is_file():
         what = 'does not exist' if not path.exists() else 'has no metadata.yaml (not a closed rosbag2 bag)'
         raise BagError(f'bag {path} {what}')
+    _check_metadata(path)
     try:
         return _read(path)
     except Exception as error:  # noqa: BLE001 - rosbags, sqlite3 and CDR errors alike: one clear line
-        raise BagError(f'bag {path} cannot be read: {type(error).__name__}: {error}') from error
+        text = ' '.join(str(error).split())
+        raise BagError(f'bag {path} cannot be read: {type(error).__name__}: {text}') from error
+
+
+def _check_metadata(path: Path) -> None:
+    """:class:`BagError` naming the file and line when ``metadata.yaml`` is not YAML, or not rosbag2's
+    (a mapping under ``rosbag2_bagfile_information``): rosbags would fail on it with a bare
+    ``AttributeError``."""
+    import yaml
+
+    metadata = path / 'metadata.yaml'
+    try:
+        content = yaml.safe_load(metadata.read_text())
+    except (OSError, UnicodeDecodeError) as error:
+        raise BagError(f'bag {path} cannot be read: {metadata}: {error}') from error
+    except yaml.YAMLError as error:
+        raise BagError(f'bag {path} cannot be read: {metadata}, {yaml_error_text(error)}') from error
+    information = content.get('rosbag2_bagfile_information') if isinstance(content, dict) else None
+    if not isinstance(information, dict):
+        raise BagError(f'bag {path} cannot be read: {metadata} is not rosbag2 metadata (it needs a mapping '
+                       'rosbag2_bagfile_information: with the bag\'s version, storage and files)')
 
 
 def _table(rows: list[tuple[float, ...]], stamps: list[int], columns: tuple[str, ...]) -> dict[str, np.ndarray]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -66,6 +67,13 @@ def test_without_friction_the_loop_is_the_exact_sampled_loop() -> None:
     assert df.critical_stiffness(model, 0.001) == pytest.approx(sampled_loop(config).critical_stiffness(), rel=5e-3)
 
 
+def _analysis_page_row(label: str) -> str:
+    """The row of docs/analysis.md's table of predictions that starts with ``label``: the page quotes
+    what these tests compute."""
+    page = Path(__file__).resolve().parents[3] / 'docs' / 'analysis.md'
+    return next(line for line in page.read_text().splitlines() if line.startswith(f'| {label}'))
+
+
 def _envelope(x: np.ndarray, rate: float, seconds: float) -> np.ndarray:
     window = round(rate * seconds)
     return np.array([np.max(np.abs(x[i:i + window])) for i in range(0, x.size - window + 1, window)])
@@ -83,6 +91,8 @@ def test_prediction_against_runs_of_the_loop() -> None:
     assert cycle.verdict == 'limit cycle'
     assert cycle.threshold is not None and cycle.amplitude is not None and cycle.cycle_frequency is not None
     assert cycle.threshold < cycle.amplitude
+    assert (f'threshold {cycle.threshold * 1e3:.2f} mm, limit cycle {cycle.amplitude * 1e3:.2f} mm at '
+            f'{cycle.cycle_frequency:.1f} Hz') in _analysis_page_row('calibrated rig on a 1.6 N/mm spring')
     for kick in (0.003, 0.015, 0.15):  # impulse areas (N s): below the threshold, below and above the cycle
         run = run_reference({**config, 'numerical': {'excitation.type': 'impulse', 'excitation.amplitude': kick / 0.01,
                                                      'excitation.pulse_width': 0.01, 'duration': 12.0}})
@@ -130,6 +140,9 @@ def test_sweep_boundary_against_kicked_runs(rig: dict | None, transfer: dict) ->
     boundary = df.sweep_boundary(model, Specimen(model='cubic'), (0.006, 0.008, 0.010), workers=2)
     loss = boundary.loss_amplitude
     assert loss is not None and not boundary.unstable_small
+    row = ("paper's G(s) (`tf2`), cubic" if rig.get('actuator.model') == 'tf2'
+           else 'calibrated rig with friction compensation, cubic')
+    assert f'grows above {loss * 1e3:.2f} mm' in _analysis_page_row(row)
     omega = 2.0 * math.pi * 8.9  # the hybrid resonance: a kick of I N s starts about I / (m omega) of x_N
     for factor, grows in ((0.92, False), (1.08, True)):
         target = factor * loss
