@@ -21,7 +21,6 @@ from rtht_bringup.config import shared_params
 from rtht_bringup.launcher import run_test
 from rtht_rig_sim.plant import BenchmarkPlantParameters
 
-
 BENCHMARKS_PAGE = Path(__file__).resolve().parents[1] / 'docs' / 'benchmarks.md'
 
 
