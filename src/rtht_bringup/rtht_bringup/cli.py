@@ -404,7 +404,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench.set_defaults(func=cmd_benchmark)
     report = sub.add_parser('report', help="re-run the paper's experiments and write REPORT.md")
     report.add_argument('--out', type=Path, default=Path('report'), help='output directory (default report/)')
-    report.add_argument('--quick', action='store_true', help='shortened runs (smoke test)')
+    report.add_argument('--quick', action='store_true',
+                        help='a smoke test of the pipeline: 1-2 s composed runs, three gains, coarse grids')
     report.set_defaults(func=cmd_report)
     ident = sub.add_parser('identify', help='fit G(s) = b0/(s^2 + a1 s + a0) to a recorded sweep')
     ident.add_argument('bag', type=Path, help='bag of the sweep (e.g. rtht run --params identify_sweep.yaml)')

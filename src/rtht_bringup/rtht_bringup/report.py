@@ -41,6 +41,8 @@ from rtht_bringup.launcher import run_test
 DELAY_RIG = {'actuator.model': 'delay', 'actuator.delay': 0.003}
 #: Gains of the design study of Fig. 13 and 14 (N s/(J m)).
 GAIN_RANGE = (0.0, 1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0, 3000.0, 10000.0)
+#: ``--quick``: three of them (the pipeline of the design study, not the study).
+QUICK_GAINS = (0.0, 25.0, 1000.0)
 
 
 def calibrated_rig() -> dict[str, dict[str, Any]]:
@@ -59,12 +61,14 @@ def _force_for(displacement: float, frequency: float, k1: float = 2130.0) -> flo
     return displacement * abs(complex(1000.0 + k1 - omega * omega, 10.0 * omega))
 
 
-def experiments() -> list[Experiment]:
+def experiments(*, quick: bool = False) -> list[Experiment]:
     """The experiment list (paper figure numbers in ``figure``).
 
     Every run that stands for the paper's rig (Fig. 7, 11-17) uses the calibrated rig;
-    the section 4 simulations (Fig. 8, 9) the paper's 3 ms delay.
+    the section 4 simulations (Fig. 8, 9) the paper's 3 ms delay. ``quick``: the design
+    study of Fig. 13 and 14 over :data:`QUICK_GAINS` only.
     """
+    gain_range = QUICK_GAINS if quick else GAIN_RANGE
     rig = calibrated_rig()
     runs: list[Experiment] = []
     for compensated in (False, True):
@@ -89,12 +93,12 @@ def experiments() -> list[Experiment]:
                                merged(rig, {'numerical': _sweep(15.0, 50.0), 'passivity': {'b': gain}}), 50.0, 2.0))
     step_force = (1000.0 + 2130.0) * 0.01 + 1.4e6 * 0.01 ** 3  # steady state of 10 mm on the emulated system
     compensate = {'friction_compensation.enabled': True}
-    for gain in GAIN_RANGE:
+    for gain in gain_range:
         runs.append(Experiment(f'fig13_step10mm_b{gain:g}', 'Fig. 13',
                                merged(rig, {'numerical': {'excitation.type': 'step',
                                                           'excitation.amplitude': step_force},
                                             'passivity': {'b': gain}, 'transfer': compensate}), 3.0, 1.0))
-    for gain in GAIN_RANGE:  # paper: friction compensation off, so that only passivity control acts
+    for gain in gain_range:  # paper: friction compensation off, so that only passivity control acts
         runs.append(Experiment(f'fig14_impulse_b{gain:g}', 'Fig. 14',
                                merged(rig, {'numerical': {'excitation.type': 'impulse', 'excitation.amplitude': 100.0,
                                                           'excitation.pulse_width': 0.01},
@@ -153,6 +157,8 @@ def plot_describing_pair(analyses: dict[str, Any], path: Path) -> None:
 
 
 def _run_all(runs: list[Experiment], out: Path, quick: bool) -> None:
+    """Run each experiment through the graph: five processes, or in ``quick`` the composed process
+    (the same loop sample for sample, which the graph tests hold; it starts faster)."""
     runs_dir = out / 'runs'
     for index, experiment in enumerate(runs, 1):
         config = {node: dict(values) for node, values in experiment.config.items()}
@@ -165,7 +171,7 @@ def _run_all(runs: list[Experiment], out: Path, quick: bool) -> None:
             shutil.rmtree(run_dir)
         print(f'[{index}/{len(runs)}] {experiment.figure} {experiment.name} ({duration:g} s)', flush=True)
         started = time.monotonic()
-        result = run_test(config, run_dir, progress=None)
+        result = run_test(config, run_dir, progress=None, composed=quick)
         experiment.bag = str(result.bag)
         experiment.wall = time.monotonic() - started
         experiment.result, experiment.signals = analyse(result.bag, run_values(result.bag))
@@ -180,7 +186,7 @@ def write_report(out: Path, *, quick: bool = False, progress: Any = sys.stdout) 
 
     started = time.monotonic()
     out.mkdir(parents=True, exist_ok=True)
-    runs = experiments()
+    runs = experiments(quick=quick)
     _run_all(runs, out, quick)
     named = by_name(runs)
     figures = out / 'figures'
@@ -212,7 +218,7 @@ def write_report(out: Path, *, quick: bool = False, progress: Any = sys.stdout) 
     sweeps = [named[f'fig11_sweep_cubic_b{g:g}'] for g in (0.0, 1.0, 25.0)]
     plot_frf(sweeps, figures / 'fig11_frf.png', 'Cubic specimen, servo, 15 N sweep (paper Fig. 11)')
     plot_energy(sweeps, figures / 'fig12_energy.png')
-    gains = gain_study(named, GAIN_RANGE)
+    gains = gain_study(named, QUICK_GAINS if quick else GAIN_RANGE)
     shown = [named[f'fig13_step10mm_b{g:g}'] for g in sorted({0.0, 25.0 if gains[1] is None else gains[1]})]
     plot_time(shown, figures / 'fig13_step.png', 'Step to 10 mm, calibrated rig with friction compensation '
               '(paper Fig. 13)')
