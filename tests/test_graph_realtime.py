@@ -71,6 +71,10 @@ def test_lockstep_reports_its_timing_block_too(tmp_path: Path) -> None:
     assert all(key in timing for key in TIMING_KEYS)
     assert timing['mode'] == 'lockstep' and timing['overruns'] == 0 and timing['late_samples'] == 0
     assert timing['steps_per_second'] > 0 and timing['test_wall_time_s'] > 0
+    # Every node reports once at the end and then stays quiet: the recorder closes a complete bag
+    # because the graph went quiet, not because its complete_timeout ran out.
+    assert 'bag closed' in result.logs['recorder'].read_text()
+    assert 'closing an incomplete bag' not in result.logs['recorder'].read_text()
 
 
 def test_a_stalled_rig_in_realtime_is_detected_and_reported(tmp_path: Path) -> None:
