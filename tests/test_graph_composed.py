@@ -87,6 +87,8 @@ def test_the_bag_holds_every_step_of_a_4096_hz_composed_run(tmp_path: Path) -> N
     result = run_test(config, tmp_path / 'run', progress=None, composed=True)
     assert result.summary['outcome'] == 'finished', result.summary['reason']
     _assert_every_step_recorded(result.bag, 8192)
+    # The recorder waited for the publisher process's last samples, and closed once they were in.
+    assert 'closing an incomplete bag' not in result.logs['recorder'].read_text()
 
 
 def test_lockstep_composed_hands_every_sample_to_the_outside_reader(tmp_path: Path) -> None:

@@ -41,6 +41,7 @@ from rtht_common.topics import (
     LINK_EVENT_TYPE,
     LINK_EVENTS,
     LOOP_TOPICS,
+    NUMERICAL_STATE,
     PHYSICAL_FEEDBACK,
     STATUS_TYPE,
     TEST_STATUS,
@@ -48,6 +49,9 @@ from rtht_common.topics import (
     TIMING_TYPE,
 )
 from rtht_msgs import msg as rtht_msg
+
+#: The numerical node's topics: one message a step in both timing modes (the loop clock's own).
+CLOCK_TOPICS = (DISPLACEMENT_DEMAND, NUMERICAL_STATE)
 
 #: The loop topics of site B (transfer, rig_sim) in a distributed test.
 FAR_SITE_TOPICS = (DISPLACEMENT_DEMAND, ACTUATOR_COMMAND, PHYSICAL_FEEDBACK)
@@ -77,6 +81,7 @@ class RecorderNode(ParameterNode):
         self._taps: list[Callable[[str, bytes], None]] = []
         self._ended_at: float | None = None
         self._final_step = 0
+        self._finished = False
         self._last_message = time.monotonic()
         self.closed = False
         reliability = str(self.values['qos.reliability'])
@@ -141,18 +146,24 @@ class RecorderNode(ParameterNode):
                     self._ended_at = self._last_message
                     self._final_step = int(status.step)
                     self._realtime = status.timing_mode == 'realtime'
+                    self._finished = status.state == rtht_msg.TestStatus.STATE_FINISHED
         return callback
 
     def missing(self) -> dict[str, int]:
         """Loop topics with fewer messages than the steps the test completed, and how many short.
 
-        Lockstep only: in real time the rig samples on its own clock and no topic has to
-        carry exactly one message a step, so the bag closes once the graph is quiet.
+        Lockstep: every loop topic. In real time the rig samples on its own clock and only the
+        numerical node's own topics carry exactly one message a step (its clock's), so a finished
+        real-time test waits for those: the composed process hands its samples to a publisher
+        process that may still be sending them when the test's end is announced. An aborted
+        real-time test closes once the graph is quiet.
         """
         if self._realtime:
-            return {}
-        return {topic: self._final_step - count for topic, count in self.counts.items()
-                if topic in self._loop_topics and count < self._final_step}
+            wanted = [topic for topic in CLOCK_TOPICS if topic in self._loop_topics] if self._finished else []
+        else:
+            wanted = self._loop_topics
+        return {topic: self._final_step - self.counts[topic] for topic in wanted
+                if self.counts[topic] < self._final_step}
 
     def _tick(self) -> None:
         if self._ended_at is None or self._writer is None:
