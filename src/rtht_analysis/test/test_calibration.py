@@ -117,7 +117,7 @@ def test_the_friction_fit_recovers_the_friction_of_the_rig_that_recorded_the_swe
     truth = {'friction.coulomb': 6.0, 'friction.static': 12.0}
     config['rig_sim'].update(truth)
     config['transfer']['friction_compensation.coulomb'] = 6.0
-    duration = 50.0
+    duration = 20.0  # the same 0.1-50 Hz sweep, faster: the fit uses what lies below 10 Hz
     sweeps = [_sweep(config, amplitude, compensated, duration=duration)
               for compensated in (False, True) for amplitude in (0.0005, 0.002)]
     fit = cal.fit_friction(sweeps, shape, duration=duration)  # the level is scanned over 0.5-50 N
