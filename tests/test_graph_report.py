@@ -116,8 +116,9 @@ def test_margins_describing_function_command(tmp_path: Path) -> None:
     assert refused.returncode == 2 and 'displacement' in refused.stderr
 
 
-# 53 short graph runs: about 5 minutes on 2 loaded cores, 14 minutes on a host running 4.5 times slower than
-# usual (measured), so well over the default 300 s. A timeout kills rtht; its nodes then end with it.
+# 39 short runs of the composed graph and the analyses: about 7 minutes on this 2-core host (measured), so well
+# over the default 300 s; the limit leaves room for a host several times slower. A timeout kills rtht; its
+# nodes then end with it.
 @pytest.mark.timeout(2000)
 def test_quick_report_runs_every_experiment(tmp_path: Path) -> None:
     completed = subprocess.run(['rtht', 'report', '--quick', '--out', str(tmp_path / 'report')],
