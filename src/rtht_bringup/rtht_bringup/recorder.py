@@ -58,8 +58,6 @@ FAR_SITE_TOPICS = (DISPLACEMENT_DEMAND, ACTUATOR_COMMAND, PHYSICAL_FEEDBACK)
 _STORAGE = {'sqlite3': StoragePlugin.SQLITE3, 'mcap': StoragePlugin.MCAP}
 
 
-
-
 class RecorderNode(ParameterNode):
     """Raw subscriptions to the loop topics, written to a bag with rosbags."""
 

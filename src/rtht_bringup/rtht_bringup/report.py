@@ -45,6 +45,11 @@ GAIN_RANGE = (0.0, 1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0, 3000.0, 10000.0)
 QUICK_GAINS = (0.0, 25.0, 1000.0)
 
 
+def design_gains(*, quick: bool) -> tuple[float, ...]:
+    """The gains of the Fig. 13 and 14 design study: :data:`GAIN_RANGE`, or :data:`QUICK_GAINS`."""
+    return QUICK_GAINS if quick else GAIN_RANGE
+
+
 def calibrated_rig() -> dict[str, dict[str, Any]]:
     """The paper's rig: ``rig_calibrated.yaml`` (rig_sim, and the compensator's friction estimate)."""
     return load_config([shared_params('rig_calibrated.yaml')], [])
@@ -68,7 +73,7 @@ def experiments(*, quick: bool = False) -> list[Experiment]:
     the section 4 simulations (Fig. 8, 9) the paper's 3 ms delay. ``quick``: the design
     study of Fig. 13 and 14 over :data:`QUICK_GAINS` only.
     """
-    gain_range = QUICK_GAINS if quick else GAIN_RANGE
+    gain_range = design_gains(quick=quick)
     rig = calibrated_rig()
     runs: list[Experiment] = []
     for compensated in (False, True):
@@ -218,7 +223,7 @@ def write_report(out: Path, *, quick: bool = False, progress: Any = sys.stdout) 
     sweeps = [named[f'fig11_sweep_cubic_b{g:g}'] for g in (0.0, 1.0, 25.0)]
     plot_frf(sweeps, figures / 'fig11_frf.png', 'Cubic specimen, servo, 15 N sweep (paper Fig. 11)')
     plot_energy(sweeps, figures / 'fig12_energy.png')
-    gains = gain_study(named, QUICK_GAINS if quick else GAIN_RANGE)
+    gains = gain_study(named, design_gains(quick=quick))
     shown = [named[f'fig13_step10mm_b{g:g}'] for g in sorted({0.0, 25.0 if gains[1] is None else gains[1]})]
     plot_time(shown, figures / 'fig13_step.png', 'Step to 10 mm, calibrated rig with friction compensation '
               '(paper Fig. 13)')
