@@ -206,6 +206,38 @@ def test_the_view_started_by_ros2_run_aborts_the_test_on_ros2_service_call(graph
     assert f'live view on ws://127.0.0.1:{port}' in (graph.directory / 'view.log').read_text()
 
 
+def _daemon_processes() -> list[int]:
+    """Process ids of ros2 daemons of this session's domain (their command line carries it)."""
+    domain = os.environ.get('ROS_DOMAIN_ID', '0')
+    found = []
+    for entry in Path('/proc').iterdir():
+        try:
+            argv = (entry / 'cmdline').read_bytes().split(b'\0')
+        except OSError:  # not a process, or it ended while listed
+            continue
+        if b'ros2-daemon' in argv and domain.encode() in argv:
+            found.append(int(entry.name))
+    return found
+
+
+def _stop_the_daemon() -> None:
+    """``ros2 daemon stop``, then wait until the daemon process has exited.
+
+    ``ros2 daemon stop`` returns when the daemon stops answering, but the process still holds the
+    daemon's port while it tears its node down (seconds on a busy host). A ``ros2 daemon start`` in
+    that window says "already running", and every command then falls back to discovering the graph
+    itself, which on a busy host misses nodes ("Node not found")."""
+    ros2('daemon', 'stop')
+    _wait_for(lambda: not _daemon_processes(), 120.0, 'the stopped ros2 daemon to exit')
+
+
+def _start_a_fresh_daemon() -> None:
+    """``ros2 daemon start`` after any daemon left from an earlier test has exited."""
+    _stop_the_daemon()
+    answer = ros2('daemon', 'start')
+    assert 'The daemon has been started' in answer.stdout, answer.stdout + answer.stderr
+
+
 def _end_the_test(done: object) -> None:
     """Publish ``test_status`` ABORTED (as any node may) until the run has ended."""
     from rclpy.node import Node
@@ -253,13 +285,17 @@ def test_ros2_param_get_through_the_daemon_answers_during_a_busy_test(tmp_path: 
     thread = threading.Thread(target=run, daemon=True)
     thread.start()
     assert started.wait(timeout=120.0), 'the test did not start'
-    ros2('daemon', 'start')
+    _start_a_fresh_daemon()
     try:
+        # the user's "ros2 daemon start once": a daemon that has discovered the running graph
+        until_ok('node', 'list', contains='/passivity', timeout=120.0)
         answers = [ros2('param', 'get', '/passivity', 'b', timeout=30.0) for _ in range(20)]
         good = sum('Double value is: 1.0' in answer.stdout for answer in answers)
+        status = ros2('daemon', 'status').stdout  # the answers came through the daemon, not around it
     finally:
         _end_the_test(done)
-        ros2('daemon', 'stop')
+        _stop_the_daemon()
     assert good >= 19, [answer.stdout + answer.stderr for answer in answers if 'Double value' not in answer.stdout]
+    assert 'The daemon is running' in status, status
     summary = result['run'].summary  # type: ignore[attr-defined]
     assert summary['reason'] == 'probe_end: end of the probe', 'the test must run until the probe ended it'
