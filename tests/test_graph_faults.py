@@ -121,14 +121,22 @@ def test_kill_9_of_rtht_run_stops_its_nodes_and_the_bag_reads_back(tmp_path: Pat
         ['rtht', 'run', '--set', 'numerical.duration=60.0', '--set', 'numerical.excitation.type=sine',
          '--set', 'numerical.excitation.amplitude=5.0', '--set', 'numerical.status_interval=100',
          '--out', str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
-    deadline = time.monotonic() + 60.0
-    progress = ''
-    while not re.search(r'step [1-9]', progress) and time.monotonic() < deadline:  # the test is running
-        progress += process.stderr.readline() if process.stderr else ''
     executables = ('numerical_node', 'transfer_node', 'rig_sim_node', 'passivity_node', 'recorder_node')
-    assert all(_pid_of(name, params) is not None for name in executables)
-    os.kill(process.pid, signal.SIGKILL)
-    process.wait(timeout=10)
+    try:
+        deadline = time.monotonic() + 60.0
+        progress = ''
+        while not re.search(r'step [1-9]', progress) and time.monotonic() < deadline:  # the test is running
+            line = process.stderr.readline() if process.stderr else ''
+            if not line and process.poll() is not None:
+                break
+            progress += line
+        assert all(_pid_of(name, params) is not None for name in executables), progress
+        os.kill(process.pid, signal.SIGKILL)
+        process.wait(timeout=10)
+    finally:
+        if process.poll() is None:  # failed before the kill: no 60 s test may outlive this one
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait(timeout=10)
     deadline = time.monotonic() + 30.0
     while any(_pid_of(name, params) is not None for name in executables) and time.monotonic() < deadline:
         time.sleep(0.1)
@@ -136,6 +144,41 @@ def test_kill_9_of_rtht_run_stops_its_nodes_and_the_bag_reads_back(tmp_path: Pat
     assert not left, f'orphans of the killed rtht run: {left}'
     bag = read_test_bag(out / 'bag')
     assert 0 < bag.counts['energy'] < 60000
+
+
+def test_a_second_test_in_the_namespace_of_a_running_one_ends_both_saying_why(tmp_path: Path) -> None:
+    """Two graphs in one namespace on one domain hear each other's loop topics (a forgotten ``rtht run``,
+    an orphan of a harness): each launcher sees two nodes of one name, ends its test aborted with that
+    reason and leaves a readable bag, rather than run a test mixed with another."""
+    from typing import Any
+
+    config = tolerant_loop(realtime=False, duration=120.0)
+    running = threading.Event()
+    first: dict[str, Any] = {}
+
+    def first_test() -> None:
+        try:
+            first['result'] = run_test(config, tmp_path / 'first', namespace='/twice', progress=None,
+                                       on_running=running.set)
+        except LaunchError as error:
+            first['error'] = str(error)
+
+    thread = threading.Thread(target=first_test)
+    thread.start()
+    try:
+        assert running.wait(timeout=120.0), 'the first test did not start'
+        with pytest.raises(LaunchError, match=r'another test graph is running in this namespace on ROS_DOMAIN_ID '
+                                              r'\d+: two nodes are named /twice/'):
+            run_test(config, tmp_path / 'second', namespace='/twice', progress=None)
+    finally:
+        thread.join(timeout=120.0)
+    assert not thread.is_alive(), 'the first test went on beside the second'
+    for name in ('first', 'second'):
+        summary = json.loads((tmp_path / name / 'summary.json').read_text())
+        assert summary['outcome'] == 'aborted', (name, summary['reason'])
+        assert 'another test graph is running in this namespace' in summary['reason'], (name, summary['reason'])
+        assert summary['steps'] < 120_000
+        read_test_bag(tmp_path / name / 'bag')
 
 
 def test_two_tests_at_once_in_different_namespaces_do_not_interfere(tmp_path: Path) -> None:

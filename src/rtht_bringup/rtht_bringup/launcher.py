@@ -16,6 +16,7 @@ two machines (each runs ``rtht run --site A`` or ``--site B`` with the same para
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import shutil
@@ -23,7 +24,8 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable
+from collections import Counter
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -142,6 +144,33 @@ def _stop(processes: dict[str, subprocess.Popen[bytes]], grace: float = 10.0) ->
         except subprocess.TimeoutExpired:
             process.kill()
             process.wait()
+
+
+_RUNS = itertools.count()
+
+
+def duplicate_nodes(graph: Iterable[tuple[str, str]], namespaces: Iterable[str]) -> list[str]:
+    """Fully qualified names that more than one node of ``graph`` ((name, namespace) pairs, as
+    ``Node.get_node_names_and_namespaces`` gives them) has, within ``namespaces``.
+
+    ROS lets two nodes share a name; two test graphs in one namespace on one domain then hear each
+    other's loop topics (a node joins the other test, a recorder records both), so a launcher that
+    sees a duplicate in its own namespaces ends its test rather than run it mixed.
+    """
+    ours = {space.rstrip('/') or '/' for space in namespaces}
+    counts = Counter(f"{space.rstrip('/')}/{name}" for name, space in graph if (space.rstrip('/') or '/') in ours)
+    return sorted(name for name, count in counts.items() if count > 1)
+
+
+def _foreign_graph_reason(node: Any, namespaces: Iterable[str]) -> str | None:
+    """Why this test cannot go on, when another graph shares a namespace of it (None: it does not)."""
+    duplicates = duplicate_nodes(node.get_node_names_and_namespaces(), namespaces)
+    if not duplicates:
+        return None
+    domain = os.environ.get('ROS_DOMAIN_ID', '0')
+    return (f'another test graph is running in this namespace on ROS_DOMAIN_ID {domain}: two nodes are named '
+            f'{", ".join(duplicates)}; stop it (ros2 node list shows it), or give this test a --namespace '
+            'of its own')
 
 
 def _write_summary(out: Path, bag: Path, wall: float, **overrides: Any) -> dict[str, Any]:
@@ -280,7 +309,8 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
             with open(logs[name], 'wb') as log:
                 processes[name] = subprocess.Popen([*prefix, str(paths[name]), *ros_args], stdout=log, env=env,
                                                    stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
-        node = rclpy.create_node(f'rtht_run_{os.getpid()}', namespace=home, context=context)
+        # One name per run, even for runs in threads of one process (tests): a duplicate is another graph.
+        node = rclpy.create_node(f'rtht_run_{os.getpid()}_{next(_RUNS)}', namespace=home, context=context)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         bar = _Progress(progress, label)
@@ -303,12 +333,28 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
 
         node.create_subscription(TestStatus, 'test_status', on_status, status_qos())
         publisher = node.create_publisher(TestStatus, 'test_status', status_qos())
-        node_died: tuple[str, str] | None = None
+        # (node whose log explains it, or None; reason) of a test that cannot end as it should
+        node_died: tuple[str | None, str] | None = None
         recorder_done = False
+        next_graph_check = 0.0
+        our_spaces = [spaces[site or 'a']] if site is not None else list(spaces.values())
         while final is None and not recorder_done:
             executor.spin_once(timeout_sec=0.1)
             if final is not None:
                 break
+            if time.monotonic() >= next_graph_check:
+                next_graph_check = time.monotonic() + 0.5
+                foreign = _foreign_graph_reason(node, our_spaces)
+                if foreign is not None:
+                    node.get_logger().error(f'aborting the test: {foreign}')
+                    from rtht_common.status import status_message
+
+                    node_died = (None, foreign)
+                    publisher.publish(status_message(
+                        node='rtht_run', state=TestStatus.STATE_ABORTED, step=last_step,
+                        stamp_nanoseconds=node.get_clock().now().nanoseconds, reason=foreign))
+                    _wait_for_recorder(executor, processes.get('recorder'))
+                    break
             for name, process in processes.items():
                 code = process.poll()
                 if code is None:
@@ -338,6 +384,10 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
             if timeout is not None and time.monotonic() - started > timeout:
                 raise LaunchError(f'the test did not end within {timeout:g} s')
         bar.done()
+        if node_died is None and final is not None:
+            # A foreign graph found only as the test ended (its status may be what ended this one).
+            foreign = _foreign_graph_reason(node, our_spaces)
+            node_died = None if foreign is None else (None, foreign)
         if node_died is not None:
             name, reason = node_died
             _stop(processes)
@@ -350,6 +400,8 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
                 where = f'the bag up to the fault is {bag}, the summary {out / "summary.json"}'
             else:
                 where = 'no bag was closed (the recorder died)'
+            if name is None:
+                raise LaunchError(f'{reason}; {where}')
             raise LaunchError(f'{reason}; {where}; its log ({logs[name]}):\n{_tail(logs[name])}')
         if has_recorder:
             recorder = processes['recorder']
