@@ -146,10 +146,39 @@ def test_kill_9_of_rtht_run_stops_its_nodes_and_the_bag_reads_back(tmp_path: Pat
     assert 0 < bag.counts['energy'] < 60000
 
 
+#: What a test that met another graph in its namespace may say: rtht run's check (two nodes of one name),
+#: or one of the nodes' own interlocks, which can see the other graph first (a second publisher on a loop
+#: topic; a status of a test already past step 0).
+MET_ANOTHER_GRAPH = ('another test graph is running in this namespace', 'publishers on', 'joined a running test')
+
+
+def test_a_node_of_another_graph_in_the_namespace_ends_the_test_saying_so(tmp_path: Path) -> None:
+    """rtht run's own check, alone: an idle node named like one of the graph's (it publishes nothing, so no
+    node's interlock can see it) is found, and the test ends aborted naming it, with a readable bag. (A namespace
+    of its own: the stranger's entry can outlast it in this process's graph, and no other test may meet it.)"""
+    import rclpy
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    stranger = rclpy.create_node('recorder', namespace='/stranger', context=context)
+    try:
+        with pytest.raises(LaunchError, match=r'another test graph is running in this namespace on ROS_DOMAIN_ID '
+                                              r'\d+: two nodes are named /stranger/recorder;'):
+            run_test(tolerant_loop(realtime=False, duration=120.0), tmp_path / 'run', namespace='/stranger',
+                     progress=None)
+    finally:
+        stranger.destroy_node()
+        rclpy.try_shutdown(context=context)
+    summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
+    assert summary['outcome'] == 'aborted' and summary['reason'].startswith('another test graph is running')
+    assert summary['steps'] < 120_000
+    read_test_bag(tmp_path / 'run' / 'bag')
+
+
 def test_a_second_test_in_the_namespace_of_a_running_one_ends_both_saying_why(tmp_path: Path) -> None:
     """Two graphs in one namespace on one domain hear each other's loop topics (a forgotten ``rtht run``,
-    an orphan of a harness): each launcher sees two nodes of one name, ends its test aborted with that
-    reason and leaves a readable bag, rather than run a test mixed with another."""
+    an orphan of a harness): both tests end aborted, each with a readable bag, rather than run mixed, and
+    the running one says why."""
     from typing import Any
 
     config = tolerant_loop(realtime=False, duration=120.0)
@@ -167,18 +196,21 @@ def test_a_second_test_in_the_namespace_of_a_running_one_ends_both_saying_why(tm
     thread.start()
     try:
         assert running.wait(timeout=120.0), 'the first test did not start'
-        with pytest.raises(LaunchError, match=r'another test graph is running in this namespace on ROS_DOMAIN_ID '
-                                              r'\d+: two nodes are named /twice/'):
+        try:
             run_test(config, tmp_path / 'second', namespace='/twice', progress=None)
+        except LaunchError:
+            pass  # the summary says why
     finally:
         thread.join(timeout=120.0)
     assert not thread.is_alive(), 'the first test went on beside the second'
-    for name in ('first', 'second'):
-        summary = json.loads((tmp_path / name / 'summary.json').read_text())
-        assert summary['outcome'] == 'aborted', (name, summary['reason'])
-        assert 'another test graph is running in this namespace' in summary['reason'], (name, summary['reason'])
-        assert summary['steps'] < 120_000
+    summaries = {name: json.loads((tmp_path / name / 'summary.json').read_text()) for name in ('first', 'second')}
+    for name, summary in summaries.items():
+        assert summary['outcome'] == 'aborted' and summary['steps'] < 120_000, (name, summary['reason'])
         read_test_bag(tmp_path / name / 'bag')
+    # The running test says why. The newcomer's nodes can stop on the running test's ABORTED before its own
+    # rtht run has discovered the other graph (a new participant learns of a running one at that one's next
+    # announcement), so its reason can be a consequence: a stall at step 0, a watchdog.
+    assert any(words in summaries['first']['reason'] for words in MET_ANOTHER_GRAPH), summaries['first']['reason']
 
 
 def test_two_tests_at_once_in_different_namespaces_do_not_interfere(tmp_path: Path) -> None:

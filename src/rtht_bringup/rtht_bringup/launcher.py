@@ -343,7 +343,7 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
             if final is not None:
                 break
             if time.monotonic() >= next_graph_check:
-                next_graph_check = time.monotonic() + 0.5
+                next_graph_check = time.monotonic() + 0.25
                 foreign = _foreign_graph_reason(node, our_spaces)
                 if foreign is not None:
                     node.get_logger().error(f'aborting the test: {foreign}')
