@@ -3,7 +3,8 @@ processes outlive it.
 
 A domain id is reserved with an exclusive lock on ``/tmp/rtht-ros-domain-N.lock``
 held for the whole session, so two test runs on one machine never share a domain
-and never hear each other; discovery is limited to this host.
+and never hear each other; discovery is limited to this host, with the toolkit's Fast DDS
+profile (``rtht_common.discovery``), as ``rtht run`` gives it to its nodes.
 
 Within one run the tests share that domain, so a graph a failed test left running (its ``rtht run``
 or its nodes, all of which name the test's ``tmp_path`` on their command line) would join the next
@@ -43,6 +44,12 @@ def _reserve_domain() -> int:
 os.environ['ROS_DOMAIN_ID'] = str(_reserve_domain())
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_STATIC_PEERS', None)
+try:  # the toolkit's discovery profile, as rtht run gives it: every node and ros2 call a test starts joins in ms
+    from rtht_common.discovery import fast_discovery_environment
+except ImportError:  # the workspace is not built: the tests that need it say so
+    pass
+else:
+    os.environ.update(fast_discovery_environment(os.environ))
 
 
 def _processes_naming(path: str) -> dict[int, str]:

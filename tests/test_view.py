@@ -68,7 +68,9 @@ def test_the_view_shows_the_bags_samples_and_steers_b_at_one_step_boundary(tmp_p
     port = _free_port()
     config = {'numerical': {**SINE, 'duration': 12.0}, 'rig_sim': {'actuator.model': 'delay',
                                                                    'specimen.model': 'linear'},
-              'passivity': {'b': 1.0}, 'view': {'port': port}}
+              'passivity': {'b': 1.0},
+              # a fully loaded 2-core host can keep a node's answer past the 2 s default; a refusal is wanted here
+              'view': {'port': port, 'parameter_timeout': 10.0}}
     run = Run(config, tmp_path / 'run', composed=True, namespace='/rig1')
     client = ProtocolClient(f'ws://127.0.0.1:{port}').start_reading()
     try:

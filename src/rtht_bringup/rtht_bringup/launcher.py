@@ -33,6 +33,7 @@ from typing import IO, Any
 from rtht_analysis.bag import read_test_bag, summarise_bag
 from rtht_analysis.graph import with_link_defaults
 from rtht_bringup.config import GraphConfig, write_params_file
+from rtht_common.discovery import fast_discovery_environment
 
 #: Executables of the graph, in start order (the clock, numerical, last).
 NODES: tuple[tuple[str, str, str], ...] = (
@@ -288,11 +289,14 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
     env = dict(os.environ)
     if network is not None:
         env.update(network.environment())
+    discovery = fast_discovery_environment(os.environ)  # a running graph seen in ms (rtht_common.discovery)
+    env.update(discovery)
     processes: dict[str, subprocess.Popen[bytes]] = {}
     guard = orphan_guard()
     logs: dict[str, Path] = {}
     home = spaces[site or 'a']
-    saved = {key: os.environ.get(key) for key in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_STATIC_PEERS')}
+    saved = {key: os.environ.get(key) for key in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_STATIC_PEERS',
+                                                  *discovery)}
     context = rclpy.Context()
     started = time.monotonic()
     final: Any = None
@@ -300,6 +304,7 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
     try:
         if network is not None:
             os.environ.update(network.environment())  # this process's participant joins the test network
+        os.environ.update(discovery)
         rclpy.init(args=['--ros-args'], context=context)
         for name, _, _ in processes_to_start:
             logs[name] = logs_dir / f'{name}.log'

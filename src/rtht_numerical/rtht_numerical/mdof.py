@@ -31,7 +31,6 @@ import math
 from collections import deque
 
 import numpy as np
-from scipy import linalg
 
 from rtht_common.errors import ConfigError, NonFiniteError, TestAborted, require_finite
 from rtht_common.second_order import SecondOrderZOH
@@ -137,6 +136,8 @@ class LinearSubstructure:
         if damper_rate:
             augmented = augmented.copy()
             augmented[n:n2, n + self.interface] -= damper_rate * self._damper_column
+        from scipy import linalg  # here: a single-DOF node process does not import scipy at start-up
+
         exponential = linalg.expm(augmented)
         return exponential[:n2, :n2], exponential[:n2, n2:]
 

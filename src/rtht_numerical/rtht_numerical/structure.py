@@ -40,7 +40,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy import linalg
 
 from rtht_common.errors import ConfigError
 
@@ -121,6 +120,14 @@ class StructureModel:
                 f'  numerical substructure modes: {self.modes(numerical=True).describe()}')
 
 
+def _generalized_eigh(stiffness: np.ndarray, mass: np.ndarray, **options: Any) -> Any:
+    """``K phi = w^2 M phi`` (scipy's generalized ``eigh``). scipy is imported here, not at the top: a
+    node process that runs a single-DOF test does not pay its half-second import at start-up."""
+    from scipy import linalg
+
+    return linalg.eigh(stiffness, mass, **options)
+
+
 def modes_of(mass: np.ndarray, damping: np.ndarray, stiffness: np.ndarray) -> Modes:
     """Frequencies and damping ratios from the eigenvalues ``-zeta w +- j w sqrt(1 - zeta^2)`` of the state
     matrix (any damping); a rigid-body or overdamped pair shows as its real roots' magnitude and ratio >= 1."""
@@ -130,7 +137,7 @@ def modes_of(mass: np.ndarray, damping: np.ndarray, stiffness: np.ndarray) -> Mo
     roots = np.linalg.eigvals(state)
     upper = sorted((r for r in roots if r.imag > 1e-12 * max(1.0, abs(r))), key=abs)
     if len(upper) < n:  # overdamped or rigid modes: fall back on the undamped frequencies
-        omega = np.sqrt(np.clip(linalg.eigh(stiffness, mass, eigvals_only=True), 0.0, None))
+        omega = np.sqrt(np.clip(_generalized_eigh(stiffness, mass, eigvals_only=True), 0.0, None))
         return Modes(frequencies=omega / (2 * math.pi), ratios=np.full(n, math.nan))
     omega = np.array([abs(r) for r in upper])
     ratios = np.array([-r.real / abs(r) for r in upper])
@@ -139,7 +146,7 @@ def modes_of(mass: np.ndarray, damping: np.ndarray, stiffness: np.ndarray) -> Mo
 
 def modal_damping(mass: np.ndarray, stiffness: np.ndarray, ratios: Sequence[float] | np.ndarray) -> np.ndarray:
     """``C = M Phi diag(2 zeta_i w_i) Phi^T M`` on the undamped modes (``Phi^T M Phi = I``)."""
-    eigenvalues, shapes = linalg.eigh(stiffness, mass)
+    eigenvalues, shapes = _generalized_eigh(stiffness, mass)
     omega = np.sqrt(np.clip(eigenvalues, 0.0, None))
     zeta = np.asarray(ratios, dtype=float)
     if zeta.size == 1:
@@ -152,7 +159,7 @@ def modal_damping(mass: np.ndarray, stiffness: np.ndarray, ratios: Sequence[floa
 def rayleigh_damping(mass: np.ndarray, stiffness: np.ndarray, ratios: Sequence[float] | np.ndarray,
                      modes: Sequence[int]) -> np.ndarray:
     """``C = alpha M + beta K`` with ``zeta_i = alpha / (2 w_i) + beta w_i / 2`` at the two modes named."""
-    omega = np.sqrt(np.clip(linalg.eigh(stiffness, mass, eigvals_only=True), 0.0, None))
+    omega = np.sqrt(np.clip(_generalized_eigh(stiffness, mass, eigvals_only=True), 0.0, None))
     wi, wj = omega[modes[0]], omega[modes[1]]
     system = np.array([[1.0 / (2.0 * wi), wi / 2.0], [1.0 / (2.0 * wj), wj / 2.0]])
     alpha, beta = np.linalg.solve(system, np.asarray(ratios, dtype=float))
