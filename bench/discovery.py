@@ -3,14 +3,14 @@
 
 Usage (inside the workspace environment)::
 
-    scripts/env.sh python bench/discovery.py [--trials 6]
+    scripts/env.sh python bench/discovery.py [--trials 12]
 
 Each trial starts a fresh *host* process (one node that publishes and subscribes on a topic) and,
 1.5 s later (the host has announced itself and settled), a *joiner* process. The joiner creates
 its node with a publisher and a subscription on the host's topics and times, from the node's
 creation, until both are matched to the host's endpoints: the wait every ``rtht run`` node and
 every ``ros2 --no-daemon`` call pays before it sees a running graph. The ratio printed is
-profile / default of the medians.
+profile / default of the means (the default's waits are bimodal).
 """
 
 from __future__ import annotations
@@ -79,7 +79,7 @@ def trial(profile: bool, domain: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument('--role', choices=('host', 'joiner'))
-    parser.add_argument('--trials', type=int, default=6)
+    parser.add_argument('--trials', type=int, default=12)
     parser.add_argument('--domain', type=int, default=117, help='a ROS domain no other test uses')
     args = parser.parse_args()
     if args.role == 'host':
@@ -94,10 +94,12 @@ def main() -> None:
             waits[profile].append(trial(profile, args.domain))
     for profile, label in ((False, 'Fast DDS defaults (baseline)'), (True, 'toolkit profile')):
         values = waits[profile]
-        print(f'{label}: join wait median {statistics.median(values):.3f} s, '
-              f'min {min(values):.3f} s, max {max(values):.3f} s ({len(values)} trials)')
-    print(f'ratio profile / default (medians): '
-          f'{statistics.median(waits[True]) / statistics.median(waits[False]):.3f}')
+        slow = sum(value > 1.0 for value in values)
+        print(f'{label}: join wait mean {statistics.fmean(values):.3f} s, median {statistics.median(values):.3f} s, '
+              f'min {min(values):.3f} s, max {max(values):.3f} s, {slow} of {len(values)} over 1 s')
+    # The default's waits are bimodal (some joins are answered at once, the rest wait for the next 3 s
+    # announcement), so the mean is the figure to compare: it is what a run pays on average.
+    print(f'ratio profile / default (means): {statistics.fmean(waits[True]) / statistics.fmean(waits[False]):.3f}')
 
 
 if __name__ == '__main__':

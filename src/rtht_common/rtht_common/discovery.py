@@ -1,11 +1,11 @@
 """The toolkit's Fast DDS discovery profile: a running graph is seen in milliseconds, not seconds.
 
 Fast DDS (Jazzy's default middleware) announces each participant every 3 s. A participant that
-joins a running graph is discovered by the others only at their next announcement, so every node
-process and every ``ros2 --no-daemon`` call waits 1.5 s on average (up to 3 s) before it sees the
-graph: ``bench/discovery.py`` measures a median of about 1.75 s here. The profile
-``fastdds_discovery.xml`` (installed beside this module) shortens the announcement period to
-0.2 s and changes nothing else.
+joins a running graph is often seen by the others only at their next announcement, so a node
+process or a ``ros2 --no-daemon`` call can wait up to 3 s before it sees the graph
+(``bench/discovery.py`` measures the distribution: some joins are answered at once, the rest wait).
+The profile ``fastdds_discovery.xml`` (installed beside this module) shortens the announcement
+period to 0.2 s and changes nothing else.
 
 ``rtht run`` gives it to every process it starts and to its own participant; ``ros2 run`` users
 export :data:`PROFILES_VARIABLE` themselves (docs/running-tests.md). A profile file of the user's
