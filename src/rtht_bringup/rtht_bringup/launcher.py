@@ -340,6 +340,18 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
         publisher = node.create_publisher(TestStatus, 'test_status', status_qos())
         # (node whose log explains it, or None; reason) of a test that cannot end as it should
         node_died: tuple[str | None, str] | None = None
+
+        def abort(culprit: str | None, reason: str) -> tuple[str | None, str]:
+            """Tell every node (ABORTED on ``test_status``: they stop, the recorder closes the bag with the
+            reason) and wait for the recorder, unless it is the one that died."""
+            from rtht_common.status import status_message
+
+            node.get_logger().error(f'aborting the test: {reason}')
+            publisher.publish(status_message(node='rtht_run', state=TestStatus.STATE_ABORTED, step=last_step,
+                                             stamp_nanoseconds=node.get_clock().now().nanoseconds, reason=reason))
+            _wait_for_recorder(executor, processes.get('recorder') if culprit != 'recorder' else None)
+            return culprit, reason
+
         recorder_done = False
         next_graph_check = 0.0
         our_spaces = [spaces[site or 'a']] if site is not None else list(spaces.values())
@@ -351,14 +363,7 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
                 next_graph_check = time.monotonic() + 0.25
                 foreign = _foreign_graph_reason(node, our_spaces)
                 if foreign is not None:
-                    node.get_logger().error(f'aborting the test: {foreign}')
-                    from rtht_common.status import status_message
-
-                    node_died = (None, foreign)
-                    publisher.publish(status_message(
-                        node='rtht_run', state=TestStatus.STATE_ABORTED, step=last_step,
-                        stamp_nanoseconds=node.get_clock().now().nanoseconds, reason=foreign))
-                    _wait_for_recorder(executor, processes.get('recorder'))
+                    node_died = abort(None, foreign)
                     break
             for name, process in processes.items():
                 code = process.poll()
@@ -373,16 +378,7 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
                     # A node stops with 0 on SIGINT: a Ctrl-C reached the whole process group, this
                     # process too, and the run is interrupted, not aborted by a dying node.
                     raise ExternalShutdownException()
-                reason = f'node {name} {_exit_text(code)} before the test ended'
-                # Every other node stops on this ABORTED; the recorder closes the bag with the reason.
-                node.get_logger().error(f'aborting the test: {reason}')
-                from rtht_common.status import status_message
-
-                node_died = (name, reason)
-                publisher.publish(status_message(node='rtht_run', state=TestStatus.STATE_ABORTED,
-                                                 step=last_step, stamp_nanoseconds=node.get_clock().now().nanoseconds,
-                                                 reason=reason))
-                _wait_for_recorder(executor, processes.get('recorder') if name != 'recorder' else None)
+                node_died = abort(name, f'node {name} {_exit_text(code)} before the test ended')
                 break
             if node_died is not None:
                 break

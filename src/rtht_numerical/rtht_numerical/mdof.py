@@ -87,6 +87,10 @@ class LinearSubstructure:
         self._augmented[n:2 * n, n:2 * n] = -inverse_mass @ c_n / rate
         self._augmented[n:2 * n, 2 * n:] = inverse_mass @ self._inputs / rate
         self._damper_column = inverse_mass[:, model.interface] / rate  # M_N^-1 e h: where c_D enters A
+        # scipy is imported here, not at the top: the single-DOF core's node process never needs it.
+        from scipy import linalg
+
+        self._expm = linalg.expm
         self._zero = self._discretise(0.0)
         self._last: tuple[float, tuple[np.ndarray, np.ndarray]] = (0.0, self._zero)
 
@@ -136,9 +140,7 @@ class LinearSubstructure:
         if damper_rate:
             augmented = augmented.copy()
             augmented[n:n2, n + self.interface] -= damper_rate * self._damper_column
-        from scipy import linalg  # here: a single-DOF node process does not import scipy at start-up
-
-        exponential = linalg.expm(augmented)
+        exponential = self._expm(augmented)
         return exponential[:n2, :n2], exponential[:n2, n2:]
 
     def interface_zoh(self) -> tuple[np.ndarray, np.ndarray]:
