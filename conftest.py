@@ -1,20 +1,24 @@
-"""Test isolation: every pytest run gets a ROS domain of its own, localhost only, and no test's
-processes outlive it.
+"""Test isolation: each test runs on a ROS domain other than its neighbours', localhost only, and no
+test's processes outlive it.
 
-A domain id is reserved with an exclusive lock on ``/tmp/rtht-ros-domain-N.lock``
-held for the whole session, so two test runs on one machine never share a domain
-and never hear each other; discovery is limited to this host, with the toolkit's Fast DDS
-profile (``rtht_common.discovery``), as ``rtht run`` gives it to its nodes.
+A pytest run reserves a few domain ids, each with an exclusive lock on
+``/tmp/rtht-ros-domain-N.lock`` held for the whole session, so two test runs on one machine never
+share a domain and never hear each other; discovery is limited to this host, with the toolkit's Fast
+DDS profile (``rtht_common.discovery``), as ``rtht run`` gives it to its nodes.
 
-Within one run the tests share that domain, so a graph a failed test left running (its ``rtht run``
-or its nodes, all of which name the test's ``tmp_path`` on their command line) would join the next
-test's graph. After each test such processes are ended (SIGINT, then SIGKILL) and the test errors
-naming them, so one failure stays one failure.
+Each test runs on the next of those domains in turn (``ROS_DOMAIN_ID`` is set before any of its
+fixtures start a node), so what a failed test left behind cannot join the next tests' graphs: its
+processes (its ``rtht run`` or its nodes, all of which name the test's ``tmp_path`` on their command
+line), which are also ended after it (SIGINT, then SIGKILL; the test then errors naming them), and
+the nodes it created in this process, which live on as long as anything holds them (a traceback
+does) and which ``rtht_common.testing.isolated_context`` destroys when it can. One failure stays one
+failure. The ros2 daemons the tests' ``ros2`` calls started are stopped when the session ends.
 """
 
 from __future__ import annotations
 
 import fcntl
+import itertools
 import os
 import signal
 import time
@@ -24,24 +28,32 @@ from typing import IO, Any
 
 import pytest
 
-_lock: IO[str] | None = None
+_locks: list[IO[str]] = []
+#: How many domains a test run takes in turn: a leftover of one test meets a test this many tests later.
+DOMAINS_PER_RUN = 8
 
 
-def _reserve_domain() -> int:
-    global _lock
-    for domain in range(30, 101):
+def _reserve_domains(wanted: int = DOMAINS_PER_RUN) -> list[int]:
+    domains = []
+    for domain in range(30, 102):  # 0..101 keep Fast DDS's ports below Linux's ephemeral range
         handle = open(f'/tmp/rtht-ros-domain-{domain}.lock', 'w')
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
             handle.close()
             continue
-        _lock = handle
-        return domain
-    raise RuntimeError('no free ROS domain id in 30..100 for this test run')
+        _locks.append(handle)
+        domains.append(domain)
+        if len(domains) == wanted:
+            break
+    if not domains:
+        raise RuntimeError('no free ROS domain id in 30..101 for this test run')
+    return domains
 
 
-os.environ['ROS_DOMAIN_ID'] = str(_reserve_domain())
+_DOMAINS = _reserve_domains()
+_turn = itertools.count()
+os.environ['ROS_DOMAIN_ID'] = str(_DOMAINS[0])
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.pop('ROS_STATIC_PEERS', None)
 try:  # the toolkit's discovery profile, as rtht run gives it: every node and ros2 call a test starts joins in ms
@@ -50,6 +62,30 @@ except ImportError:  # the workspace is not built: the tests that need it say so
     pass
 else:
     os.environ.update(fast_discovery_environment(os.environ))
+
+
+@pytest.fixture(autouse=True)
+def _a_domain_of_its_own() -> Iterator[int]:
+    """The next of this run's domains, for everything the test starts (autouse: before its other fixtures)."""
+    domain = _DOMAINS[next(_turn) % len(_DOMAINS)]
+    os.environ['ROS_DOMAIN_ID'] = str(domain)
+    yield domain
+
+
+def pytest_sessionfinish(session: Any, exitstatus: int) -> None:
+    """Stop the ros2 daemons of this run's domains (``ros2`` starts one per domain by itself)."""
+    ours = {str(domain).encode() for domain in _DOMAINS}
+    daemons = []
+    for entry in Path('/proc').iterdir():
+        try:
+            argv = (entry / 'cmdline').read_bytes().split(b'\0')
+        except OSError:
+            continue
+        if b'ros2-daemon' in argv and b'--ros-domain-id' in argv:
+            index = argv.index(b'--ros-domain-id')
+            if index + 1 < len(argv) and argv[index + 1] in ours:
+                daemons.append(int(entry.name))
+    _end(daemons, grace=5.0)
 
 
 def _processes_naming(path: str) -> dict[int, str]:

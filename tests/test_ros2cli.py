@@ -250,9 +250,12 @@ def _end_the_test(done: object) -> None:
     with isolated_context() as context:
         node = Node('probe_end', context=context)
         publisher = node.create_publisher(TestStatus, 'test_status', status_qos())
-        publisher.publish(status_message(node='probe_end', state=TestStatus.STATE_ABORTED, step=0,
-                                         stamp_nanoseconds=None, reason='end of the probe'))
-        done.wait(timeout=120.0)  # type: ignore[attr-defined]
+        deadline = time.monotonic() + 120.0
+        # Again every second: one sample is enough once matched (transient local), but a loaded host
+        # may not have matched this writer with every node of the test before the wait ran out.
+        while not done.wait(timeout=1.0) and time.monotonic() < deadline:  # type: ignore[attr-defined]
+            publisher.publish(status_message(node='probe_end', state=TestStatus.STATE_ABORTED, step=0,
+                                             stamp_nanoseconds=None, reason='end of the probe'))
         node.destroy_node()
 
 

@@ -150,25 +150,33 @@ def _stop(processes: dict[str, subprocess.Popen[bytes]], grace: float = 10.0) ->
 _RUNS = itertools.count()
 
 
-def duplicate_nodes(graph: Iterable[tuple[str, str]], namespaces: Iterable[str]) -> list[str]:
+def duplicate_nodes(graph: Iterable[tuple[str, str]], namespaces: Iterable[str],
+                    names: Iterable[str] | None = None) -> list[str]:
     """Fully qualified names that more than one node of ``graph`` ((name, namespace) pairs, as
-    ``Node.get_node_names_and_namespaces`` gives them) has, within ``namespaces``.
+    ``Node.get_node_names_and_namespaces`` gives them) has, within ``namespaces`` and, if ``names`` is
+    given, among those node names (the graph's own: two idle tools that share a name are no test graph).
 
     ROS lets two nodes share a name; two test graphs in one namespace on one domain then hear each
     other's loop topics (a node joins the other test, a recorder records both), so a launcher that
-    sees a duplicate in its own namespaces ends its test rather than run it mixed.
+    sees a duplicate of one of its nodes in its own namespaces ends its test rather than run it mixed.
     """
     ours = {space.rstrip('/') or '/' for space in namespaces}
-    counts = Counter(f"{space.rstrip('/')}/{name}" for name, space in graph if (space.rstrip('/') or '/') in ours)
+    wanted = None if names is None else set(names)
+    counts = Counter(f"{space.rstrip('/')}/{name}" for name, space in graph
+                     if (space.rstrip('/') or '/') in ours and (wanted is None or name in wanted))
     return sorted(name for name, count in counts.items() if count > 1)
 
 
-def _foreign_graph_reason(node: Any, namespaces: Iterable[str]) -> str | None:
+#: Names of the nodes a run can start (the rig driver's is added per run): what the foreign-graph check compares.
+GRAPH_NODE_NAMES = ('numerical', 'transfer', 'rig_sim', 'passivity', 'recorder', 'link', 'view')
+
+
+def _foreign_graph_reason(node: Any, namespaces: Iterable[str], names: Iterable[str]) -> str | None:
     """Why this test cannot go on, when another graph shares a namespace of it (None: it does not)."""
-    duplicates = duplicate_nodes(node.get_node_names_and_namespaces(), namespaces)
+    duplicates = duplicate_nodes(node.get_node_names_and_namespaces(), namespaces, names)
     if not duplicates:
         return None
-    domain = os.environ.get('ROS_DOMAIN_ID', '0')
+    domain = node.context.get_domain_id()
     return (f'another test graph is running in this namespace on ROS_DOMAIN_ID {domain}: two nodes are named '
             f'{", ".join(duplicates)}; stop it (ros2 node list shows it), or give this test a --namespace '
             'of its own')
@@ -355,13 +363,14 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
         recorder_done = False
         next_graph_check = 0.0
         our_spaces = [spaces[site or 'a']] if site is not None else list(spaces.values())
+        our_names = (*GRAPH_NODE_NAMES, *((rig[0],) if rig is not None else ()))
         while final is None and not recorder_done:
             executor.spin_once(timeout_sec=0.1)
             if final is not None:
                 break
             if time.monotonic() >= next_graph_check:
                 next_graph_check = time.monotonic() + 0.25
-                foreign = _foreign_graph_reason(node, our_spaces)
+                foreign = _foreign_graph_reason(node, our_spaces, our_names)
                 if foreign is not None:
                     node_died = abort(None, foreign)
                     break
@@ -387,7 +396,7 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
         bar.done()
         if node_died is None and final is not None:
             # A foreign graph found only as the test ended (its status may be what ended this one).
-            foreign = _foreign_graph_reason(node, our_spaces)
+            foreign = _foreign_graph_reason(node, our_spaces, our_names)
             node_died = None if foreign is None else (None, foreign)
         if node_died is not None:
             name, reason = node_died
@@ -399,8 +408,11 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
             if has_recorder and (bag / 'metadata.yaml').exists():
                 _write_summary(out, bag, time.monotonic() - started, outcome='aborted', reason=reason)
                 where = f'the bag up to the fault is {bag}, the summary {out / "summary.json"}'
+            elif has_recorder:
+                where = (f'no bag was closed (the recorder died or never started); its log ({logs["recorder"]}):\n'
+                         f'{_tail(logs["recorder"])}')
             else:
-                where = 'no bag was closed (the recorder died)'
+                where = 'this site records no bag'
             if name is None:
                 raise LaunchError(f'{reason}; {where}')
             raise LaunchError(f'{reason}; {where}; its log ({logs[name]}):\n{_tail(logs[name])}')
@@ -469,8 +481,9 @@ def _exit_text(code: int) -> str:
     return f'exited with code {code}'
 
 
-def _wait_for_recorder(executor: Any, recorder: subprocess.Popen[bytes] | None, limit: float = 20.0) -> None:
-    """Spin until the recorder has closed the bag and exited (it does on an ABORTED status)."""
+def _wait_for_recorder(executor: Any, recorder: subprocess.Popen[bytes] | None, limit: float = 40.0) -> None:
+    """Spin until the recorder has closed the bag and exited (it does on an ABORTED status, within its
+    ``complete_timeout``, 15 s, of it; on a loaded host it may still be starting when the test is aborted)."""
     deadline = time.monotonic() + limit
     while recorder is not None and recorder.poll() is None and time.monotonic() < deadline:
         executor.spin_once(timeout_sec=0.1)

@@ -28,3 +28,12 @@ def test_namespaces_are_compared_exactly_and_a_trailing_slash_does_not_matter() 
 def test_a_linked_test_checks_both_its_sites() -> None:
     site_b = [('rig_sim', '/site_b'), ('transfer', '/site_b')]
     assert duplicate_nodes(site_b + site_b[:1], ['/site_a', '/site_b']) == ['/site_b/rig_sim']
+
+
+def test_only_the_graphs_own_node_names_count() -> None:
+    """Two idle nodes that share a name no test graph uses (two leftover tools) are not another test."""
+    tools = [('peer', '/'), ('peer', '/')]
+    assert duplicate_nodes(OURS + tools, ['/']) == ['/peer']
+    assert duplicate_nodes(OURS + tools, ['/'], names=('numerical', 'recorder')) == []
+    assert duplicate_nodes(OURS + tools + [('recorder', '/')], ['/'], names=('numerical', 'recorder')) \
+        == ['/recorder']

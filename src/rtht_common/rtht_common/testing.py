@@ -13,13 +13,31 @@ from rclpy.executors import SingleThreadedExecutor
 
 @contextmanager
 def isolated_context() -> Iterator[Any]:
-    """An rclpy context of its own (domain and discovery come from the environment)."""
+    """An rclpy context of its own (domain and discovery come from the environment).
+
+    On exit the nodes still alive in it are destroyed before it is shut down: a node a failed test
+    could not destroy (its assertion's traceback holds it) would otherwise keep its DDS participant
+    in the graph for the rest of the process, where a later test on the same domain would meet it.
+    """
     context = rclpy.Context()
     rclpy.init(args=['--ros-args'], context=context)
     try:
         yield context
     finally:
+        _destroy_nodes_of(context)
         rclpy.try_shutdown(context=context)
+
+
+def _destroy_nodes_of(context: Any) -> None:
+    import gc
+
+    from rclpy.node import Node
+
+    for node in [each for each in gc.get_objects() if isinstance(each, Node) and each.context is context]:
+        try:
+            node.destroy_node()
+        except Exception:  # noqa: BLE001 - already destroyed, or its executor still holds it: nothing to free
+            pass
 
 
 def spin_until(executor: SingleThreadedExecutor, condition: Callable[[], bool], timeout: float = 10.0) -> bool:
