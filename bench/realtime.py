@@ -79,12 +79,60 @@ def in_process_ring(hops: int, loops: int) -> float:
     return loops / (marks[1] - marks[0]) if len(marks) == 2 else float('nan')
 
 
-def reference_steps_per_second(steps: int) -> float:
+def publication_cost(samples: int = 20000) -> tuple[float, float]:
+    """Microseconds per ``displacement_demand`` publication on the loop QoS, built as a message object
+    (what the nodes publish) and as CDR bytes (:mod:`rtht_common.cdr`, what the composed loop's
+    publisher process sends); no reader is matched, so this is the cost on the publishing side alone."""
+    import rclpy
+
+    from rtht_common import cdr
+    from rtht_common.qos import loop_qos
+    from rtht_common.stamps import to_time_msg
+    from rtht_msgs.msg import DisplacementDemand
+
+    class Sample:
+        def __init__(self, step: int) -> None:
+            self.step, self.x, self.v = step, 1e-3 * step, 0.5
+            self.excitation = self.interface_force = self.damper_force = self.damper_rate = 0.0
+
+    context = rclpy.Context()
+    rclpy.init(args=['--ros-args'], context=context)
+    try:
+        node = rclpy.create_node('bench_publication', context=context)
+        costs = []
+        for form in ('message', 'bytes'):
+            publisher = node.create_publisher(DisplacementDemand, f'bench_publication_{form}', loop_qos())
+            started = time.perf_counter()
+            for step in range(samples):
+                nanoseconds = step * 1_000_000
+                if form == 'message':
+                    sample, message = Sample(step), DisplacementDemand()
+                    message.header.stamp = to_time_msg(nanoseconds)
+                    message.step, message.x, message.v = sample.step, sample.x, sample.v
+                    publisher.publish(message)
+                else:
+                    sample = Sample(step)
+                    publisher.publish(cdr.demand(nanoseconds, step, sample.x, sample.v))
+            costs.append((time.perf_counter() - started) / samples * 1e6)
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+    return costs[0], costs[1]
+
+
+def reference_steps_per_second(steps: int, runs: int = 3) -> float:
+    """The pure loop's rate, the best of ``runs`` after a warm-up run (the first call imports the cores
+    and builds the rig: timed alone it read 4,277 steps/s where the loop itself runs about 12,000)."""
     from rtht_analysis.reference import run_reference
 
-    started = time.perf_counter()
-    run_reference({'numerical': {**SINE, 'duration': steps / 1000.0}, 'passivity': {'b': 25.0}})
-    return steps / (time.perf_counter() - started)
+    config = {'numerical': {**SINE, 'duration': steps / 1000.0}, 'passivity': {'b': 25.0}}
+    run_reference(config)
+    best = 0.0
+    for _ in range(runs):
+        started = time.perf_counter()
+        run_reference(config)
+        best = max(best, steps / (time.perf_counter() - started))
+    return best
 
 
 def graph_run(*, timing: str, composed: bool, duration: float, rate: float = 1000.0, priority: int = 0) -> dict:
@@ -193,6 +241,9 @@ def main() -> None:
     rows.append(f'DDS ceiling, 4 hops, one process (EventsExecutor):            {ceiling_process:8.0f} loops/s '
                 '(baseline of composed)')
 
+    as_message, as_bytes = publication_cost()
+    rows.append(f'one loop publication, message object: {as_message:6.1f} us (baseline); CDR bytes: {as_bytes:6.1f} us '
+                f'({as_bytes / as_message:.2f}x)')
     reference = reference_steps_per_second(loops)
     # Long enough that the pipe and the backlog (about 9,000 steps) fill: the steady state, where the
     # loop_publisher process paces the composed clock.

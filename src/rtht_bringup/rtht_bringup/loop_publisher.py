@@ -9,7 +9,8 @@ preempted it there, the clock thread would wait a time slice. So the samples lea
 clock's process through a pipe (one ``os.write`` of 148 bytes a step, non-blocking, the
 GIL released) and this process -- node ``loop_publisher``, started by the composed process
 with the same ROS arguments, so in the same namespace and domain -- publishes them, with
-the content and stamps the separate nodes publish (:mod:`rtht_common.messages`), for the
+the content and stamps the separate nodes publish (:mod:`rtht_common.messages`), handed to
+DDS as CDR bytes (:mod:`rtht_common.cdr`: no message objects, about a third of the cost), for the
 readers outside the process (the recorder, ``ros2 topic echo``, another host). It is the
 one publisher of each loop topic of the composed graph.
 
@@ -32,16 +33,9 @@ import struct
 import sys
 from typing import Any
 
-from rtht_common.messages import (
-    TICK,
-    command_message,
-    demand_and_state,
-    energy_messages,
-    feedback_message,
-    stamp,
-    unpack_dofs,
-    unpack_tick,
-)
+from rtht_common import cdr
+from rtht_common.messages import TICK, unpack_dofs, unpack_tick
+from rtht_common.stamps import stamp_ns
 
 #: Seconds to wait at the end for the readers to acknowledge every sample.
 ACK_TIMEOUT = 30.0
@@ -76,6 +70,7 @@ class LoopPublisher:
         self._dofs = (dof_x, dof_v)
 
     def tick(self, data: memoryview, offset: int) -> None:
+        """Publish one tick's samples, as CDR bytes (:mod:`rtht_common.cdr`: no message objects)."""
         from rtht_common.topics import (
             ACTUATOR_COMMAND,
             DISPLACEMENT_DEMAND,
@@ -88,24 +83,26 @@ class LoopPublisher:
         parts = unpack_tick(data, offset)
         closed, opened, publish = parts['closed'], parts['opened'], self.publishers
         if closed is not None and parts['reading'] is not None:
-            header = stamp(self.epoch_ns, closed, self.rate)
-            publish[PHYSICAL_FEEDBACK].publish(feedback_message(closed, closed, header, parts['reading']))
-            if parts['energy'] is not None:
-                damping, energy = energy_messages(closed, header, parts['energy'], parts['damper_rate'],
-                                                  parts['damper_force'], parts['gain'])
-                publish[PASSIVITY_DAMPING].publish(damping)
-                publish[ENERGY].publish(energy)
+            nanoseconds = stamp_ns(self.epoch_ns, closed, self.rate)
+            reading = parts['reading']
+            publish[PHYSICAL_FEEDBACK].publish(cdr.feedback(nanoseconds, closed, reading.x, reading.f, closed))
+            energy = parts['energy']
+            if energy is not None:
+                publish[PASSIVITY_DAMPING].publish(cdr.damping(nanoseconds, closed, parts['damper_rate']))
+                publish[ENERGY].publish(cdr.energy(nanoseconds, closed, energy.e_physical, energy.e_numerical,
+                                                   energy.delta_e, parts['damper_rate'], parts['damper_force'],
+                                                   parts['gain']))
         if opened is not None:
-            header = stamp(self.epoch_ns, opened, self.rate)
+            nanoseconds = stamp_ns(self.epoch_ns, opened, self.rate)
             sample = parts['sample']
-            if self._dofs is not None:
-                sample.dof_x, sample.dof_v = self._dofs
-                self._dofs = None
-            demand, state = demand_and_state(sample, header)
-            publish[NUMERICAL_STATE].publish(state)
-            publish[DISPLACEMENT_DEMAND].publish(demand)
-            if parts['command'] is not None:
-                publish[ACTUATOR_COMMAND].publish(command_message(opened, header, parts['command']))
+            dof_x, dof_v = self._dofs if self._dofs is not None else ((), ())
+            self._dofs = None
+            publish[NUMERICAL_STATE].publish(cdr.numerical_state(nanoseconds, sample, dof_x, dof_v))
+            publish[DISPLACEMENT_DEMAND].publish(cdr.demand(nanoseconds, opened, sample.x, sample.v))
+            command = parts['command']
+            if command is not None:
+                publish[ACTUATOR_COMMAND].publish(cdr.command(nanoseconds, opened, command.x,
+                                                              command.force_feedforward))
 
     def wait_for_readers(self, timeout: float) -> None:
         from rclpy.duration import Duration
