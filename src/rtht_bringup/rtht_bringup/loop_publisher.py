@@ -34,7 +34,7 @@ import sys
 from typing import Any
 
 from rtht_common import cdr
-from rtht_common.messages import TICK, unpack_dofs, unpack_tick
+from rtht_common.messages import NO_STEP, TICK, unpack_dofs
 from rtht_common.stamps import stamp_ns
 
 #: Seconds to wait at the end for the readers to acknowledge every sample.
@@ -56,11 +56,24 @@ class LoopPublisher:
     def configure(self, settings: dict[str, str]) -> None:
         from rtht_common.loop_node import message_type
         from rtht_common.qos import loop_qos
-        from rtht_common.topics import LOOP_TOPICS
+        from rtht_common.topics import (
+            ACTUATOR_COMMAND,
+            DISPLACEMENT_DEMAND,
+            ENERGY,
+            LOOP_TOPICS,
+            NUMERICAL_STATE,
+            PASSIVITY_DAMPING,
+            PHYSICAL_FEEDBACK,
+        )
 
         qos = loop_qos(settings['mode'], settings['reliability'])
         self.publishers = {topic: self.node.create_publisher(message_type(topic), topic, qos)
                            for topic in LOOP_TOPICS}
+        publish = {topic: publisher.publish for topic, publisher in self.publishers.items()}
+        self._feedback, self._damping, self._energy = (publish[PHYSICAL_FEEDBACK], publish[PASSIVITY_DAMPING],
+                                                       publish[ENERGY])
+        self._state, self._demand, self._command = (publish[NUMERICAL_STATE], publish[DISPLACEMENT_DEMAND],
+                                                    publish[ACTUATOR_COMMAND])
 
     def start(self, epoch_ns: int, rate: float) -> None:
         self.epoch_ns, self.rate = epoch_ns, rate
@@ -70,39 +83,27 @@ class LoopPublisher:
         self._dofs = (dof_x, dof_v)
 
     def tick(self, data: memoryview, offset: int) -> None:
-        """Publish one tick's samples, as CDR bytes (:mod:`rtht_common.cdr`: no message objects)."""
-        from rtht_common.topics import (
-            ACTUATOR_COMMAND,
-            DISPLACEMENT_DEMAND,
-            ENERGY,
-            NUMERICAL_STATE,
-            PASSIVITY_DAMPING,
-            PHYSICAL_FEEDBACK,
-        )
-
-        parts = unpack_tick(data, offset)
-        closed, opened, publish = parts['closed'], parts['opened'], self.publishers
-        if closed is not None and parts['reading'] is not None:
+        """Publish one tick's samples (:data:`rtht_common.messages.TICK`) as CDR bytes
+        (:mod:`rtht_common.cdr`: no message objects), unpacked in place (no dict, no field objects:
+        this runs six publications a step, and at 25 us a tick the unpacking cost as much as they did)."""
+        (closed, has_reading, x, f, has_energy, e_p, e_n, delta_e, c_d, f_d, gain, opened,
+         sx, sv, sf, sf_n, sf_d, sc_d, has_command, cx, cff) = TICK.unpack_from(data, offset)
+        if closed != NO_STEP and has_reading:
             nanoseconds = stamp_ns(self.epoch_ns, closed, self.rate)
-            reading = parts['reading']
-            publish[PHYSICAL_FEEDBACK].publish(cdr.feedback(nanoseconds, closed, reading.x, reading.f, closed))
-            energy = parts['energy']
-            if energy is not None:
-                publish[PASSIVITY_DAMPING].publish(cdr.damping(nanoseconds, closed, parts['damper_rate']))
-                publish[ENERGY].publish(cdr.energy(nanoseconds, closed, energy.e_physical, energy.e_numerical,
-                                                   energy.delta_e, parts['damper_rate'], parts['damper_force'],
-                                                   parts['gain']))
-        if opened is not None:
+            self._feedback(cdr.feedback(nanoseconds, closed, x, f, closed))
+            if has_energy:
+                self._damping(cdr.damping(nanoseconds, closed, c_d))
+                self._energy(cdr.energy(nanoseconds, closed, e_p, e_n, delta_e, c_d, f_d, gain))
+        if opened != NO_STEP:
             nanoseconds = stamp_ns(self.epoch_ns, opened, self.rate)
-            sample = parts['sample']
-            dof_x, dof_v = self._dofs if self._dofs is not None else ((), ())
-            self._dofs = None
-            publish[NUMERICAL_STATE].publish(cdr.numerical_state(nanoseconds, sample, dof_x, dof_v))
-            publish[DISPLACEMENT_DEMAND].publish(cdr.demand(nanoseconds, opened, sample.x, sample.v))
-            command = parts['command']
-            if command is not None:
-                publish[ACTUATOR_COMMAND].publish(cdr.command(nanoseconds, opened, command.x,
-                                                              command.force_feedforward))
+            if self._dofs is not None:
+                (dof_x, dof_v), self._dofs = self._dofs, None
+                self._state(cdr.numerical_state_fields(nanoseconds, opened, sx, sv, sf, sf_n, sf_d, sc_d, dof_x, dof_v))
+            else:
+                self._state(cdr.numerical_state_fields(nanoseconds, opened, sx, sv, sf, sf_n, sf_d, sc_d))
+            self._demand(cdr.demand(nanoseconds, opened, sx, sv))
+            if has_command:
+                self._command(cdr.command(nanoseconds, opened, cx, cff))
 
     def wait_for_readers(self, timeout: float) -> None:
         from rclpy.duration import Duration

@@ -67,8 +67,16 @@ def numerical_state(nanoseconds: int, sample: Any, dof_x: Sequence[float] = (),
                     dof_v: Sequence[float] = ()) -> bytes:
     """``rtht_msgs/NumericalState`` of a numerical sample (``step``, ``x``, ``v``, ``excitation``,
     ``interface_force``, ``damper_force``, ``damper_rate``), with a linear model's DOFs if any."""
-    fixed = _STATE.pack(_ENCAPSULATION, *_stamp(nanoseconds), 1, sample.step, sample.x, sample.v,
-                        sample.excitation, sample.interface_force, sample.damper_force, sample.damper_rate)
+    return numerical_state_fields(nanoseconds, sample.step, sample.x, sample.v, sample.excitation,
+                                  sample.interface_force, sample.damper_force, sample.damper_rate, dof_x, dof_v)
+
+
+def numerical_state_fields(nanoseconds: int, step: int, x: float, v: float, excitation: float,
+                           interface_force: float, damper_force: float, damper_rate: float,
+                           dof_x: Sequence[float] = (), dof_v: Sequence[float] = ()) -> bytes:
+    """``rtht_msgs/NumericalState`` from its fields (what :func:`numerical_state` reads off a sample)."""
+    fixed = _STATE.pack(_ENCAPSULATION, *_stamp(nanoseconds), 1, step, x, v, excitation, interface_force,
+                        damper_force, damper_rate)
     if not dof_x and not dof_v:
         return fixed + _EMPTY_DOFS
     return fixed + _sequences(_STATE.size - len(_ENCAPSULATION), dof_x, dof_v)

@@ -19,7 +19,8 @@ from rtht_common.stamps import stamp_ns, to_time_msg
 #: step it opened (-1: none) with its sample (x, v, f, f_N, f_D, c_D applied) and command (x, f_ff),
 #: each part flagged present or not.
 TICK = struct.Struct('<q?2d?6dq6d?2d')
-_NONE = -1
+#: The step field of a tick's absent part (no step closed, or none opened).
+NO_STEP = -1
 
 
 def stamp(epoch_ns: int, step: int, rate: float) -> Any:
@@ -105,12 +106,12 @@ def pack_tick(closed: Any, opened: Any, gain: float) -> bytes:
     command = None if opened is None else opened.command
     sample = None if opened is None else opened.sample
     return TICK.pack(
-        _NONE if closed is None else closed.step,
+        NO_STEP if closed is None else closed.step,
         reading is not None, *((reading.x, reading.f) if reading is not None else (0.0, 0.0)),
         energy is not None,
         *((energy.e_physical, energy.e_numerical, energy.delta_e, closed.damper_rate,
            closed.sample.damper_force, gain) if energy is not None else (0.0,) * 6),
-        _NONE if opened is None else opened.step,
+        NO_STEP if opened is None else opened.step,
         *((sample.x, sample.v, sample.excitation, sample.interface_force, sample.damper_force, sample.damper_rate)
           if sample is not None else (0.0,) * 6),
         command is not None, *((command.x, command.force_feedforward) if command is not None else (0.0, 0.0)))
@@ -153,11 +154,11 @@ def unpack_tick(data: bytes | memoryview, offset: int = 0) -> dict[str, Any]:
     (closed_step, has_reading, x, f, has_energy, e_p, e_n, delta_e, c_d, f_d, gain, opened_step,
      sx, sv, sf, sf_n, sf_d, sc_d, has_command, cx, cff) = TICK.unpack_from(data, offset)
     return {
-        'closed': None if closed_step == _NONE else int(closed_step),
+        'closed': None if closed_step == NO_STEP else int(closed_step),
         'reading': _Fields(x=x, f=f) if has_reading else None,
         'energy': _Fields(e_physical=e_p, e_numerical=e_n, delta_e=delta_e) if has_energy else None,
         'damper_rate': c_d, 'damper_force': f_d, 'gain': gain,
-        'opened': None if opened_step == _NONE else int(opened_step),
+        'opened': None if opened_step == NO_STEP else int(opened_step),
         'sample': _Fields(step=int(opened_step), x=sx, v=sv, excitation=sf, interface_force=sf_n,
                           damper_force=sf_d, damper_rate=sc_d),
         'command': _Fields(x=cx, force_feedforward=cff) if has_command else None,
