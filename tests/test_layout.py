@@ -17,7 +17,7 @@ NODE_PACKAGES = ('rtht_numerical', 'rtht_transfer', 'rtht_rig_sim', 'rtht_passiv
                  'rtht_rig_driver')
 ROS = ('rclpy', 'rcl_interfaces', 'builtin_interfaces', 'std_msgs', 'rtht_msgs')
 #: The modules of rtht_common that are pure maths or declarations (no ROS at all).
-PURE_COMMON = ('errors', 'params', 'second_order', 'lockstep', 'step', 'topics', 'discovery')
+PURE_COMMON = ('errors', 'params', 'second_order', 'lockstep', 'step', 'topics', 'discovery', 'cdr')
 #: What each package may import among ours (besides itself).
 ALLOWED = {
     'rtht_common': {'rtht_msgs'},

@@ -9,8 +9,8 @@ preempted it there, the clock thread would wait a time slice. So the samples lea
 clock's process through a pipe (one ``os.write`` of 148 bytes a step, non-blocking, the
 GIL released) and this process -- node ``loop_publisher``, started by the composed process
 with the same ROS arguments, so in the same namespace and domain -- publishes them, with
-the content and stamps the separate nodes publish (:mod:`rtht_common.messages`), handed to
-DDS as CDR bytes (:mod:`rtht_common.cdr`: no message objects, about a third of the cost), for the
+the content and stamps the separate nodes publish, as the same CDR bytes
+(:mod:`rtht_common.cdr`: no message objects, about a quarter of the cost), for the
 readers outside the process (the recorder, ``ros2 topic echo``, another host). It is the
 one publisher of each loop topic of the composed graph.
 

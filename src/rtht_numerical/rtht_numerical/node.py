@@ -23,17 +23,17 @@ from __future__ import annotations
 import time
 from typing import Any
 
+from rtht_common import cdr
 from rtht_common.errors import RthtError
 from rtht_common.guard import InputGuard
 from rtht_common.handshake import ready_name
 from rtht_common.lockstep import LockstepError, LockstepJoin
 from rtht_common.loop_node import answered_step, crowded_input, message_type, screen
-from rtht_common.messages import demand_and_state
 from rtht_common.parameters import ParameterNode, declare_parameters
 from rtht_common.process import run_node
 from rtht_common.qos import loop_qos, status_qos
 from rtht_common.scheduler import ClockThread, Privileges
-from rtht_common.stamps import stamp_ns, to_time_msg
+from rtht_common.stamps import stamp_ns
 from rtht_common.status import status_message, timing_message, unexpected
 from rtht_common.step import AT_REST, NUMERICAL_INPUTS, numerical_update, offsets
 from rtht_common.timing import TimingMonitor
@@ -267,9 +267,9 @@ class NumericalNode(ParameterNode):
     def publish_sample(self, sample: Any) -> None:
         """``numerical_state`` and ``displacement_demand`` of ``sample``, and a RUNNING ``test_status``
         every ``status_interval`` steps."""
-        demand, state = demand_and_state(sample, to_time_msg(stamp_ns(self._epoch_ns, sample.step, self.rate)))
-        self._state_publisher.publish(state)
-        self._demand_publisher.publish(demand)
+        nanoseconds = stamp_ns(self._epoch_ns, sample.step, self.rate)  # CDR bytes: rtht_common.cdr
+        self._state_publisher.publish(cdr.numerical_state(nanoseconds, sample, sample.dof_x, sample.dof_v))
+        self._demand_publisher.publish(cdr.demand(nanoseconds, sample.step, sample.x, sample.v))
         if sample.step and sample.step % int(self.values['status_interval']) == 0:
             self._publish_status(TestStatus.STATE_RUNNING, sample.step)
 

@@ -10,9 +10,10 @@ from __future__ import annotations
 
 from typing import Any
 
+from rtht_common import cdr
 from rtht_common.loop_node import LoopNode
-from rtht_common.messages import energy_messages
 from rtht_common.process import run_node
+from rtht_common.stamps import from_time_msg
 from rtht_common.step import AT_REST, PASSIVITY_INPUTS, passivity_update
 from rtht_common.topics import ENERGY, PASSIVITY_DAMPING
 from rtht_msgs.msg import Energy, PassivityDamping
@@ -45,9 +46,10 @@ class PassivityNode(LoopNode):
     def publish_energy(self, step: int, stamp: Any, energy: Any, damper_rate: float, damper_force: float,
                        gain: float) -> None:
         """``passivity_damping[step]`` and ``energy[step]`` with the ``gain`` in force at that step."""
-        damping, msg = energy_messages(step, stamp, energy, damper_rate, damper_force, gain)
-        self._damping_publisher.publish(damping)
-        self._energy_publisher.publish(msg)
+        nanoseconds = from_time_msg(stamp)
+        self._damping_publisher.publish(cdr.damping(nanoseconds, step, damper_rate))
+        self._energy_publisher.publish(cdr.energy(nanoseconds, step, energy.e_physical, energy.e_numerical,
+                                                  energy.delta_e, damper_rate, damper_force, gain))
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run rtht_passivity passivity_node``."""

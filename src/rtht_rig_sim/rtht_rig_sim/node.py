@@ -27,8 +27,8 @@ from __future__ import annotations
 import time
 from typing import Any
 
+from rtht_common import cdr
 from rtht_common.loop_node import LoopNode
-from rtht_common.messages import feedback_message
 from rtht_common.process import run_node
 from rtht_common.stamps import from_time_msg, stamp_ns, to_time_msg
 from rtht_common.step import RIG_INPUTS, rig_update
@@ -141,7 +141,7 @@ class RigSimNode(LoopNode):
 
     def publish_feedback(self, step: int, command_step: int, stamp: Any, reading: Any) -> None:
         """``physical_feedback[step]`` of the core's ``reading``."""
-        self._publisher.publish(feedback_message(step, command_step, stamp, reading))
+        self._publisher.publish(cdr.feedback(from_time_msg(stamp), step, reading.x, reading.f, command_step))
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run rtht_rig_sim rig_sim_node``."""

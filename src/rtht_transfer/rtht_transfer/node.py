@@ -11,10 +11,11 @@ from __future__ import annotations
 
 from typing import Any
 
+from rtht_common import cdr
 from rtht_common.errors import ConfigError
 from rtht_common.loop_node import LoopNode
-from rtht_common.messages import command_message
 from rtht_common.process import run_node
+from rtht_common.stamps import from_time_msg
 from rtht_common.step import TRANSFER_INPUTS, transfer_update
 from rtht_common.topics import ACTUATOR_COMMAND
 from rtht_msgs.msg import ActuatorCommand
@@ -51,7 +52,7 @@ class TransferNode(LoopNode):
         """``actuator_command[step]`` of the core's ``command``."""
         if self.core.limiter is not None:
             self.timing.clamped_commands = self.core.limiter.clamped
-        self._publisher.publish(command_message(step, stamp, command))
+        self._publisher.publish(cdr.command(from_time_msg(stamp), step, command.x, command.force_feedforward))
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run rtht_transfer transfer_node``."""
