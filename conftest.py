@@ -74,33 +74,35 @@ def _a_domain_of_its_own() -> Iterator[int]:
 
 def pytest_sessionfinish(session: Any, exitstatus: int) -> None:
     """Stop the ros2 daemons of this run's domains (``ros2`` starts one per domain by itself)."""
-    ours = {str(domain).encode() for domain in _DOMAINS}
-    daemons = []
-    for entry in Path('/proc').iterdir():
-        try:
-            argv = (entry / 'cmdline').read_bytes().split(b'\0')
-        except OSError:
-            continue
-        if b'ros2-daemon' in argv and b'--ros-domain-id' in argv:
-            index = argv.index(b'--ros-domain-id')
-            if index + 1 < len(argv) and argv[index + 1] in ours:
-                daemons.append(int(entry.name))
-    _end(daemons, grace=5.0)
+    ours = {str(domain) for domain in _DOMAINS}
+
+    def ours_daemon(argv: list[str]) -> bool:
+        if 'ros2-daemon' not in argv or '--ros-domain-id' not in argv:
+            return False
+        index = argv.index('--ros-domain-id') + 1
+        return index < len(argv) and argv[index] in ours
+
+    _end(list(_processes(ours_daemon)), grace=5.0)
 
 
-def _processes_naming(path: str) -> dict[int, str]:
-    """Processes (not this one) with ``path`` in an argument of their command line: pid -> command."""
+def _processes(wanted: Any) -> dict[int, str]:
+    """Processes (not this one) whose argument list ``wanted(argv)`` accepts: pid -> command line."""
     found = {}
     for entry in Path('/proc').iterdir():
         if not entry.name.isdigit() or int(entry.name) == os.getpid():
             continue
         try:
-            parts = (entry / 'cmdline').read_bytes().decode(errors='replace').split('\0')
-        except OSError:
+            argv = (entry / 'cmdline').read_bytes().decode(errors='replace').split('\0')
+        except OSError:  # it ended while listed
             continue
-        if any(path in part for part in parts):
-            found[int(entry.name)] = ' '.join(parts).strip()
+        if wanted(argv):
+            found[int(entry.name)] = ' '.join(argv).strip()
     return found
+
+
+def _processes_naming(path: str) -> dict[int, str]:
+    """Processes (not this one) with ``path`` in an argument of their command line: pid -> command."""
+    return _processes(lambda argv: any(path in part for part in argv))
 
 
 def _end(pids: list[int], grace: float = 10.0) -> None:
