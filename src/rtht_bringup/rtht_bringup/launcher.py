@@ -406,8 +406,14 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
 
                 recover_bag(bag)  # what it committed before it died (flush_interval)
             if has_recorder and (bag / 'metadata.yaml').exists():
-                _write_summary(out, bag, time.monotonic() - started, outcome='aborted', reason=reason)
-                where = f'the bag up to the fault is {bag}, the summary {out / "summary.json"}'
+                try:
+                    _write_summary(out, bag, time.monotonic() - started, outcome='aborted', reason=reason)
+                    where = f'the bag up to the fault is {bag}, the summary {out / "summary.json"}'
+                except LaunchError as error:  # the abort's reason must not be lost behind the bag's
+                    (out / 'summary.json').write_text(json.dumps(
+                        {'outcome': 'aborted', 'reason': reason, 'bag': str(bag), 'bag_error': str(error),
+                         'wall_time_s': round(time.monotonic() - started, 3)}, indent=2) + '\n')
+                    where = f'{error}; the summary {out / "summary.json"}'
             elif has_recorder:
                 where = (f'no bag was closed (the recorder died or never started); its log ({logs["recorder"]}):\n'
                          f'{_tail(logs["recorder"])}')
