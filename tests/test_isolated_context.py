@@ -55,3 +55,18 @@ def test_without_it_the_node_would_stay(witness: None) -> None:
         assert ('kept', SPACE) in _graph_once_the_witness_is_seen()
     finally:
         node.destroy_node()
+
+
+def test_a_dead_weak_proxy_in_the_process_does_not_break_it() -> None:
+    """gc lists weakref proxies too; asking a dead one its class raises ReferenceError (seen in CI)."""
+    import weakref
+
+    class Thing:
+        pass
+
+    thing = Thing()
+    proxy = weakref.proxy(thing)
+    del thing
+    with isolated_context() as context:
+        rclpy.create_node('with_a_dead_proxy', namespace=SPACE, context=context)
+    assert proxy is not None

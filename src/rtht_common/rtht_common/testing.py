@@ -33,7 +33,8 @@ def _destroy_nodes_of(context: Any) -> None:
 
     from rclpy.node import Node
 
-    for node in [each for each in gc.get_objects() if isinstance(each, Node) and each.context is context]:
+    # type(), not isinstance(): gc also lists weakref proxies, and isinstance() of a dead one raises ReferenceError
+    for node in [each for each in gc.get_objects() if issubclass(type(each), Node) and each.context is context]:
         try:
             node.destroy_node()
         except Exception:  # noqa: BLE001 - already destroyed, or its executor still holds it: nothing to free
