@@ -30,7 +30,7 @@ from typing import Any
 from rtht_common import cdr
 from rtht_common.loop_node import LoopNode
 from rtht_common.process import run_node
-from rtht_common.stamps import from_time_msg, stamp_ns, to_time_msg
+from rtht_common.stamps import from_time_msg, stamp_ns
 from rtht_common.step import RIG_INPUTS, rig_update
 from rtht_common.timing import PeriodSchedule
 from rtht_common.topics import PHYSICAL_FEEDBACK
@@ -136,12 +136,13 @@ class RigSimNode(LoopNode):
             self.get_logger().warning(
                 'force feed-forward ignored: the actuator model imposes position (use actuator.model=servo)')
         reading = rig_update(self.core, step, command)
-        stamp = to_time_msg(stamp_ns(self._epoch_ns, step, self.rate)) if self._own_clock else command.header.stamp
-        self.publish_feedback(step, int(command.step), stamp, reading)
+        nanoseconds = (stamp_ns(self._epoch_ns, step, self.rate) if self._own_clock
+                       else from_time_msg(command.header.stamp))
+        self.publish_feedback(step, int(command.step), nanoseconds, reading)
 
-    def publish_feedback(self, step: int, command_step: int, stamp: Any, reading: Any) -> None:
-        """``physical_feedback[step]`` of the core's ``reading``."""
-        self._publisher.publish(cdr.feedback(from_time_msg(stamp), step, reading.x, reading.f, command_step))
+    def publish_feedback(self, step: int, command_step: int, nanoseconds: int, reading: Any) -> None:
+        """``physical_feedback[step]``, stamped ``nanoseconds``, of the core's ``reading``."""
+        self._publisher.publish(cdr.feedback(nanoseconds, step, reading.x, reading.f, command_step))
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run rtht_rig_sim rig_sim_node``."""
