@@ -79,3 +79,86 @@ def test_the_stamp_is_where_the_recorder_reads_it() -> None:
     from rtht_common.stamps import serialized_stamp_ns
 
     assert serialized_stamp_ns(cdr.demand(12_345_678_901, 3, 0.0, 0.0)) == 12_345_678_901
+
+
+# -- Reading (cdr.reader, what the loop nodes' raw subscriptions use) ------------------------------------
+
+FRAME_IDS = st.text(max_size=12).filter(lambda text: '\x00' not in text)
+MESSAGES = ('DisplacementDemand', 'ActuatorCommand', 'PhysicalFeedback', 'PassivityDamping', 'Energy',
+            'NumericalState')
+
+
+def _fields(message: Any) -> dict[str, Any]:
+    return {name: getattr(message, name) for name in message.get_fields_and_field_types() if name != 'header'}
+
+
+def _read_equals(raw: bytes, expected: Any) -> None:
+    """What ``cdr.reader`` reads from ``raw`` is, field for field, the message rclpy reads from it."""
+    got = cdr.reader(type(expected).__name__)(raw)
+    rclpy_reads = deserialize_message(raw, type(expected))
+    assert (got.header.stamp.sec, got.header.stamp.nanosec, got.header.frame_id) == (
+        rclpy_reads.header.stamp.sec, rclpy_reads.header.stamp.nanosec, rclpy_reads.header.frame_id)
+    ours = {name: tuple(value) if isinstance(value, tuple) else value for name, value in
+            ((name, getattr(got, name)) for name in type(got).FIELDS)}
+    theirs = {name: tuple(value) if name.startswith('dof_') else value for name, value in _fields(rclpy_reads).items()}
+    assert ours == theirs
+
+
+@st.composite
+def messages(draw: Any) -> Any:
+    """Any loop message, with any ``frame_id`` (another publisher's: a rig driver, ``ros2 topic pub``)."""
+    name = draw(st.sampled_from(MESSAGES))
+    kind = getattr(msg, name)
+    stamp = draw(NANOSECONDS)
+    message = kind(header=Header(stamp=Time(sec=stamp // 1_000_000_000, nanosec=stamp % 1_000_000_000),
+                                 frame_id=draw(FRAME_IDS)))
+    for field, type_name in kind.get_fields_and_field_types().items():
+        if field == 'header':
+            continue
+        if type_name == 'uint64':
+            setattr(message, field, draw(STEPS))
+        elif type_name == 'double':
+            setattr(message, field, draw(REALS))
+        else:
+            setattr(message, field, draw(DOFS))
+    return message
+
+
+@settings(max_examples=400, deadline=None)
+@given(messages())
+def test_the_reader_reads_what_rclpy_reads_from_rclpy_bytes(message: Any) -> None:
+    _read_equals(serialize_message(message), message)
+
+
+@settings(max_examples=200, deadline=None)
+@given(NANOSECONDS, STEPS, st.lists(REALS, min_size=6, max_size=6), DOFS, DOFS)
+def test_the_reader_reads_our_own_bytes(nanoseconds: int, step: int, values: list[float], dof_x: list[float],
+                                        dof_v: list[float]) -> None:
+    x, v, f, f_n, f_d, c_d = values
+    _read_equals(cdr.demand(nanoseconds, step, x, v), msg.DisplacementDemand())
+    _read_equals(cdr.feedback(nanoseconds, step, x, f, step // 2), msg.PhysicalFeedback())
+    _read_equals(cdr.damping(nanoseconds, step, c_d), msg.PassivityDamping())
+    _read_equals(cdr.numerical_state_fields(nanoseconds, step, x, v, f, f_n, f_d, c_d, dof_x, dof_v),
+                 msg.NumericalState())
+
+
+def test_bytes_the_reader_does_not_read_are_refused_or_handed_to_rclpy() -> None:
+    """Big-endian CDR is refused with the reason, a truncated sample raises, and the nodes' reader
+    (``sample_reader``) hands such bytes to rclpy's deserializer, so a sample is never misread."""
+    import struct
+
+    import pytest
+
+    from rtht_common.loop_node import sample_reader
+
+    raw = cdr.feedback(5_000_000_001, 5, 0.25, -3.0, 4)
+    # the same sample in big-endian CDR (encapsulation 00 00), which rclpy reads
+    big_endian = struct.pack('>4siII4xQddQ', b'\x00\x00\x00\x00', 5, 1, 1, 5, 0.25, -3.0, 4)
+    with pytest.raises(cdr.Unsupported, match='little-endian'):
+        cdr.reader('PhysicalFeedback')(big_endian)
+    with pytest.raises(struct.error):
+        cdr.reader('PhysicalFeedback')(raw[:30])
+    taken = sample_reader(msg.PhysicalFeedback)(big_endian)
+    assert isinstance(taken, msg.PhysicalFeedback)
+    assert (taken.header.stamp.sec, taken.step, taken.x, taken.f, taken.command_step) == (5, 5, 0.25, -3.0, 4)
+    assert isinstance(sample_reader(msg.PhysicalFeedback)(raw), cdr.Received)

@@ -95,3 +95,137 @@ def _sequences(offset: int, *sequences: Sequence[float]) -> bytes:
             parts.append(b'\0' * pad + struct.pack(f'<{len(values)}d', *values))
             offset += pad + 8 * len(values)
     return b''.join(parts)
+
+
+# -- Reading: the loop messages a node takes as inputs, from the bytes of a raw subscription ----------
+#
+# rclpy's typed take converts each sample into a message object whose every field is set through a
+# checking Python property: about 29 us a sample here, where ``struct`` reads the same bytes in under
+# one. A loop node therefore subscribes raw and reads its inputs with :func:`reader`.
+
+
+class Unsupported(ValueError):
+    """Bytes this reader does not parse (not little-endian plain CDR): the caller falls back to rclpy."""
+
+
+class Stamp:
+    """``builtin_interfaces/Time`` as read from the bytes."""
+
+    __slots__ = ('sec', 'nanosec')
+
+    def __init__(self, sec: int, nanosec: int) -> None:
+        self.sec, self.nanosec = sec, nanosec
+
+
+class Header:
+    """``std_msgs/Header`` as read from the bytes."""
+
+    __slots__ = ('stamp', 'frame_id')
+
+    def __init__(self, stamp: Stamp, frame_id: str) -> None:
+        self.stamp, self.frame_id = stamp, frame_id
+
+
+class Received:
+    """A loop message read from its bytes: ``header`` and the fields of its ``.msg`` file as attributes,
+    the names rclpy's message has (a ``float64[]`` is a tuple)."""
+
+    __slots__ = ('header',)
+    FIELDS: tuple[str, ...] = ()
+
+    def __init__(self, header: Header, values: Sequence[Any]) -> None:
+        self.header = header
+        for name, value in zip(self.FIELDS, values, strict=True):
+            setattr(self, name, value)
+
+    def __repr__(self) -> str:
+        fields = ', '.join(f'{name}={getattr(self, name)!r}' for name in self.FIELDS)
+        return f'{type(self).__name__}(stamp={self.header.stamp.sec}.{self.header.stamp.nanosec:09d}, {fields})'
+
+
+def _received(name: str, fields: tuple[str, ...]) -> type[Received]:
+    return type(name, (Received,), {'__slots__': fields, 'FIELDS': fields})
+
+
+#: message name -> (its class of read samples, the struct codes of its fixed fields after the header,
+#: how many ``float64[]`` follow them)
+_LAYOUTS: dict[str, tuple[type[Received], str, int]] = {
+    'DisplacementDemand': (_received('DisplacementDemand', ('step', 'x', 'v')), 'Qdd', 0),
+    'ActuatorCommand': (_received('ActuatorCommand', ('step', 'x', 'force_feedforward')), 'Qdd', 0),
+    'PhysicalFeedback': (_received('PhysicalFeedback', ('step', 'x', 'f', 'command_step')), 'QddQ', 0),
+    'PassivityDamping': (_received('PassivityDamping', ('step', 'damper_rate')), 'Qd', 0),
+    'Energy': (_received('Energy', ('step', 'e_physical', 'e_numerical', 'delta_e', 'damper_rate',
+                                    'damper_force', 'gain')), 'Qdddddd', 0),
+    'NumericalState': (_received('NumericalState', ('step', 'x', 'v', 'excitation', 'interface_force',
+                                                    'damper_force', 'damper_rate', 'dof_x', 'dof_v')),
+                       'Qdddddd', 2),
+}
+
+
+def reads(message: str) -> bool:
+    """Whether :func:`reader` reads the message named ``message`` (``rtht_msgs/msg/<message>``)."""
+    return message in _LAYOUTS
+
+
+def reader(message: str) -> Any:
+    """A function from the CDR bytes of ``rtht_msgs/<message>`` to its fields (a :class:`Received`).
+
+    Bytes of this module's own encoders (little-endian, empty ``frame_id``) are read with one
+    precompiled ``struct``; any other ``frame_id`` with the general reader below; big-endian or
+    another encapsulation raises :class:`Unsupported`. A truncated or malformed sample raises
+    ``struct.error`` or :class:`Unsupported`, never a wrong value."""
+    kind, codes, sequences = _LAYOUTS[message]
+    fast = struct.Struct(_HEADER + codes)
+    size = fast.size
+
+    def read(raw: bytes) -> Received:
+        if raw[:4] == _ENCAPSULATION and raw[12:17] == b'\x01\x00\x00\x00\x00':
+            fields = fast.unpack_from(raw)
+            header = Header(Stamp(fields[1], fields[2]), '')
+            if not sequences:
+                return kind(header, fields[4:])
+            values, _ = _read_sequences(raw, size - len(_ENCAPSULATION), sequences)
+            return kind(header, fields[4:] + tuple(values))
+        return _read_general(raw, message, kind, codes, sequences)
+
+    return read
+
+
+def _read_general(raw: bytes, message: str, kind: type[Received], codes: str, sequences: int) -> Received:
+    """Any ``frame_id``: each field at its own alignment, counted from after the encapsulation."""
+    if raw[:2] != b'\x00\x01' or len(raw) < 16:
+        raise Unsupported(f'{message}: encapsulation {bytes(raw[:4]).hex()} (only little-endian plain CDR is '
+                          'read here)')
+    sec, nanosec, length = struct.unpack_from('<iII', raw, 4)
+    if length < 1 or 16 + length > len(raw) or raw[16 + length - 1] != 0:
+        raise Unsupported(f'{message}: malformed frame_id (length {length})')
+    frame_id = bytes(raw[16:16 + length - 1]).decode('utf-8')
+    offset = 12 + length  # data offset (after the encapsulation)
+    values: list[Any] = []
+    for code in codes:
+        width = struct.calcsize(code)
+        offset += -offset % width
+        values.append(struct.unpack_from('<' + code, raw, 4 + offset)[0])
+        offset += width
+    if sequences:
+        tails, _ = _read_sequences(raw, offset, sequences)
+        values.extend(tails)
+    return kind(Header(Stamp(sec, nanosec), frame_id), values)
+
+
+def _read_sequences(raw: bytes, offset: int, count: int) -> tuple[list[tuple[float, ...]], int]:
+    """``count`` ``float64[]`` fields starting at data ``offset`` (the inverse of :func:`_sequences`)."""
+    out = []
+    for _ in range(count):
+        offset += -offset % 4
+        (length,) = struct.unpack_from('<I', raw, 4 + offset)
+        offset += 4
+        if length:
+            offset += -offset % 8
+            if 4 + offset + 8 * length > len(raw):
+                raise Unsupported(f'a float64[] of {length} runs past the sample\'s {len(raw)} bytes')
+            out.append(struct.unpack_from(f'<{length}d', raw, 4 + offset))
+            offset += 8 * length
+        else:
+            out.append(())
+    return out, offset

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import struct
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -118,7 +119,9 @@ class LoopNode(ParameterNode):
 
     def _subscribe(self, msg_type: Any, topic: str, stream: str) -> Any:
         """Subscribe ``topic`` as lockstep stream ``stream``."""
-        return self.create_subscription(msg_type, topic, lambda msg: self._offer(stream, msg), self.qos)
+        take = sample_reader(msg_type)
+        return self.create_subscription(msg_type, topic, lambda raw: self._offer(stream, take(raw)), self.qos,
+                                        raw=True)
 
     def announce_ready(self, subscriptions: dict[str, Any]) -> None:
         """Announce READY once every one of ``subscriptions`` (topic -> subscription) is matched
@@ -342,6 +345,25 @@ def answered_step(sample: Any) -> int:
     """The numerical step a sample belongs to: a feedback answers the command it held
     (``command_step``), every other loop message carries its step."""
     return int(getattr(sample, 'command_step', sample.step))
+
+
+def sample_reader(msg_type: Any) -> Callable[[bytes], Any]:
+    """Bytes of a raw subscription to ``msg_type`` -> the sample's fields: :func:`rtht_common.cdr.reader`
+    (a ``struct`` read, about 30x cheaper than rclpy's typed take), falling back to rclpy's own
+    deserializer for bytes it does not read (another endianness or encapsulation)."""
+    from rclpy.serialization import deserialize_message
+
+    from rtht_common import cdr
+
+    read = cdr.reader(msg_type.__name__)
+
+    def take(raw: bytes) -> Any:
+        try:
+            return read(raw)
+        except (cdr.Unsupported, struct.error):
+            return deserialize_message(raw, msg_type)
+
+    return take
 
 
 def message_type(topic: str) -> Any:
