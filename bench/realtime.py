@@ -20,6 +20,8 @@ Timings are machine- and load-dependent; nothing here is a test.
 from __future__ import annotations
 
 import argparse
+import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -30,6 +32,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from executors import ring  # noqa: E402
 
 SINE = {'excitation.type': 'sine', 'excitation.amplitude': 10.0, 'excitation.frequency': 5.0}
+#: The link of the target: 1 ms each way.
+LINK_DELAY = 0.001
 
 
 def in_process_ring(hops: int, loops: int) -> float:
@@ -120,6 +124,115 @@ def publication_cost(samples: int = 20000) -> tuple[float, float]:
     return costs[0], costs[1]
 
 
+DELIVERY_TOPIC = 'bench_delivery'
+
+
+def delivery_reader(seconds: float) -> None:
+    """A reader process for :func:`delivery_cost`: a raw subscription on the loop QoS, spun as the nodes
+    spin theirs, for ``seconds``."""
+    import rclpy
+
+    from rtht_common.process import make_executor
+    from rtht_common.qos import loop_qos
+    from rtht_msgs.msg import DisplacementDemand
+
+    rclpy.init()
+    node = rclpy.create_node(f'bench_delivery_reader_{os.getpid()}')
+    node.create_subscription(DisplacementDemand, DELIVERY_TOPIC, lambda raw: None, loop_qos(), raw=True)
+    executor = make_executor()
+    executor.add_node(node)
+    ends = time.monotonic() + seconds
+    while time.monotonic() < ends:
+        executor.spin_once(timeout_sec=0.1)
+    rclpy.try_shutdown()
+
+
+def delivery_cost(readers: int, samples: int = 4000, rate: float = 2000.0) -> float:
+    """CPU time of the publishing thread per publication of a loop sample as CDR bytes, with ``readers``
+    reader processes matched (paced at ``rate``, so that they keep up): what each further reader in
+    another process costs the writer, the budget of the separate-process graph."""
+    import rclpy
+
+    from rtht_common import cdr
+    from rtht_common.qos import loop_qos
+    from rtht_msgs.msg import DisplacementDemand
+
+    seconds = samples / rate + 20.0
+    processes = [subprocess.Popen([sys.executable, __file__, '--reader', str(seconds)]) for _ in range(readers)]
+    context = rclpy.Context()
+    rclpy.init(args=['--ros-args'], context=context)
+    try:
+        node = rclpy.create_node('bench_delivery_writer', context=context)
+        publisher = node.create_publisher(DisplacementDemand, DELIVERY_TOPIC, loop_qos())
+        deadline = time.monotonic() + 15.0
+        while publisher.get_subscription_count() < readers and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.5)
+        spent, started = 0.0, time.perf_counter()
+        for step in range(samples):
+            sample = cdr.demand(step * 1_000_000, step, 0.001, 0.0)
+            before = time.thread_time()
+            publisher.publish(sample)
+            spent += time.thread_time() - before
+            while time.perf_counter() - started < (step + 1) / rate:
+                pass
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+        for process in processes:
+            process.terminate()
+            process.wait(timeout=30)
+    return spent / samples * 1e6
+
+
+class GraphCpu:
+    """CPU of the graph's processes (every process whose command line names ``marker``, the run's own
+    directory) over a window of a run, from ``/proc``: the share of the machine's cores it takes."""
+
+    def __init__(self, marker: str, start: float, length: float) -> None:
+        import threading
+
+        self.marker, self.start, self.length = marker, start, length
+        self.cores_used = float('nan')
+        self.per_process: dict[str, float] = {}
+        self._thread = threading.Thread(target=self._measure, daemon=True)
+        self._thread.start()
+
+    def _ticks(self) -> dict[str, tuple[str, int]]:
+        found = {}
+        for pid in os.listdir('/proc'):
+            if not pid.isdigit():
+                continue
+            try:
+                with open(f'/proc/{pid}/cmdline', 'rb') as handle:
+                    command = handle.read().replace(b'\0', b' ').decode(errors='replace')
+                with open(f'/proc/{pid}/stat') as handle:
+                    fields = handle.read().rsplit(')', 1)[1].split()
+            except OSError:
+                continue
+            if self.marker in command:
+                name = next((word.rsplit('/', 1)[-1] for word in command.split()
+                             if word.endswith(('_node', 'loop_publisher'))), command.split()[0])
+                found[pid] = (name, int(fields[11]) + int(fields[12]))
+        return found
+
+    def _measure(self) -> None:
+        time.sleep(self.start)
+        before, started = self._ticks(), time.monotonic()
+        time.sleep(self.length)
+        after, elapsed = self._ticks(), time.monotonic() - started
+        hertz = os.sysconf('SC_CLK_TCK')
+        for pid, (name, ticks) in after.items():
+            if pid in before:
+                self.per_process[name] = self.per_process.get(name, 0.0) + (ticks - before[pid][1]) / hertz / elapsed
+        self.cores_used = sum(self.per_process.values())
+
+    def result(self) -> str:
+        self._thread.join()
+        shares = ', '.join(f'{name} {100 * share:.0f} %' for name, share in sorted(self.per_process.items()))
+        return f'{self.cores_used:.2f} of {os.cpu_count()} cores ({shares})'
+
+
 def reference_steps_per_second(steps: int, runs: int = 3) -> float:
     """The pure loop's rate, the best of ``runs`` after a warm-up run (the first call imports the cores
     and builds the rig: timed alone it read 4,277 steps/s where the loop itself runs about 12,000)."""
@@ -135,19 +248,27 @@ def reference_steps_per_second(steps: int, runs: int = 3) -> float:
     return best
 
 
-def graph_run(*, timing: str, composed: bool, duration: float, rate: float = 1000.0, priority: int = 0) -> dict:
+def graph_run(*, timing: str, composed: bool, duration: float, rate: float = 1000.0, priority: int = 0,
+              link_delay: float | None = None) -> dict:
+    """The timing block of one run of the bench's test (``link_delay``: through the link node, that
+    one-way delay in s), with ``recorded``, the fewest samples the bag holds of the loop's topics."""
     from rtht_bringup.launcher import run_test
 
-    nodes = ('numerical', 'transfer', 'rig_sim', 'passivity')
+    nodes = ('numerical', 'transfer', 'rig_sim', 'passivity') + (() if link_delay is None else ('link',))
     config = {node: {'rate': rate, 'timing.mode': timing, 'timing.max_overrun_fraction': 1.0,
                      'timing.max_input_age': 5.0} for node in nodes}
     config['numerical'].update(SINE, duration=duration)
     config['passivity']['b'] = 25.0
     config['rig_sim']['internal_rate'] = max(20000.0, rate)
     config['numerical']['timing.priority'] = priority
+    if link_delay is not None:
+        config['link']['delay'] = link_delay
     with tempfile.TemporaryDirectory() as directory:
-        result = run_test(config, Path(directory) / 'run', progress=None, composed=composed)
-    timing = dict(result.summary['timing'])
+        cpu = GraphCpu(directory, start=3.0, length=max(1.0, min(10.0, duration - 2.0)))
+        result = run_test(config, Path(directory) / 'run', progress=None, composed=composed,
+                          link=link_delay is not None)
+        timing = dict(result.summary['timing'])
+        timing['cpu'] = cpu.result()
     timing['recorded'] = min(result.summary['counts'].get(topic, 0) for topic in
                              ('displacement_demand', 'physical_feedback', 'energy'))
     return timing
@@ -210,6 +331,16 @@ def realtime_row(timing: dict, base: dict, *, rate: float, priority: int, label:
             f'steps in the bag {timing["recorded"]}/{periods}')
 
 
+def link_row(linked: dict, alone: dict) -> str:
+    """The link's cost: its run's overruns against the same test without it (the target: at most
+    max(1.5x, + 0.05 points)), and the one-way delay it measured."""
+    over, base = linked['overrun_fraction'], alone['overrun_fraction']
+    ratio = over / base if base > 0 else float('inf') if over > 0 else 1.0
+    return (f'the link: overruns {100 * over:.3f} % against {100 * base:.3f} % without it ({ratio:.2f}x, '
+            f'{100 * (over - base):+.3f} points), its one-way delay p50/p99 {linked.get("link_delay_p50_ms", 0.0):.3f}/'
+            f'{linked.get("link_delay_p99_ms", 0.0):.3f} ms')
+
+
 def highest_rate(composed: bool, duration: float, ladder: tuple[float, ...]) -> float:
     """The highest rate of ``ladder`` held in real time with under 0.1 % overruns (0 if none)."""
     best = 0.0
@@ -226,7 +357,11 @@ def main() -> None:
     parser.add_argument('--quick', action='store_true', help='shorter runs (a smoke test of the bench)')
     parser.add_argument('--ladder', action='store_true', help='also the highest rate under 0.1 % overruns')
     parser.add_argument('--seconds', type=float, default=60.0, help='length of each timed run (s)')
+    parser.add_argument('--reader', type=float, help=argparse.SUPPRESS)  # a reader process of delivery_cost
     args = parser.parse_args()
+    if args.reader is not None:
+        delivery_reader(args.reader)
+        return
     loops = 2000 if args.quick else 5000
     duration = 2.0 if args.quick else args.seconds
     rows: list[str] = []
@@ -244,6 +379,9 @@ def main() -> None:
     as_message, as_bytes = publication_cost()
     rows.append(f'one loop publication, message object: {as_message:6.1f} us (baseline); CDR bytes: {as_bytes:6.1f} us '
                 f'({as_bytes / as_message:.2f}x)')
+    alone = delivery_cost(0)
+    rows.append(f'one publication with no reader matched: {alone:.1f} us of the writer\'s CPU (baseline); with '
+                + ', '.join(f'{n} reader process{"es" if n > 1 else ""}: {delivery_cost(n):.1f} us' for n in (1, 2, 3)))
     reference = reference_steps_per_second(loops)
     # Long enough that the pipe and the backlog (about 9,000 steps) fill: the steady state, where the
     # loop_publisher process paces the composed clock.
@@ -257,17 +395,28 @@ def main() -> None:
 
     # (rate, priority, runs): the targets' configurations, each beside the bare clock thread at that
     # rate and priority, measured just before it.
-    plan = ((1000.0, 0, (True, False)), (1000.0, 50, (True, False)), (4096.0, 50, (True,)), (10000.0, 50, (True,)))
+    # (rate, priority, runs): the targets' configurations, each beside the bare clock thread at that
+    # rate and priority, measured just before it; a run is (composed, the link's one-way delay or None).
+    both = ((True, None), (False, None), (False, LINK_DELAY))
+    plan = ((1000.0, 0, both), (1000.0, 50, both), (4096.0, 50, ((True, None),)), (10000.0, 50, ((True, None),)))
     for rate, priority, runs in plan:
         base = bare_clock_thread(rate, duration, priority)
         rows.append(f'BASELINE bare clock thread {rate:g} Hz, priority {priority}: overruns '
                     f'{100 * base["overrun_fraction"]:.3f} %, jitter p99 {base["period_jitter_p99_ms"]:.3f} ms, '
                     f'step p50 {base["step_p50_ms"]:.3f} ms')
-        for is_composed in runs:
+        without_link: dict | None = None
+        for is_composed, link_delay in runs:
             timing = graph_run(timing='realtime', composed=is_composed, duration=duration, rate=rate,
-                               priority=priority)
-            rows.append('  ' + realtime_row(timing, base, rate=rate, priority=priority,
-                                            label='composed' if is_composed else 'separate processes'))
+                               priority=priority, link_delay=link_delay)
+            label = 'composed' if is_composed else 'separate processes'
+            if link_delay is not None:
+                label += f', link {1e3 * link_delay:g} ms each way'
+            rows.append('  ' + realtime_row(timing, base, rate=rate, priority=priority, label=label))
+            rows.append(f'    CPU of the graph: {timing["cpu"]}')
+            if link_delay is None and not is_composed:
+                without_link = timing
+            elif link_delay is not None and without_link is not None:
+                rows.append('    ' + link_row(timing, without_link))
     if not args.ladder:
         print('\n'.join(rows))
         return
