@@ -131,6 +131,7 @@ def delivery_reader(seconds: float) -> None:
     """A reader process for :func:`delivery_cost`: a raw subscription on the loop QoS, spun as the nodes
     spin theirs, for ``seconds``."""
     import rclpy
+    from rclpy.executors import ExternalShutdownException
 
     from rtht_common.process import make_executor
     from rtht_common.qos import loop_qos
@@ -142,8 +143,11 @@ def delivery_reader(seconds: float) -> None:
     executor = make_executor()
     executor.add_node(node)
     ends = time.monotonic() + seconds
-    while time.monotonic() < ends:
-        executor.spin_once(timeout_sec=0.1)
+    try:
+        while time.monotonic() < ends:
+            executor.spin_once(timeout_sec=0.1)
+    except ExternalShutdownException:
+        pass  # the writer's terminate(): rclpy's signal handler shut the context down
     rclpy.try_shutdown()
 
 
@@ -352,6 +356,14 @@ def highest_rate(composed: bool, duration: float, ladder: tuple[float, ...]) -> 
     return best
 
 
+class Rows(list):
+    """The printed figures: each row is printed as it is measured (a 60 s bench runs for a quarter of an hour)."""
+
+    def append(self, row: str) -> None:
+        print(row, flush=True)
+        super().append(row)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument('--quick', action='store_true', help='shorter runs (a smoke test of the bench)')
@@ -364,7 +376,7 @@ def main() -> None:
         return
     loops = 2000 if args.quick else 5000
     duration = 2.0 if args.quick else args.seconds
-    rows: list[str] = []
+    rows: list[str] = Rows()
 
     ceiling_separate = ring('events', 4, loops)
     ceiling_best_effort = ring('events', 4, loops, qos='best_effort')
@@ -418,13 +430,11 @@ def main() -> None:
             elif link_delay is not None and without_link is not None:
                 rows.append('    ' + link_row(timing, without_link))
     if not args.ladder:
-        print('\n'.join(rows))
         return
     ladder = (250.0, 500.0, 1000.0, 2000.0, 4000.0)
     for label, is_composed in (('composed', True), ('separate processes', False)):
         rows.append(f'realtime, highest rate with < 0.1 % overruns, {label}: '
                     f'{highest_rate(is_composed, 2.0, ladder):g} Hz (of {", ".join(f"{r:g}" for r in ladder)})')
-    print('\n'.join(rows))
 
 
 if __name__ == '__main__':

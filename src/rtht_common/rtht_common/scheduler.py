@@ -7,7 +7,8 @@ these machines; this scheduler does what a real-time target does instead:
 * **absolute deadlines**: period ``k`` is due at ``start + k / rate`` (never ``previous +
   1/rate``, so errors do not accumulate); the thread sleeps until ``spin`` seconds before
   the deadline (``time.sleep`` releases the GIL and the core), then spins on the monotonic
-  clock to the deadline, because a sleep overshoots by 50-100 us on Linux;
+  clock to the deadline, because a sleep overshoots by 50-100 us on Linux; the spin is at
+  most a fifth of the period (``SPIN_SHARE``), so it never holds more than a fifth of a core;
 * **a late period is counted and the schedule goes on**: a period that starts after the
   next one was due (a stall, a GIL holder, a page fault) runs at once, and the periods that
   fell due meanwhile run back to back until the schedule has caught up. No period is
@@ -44,6 +45,10 @@ from dataclasses import dataclass
 
 #: Default margin (s) spun before each deadline instead of slept: a sleep overshoots by 50-100 us.
 SPIN = 200e-6
+#: The spin's cap, as a share of the period: a spin holds a core, and at 4096 Hz the 0.2 ms margin (then
+#: capped at half the period) took half a core that the recorder and the publisher needed on a 2-core
+#: host (``bench/realtime.py``: 1.96 of 2 cores used, 5.8 % overruns, 8,196 steps missing from the bag).
+SPIN_SHARE = 0.2
 #: The GIL switch interval (s) while a clock thread runs (Python's default is 5 ms).
 SWITCH_INTERVAL = 100e-6
 
@@ -118,7 +123,7 @@ class ClockThread:
         self.privileges = privileges
         self._warn = warn
         self.first = first
-        self.spin = min(spin, 0.5 / rate) if rate else spin
+        self.spin = min(spin, SPIN_SHARE / rate) if rate else spin
         self.switch_interval = switch_interval
         self._now = now
         self._sleep = sleep

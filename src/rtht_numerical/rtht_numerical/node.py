@@ -264,11 +264,14 @@ class NumericalNode(ParameterNode):
         self._sent[self.core.step_index] = time.monotonic()
 
     def publish_sample(self, sample: Any) -> None:
-        """``numerical_state`` and ``displacement_demand`` of ``sample``, and a RUNNING ``test_status``
-        every ``status_interval`` steps."""
+        """``displacement_demand`` and ``numerical_state`` of ``sample``, and a RUNNING ``test_status``
+        every ``status_interval`` steps. The demand goes first: it starts the loop's critical path
+        (transfer, rig, passivity), and a publication costs the writer 15-30 us for each reader
+        process (``bench/realtime.py``); the state's readers (passivity, the recorder) need it only
+        once the rig's feedback of the same step has come."""
         nanoseconds = stamp_ns(self._epoch_ns, sample.step, self.rate)  # CDR bytes: rtht_common.cdr
-        self._state_publisher.publish(cdr.numerical_state(nanoseconds, sample, sample.dof_x, sample.dof_v))
         self._demand_publisher.publish(cdr.demand(nanoseconds, sample.step, sample.x, sample.v))
+        self._state_publisher.publish(cdr.numerical_state(nanoseconds, sample, sample.dof_x, sample.dof_v))
         if sample.step and sample.step % int(self.values['status_interval']) == 0:
             self._publish_status(TestStatus.STATE_RUNNING, sample.step)
 
