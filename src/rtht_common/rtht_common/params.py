@@ -247,7 +247,8 @@ def clock_specs() -> tuple[ParamSpec, ...]:
         ParamSpec('timing.cpu', -1, 'Realtime: pin the clock thread to this core (-1: any core)',
                   minimum=-1, maximum=1023, integer=True),
         ParamSpec('timing.spin', 0.0002, 'Realtime: the clock thread sleeps until this long before each deadline, '
-                  'then spins to it (a sleep overshoots by 50-100 us; a spin costs that much of a core each period)',
+                  'then spins to it (a sleep overshoots by 50-100 us; a spin costs that much of a core each period; '
+                  'at most a fifth of the period is spun)',
                   's', minimum=0.0, maximum=0.01),
         ParamSpec('timing.lock_memory', False, 'Realtime: lock the process memory (mlockall) so that no page '
                   'fault delays a period; refused, the test runs on with a warning'),
