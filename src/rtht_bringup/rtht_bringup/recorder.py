@@ -33,7 +33,7 @@ from rtht_analysis.bag import typestore
 from rtht_bringup.recorder_params import PARAMETERS
 from rtht_common.parameters import ParameterNode, declare_parameters
 from rtht_common.process import run_node
-from rtht_common.qos import recorder_qos, status_qos
+from rtht_common.qos import loop_qos, status_qos
 from rtht_common.stamps import serialized_stamp_ns
 from rtht_common.topics import (
     ACTUATOR_COMMAND,
@@ -83,7 +83,7 @@ class RecorderNode(ParameterNode):
         self._last_message = time.monotonic()
         self.closed = False
         reliability = str(self.values['qos.reliability'])
-        qos = recorder_qos(reliability)
+        qos = loop_qos('realtime' if reliability == 'best_effort' else 'lockstep', reliability)
         topics = dict(LOOP_TOPICS)
         topics[TEST_STATUS] = STATUS_TYPE
         topics[TIMING] = TIMING_TYPE

@@ -46,18 +46,6 @@ def loop_qos(mode: str = 'lockstep', reliability: str = 'reliable') -> QoSProfil
     )
 
 
-def recorder_qos(reliability: str = 'reliable') -> QoSProfile:
-    """The recorder's readers of the loop topics: the loop QoS (so every writer matches), but keep-all
-    when reliable. A keep-last reader drops its oldest unread sample once ``depth`` wait, and the
-    recorder's thread (one bag write per sample) fell that far behind at 4096 Hz on a loaded 2-core
-    host: 6,554 steps of 245,760 missing from a 60 s bag (``bench/realtime.py``). Keep-all keeps every
-    sample DDS has taken in until the recorder writes it; the backlog waits in the recorder's memory."""
-    qos = loop_qos('realtime' if reliability == 'best_effort' else 'lockstep', reliability)
-    if reliability != 'best_effort':
-        qos.history = HistoryPolicy.KEEP_ALL
-    return qos
-
-
 def status_qos() -> QoSProfile:
     """QoS of ``test_status``: reliable and transient local, so late joiners see the state."""
     return QoSProfile(

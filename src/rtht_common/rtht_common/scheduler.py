@@ -47,7 +47,7 @@ from dataclasses import dataclass
 SPIN = 200e-6
 #: The spin's cap, as a share of the period: a spin holds a core, and at 4096 Hz the 0.2 ms margin (then
 #: capped at half the period) took half a core that the recorder and the publisher needed on a 2-core
-#: host (``bench/realtime.py``: 1.96 of 2 cores used, 5.8 % overruns, 8,196 steps missing from the bag).
+#: host (``bench/realtime.py``, 60 s: 1.96 of 2 cores used and 5.8 % overruns; with this cap 2.5 %).
 SPIN_SHARE = 0.2
 #: The GIL switch interval (s) while a clock thread runs (Python's default is 5 ms).
 SWITCH_INTERVAL = 100e-6
