@@ -233,8 +233,6 @@ class GraphCpu:
 
     def result(self) -> str:
         self._thread.join()
-        if not self.per_process:
-            return f'not measured (the run ended before its window, {self.start:g} s after the start)'
         shares = ', '.join(f'{name} {100 * share:.0f} %' for name, share in sorted(self.per_process.items()))
         return f'{self.cores_used:.2f} of {os.cpu_count()} cores ({shares})'
 

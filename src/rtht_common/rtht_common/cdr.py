@@ -162,6 +162,11 @@ _LAYOUTS: dict[str, tuple[type[Received], str, int]] = {
 }
 
 
+def reads(message: str) -> bool:
+    """Whether :func:`reader` reads the message named ``message`` (``rtht_msgs/msg/<message>``)."""
+    return message in _LAYOUTS
+
+
 def reader(message: str) -> Any:
     """A function from the CDR bytes of ``rtht_msgs/<message>`` to its fields (a :class:`Received`).
 

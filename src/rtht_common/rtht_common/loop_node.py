@@ -119,7 +119,9 @@ class LoopNode(ParameterNode):
 
     def _subscribe(self, msg_type: Any, topic: str, stream: str) -> Any:
         """Subscribe ``topic`` as lockstep stream ``stream``."""
-        return subscribe_samples(self, msg_type, topic, self.qos, lambda msg: self._offer(stream, msg))
+        take = sample_reader(msg_type)
+        return self.create_subscription(msg_type, topic, lambda raw: self._offer(stream, take(raw)), self.qos,
+                                        raw=True)
 
     def announce_ready(self, subscriptions: dict[str, Any]) -> None:
         """Announce READY once every one of ``subscriptions`` (topic -> subscription) is matched
@@ -362,13 +364,6 @@ def sample_reader(msg_type: Any) -> Callable[[bytes], Any]:
             return deserialize_message(raw, msg_type)
 
     return take
-
-
-def subscribe_samples(node: Any, msg_type: Any, topic: str, qos: Any, on_sample: Callable[[Any], None]) -> Any:
-    """A raw subscription of ``node`` to a loop topic whose samples reach ``on_sample`` read by
-    :func:`sample_reader` (every loop node's inputs: the numerical node's and :class:`LoopNode`'s)."""
-    take = sample_reader(msg_type)
-    return node.create_subscription(msg_type, topic, lambda raw: on_sample(take(raw)), qos, raw=True)
 
 
 def message_type(topic: str) -> Any:

@@ -28,7 +28,7 @@ from rtht_common.errors import RthtError
 from rtht_common.guard import InputGuard
 from rtht_common.handshake import ready_name
 from rtht_common.lockstep import LockstepError, LockstepJoin
-from rtht_common.loop_node import answered_step, crowded_input, message_type, screen, subscribe_samples
+from rtht_common.loop_node import answered_step, crowded_input, message_type, sample_reader, screen
 from rtht_common.parameters import ParameterNode, declare_parameters
 from rtht_common.process import run_node
 from rtht_common.qos import loop_qos, status_qos
@@ -91,8 +91,7 @@ class NumericalNode(ParameterNode):
         self._last_feedback = 0.0
         self.create_timer(float(self.values['timing.report_interval']), self._report_while_running)
         self._inputs = {} if intra_process else {
-            each.topic: subscribe_samples(self, message_type(each.topic), each.topic, qos,
-                                          lambda msg, stream=stream: self._offer(stream, msg))
+            each.topic: self._subscribe_raw(message_type(each.topic), each.topic, stream, qos)
             for stream, each in NUMERICAL_INPUTS.items()}
         self._ready: set[str] = set()  # fully qualified names of the nodes that announced READY
         self.create_subscription(TestStatus, TEST_STATUS, self._on_status, status_qos())
@@ -275,6 +274,11 @@ class NumericalNode(ParameterNode):
         self._state_publisher.publish(cdr.numerical_state(nanoseconds, sample, sample.dof_x, sample.dof_v))
         if sample.step and sample.step % int(self.values['status_interval']) == 0:
             self._publish_status(TestStatus.STATE_RUNNING, sample.step)
+
+    def _subscribe_raw(self, msg_type: Any, topic: str, stream: str, qos: Any) -> Any:
+        """Subscribe ``topic`` raw, its samples read with :func:`~rtht_common.loop_node.sample_reader`."""
+        take = sample_reader(msg_type)
+        return self.create_subscription(msg_type, topic, lambda raw: self._offer(stream, take(raw)), qos, raw=True)
 
     def _offer(self, stream: str, msg: Any) -> None:
         if self.state != self.RUNNING:
