@@ -129,6 +129,40 @@ def test_the_view_shows_the_bags_samples_and_steers_b_at_one_step_boundary(tmp_p
         assert data['damper_rate'] == energy['damper_rate'][data['step']]
 
 
+def test_the_view_is_ready_only_once_it_has_the_parameters_of_every_node_it_offers() -> None:
+    """READY (the start handshake) waits for each node of ``view.nodes``, one with no run-time parameter
+    included: a test that starts then has every parameter offered from step 0."""
+    import rclpy
+    from rcl_interfaces.msg import ParameterDescriptor
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from rtht_common.testing import isolated_context, spin_until
+    from rtht_view.node import ViewNode
+
+    tap = type('Source', (), {'add_tap': lambda self, callback: None})()  # no loop readers to match
+    with isolated_context() as context:
+        view = ViewNode(source=tap, context=context, namespace='/viewready', parameter_overrides=[
+            Parameter('port', value=0), Parameter('nodes', value=['passivity', 'rig_sim'])])
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(view)
+        try:
+            assert not spin_until(executor, lambda: view.ready.announced, timeout=1.0)
+            assert view.ready.unmatched() == ['the parameters of /viewready/passivity',
+                                              'the parameters of /viewready/rig_sim']
+            passivity = rclpy.create_node('passivity', namespace='/viewready', context=context)
+            passivity.declare_parameter('b', 3.0, ParameterDescriptor(description='gain'))
+            executor.add_node(passivity)
+            assert not spin_until(executor, lambda: view.ready.announced, timeout=1.0)  # rig_sim is not up
+            rig = rclpy.create_node('rig_sim', namespace='/viewready', context=context)  # nothing run-time
+            executor.add_node(rig)
+            assert spin_until(executor, lambda: view.ready.announced, timeout=20.0), view.ready.unmatched()
+            assert [(p.full_name, p.value) for p in view.parameters([])] == [('passivity.b', 3.0)]
+        finally:
+            executor.shutdown()
+            view.close()
+
+
 def test_the_operator_abort_from_the_view_ends_the_test_with_a_closed_bag_and_a_summary(tmp_path: Path) -> None:
     port = _free_port()
     config = {'numerical': {**SINE, 'duration': 120.0}, 'view': {'port': port}}

@@ -265,17 +265,17 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
         full.setdefault('link', {})['far_namespace'] = spaces['b']
     else:
         full.pop('link', None)
-    if view:
-        required.append('view')
-        if link:
-            full.setdefault('view', {}).setdefault('nodes', ['numerical', 'passivity', 'link',
-                                                             f'{spaces["b"]}/transfer', f'{spaces["b"]}/rig_sim'])
-    else:
-        full.pop('view', None)
     if rig is not None:
         if composed:
             raise LaunchError('--composed runs rig_sim in the loop process: a rig driver runs as a node of its own')
         required = [rig[0] if name == 'rig_sim' else name for name in required]
+    if view:
+        # the nodes of this test, whose parameters the view has before it is READY (so before step 0)
+        owners = ['numerical', *(name for name in required if name not in ('recorder', 'view'))]
+        full.setdefault('view', {}).setdefault('nodes', owners)
+        required.append('view')
+    else:
+        full.pop('view', None)
     full.setdefault('numerical', {}).setdefault('start.required_nodes', required)
     params = out / 'params.yaml'
     write_params_file(params, full)

@@ -18,7 +18,7 @@ numerical node that comes up after the announcement still receives it.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 
@@ -34,14 +34,17 @@ class ReadyAnnouncer:
     subscription must also have matched every publisher this node's graph shows, so that none
     of them is matched after the announcement. It checks on a timer of its own (every
     ``period`` s) until the announcement is made, then stops; :attr:`announced` says whether it
-    has been. A node with no inputs announces at once.
+    has been. A node with no inputs announces at once. ``waiting``: what else the node still waits
+    for, in words (the view: the parameters of the nodes it offers); nothing left, it may announce.
     """
 
     def __init__(self, node: Any, inputs: Mapping[str, Any], publisher: Any, *, timing_mode: str = '',
-                 seen: Mapping[str, Any] | None = None, period: float = 0.05) -> None:
+                 seen: Mapping[str, Any] | None = None, period: float = 0.05,
+                 waiting: Callable[[], list[str]] | None = None) -> None:
         self._node = node
         self._inputs = dict(inputs)
         self._seen = dict(seen or {})
+        self._waiting = waiting
         self._publisher = publisher
         self._timing_mode = timing_mode
         self.announced = False
@@ -50,10 +53,11 @@ class ReadyAnnouncer:
             self._timer = node.create_timer(period, self._on_timer)
 
     def unmatched(self) -> list[str]:
-        """Input topics whose subscription has not matched a publisher yet."""
+        """Input topics whose subscription has not matched a publisher yet (and what ``waiting`` names)."""
         return [topic for topic, subscription in self._inputs.items() if subscription.get_publisher_count() < 1] + [
             topic for topic, subscription in self._seen.items()
-            if subscription.get_publisher_count() < self._node.count_publishers(topic)]
+            if subscription.get_publisher_count() < self._node.count_publishers(topic)] + (
+            self._waiting() if self._waiting is not None else [])
 
     def _check(self) -> bool:
         if self.announced or self.unmatched():

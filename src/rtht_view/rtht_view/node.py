@@ -68,6 +68,8 @@ _KINDS = {ParameterType.PARAMETER_BOOL: 'bool', ParameterType.PARAMETER_INTEGER:
           ParameterType.PARAMETER_BOOL_ARRAY: 'bool array', ParameterType.PARAMETER_INTEGER_ARRAY: 'integer array',
           ParameterType.PARAMETER_DOUBLE_ARRAY: 'double array', ParameterType.PARAMETER_STRING_ARRAY: 'string array'}
 ABORT_REASON = 'operator abort'
+#: Seconds between two looks for nodes whose parameters are still to fetch.
+DISCOVERY_INTERVAL = 0.1
 #: Run-time parameters every rclpy node has that are not the test's to change mid-run.
 _NOT_OFFERED = frozenset({'use_sim_time'})
 
@@ -110,6 +112,8 @@ class ViewNode(ParameterNode):
         self.table = ParameterTable()
         self._parameter_clients: dict[str, AsyncParameterClient] = {}
         self._discovering: set[str] = set()
+        #: Nodes whose run-time parameters were fetched (those that offer none included).
+        self._discovered: set[str] = set()
         self._status_publisher = self.create_publisher(rtht_msg.TestStatus, TEST_STATUS, status_qos())
         self.server = ViewServer(host=str(self.values['host']), port=int(self.values['port']),
                                  backlog=int(self.values['backlog']), channels=channels, steering=self,
@@ -146,10 +150,12 @@ class ViewNode(ParameterNode):
         for name in self.values['nodes']:
             path = self._node_path(str(name))
             self._parameter_clients[path] = AsyncParameterClient(self, path)
-        self.create_timer(0.5, self._discover)
+        self.create_timer(DISCOVERY_INTERVAL, self._discover)
         from rtht_common.handshake import ReadyAnnouncer
 
-        self.ready = ReadyAnnouncer(self, subscriptions, self._status_publisher)
+        # READY (the start handshake, when the view is in it) once every node's parameters are known:
+        # fetched mid-run instead, from a process busy with the loop, they came too late to steer.
+        self.ready = ReadyAnnouncer(self, subscriptions, self._status_publisher, waiting=self.undiscovered)
         mode = 'read-only' if self.read_only else 'steering and abort enabled'
         self.get_logger().info(f'live view on {self.server.url} ({mode}); open it in Foxglove: '
                                'Open connection > Foxglove WebSocket')
@@ -187,9 +193,8 @@ class ViewNode(ParameterNode):
 
     def _discover(self) -> None:
         """Fetch the run-time parameters of each node that answers and is not known yet."""
-        known = self.table.nodes()
         for path, client in self._parameter_clients.items():
-            if path in known or path in self._discovering or not client.services_are_ready():
+            if path in self._discovered or path in self._discovering or not client.services_are_ready():
                 continue
             self._discovering.add(path)
             client.list_parameters().add_done_callback(lambda future, path=path: self._on_list(path, future))
@@ -206,14 +211,16 @@ class ViewNode(ParameterNode):
         runtime = [d for d in (future.result().descriptors if future.result() is not None else [])
                    if not d.read_only and d.type in _KINDS and d.name not in _NOT_OFFERED]
         if not runtime:
+            if future.result() is not None:
+                self._discovered.add(path)
             self._discovering.discard(path)
             return
         self._parameter_clients[path].get_parameters([d.name for d in runtime]).add_done_callback(
             lambda values: self._on_values(path, runtime, values))
 
     def _on_values(self, path: str, descriptors: list[Any], future: Any) -> None:
-        self._discovering.discard(path)
         if future.result() is None:
+            self._discovering.discard(path)
             return
         label = path.rsplit('/', 1)[-1]
         added = []
@@ -222,7 +229,13 @@ class ViewNode(ParameterNode):
                                         value=parameter_value_to_python(value), description=descriptor.description)
             self.table.add(parameter)
             added.append(parameter)
+        self._discovered.add(path)
+        self._discovering.discard(path)
         self.server.publish_parameters(added)
+
+    def undiscovered(self) -> list[str]:
+        """The nodes of ``nodes`` whose parameters the view has not fetched yet (READY waits for them)."""
+        return [f'the parameters of {path}' for path in self._parameter_clients if path not in self._discovered]
 
     def _on_parameter_event(self, event: ParameterEvent) -> None:
         changed = [self.table.update(event.node, p.name, parameter_value_to_python(p.value))
@@ -233,11 +246,30 @@ class ViewNode(ParameterNode):
 
     # -- steering (called on the server's threads) ----------------------------------
     def parameters(self, names: list[str]) -> list[RemoteParameter]:
+        self._await_discovery(names)
         return self.table.get(names)
+
+    def _await_discovery(self, names: list[str]) -> None:
+        """Wait (``parameter_timeout`` at most) while a node the request concerns is up but its parameters
+        are still being fetched (a view outside the start handshake: a client that asks right after the
+        test started gets the values, not nothing). ``names`` empty: every such node; otherwise the
+        nodes of the names not known yet."""
+        deadline = time.monotonic() + float(self.values['parameter_timeout'])
+        while time.monotonic() < deadline:
+            pending = {path.rsplit('/', 1)[-1] for path, client in self._parameter_clients.items()
+                       if path not in self._discovered
+                       and (path in self._discovering or client.services_are_ready())}
+            if names:
+                present = {parameter.full_name for parameter in self.table.get(names)}
+                pending &= {name.split('.', 1)[0] for name in names if name not in present}
+            if not pending:
+                return
+            time.sleep(0.05)
 
     def set_parameter(self, full_name: str, value: Any) -> RemoteParameter:
         if self.read_only:
             raise Refused(f'{full_name}: ' + READ_ONLY.format(what='setting parameters'))
+        self._await_discovery([full_name])
         parameter = self.table.route(full_name)
         sent = coerce(parameter, value)
         try:
