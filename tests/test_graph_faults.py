@@ -248,3 +248,23 @@ def test_two_tests_at_once_in_different_namespaces_do_not_interfere(tmp_path: Pa
             for column in columns:
                 assert np.array_equal(bag.traces[topic][column], reference.traces[topic][column]), \
                     f'{name} {topic}.{column}'
+
+
+def test_the_launcher_sees_each_node_process_exit_as_that_process_exited() -> None:
+    """``NodeProcess`` (pidfd): running is None, a SIGKILL is -9, a clean exit 0, and ``wait`` times out
+    on a running process; a process reaped by a pid-based wait elsewhere still gets its code."""
+    import subprocess
+
+    from rtht_bringup.launcher import NodeProcess
+
+    running = NodeProcess(['sleep', '30'])
+    assert running.poll() is None
+    with pytest.raises(subprocess.TimeoutExpired):
+        running.wait(timeout=0.2)
+    os.kill(running.pid, signal.SIGKILL)
+    assert running.wait(timeout=10.0) == -9 and running.poll() == -9
+    clean = NodeProcess(['true'])
+    assert clean.wait(timeout=10.0) == 0
+    elsewhere = NodeProcess(['sh', '-c', 'exit 3'])
+    os.waitpid(elsewhere.pid, 0)  # someone else's wait took the status first
+    assert elsewhere.wait(timeout=10.0) == 0  # as Popen reports a child it cannot wait for any more

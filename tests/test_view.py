@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import pytest
 from foxglove_client import ProtocolClient
+from loops import LENIENT
 
 from rtht_analysis.bag import read_test_bag
 from rtht_bringup.launcher import run_test
@@ -66,9 +67,11 @@ def _newest_step(client: ProtocolClient, topic: str) -> int:
 
 def test_the_view_shows_the_bags_samples_and_steers_b_at_one_step_boundary(tmp_path: Path) -> None:
     port = _free_port()
-    config = {'numerical': {**SINE, 'duration': 12.0}, 'rig_sim': {'actuator.model': 'delay',
-                                                                   'specimen.model': 'linear'},
-              'passivity': {'b': 1.0},
+    # Real time, as a live view is used: in lockstep the test could end before the operator's sets, and
+    # a test that ran faster than the client read lost the client's oldest messages (view.backlog).
+    config = {'numerical': {**SINE, **LENIENT, 'duration': 12.0},
+              'rig_sim': {'actuator.model': 'delay', 'specimen.model': 'linear', **LENIENT},
+              'transfer': dict(LENIENT), 'passivity': {'b': 1.0, **LENIENT},
               # a fully loaded 2-core host can keep a node's answer past the 2 s default; a refusal is wanted here
               'view': {'port': port, 'parameter_timeout': 10.0}}
     run = Run(config, tmp_path / 'run', composed=True, namespace='/rig1')

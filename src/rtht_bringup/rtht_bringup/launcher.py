@@ -19,6 +19,7 @@ from __future__ import annotations
 import itertools
 import json
 import os
+import select
 import shutil
 import signal
 import subprocess
@@ -131,6 +132,53 @@ class _Progress:
         if self.stream is not None and self.tty:
             self.stream.write('\n')
             self.stream.flush()
+
+
+class NodeProcess(subprocess.Popen[bytes]):
+    """A node's process whose exit is seen through a pidfd (Linux 5.4+; elsewhere as ``Popen``).
+
+    ``poll()`` and ``wait()`` then answer for this process only: they reap it with
+    ``waitid(P_PIDFD)`` once the pidfd says it has exited, never by its pid, which another process
+    can carry by then. In full-suite CI a pid-based ``poll()`` reported the recorder of a running test
+    "killed by SIGKILL" while that recorder went on logging and closed its bag 15 s later (three
+    tests in one run, every composed run in another); the pidfd cannot name another process.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._pidfd: int | None
+        try:
+            self._pidfd = os.pidfd_open(self.pid)
+        except (AttributeError, OSError):  # not Linux, or a kernel before 5.3
+            self._pidfd = None
+
+    def poll(self) -> int | None:
+        if self.returncode is not None or self._pidfd is None:
+            return super().poll()
+        return self._reap(0.0)
+
+    def wait(self, timeout: float | None = None) -> int:
+        if self.returncode is not None or self._pidfd is None:
+            return super().wait(timeout)
+        code = self._reap(timeout)
+        if code is None:
+            raise subprocess.TimeoutExpired(self.args, timeout or 0.0)
+        return code
+
+    def _reap(self, timeout: float | None) -> int | None:
+        assert self._pidfd is not None
+        if not select.select([self._pidfd], [], [], timeout)[0]:
+            return None  # still running
+        try:
+            info = os.waitid(os.P_PIDFD, self._pidfd, os.WEXITED | os.WNOHANG)
+        except ChildProcessError:  # reaped by a pid-based wait elsewhere: Popen knows what it got
+            info = None
+        os.close(self._pidfd)
+        self._pidfd = None
+        if info is None:
+            return super().poll()
+        self.returncode = info.si_status if info.si_code == os.CLD_EXITED else -info.si_status
+        return self.returncode
 
 
 def _stop(processes: dict[str, subprocess.Popen[bytes]], grace: float = 10.0) -> None:
@@ -320,8 +368,8 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
             ros_args = base_args + (['-r', f'__ns:={node_space}'] if node_space != '/' else [])
             prefix = [*(network.prefix(site_of.get(name, 'a')) if network is not None else []), *guard]
             with open(logs[name], 'wb') as log:
-                processes[name] = subprocess.Popen([*prefix, str(paths[name]), *ros_args], stdout=log, env=env,
-                                                   stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+                processes[name] = NodeProcess([*prefix, str(paths[name]), *ros_args], stdout=log, env=env,
+                                              stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
         # One name per run, even for runs in threads of one process (tests): a duplicate is another graph.
         node = rclpy.create_node(f'rtht_run_{os.getpid()}_{next(_RUNS)}', namespace=home, context=context)
         executor = SingleThreadedExecutor(context=context)

@@ -5,8 +5,11 @@ their own namespaces, and the link's ``link_events``: the bag holds what each si
 what the link did. The bag's metadata names the recorder's namespace (custom data
 ``rtht.namespace``): the analysis reads the loop from that site's point of view.
 
-Messages are stored as the serialized CDR they arrived in (raw subscriptions: no
-deserialisation on the hot path), timestamped with their header stamp. The bag
+Messages are stored as the serialized CDR they arrived in (raw readers: no
+deserialisation on the hot path), timestamped with their header stamp. The loop topics'
+readers are taken every ``poll_interval`` with no callback per sample
+(:mod:`rtht_common.polled`): at 4096 Hz a callback per sample kept the recorder so far behind
+that its readers' history overflowed and a 60 s bag lost up to 8,196 of 245,760 steps. The bag
 is closed -- ``metadata.yaml`` written, readable by ``ros2 bag info`` -- when the
 test ends (a FINISHED or ABORTED ``test_status``, then ``drain_timeout`` without a
 new message) and on shutdown (Ctrl-C, SIGTERM), so an aborted test leaves a
@@ -32,6 +35,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rtht_analysis.bag import typestore
 from rtht_bringup.recorder_params import PARAMETERS
 from rtht_common.parameters import ParameterNode, declare_parameters
+from rtht_common.polled import PolledReaders
 from rtht_common.process import run_node
 from rtht_common.qos import loop_qos, status_qos
 from rtht_common.stamps import serialized_stamp_ns
@@ -59,7 +63,7 @@ _STORAGE = {'sqlite3': StoragePlugin.SQLITE3, 'mcap': StoragePlugin.MCAP}
 
 
 class RecorderNode(ParameterNode):
-    """Raw subscriptions to the loop topics, written to a bag with rosbags."""
+    """Raw readers of the loop topics, written to a bag with rosbags."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('recorder', **kwargs)
@@ -95,27 +99,33 @@ class RecorderNode(ParameterNode):
             for namespace in far:
                 topics.update({f'{namespace}/{topic}': LOOP_TOPICS[topic] for topic in FAR_SITE_TOPICS})
         self._realtime = False
-        loop_subscriptions: dict[str, Any] = {}
+        self._connections: dict[str, Any] = {}
+        polled: dict[str, Any] = {}
         timing_subscription: dict[str, Any] = {}
         for topic, msgtype in topics.items():
             msg_class = getattr(rtht_msg, msgtype.rsplit('/', 1)[-1])
-            connection = self._writer.add_connection(self.resolve_topic_name(topic), msgtype, typestore=store)
-            is_loop = msgtype in LOOP_TOPICS.values() or topic == LINK_EVENTS
-            subscription = self.create_subscription(msg_class, topic, self._make_callback(topic, connection),
-                                                    qos if is_loop else status_qos(), raw=True)
-            if is_loop:
-                loop_subscriptions[topic] = subscription
-            elif topic == TIMING:
-                timing_subscription = {topic: subscription}
+            self._connections[topic] = self._writer.add_connection(self.resolve_topic_name(topic), msgtype,
+                                                                   typestore=store)
             self.counts[topic] = 0
+            if msgtype in LOOP_TOPICS.values() or topic == LINK_EVENTS:
+                polled[topic] = msg_class
+                continue
+            subscription = self.create_subscription(msg_class, topic, self._make_callback(topic), status_qos(),
+                                                    raw=True)
+            if topic == TIMING:
+                timing_subscription = {topic: subscription}
+        # The loop topics (thousands of samples a second): no callback per sample, a timer takes them
+        # (rtht_common.polled); test_status and timing (a few a second) through ordinary callbacks.
+        self._readers = PolledReaders(self, polled, lambda topic: qos)
         self._loop_topics = [topic for topic, msgtype in topics.items() if msgtype in LOOP_TOPICS.values()]
+        self.create_timer(float(self.values['poll_interval']), self.take_samples)
         self.create_timer(0.1, self._tick)
         self.create_timer(float(self.values['flush_interval']), self.flush)
         # The test starts only once this recorder has matched a publisher of every loop topic it records,
         # and every timing publisher it sees (each node's last report must reach the bag).
         from rtht_common.handshake import ReadyAnnouncer
 
-        self.ready = ReadyAnnouncer(self, loop_subscriptions,
+        self.ready = ReadyAnnouncer(self, self._readers.subscriptions,
                                     self.create_publisher(rtht_msg.TestStatus, TEST_STATUS, status_qos()),
                                     seen=timing_subscription)
         self.get_logger().info(f'recording to {self.path}')
@@ -125,17 +135,28 @@ class RecorderNode(ParameterNode):
         as it is recorded: the live view in this process reads them so, without DDS readers of its own."""
         self._taps.append(tap)
 
-    def _make_callback(self, topic: str, connection: Any) -> Any:
+    def take_samples(self) -> None:
+        """Write every loop sample the readers hold (and hand it to the taps)."""
+        if self._writer is not None and self._readers.take(self._on_sample):
+            self._last_message = time.monotonic()
+
+    def _on_sample(self, topic: str, raw: bytes) -> None:
+        if self._writer is None:
+            return
+        self._writer.write(self._connections[topic], serialized_stamp_ns(raw), raw)
+        if topic in LOOP_TOPICS:
+            for tap in self._taps:
+                tap(topic, raw)
+        self.counts[topic] += 1
+
+    def _make_callback(self, topic: str) -> Any:
         is_status = topic == TEST_STATUS
-        tapped = topic in LOOP_TOPICS
+        connection = self._connections[topic]
 
         def callback(raw: bytes) -> None:
             if self._writer is None:
                 return
             self._writer.write(connection, serialized_stamp_ns(raw), raw)
-            if tapped:
-                for tap in self._taps:
-                    tap(topic, raw)
             self.counts[topic] += 1
             self._last_message = time.monotonic()
             if is_status and self._ended_at is None:
@@ -166,6 +187,7 @@ class RecorderNode(ParameterNode):
     def _tick(self) -> None:
         if self._ended_at is None or self._writer is None:
             return
+        self.take_samples()  # what arrived since the last take counts before the bag is judged complete
         now = time.monotonic()
         quiet = now - self._last_message > float(self.values['drain_timeout'])
         # Late-matched readers get the samples they missed (transient-local history), so wait
@@ -188,11 +210,16 @@ class RecorderNode(ParameterNode):
         """Close the bag (idempotent); the bag is complete and readable afterwards."""
         if self._writer is None:
             return
+        self.take_samples()
         writer, self._writer = self._writer, None
         writer.close()
         self.closed = True
         counts = ', '.join(f'{topic} {count}' for topic, count in self.counts.items())
         self.get_logger().info(f'bag closed: {self.path} ({counts})')
+
+    def destroy_node(self) -> None:
+        self._readers.destroy()
+        super().destroy_node()
 
     def is_done(self) -> bool:
         """True once the bag is closed and ``stop_on_end`` asks the node to exit."""

@@ -18,5 +18,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('flush_interval', 1.0, 'sqlite3 storage: commit what was recorded this often, so a recorder killed '
               'mid-test loses at most this much (rtht run recovers the rest; mcap is written at close only)', 's',
               minimum=0.0, exclusive_minimum=True),
+    ParamSpec('poll_interval', 0.005, 'Take the loop samples that arrived this often (no callback per sample; the '
+              'middleware holds up to the loop QoS depth meanwhile)', 's', minimum=0.0, exclusive_minimum=True,
+              maximum=1.0),
     reliability_spec(),
 )

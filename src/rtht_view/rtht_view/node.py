@@ -37,6 +37,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import deserialize_message
 
 from rtht_common.parameters import ParameterNode, declare_parameters
+from rtht_common.polled import PolledReaders
 from rtht_common.process import run_node
 from rtht_common.qos import status_qos
 from rtht_common.stamps import serialized_stamp_ns
@@ -123,22 +124,14 @@ class ViewNode(ParameterNode):
         #: The channels each loop topic feeds: its own, and the derived ones made from it.
         self._feeds = {key: (key, *self.feed.derived_from(key)) for key in LOOP_TOPICS}
         subscriptions = {}
-        self._readers: list[tuple[str, Any, Any]] = []
-        self._sample_node: Any = None
+        self._readers: PolledReaders | None = None
         if source is not None:
             source.add_tap(self._on_sample)
         else:
             # The loop topics' readers: on a node of their own that no executor spins (no callback per
             # sample); the timer takes what they hold.
-            from rclpy.node import Node
-
-            self._sample_node = Node('view_samples', namespace=self.get_namespace(), context=self.context,
-                                     use_global_arguments=False, start_parameter_services=False,
-                                     enable_rosout=False)
-            for key, message_type in self._types.items():
-                subscriptions[key] = self._sample_node.create_subscription(message_type, key, _never_called,
-                                                                           _sample_qos(), raw=True)
-                self._readers.append((key, message_type, subscriptions[key]))
+            self._readers = PolledReaders(self, self._types, lambda key: _sample_qos())
+            subscriptions = self._readers.subscriptions
             self.create_timer(POLL_INTERVAL, self._take_samples)
         self.create_subscription(rtht_msg.TestStatus, TEST_STATUS, lambda msg: self._relay(TEST_STATUS, msg),
                                  status_qos())
@@ -163,13 +156,8 @@ class ViewNode(ParameterNode):
     # -- samples ----------------------------------------------------------------
     def _take_samples(self) -> None:
         """Take every sample the readers hold; decode and send those the feed wants."""
-        for key, message_type, reader in self._readers:
-            with reader.handle:
-                while True:
-                    taken = reader.handle.take_message(message_type, True)
-                    if taken is None:
-                        break
-                    self._on_sample(key, taken[0])
+        if self._readers is not None:
+            self._readers.take(self._on_sample)
 
     def _on_sample(self, key: str, raw: bytes) -> None:
         """One serialized loop sample: decoded and sent if the feed wants it (``rate``) and a client
@@ -323,12 +311,8 @@ class ViewNode(ParameterNode):
     def close(self) -> None:
         """Stop serving (the process is ending)."""
         self.server.stop()
-        if self._sample_node is not None:
-            self._sample_node.destroy_node()
-
-
-def _never_called(_: Any) -> None:
-    """The readers' callback: their node is never spun; :meth:`ViewNode._take_samples` takes from them."""
+        if self._readers is not None:
+            self._readers.destroy()
 
 
 def main(args: list[str] | None = None) -> int:
