@@ -318,8 +318,10 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
             raise LaunchError('--composed runs rig_sim in the loop process: a rig driver runs as a node of its own')
         required = [rig[0] if name == 'rig_sim' else name for name in required]
     if view:
-        # the nodes of this test, whose parameters the view has before it is READY (so before step 0)
-        owners = ['numerical', *(name for name in required if name not in ('recorder', 'view'))]
+        # the nodes of this test, whose parameters the view has before it is READY (so before step 0);
+        # not a rig driver's: a third party's may offer no parameter services, and READY would never come
+        owners = ['numerical', *(name for name in required
+                                 if name not in ('recorder', 'view') and (rig is None or name != rig[0]))]
         full.setdefault('view', {}).setdefault('nodes', owners)
         required.append('view')
     else:
