@@ -253,9 +253,12 @@ def reference_steps_per_second(steps: int, runs: int = 3) -> float:
 
 
 def graph_run(*, timing: str, composed: bool, duration: float, rate: float = 1000.0, priority: int = 0,
-              link_delay: float | None = None) -> dict:
+              link_delay: float | None = None, react_priority: int = 0) -> dict:
     """The timing block of one run of the bench's test (``link_delay``: through the link node, that
-    one-way delay in s), with ``recorded``, the fewest samples the bag holds of the loop's topics."""
+    one-way delay in s), with ``recorded``, the fewest samples the bag holds of the loop's topics.
+    ``priority`` is the clock thread's; ``react_priority`` the executor thread's of each reacting node
+    in a process of its own (and the link's sender thread): 0 by default, since raising them did not
+    help on this 2-core host (docs/real-time.md)."""
     from rtht_bringup.launcher import run_test
 
     nodes = ('numerical', 'transfer', 'rig_sim', 'passivity') + (() if link_delay is None else ('link',))
@@ -265,6 +268,8 @@ def graph_run(*, timing: str, composed: bool, duration: float, rate: float = 100
     config['passivity']['b'] = 25.0
     config['rig_sim']['internal_rate'] = max(20000.0, rate)
     config['numerical']['timing.priority'] = priority
+    for node in nodes[1:]:
+        config[node]['timing.priority'] = react_priority
     if link_delay is not None:
         config['link']['delay'] = link_delay
     with tempfile.TemporaryDirectory() as directory:
@@ -405,8 +410,6 @@ def main() -> None:
     rows.append(f'lockstep, separate processes:                   {separate:8.0f} steps/s '
                 f'({separate / ceiling_separate:.2f}x its ceiling)')
 
-    # (rate, priority, runs): the targets' configurations, each beside the bare clock thread at that
-    # rate and priority, measured just before it.
     # (rate, priority, runs): the targets' configurations, each beside the bare clock thread at that
     # rate and priority, measured just before it; a run is (composed, the link's one-way delay or None).
     both = ((True, None), (False, None), (False, LINK_DELAY))

@@ -197,19 +197,22 @@ def test_a_second_test_in_the_namespace_of_a_running_one_ends_both_saying_why(tm
     try:
         assert running.wait(timeout=120.0), 'the first test did not start'
         try:
-            run_test(config, tmp_path / 'second', namespace='/twice', progress=None)
+            second = run_test(config, tmp_path / 'second', namespace='/twice', progress=None)
         except LaunchError as error:
             second_error = str(error)  # the summary says why, when there is one
         else:
-            second_error = ''
+            # or it ends on the running test's ABORTED, heard on the shared test_status, once that graph
+            # has gone: then its summary is aborted with that reason (seen in a full run)
+            second_error = second.summary['reason'] if second.summary['outcome'] == 'aborted' else ''
     finally:
         thread.join(timeout=120.0)
     assert not thread.is_alive(), 'the first test went on beside the second'
     first_summary = json.loads((tmp_path / 'first' / 'summary.json').read_text())
     assert first_summary['outcome'] == 'aborted' and first_summary['steps'] < 120_000, first_summary['reason']
     read_test_bag(tmp_path / 'first' / 'bag')
-    # The newcomer ends too, with an error. Its recorder, matched to both graphs, may be left with a bag
-    # that cannot be summarised, or (seen twice in full CI runs, never alone) none closed: the error says which.
+    # The newcomer ends too, aborted (an error or an aborted summary). Its recorder, matched to both
+    # graphs, may be left with a bag that cannot be summarised, or (seen twice in full CI runs, never
+    # alone) none closed: the error says which.
     assert second_error, 'the second test ran beside the first'
     if (tmp_path / 'second' / 'summary.json').exists():
         second_summary = json.loads((tmp_path / 'second' / 'summary.json').read_text())

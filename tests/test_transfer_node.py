@@ -1,11 +1,14 @@
-"""The transfer node in one process: it forwards demands, and a non-finite one never reaches the actuator."""
+"""The transfer node in one process: it forwards demands, a non-finite one never reaches the actuator, and
+in real time its executor thread asks for its priority."""
 
 from __future__ import annotations
 
 import math
 
+import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
 
 from rtht_common.qos import loop_qos, status_qos
 from rtht_common.testing import isolated_context, spin_until
@@ -42,3 +45,45 @@ def test_node_forwards_demands_and_aborts_on_nan() -> None:
         executor.shutdown()
         node.destroy_node()
         peer.destroy_node()
+
+
+def test_a_realtime_node_of_its_own_asks_for_its_executor_threads_priority(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``timing.priority`` of a reacting node raises the thread that spins its executor, in real time and
+    in a process of its own only (intra-process the numerical node's clock thread runs its phase); a
+    refusal is one warning line naming the executor thread, and the node runs on."""
+    import os
+
+    from rtht_common import process
+    from rtht_common.scheduler import Privileges
+
+    asked: list[tuple[int, int]] = []
+    monkeypatch.setattr(os, 'sched_setscheduler',
+                        lambda pid, policy, param: asked.append((policy, param.sched_priority)))
+    with isolated_context() as context:
+        realtime = TransferNode(context=context, parameter_overrides=[
+            Parameter('timing.mode', value='realtime'),
+            Parameter('timing.priority', value=30)])
+        lockstep = TransferNode(context=context, parameter_overrides=[
+            Parameter('timing.priority', value=30)])
+        composed = TransferNode(context=context, intra_process=True, parameter_overrides=[
+            Parameter('timing.mode', value='realtime'),
+            Parameter('timing.priority', value=30)])
+        try:
+            assert realtime.executor_privileges() == Privileges(priority=30)
+            assert lockstep.executor_privileges() is None and composed.executor_privileges() is None
+            process._raise_executor_thread([lockstep, realtime, composed])  # noqa: SLF001 - the helper itself
+            assert asked == [(os.SCHED_FIFO, 30)]
+
+            def refuse(*_: object) -> None:
+                raise PermissionError(1, 'Operation not permitted')
+
+            monkeypatch.setattr(os, 'sched_setscheduler', refuse)
+            warnings: list[str] = []
+            monkeypatch.setattr(realtime.get_logger(), 'warning', warnings.append)
+            process._raise_executor_thread([realtime])  # noqa: SLF001
+            assert len(warnings) == 1
+            assert 'timing.priority=30 (SCHED_FIFO) refused' in warnings[0]
+            assert 'the executor thread runs at normal priority' in warnings[0]
+        finally:
+            for node in (realtime, lockstep, composed):
+                node.destroy_node()

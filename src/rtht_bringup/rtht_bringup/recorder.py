@@ -140,24 +140,26 @@ class RecorderNode(ParameterNode):
         if self._writer is not None and self._readers.take(self._on_sample):
             self._last_message = time.monotonic()
 
-    def _on_sample(self, topic: str, raw: bytes) -> None:
-        if self._writer is None:
-            return
+    def _write(self, topic: str, raw: bytes) -> None:
+        """Write one serialized message of ``topic`` to the open bag, stamped with its header's time."""
+        assert self._writer is not None
         self._writer.write(self._connections[topic], serialized_stamp_ns(raw), raw)
+        self.counts[topic] += 1
+
+    def _on_sample(self, topic: str, raw: bytes) -> None:
+        """One polled loop sample (``take_samples`` calls this only while the bag is open)."""
+        self._write(topic, raw)
         if topic in LOOP_TOPICS:
             for tap in self._taps:
                 tap(topic, raw)
-        self.counts[topic] += 1
 
     def _make_callback(self, topic: str) -> Any:
         is_status = topic == TEST_STATUS
-        connection = self._connections[topic]
 
         def callback(raw: bytes) -> None:
             if self._writer is None:
                 return
-            self._writer.write(connection, serialized_stamp_ns(raw), raw)
-            self.counts[topic] += 1
+            self._write(topic, raw)
             self._last_message = time.monotonic()
             if is_status and self._ended_at is None:
                 status = deserialize_message(raw, rtht_msg.TestStatus)

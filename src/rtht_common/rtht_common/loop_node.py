@@ -99,6 +99,17 @@ class LoopNode(ParameterNode):
         if self.watchdog_periods and inputs and not intra_process:
             self.create_timer(0.05, self._watch)
 
+    def executor_privileges(self) -> Any:
+        """What the thread that spins this node asks of the OS (``timing.priority``): only in real time
+        and in a process of its own; intra-process, the composed loop runs on the numerical node's
+        clock thread, whose ``timing.priority`` is the one that counts. None: nothing to ask."""
+        from rtht_common.scheduler import Privileges
+
+        priority = int(self.values.get('timing.priority', 0))
+        if not self.realtime or self.intra_process or priority <= 0:
+            return None
+        return Privileges(priority=priority)
+
     def _on_change(self, changed: dict[str, Any]) -> None:
         def apply() -> None:
             self.values.update(changed)

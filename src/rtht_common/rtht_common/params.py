@@ -255,6 +255,18 @@ def clock_specs() -> tuple[ParamSpec, ...]:
     )
 
 
+def reaction_specs() -> tuple[ParamSpec, ...]:
+    """What a node that reacts to its inputs (transfer, rig_sim, passivity) asks of the OS in real time,
+    when it runs in a process of its own: the priority of the thread that runs its executor, so that a
+    sample's callback is not queued behind the other processes' threads on a busy host."""
+    return (
+        ParamSpec('timing.priority', 0, 'Realtime, in a process of its own: SCHED_FIFO priority of the thread that '
+                  'runs this node\'s executor (its input callbacks; 1-99, 0: the normal scheduler). Needs '
+                  'CAP_SYS_NICE or an rtprio limit; refused, the test runs on with a warning',
+                  minimum=0, maximum=99, integer=True),
+    )
+
+
 def reliability_spec() -> ParamSpec:
     """QoS reliability of the loop topics (every loop node and the recorder: they must agree)."""
     return ParamSpec('qos.reliability', 'reliable',

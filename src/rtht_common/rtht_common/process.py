@@ -52,6 +52,25 @@ def spin_until_done(nodes: Sequence[Node], done: Callable[[], bool] | None = Non
         executor.shutdown()
 
 
+def _raise_executor_thread(nodes: Sequence[Node]) -> None:
+    """Give the calling thread, which spins the executor, the highest ``executor_privileges()`` its
+    nodes ask for (a reacting node's ``timing.priority`` in real time).
+
+    Called once the nodes exist, so the middleware's threads, made with the context and the
+    participant, keep the normal scheduler: raised with them (``chrt -a``), a 1 kHz test aborted
+    within half a second, twice (docs/real-time.md); a thread started later inherits the priority.
+    """
+    from rtht_common.scheduler import apply_privileges
+
+    asked = [(request, node) for node in nodes
+             if (request := getattr(node, 'executor_privileges', lambda: None)()) is not None]
+    if asked:
+        request, node = max(asked, key=lambda pair: pair[0].priority)
+        granted = apply_privileges(request, warn=node.get_logger().warning, thread='the executor thread')
+        if granted:
+            node.get_logger().info(f'executor thread: {", ".join(granted)}')
+
+
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """Standard Jazzy ``main`` of one node: init, build, spin, destroy, shutdown."""
     return run_nodes([factory], args)
@@ -85,6 +104,7 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
             # (reference counting still frees every message).
             gc.freeze()
             gc.disable()
+        _raise_executor_thread(nodes)
         is_done = getattr(nodes[0], 'is_done', None) if len(nodes) == 1 or lead else None
 
         def done() -> bool:

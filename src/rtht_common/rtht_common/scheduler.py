@@ -70,9 +70,11 @@ def _mlockall() -> None:
         raise OSError(errno, os.strerror(errno))
 
 
-def apply_privileges(privileges: Privileges, warn: Callable[[str], None]) -> list[str]:
-    """Ask the OS for ``privileges`` for the *calling* thread (call it on the clock thread);
-    return what was granted. A refusal is one ``warn`` line, and the test runs on without it."""
+def apply_privileges(privileges: Privileges, warn: Callable[[str], None], *,
+                     thread: str = 'the clock thread') -> list[str]:
+    """Ask the OS for ``privileges`` for the *calling* thread (call it on the clock thread, or on the
+    ``thread`` named in the warnings); return what was granted. A refusal is one ``warn`` line, and
+    the test runs on without it."""
     granted = []
     if privileges.lock_memory:
         try:
@@ -87,7 +89,7 @@ def apply_privileges(privileges: Privileges, warn: Callable[[str], None]) -> lis
             granted.append(f'cpu {privileges.cpu}')
         except (OSError, ValueError) as error:
             warn(f'timing.cpu={privileges.cpu} refused by the OS ({getattr(error, "strerror", None) or error}): '
-                 'the clock thread runs on any core')
+                 f'{thread} runs on any core')
     if privileges.priority > 0:
         try:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(privileges.priority))
@@ -95,7 +97,7 @@ def apply_privileges(privileges: Privileges, warn: Callable[[str], None]) -> lis
         except (OSError, AttributeError) as error:
             warn(f'timing.priority={privileges.priority} (SCHED_FIFO) refused by the OS '
                  f'({getattr(error, "strerror", None) or error}; it needs CAP_SYS_NICE or an rtprio limit): '
-                 'the clock thread runs at normal priority')
+                 f'{thread} runs at normal priority')
     return granted
 
 

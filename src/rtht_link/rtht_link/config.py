@@ -11,7 +11,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from rtht_common.errors import ConfigError
-from rtht_common.params import ParamSpec, rate_spec, timing_specs
+from rtht_common.params import ParamSpec, rate_spec, reaction_specs, timing_specs
 from rtht_common.topics import DISPLACEMENT_DEMAND, PHYSICAL_FEEDBACK
 from rtht_link.channel import LOSS_POLICIES, LinkChannel, LockstepRelay
 
@@ -21,6 +21,7 @@ CHANNELS: dict[str, str] = {DISPLACEMENT_DEMAND: 'out', PHYSICAL_FEEDBACK: 'in'}
 PARAMETERS: tuple[ParamSpec, ...] = (
     rate_spec(),
     *timing_specs(),
+    *reaction_specs(),  # the executor thread's; the sender thread asks for the same
     ParamSpec('delay', 0.0, 'One-way network delay of each relayed sample (lockstep: a whole number of samples)',
               's', minimum=0.0, maximum=10.0),
     ParamSpec('jitter', 0.0, 'Delay spread: uniform in [delay - jitter, delay + jitter], never below 0 '

@@ -32,7 +32,7 @@ from typing import Any
 from rtht_common.errors import RthtError
 from rtht_common.loop_node import LoopNode, message_type
 from rtht_common.process import run_node
-from rtht_common.scheduler import SPIN
+from rtht_common.scheduler import SPIN, apply_privileges
 from rtht_common.topics import LINK_EVENTS, TEST_STATUS, TIMING
 from rtht_link.channel import DROPPED, RETRANSMITTED, LinkChannel, Transit
 from rtht_link.config import CHANNELS, PARAMETERS, build_channels, build_relays, check, far_namespace
@@ -158,7 +158,13 @@ class LinkNode(LoopNode):
     def _send_due(self) -> None:
         """Sender thread: publish each queued sample at its arrival time, on deadlines like the clock
         thread (:mod:`rtht_common.scheduler`): it waits until ``SPIN`` before the arrival, then spins to
-        it, so the link adds the configured delay and not a wake-up's 50-100 us on top."""
+        it, so the link adds the configured delay and not a wake-up's 50-100 us on top. It asks for
+        the node's ``timing.priority`` (SCHED_FIFO) as the executor thread does."""
+        privileges = self.executor_privileges()
+        if privileges is not None:
+            granted = apply_privileges(privileges, warn=self.get_logger().warning, thread='the link sender thread')
+            if granted:
+                self.get_logger().info(f'sender thread: {", ".join(granted)}')
         while True:
             with self._wake:
                 while True:

@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from rtht_common.params import ParamSpec, rate_spec, safety_specs, timing_specs
+from rtht_common.params import ParamSpec, rate_spec, reaction_specs, safety_specs, timing_specs
 from rtht_transfer.adaptive import AdaptiveCompensator
 from rtht_transfer.compensator import NAMES, PositionCompensator, TransferSystem
 from rtht_transfer.controller import BENCHMARK_FEEDBACK, BENCHMARK_PREFILTER, FeedbackController
@@ -37,6 +37,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     rate_spec(),
     *timing_specs(),
     *safety_specs(),
+    *reaction_specs(),
     ParamSpec('limits.displacement', 0.05, 'Stroke: no command beyond +/- this (the rig\'s limits.displacement)',
               'm', minimum=0.0, exclusive_minimum=True),
     ParamSpec('limits.velocity', 4.7, 'Speed: no command moves faster than this from the previous one, from '

@@ -74,10 +74,6 @@ class ParameterTable:
                     return self._by_name[key]
         return None
 
-    def nodes(self) -> set[str]:
-        with self._lock:
-            return {parameter.node for parameter in self._by_name.values()}
-
     def get(self, names: list[str]) -> list[RemoteParameter]:
         """The parameters named (every one for an empty list; unknown names are left out)."""
         with self._lock:

@@ -31,4 +31,3 @@ def test_the_table_names_parameters_by_node_and_routes_a_set() -> None:
     assert table.update('/passivity', 'b', 25.0).value == 25.0
     assert table.get(['passivity.b'])[0].value == 25.0
     assert table.update('/passivity', 'enabled', False) is None
-    assert table.nodes() == {'/passivity', '/rig1/transfer'}
