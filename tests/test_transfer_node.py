@@ -25,7 +25,10 @@ def test_node_forwards_demands_and_aborts_on_nan() -> None:
         commands: list[msg.ActuatorCommand] = []
         statuses: list[msg.TestStatus] = []
         peer.create_subscription(msg.ActuatorCommand, 'actuator_command', commands.append, loop_qos())
-        peer.create_subscription(msg.TestStatus, 'test_status', statuses.append, status_qos())
+        # its READY (the start handshake) is heard or not, as the peer's reader matched in time: not the point here
+        peer.create_subscription(msg.TestStatus, 'test_status',
+                                 lambda status: statuses.append(status)
+                                 if status.state != msg.TestStatus.STATE_READY else None, status_qos())
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         executor.add_node(peer)
