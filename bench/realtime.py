@@ -370,6 +370,8 @@ class Rows(list):
 
 
 def main() -> None:
+    from rtht_bringup.launcher import LaunchError
+
     parser = argparse.ArgumentParser()
     parser.add_argument('--quick', action='store_true', help='shorter runs (a smoke test of the bench)')
     parser.add_argument('--ladder', action='store_true', help='also the highest rate under 0.1 % overruns')
@@ -421,11 +423,16 @@ def main() -> None:
                     f'step p50 {base["step_p50_ms"]:.3f} ms')
         without_link: dict | None = None
         for is_composed, link_delay in runs:
-            timing = graph_run(timing='realtime', composed=is_composed, duration=duration, rate=rate,
-                               priority=priority, link_delay=link_delay)
             label = 'composed' if is_composed else 'separate processes'
             if link_delay is not None:
                 label += f', link {1e3 * link_delay:g} ms each way'
+            try:
+                timing = graph_run(timing='realtime', composed=is_composed, duration=duration, rate=rate,
+                                   priority=priority, link_delay=link_delay)
+            except LaunchError as error:  # the moonshot's recorder can fall behind for good: say so, go on
+                rows.append(f'  realtime {rate:g} Hz, {label}, priority {priority}: the run failed: '
+                            f'{str(error).splitlines()[0]}')
+                continue
             rows.append('  ' + realtime_row(timing, base, rate=rate, priority=priority, label=label))
             rows.append(f'    CPU of the graph: {timing["cpu"]}')
             if link_delay is None and not is_composed:

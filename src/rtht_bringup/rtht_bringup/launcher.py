@@ -474,11 +474,9 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
             raise LaunchError(f'{reason}; {where}; its log ({logs[name]}):\n{_tail(logs[name])}')
         if has_recorder:
             recorder = processes['recorder']
-            try:
-                recorder.wait(timeout=60.0)
-            except subprocess.TimeoutExpired as error:
-                raise LaunchError(f'the recorder did not close the bag; its log:\n{_tail(logs["recorder"])}') \
-                    from error
+            if not _wait_while_recording(recorder, bag, quiet=RECORDER_QUIET):
+                raise LaunchError(f'the recorder did not close the bag and wrote nothing to it for '
+                                  f'{RECORDER_QUIET:g} s; its log:\n{_tail(logs["recorder"])}')
             if recorder.returncode != 0:
                 raise LaunchError(f'the recorder exited with code {recorder.returncode}; its log:\n'
                                   f'{_tail(logs["recorder"])}')
@@ -535,6 +533,37 @@ def _exit_text(code: int) -> str:
         except ValueError:
             return f'was killed by signal {-code}'
     return f'exited with code {code}'
+
+
+#: How long the recorder may write nothing to its bag, after the test ended, before it is taken for hung.
+RECORDER_QUIET = 60.0
+
+
+def _bag_bytes(bag: Path) -> int:
+    """Bytes of the files of ``bag`` so far (0 before it has any)."""
+    try:
+        return sum(path.stat().st_size for path in bag.iterdir())
+    except OSError:
+        return 0
+
+
+def _wait_while_recording(recorder: subprocess.Popen[bytes], bag: Path, *, quiet: float) -> bool:
+    """Wait for the recorder to exit once the test ended; False if it wrote nothing to ``bag`` for
+    ``quiet`` s meanwhile (it hangs). It may have a backlog to write: at 10 kHz composed the loop
+    publisher sends the last of 60 s of samples minutes after the end (``bench/realtime.py``), and
+    the bag grows at each of the recorder's commits (``flush_interval``) until it closes."""
+    size, since = _bag_bytes(bag), time.monotonic()
+    while True:
+        try:
+            recorder.wait(timeout=1.0)
+            return True
+        except subprocess.TimeoutExpired:
+            pass
+        grown = _bag_bytes(bag)
+        if grown != size:
+            size, since = grown, time.monotonic()
+        elif time.monotonic() - since > quiet:
+            return False
 
 
 def _wait_for_recorder(executor: Any, recorder: subprocess.Popen[bytes] | None, limit: float = 40.0) -> None:
