@@ -271,3 +271,37 @@ def test_the_launcher_sees_each_node_process_exit_as_that_process_exited() -> No
     elsewhere = NodeProcess(['sh', '-c', 'exit 3'])
     os.waitpid(elsewhere.pid, 0)  # someone else's wait took the status first
     assert elsewhere.wait(timeout=10.0) == 0  # as Popen reports a child it cannot wait for any more
+
+
+def test_the_launcher_believes_an_exit_only_if_the_process_is_gone() -> None:
+    """A watch that reports an exit while ``/proc`` shows the same process (its start time) running
+    is noted and ignored, and the process watched on; so is a pidfd closed behind the watch's back
+    whose number now names another file. A real exit is then seen as before."""
+    import subprocess
+
+    from rtht_bringup.launcher import NodeProcess
+
+    notes: list[str] = []
+    process = NodeProcess(['sleep', '30'], on_anomaly=notes.append)
+    try:
+        real_reap = process._reap  # noqa: SLF001 - the watch itself is what is tested
+        process._reap = lambda timeout: -9  # type: ignore[method-assign]  # a false report of SIGKILL
+        assert process.poll() is None and process.returncode is None
+        assert len(notes) == 1 and 'while still running' in notes[0]
+        process._reap = real_reap  # type: ignore[method-assign]
+        assert process._pidfd is not None  # noqa: SLF001
+        os.close(process._pidfd)  # noqa: SLF001 - someone else's close ...
+        stranger = os.open('/dev/null', os.O_RDONLY)  # ... and that number reused
+        try:
+            assert process.poll() is None
+            assert 'no longer names this process' in notes[-1]
+            with pytest.raises(subprocess.TimeoutExpired):
+                process.wait(timeout=0.2)
+        finally:
+            os.close(stranger)
+        os.kill(process.pid, signal.SIGKILL)
+        assert process.wait(timeout=10.0) == -9 and process.poll() == -9
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()

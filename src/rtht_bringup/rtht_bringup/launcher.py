@@ -16,6 +16,7 @@ two machines (each runs ``rtht run --site A`` or ``--site B`` with the same para
 
 from __future__ import annotations
 
+import functools
 import itertools
 import json
 import os
@@ -134,51 +135,131 @@ class _Progress:
             self.stream.flush()
 
 
+def _proc_stat(pid: int) -> tuple[str, str] | None:
+    """(state, start time in clock ticks) of process ``pid`` from ``/proc`` (None: no such process).
+    The start time tells one process from a later one that carries the same pid."""
+    try:
+        stat = Path(f'/proc/{pid}/stat').read_text()
+    except OSError:
+        return None
+    fields = stat[stat.rindex(')') + 2:].split()
+    return fields[0], fields[19]
+
+
 class NodeProcess(subprocess.Popen[bytes]):
     """A node's process whose exit is seen through a pidfd (Linux 5.4+; elsewhere as ``Popen``).
 
     ``poll()`` and ``wait()`` then answer for this process only: they reap it with
     ``waitid(P_PIDFD)`` once the pidfd says it has exited, never by its pid, which another process
-    can carry by then. In full-suite CI a pid-based ``poll()`` reported the recorder of a running test
-    "killed by SIGKILL" while that recorder went on logging and closed its bag 15 s later (three
-    tests in one run, every composed run in another); the pidfd cannot name another process.
+    can carry by then (on this project's hosts ``pid_max`` is 32768, and one full test run goes
+    through it: every thread of every node takes a pid).
+
+    An exit is believed only if ``/proc`` agrees: in full-suite CI, ``poll()`` reported the recorder
+    of a running test "killed by SIGKILL" while that very process (the same start time) went on,
+    logged, closed its bag and exited 0 a quarter of a minute later, and the kernel's signal
+    tracepoints showed no SIGKILL sent to it. Such a report is put in ``anomalies`` (the launcher
+    writes them to ``logs/launcher.log``) and the process is watched on.
     """
 
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
+    def __init__(self, *args: Any, on_anomaly: Callable[[str], None] | None = None, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
-        self._pidfd: int | None
+        self._on_anomaly = on_anomaly
+        self._started = _proc_stat(self.pid)
+        self._pidfd: int | None = None
+        self._pidfd_inode = 0
+        self._how = ''  # which wait gave the last exit code (for a note that it was not believed)
+        self._open_pidfd()
+
+    def _open_pidfd(self) -> None:
         try:
             self._pidfd = os.pidfd_open(self.pid)
+            self._pidfd_inode = os.fstat(self._pidfd).st_ino
         except (AttributeError, OSError):  # not Linux, or a kernel before 5.3
             self._pidfd = None
 
+    def _still_running(self) -> bool:
+        """Whether this very process is still there and not a zombie (``/proc``, by start time)."""
+        now = _proc_stat(self.pid)
+        return (self._started is not None and now is not None and now[1] == self._started[1]
+                and now[0] not in ('Z', 'X'))
+
+    def _anomaly(self, text: str) -> None:
+        if self._on_anomaly is not None:
+            command = ' '.join(map(str, self.args)) if isinstance(self.args, (list, tuple)) else str(self.args)
+            self._on_anomaly(f'pid {self.pid} ({command}): {text}')
+
     def poll(self) -> int | None:
-        if self.returncode is not None or self._pidfd is None:
-            return super().poll()
-        return self._reap(0.0)
+        if self.returncode is not None:
+            return self.returncode
+        self._how = 'a wait by pid'
+        code = super().poll() if self._pidfd is None else self._reap(0.0)
+        return self._believed(code)
 
     def wait(self, timeout: float | None = None) -> int:
-        if self.returncode is not None or self._pidfd is None:
-            return super().wait(timeout)
-        code = self._reap(timeout)
-        if code is None:
-            raise subprocess.TimeoutExpired(self.args, timeout or 0.0)
-        return code
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            remaining = None if deadline is None else max(0.0, deadline - time.monotonic())
+            if self.returncode is not None:
+                return self.returncode
+            self._how = 'a wait by pid'
+            if self._pidfd is None:
+                code = self._believed(super().wait(remaining))
+            else:
+                code = self._believed(self._reap(remaining))
+            if code is not None:
+                return code
+            if deadline is not None and time.monotonic() >= deadline:
+                raise subprocess.TimeoutExpired(self.args, timeout or 0.0)
+
+    def _believed(self, code: int | None) -> int | None:
+        """``code`` unless ``/proc`` shows this process still running (then None, and it is watched on)."""
+        if code is None or not self._still_running():
+            return code
+        self._anomaly(f'reported as exited with {code} by {self._how} while still running '
+                      f'(state {_proc_stat(self.pid)}); watching it on')
+        self.returncode = None
+        if self._pidfd is None:
+            self._open_pidfd()
+        return None
 
     def _reap(self, timeout: float | None) -> int | None:
         assert self._pidfd is not None
-        if not select.select([self._pidfd], [], [], timeout)[0]:
+        try:
+            same = os.fstat(self._pidfd).st_ino == self._pidfd_inode
+        except OSError:
+            same = False
+        if not same:  # the descriptor was closed behind our back and its number reused: it is not ours
+            self._anomaly(f'pidfd {self._pidfd} no longer names this process; watching by pid')
+            self._pidfd = None
+            return super().poll()
+        poller = select.poll()  # not select(): a pidfd's number can pass FD_SETSIZE in a long test session
+        poller.register(self._pidfd, select.POLLIN)
+        if not poller.poll(None if timeout is None else 1000.0 * timeout):
             return None  # still running
         try:
             info = os.waitid(os.P_PIDFD, self._pidfd, os.WEXITED | os.WNOHANG)
         except ChildProcessError:  # reaped by a pid-based wait elsewhere: Popen knows what it got
             info = None
+        if info is None and self._still_running():  # readable with no exit to report, and running
+            self._anomaly('its pidfd polled readable while it runs; watching by pid')
+            os.close(self._pidfd)
+            self._pidfd = None
+            return None
         os.close(self._pidfd)
         self._pidfd = None
         if info is None:
             return super().poll()
+        self._how = (f'waitid on its pidfd (pid {info.si_pid}, code {info.si_code}, status {info.si_status})')
+        if info.si_pid != self.pid:
+            self._anomaly(f'waitid on its pidfd reported pid {info.si_pid}')
         self.returncode = info.si_status if info.si_code == os.CLD_EXITED else -info.si_status
         return self.returncode
+
+
+def _note_anomaly(logs_dir: Path, name: str, text: str) -> None:
+    """One line in ``logs/launcher.log``: what the watch of node ``name``'s process did not believe."""
+    with open(logs_dir / 'launcher.log', 'a') as log:
+        log.write(f'{time.time():.3f} {name}: {text}\n')
 
 
 def _stop(processes: dict[str, subprocess.Popen[bytes]], grace: float = 10.0) -> None:
@@ -371,6 +452,7 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
             prefix = [*(network.prefix(site_of.get(name, 'a')) if network is not None else []), *guard]
             with open(logs[name], 'wb') as log:
                 processes[name] = NodeProcess([*prefix, str(paths[name]), *ros_args], stdout=log, env=env,
+                                              on_anomaly=functools.partial(_note_anomaly, logs_dir, name),
                                               stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
         # One name per run, even for runs in threads of one process (tests): a duplicate is another graph.
         node = rclpy.create_node(f'rtht_run_{os.getpid()}_{next(_RUNS)}', namespace=home, context=context)
