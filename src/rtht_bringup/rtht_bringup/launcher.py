@@ -157,8 +157,8 @@ class NodeProcess(subprocess.Popen[bytes]):
     An exit is believed only if ``/proc`` agrees: in full-suite CI, ``poll()`` reported the recorder
     of a running test "killed by SIGKILL" while that very process (the same start time) went on,
     logged, closed its bag and exited 0 a quarter of a minute later, and the kernel's signal
-    tracepoints showed no SIGKILL sent to it. Such a report is put in ``anomalies`` (the launcher
-    writes them to ``logs/launcher.log``) and the process is watched on.
+    tracepoints showed no SIGKILL sent to it. Such a report goes to ``on_anomaly`` (the launcher
+    writes it to ``logs/launcher.log``) and the process is watched on.
     """
 
     def __init__(self, *args: Any, on_anomaly: Callable[[str], None] | None = None, **kwargs: Any) -> None:
@@ -167,7 +167,7 @@ class NodeProcess(subprocess.Popen[bytes]):
         self._started = _proc_stat(self.pid)
         self._pidfd: int | None = None
         self._pidfd_inode = 0
-        self._how = ''  # which wait gave the last exit code (for a note that it was not believed)
+        self._how = ''  # the pidfd wait that gave the last exit code, if it did (for a note that it was not believed)
         self._open_pidfd()
 
     def _open_pidfd(self) -> None:
@@ -191,7 +191,6 @@ class NodeProcess(subprocess.Popen[bytes]):
     def poll(self) -> int | None:
         if self.returncode is not None:
             return self.returncode
-        self._how = 'a wait by pid'
         code = super().poll() if self._pidfd is None else self._reap(0.0)
         return self._believed(code)
 
@@ -201,7 +200,6 @@ class NodeProcess(subprocess.Popen[bytes]):
             remaining = None if deadline is None else max(0.0, deadline - time.monotonic())
             if self.returncode is not None:
                 return self.returncode
-            self._how = 'a wait by pid'
             if self._pidfd is None:
                 code = self._believed(super().wait(remaining))
             else:
@@ -213,9 +211,10 @@ class NodeProcess(subprocess.Popen[bytes]):
 
     def _believed(self, code: int | None) -> int | None:
         """``code`` unless ``/proc`` shows this process still running (then None, and it is watched on)."""
+        how, self._how = self._how or 'a wait by pid', ''
         if code is None or not self._still_running():
             return code
-        self._anomaly(f'reported as exited with {code} by {self._how} while still running '
+        self._anomaly(f'reported as exited with {code} by {how} while still running '
                       f'(state {_proc_stat(self.pid)}); watching it on')
         self.returncode = None
         if self._pidfd is None:

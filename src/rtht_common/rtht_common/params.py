@@ -256,7 +256,7 @@ def clock_specs() -> tuple[ParamSpec, ...]:
 
 
 def reaction_specs() -> tuple[ParamSpec, ...]:
-    """What a node that reacts to its inputs (transfer, rig_sim, passivity) asks of the OS in real time,
+    """What a node that reacts to its inputs (transfer, rig_sim, passivity, link) asks of the OS in real time,
     when it runs in a process of its own: the priority of the thread that runs its executor, so that a
     sample's callback is not queued behind the other processes' threads on a busy host."""
     return (

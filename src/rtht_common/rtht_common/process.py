@@ -60,15 +60,22 @@ def _raise_executor_thread(nodes: Sequence[Node]) -> None:
     participant, keep the normal scheduler: raised with them (``chrt -a``), a 1 kHz test aborted
     within half a second, twice (docs/real-time.md); a thread started later inherits the priority.
     """
-    from rtht_common.scheduler import apply_privileges
-
     asked = [(request, node) for node in nodes
              if (request := getattr(node, 'executor_privileges', lambda: None)()) is not None]
     if asked:
         request, node = max(asked, key=lambda pair: pair[0].priority)
-        granted = apply_privileges(request, warn=node.get_logger().warning, thread='the executor thread')
-        if granted:
-            node.get_logger().info(f'executor thread: {", ".join(granted)}')
+        raise_calling_thread(node, request, thread='the executor thread')
+
+
+def raise_calling_thread(node: Node, privileges: Any, *, thread: str) -> None:
+    """Ask the OS for ``privileges`` (:class:`rtht_common.scheduler.Privileges`) for the calling
+    thread, named ``thread`` in ``node``'s log: one info line for what was granted, one warning
+    line for each refusal."""
+    from rtht_common.scheduler import apply_privileges
+
+    granted = apply_privileges(privileges, warn=node.get_logger().warning, thread=thread)
+    if granted:
+        node.get_logger().info(f'{thread}: {", ".join(granted)}')
 
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:

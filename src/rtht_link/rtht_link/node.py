@@ -31,8 +31,8 @@ from typing import Any
 
 from rtht_common.errors import RthtError
 from rtht_common.loop_node import LoopNode, message_type
-from rtht_common.process import run_node
-from rtht_common.scheduler import SPIN, apply_privileges
+from rtht_common.process import raise_calling_thread, run_node
+from rtht_common.scheduler import SPIN
 from rtht_common.topics import LINK_EVENTS, TEST_STATUS, TIMING
 from rtht_link.channel import DROPPED, RETRANSMITTED, LinkChannel, Transit
 from rtht_link.config import CHANNELS, PARAMETERS, build_channels, build_relays, check, far_namespace
@@ -162,9 +162,7 @@ class LinkNode(LoopNode):
         the node's ``timing.priority`` (SCHED_FIFO) as the executor thread does."""
         privileges = self.executor_privileges()
         if privileges is not None:
-            granted = apply_privileges(privileges, warn=self.get_logger().warning, thread='the link sender thread')
-            if granted:
-                self.get_logger().info(f'sender thread: {", ".join(granted)}')
+            raise_calling_thread(self, privileges, thread='the link sender thread')
         while True:
             with self._wake:
                 while True:
