@@ -41,7 +41,8 @@ def analyse(bag_path: Path, values: dict[str, dict[str, Any]]) -> tuple[dict[str
         signals[name] = energy[column]
     result: dict[str, Any] = {
         'bag': str(bag_path), 'rate': rate, 'outcome': summary['outcome'], 'reason': summary['reason'],
-        'steps': steps, 'stable': summary['outcome'] == 'finished' and bool(np.all(np.isfinite(x_p))),
+        'steps': steps, 'recorded_steps': summary['steps'], 'total_steps': summary['total_steps'],
+        'bag_complete': summary['bag_complete'], **_stability(summary, x_p),
         'excitation': numerical['excitation.type'], 'mode': numerical['mode'],
     }
     if steps > 10 and np.std(x_n) > 0:
@@ -109,6 +110,20 @@ def analyse(bag_path: Path, values: dict[str, dict[str, Any]]) -> tuple[dict[str
         result['timing']['boundary'] = result['stability']
         signals['timings'] = bag.timings  # type: ignore[assignment]
     return result, signals
+
+
+def _stability(summary: dict[str, Any], x_p: np.ndarray) -> dict[str, Any]:
+    """``stable`` and over what: a finished test over the whole test, an aborted one is not; a bag
+    that holds part of a test (interrupted, cut short) is judged on the steps it holds -- stable when
+    x_P stayed finite and no interlock or limit ended it (it would have ended the test aborted)."""
+    finite = bool(np.all(np.isfinite(x_p)))
+    if summary['outcome'] == 'finished':
+        return {'stable': finite, 'stable_over': 'the whole test'}
+    if summary['outcome'] == 'aborted':
+        return {'stable': False, 'stable_over': 'the whole test'}
+    total = summary['total_steps']
+    return {'stable': finite, 'stable_over': f"the {summary['steps']} steps recorded"
+            + (f' of {total}' if total else '')}
 
 
 def loop_stability(values: dict[str, dict[str, Any]], timing: dict[str, Any], *, link: bool,
@@ -207,9 +222,13 @@ def timing_line(timing: dict[str, Any]) -> str:
 
 def format_summary(result: dict[str, Any]) -> str:
     """Readable text of :func:`analyse`'s summary."""
+    partial = not result.get('bag_complete', True)
+    held = f"{result['recorded_steps']} of {result['total_steps'] or '?'} steps" if partial else f"{result['steps']} steps"
+    over = f" (over {result['stable_over']})" if partial else ''
     lines = [f"{result['bag']}: {result['outcome']}" + (f" ({result['reason']})" if result['reason'] else ''),
-             f"  {result['steps']} steps at {result['rate']:g} Hz, {result['mode']} mode, "
-             f"excitation {result['excitation']}, stable: {'yes' if result['stable'] else 'no'}"]
+             f"  {held} at {result['rate']:g} Hz, {result['mode']} mode, "
+             f"excitation {result['excitation']}, stable: {'yes' if result['stable'] else 'no'}{over}"
+             + ('; the bag holds part of the test' if partial else '')]
     stability = result.get('stability', {})
     if 'sentence' in stability:
         lines.append(f"  stability of this run's loop (b = 0): {stability['sentence']}")

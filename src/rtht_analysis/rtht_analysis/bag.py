@@ -71,6 +71,8 @@ class TestBag:
     #: A linear model's every DOF from ``numerical_state``: ``step``, ``x`` and ``v`` (rows by step, columns by
     #: DOF); empty for the single-DOF model.
     dofs: dict[str, np.ndarray] = field(default_factory=dict)
+    #: The ``custom_data`` of the bag's metadata (``rtht.namespace``; ``rtht.closed``: why the recorder closed it).
+    custom: dict[str, str] = field(default_factory=dict)
 
     def final_status(self) -> dict[str, Any] | None:
         """The first FINISHED or ABORTED status, else None (test cut short)."""
@@ -140,12 +142,13 @@ def _table(rows: list[tuple[float, ...]], stamps: list[int], columns: tuple[str,
     return traces
 
 
-def recover_bag(path: Path) -> bool:
+def recover_bag(path: Path, *, custom: dict[str, str] | None = None) -> bool:
     """Make the bag of a recorder that died readable: write ``metadata.yaml`` from its sqlite3 file.
 
     The recorder commits every ``flush_interval``; what it committed before it was killed is
     in ``<bag>/<bag>.db3`` but the metadata is written only at close. Returns whether a
     metadata file was written (False: the bag was closed already, or has no database).
+    ``custom``: more ``custom_data`` (``rtht.closed`` for a run interrupted before its recorder could close).
     """
     import sqlite3
 
@@ -166,7 +169,7 @@ def recover_bag(path: Path) -> bool:
         'version': 9, 'storage_identifier': 'sqlite3', 'relative_file_paths': [database.name],
         'duration': {'nanoseconds': duration}, 'starting_time': {'nanoseconds_since_epoch': start},
         'message_count': total, 'compression_format': '', 'compression_mode': '', 'ros_distro': 'rosbags',
-        'custom_data': {'rtht.recovered': 'true'},
+        'custom_data': {'rtht.recovered': 'true', **(custom or {})},
         'files': [{'path': database.name, 'starting_time': {'nanoseconds_since_epoch': start},
                    'duration': {'nanoseconds': duration}, 'message_count': total}],
         'topics_with_message_count': [
@@ -196,6 +199,7 @@ def _read(path: Path) -> TestBag:
     events: list[tuple[str, int, int, float]] = []
     dof_rows: list[tuple[int, np.ndarray, np.ndarray]] = []
     custom = custom_data(path)
+    bag.custom = custom
     with Reader(path) as reader:
         home = (custom.get('rtht.namespace') or '').rstrip('/')
         namespaces = {connection.topic.rsplit('/', 1)[0] for connection in reader.connections}
@@ -271,10 +275,23 @@ def link_block(bag: TestBag) -> dict[str, Any]:
     return block
 
 
+#: ``custom_data`` ``rtht.closed`` of a bag the recorder closed before the test ended (Ctrl-C, SIGTERM).
+CLOSED_BEFORE_END = 'before the test ended'
+
+
 def summarise_bag(bag: TestBag) -> dict[str, Any]:
-    """Outcome, reason, completed steps, peak |x_P| and max delta_e of a test bag."""
+    """Outcome, reason, completed steps, peak |x_P| and max delta_e of a test bag.
+
+    A bag without a final ``test_status`` holds part of a test: ``interrupted`` when its recorder
+    was stopped before the end (Ctrl-C or SIGTERM: it says so in the bag's metadata), ``incomplete``
+    when it was cut short otherwise (a recorder killed, its bag recovered). Neither is
+    ``bag_complete``; ``steps`` is what it holds and ``total_steps`` what the test was to run (the
+    numerical node announces it when the test starts).
+    """
     final = bag.final_status()
-    if final is None:
+    if final is None and bag.custom.get('rtht.closed') == CLOSED_BEFORE_END:
+        outcome, reason = 'interrupted', 'the recording was stopped before the test ended (Ctrl-C or SIGTERM)'
+    elif final is None:
         outcome, reason = 'incomplete', 'the bag has no final test_status (recording cut short)'
     else:
         outcome = 'finished' if final['state'] == 2 else 'aborted'
@@ -283,9 +300,11 @@ def summarise_bag(bag: TestBag) -> dict[str, Any]:
             reason = f'{final["node"]}: {reason}'
     steps = int(bag.traces['energy']['delta_e'].size)
     timing = timing_block(bag)
-    if timing.get('mode') == 'realtime':
+    if final is None:
+        complete = False  # part of a test, however consistent its topics
+    elif timing.get('mode') == 'realtime':
         # Each node samples on its own schedule: no topic carries exactly one message a step.
-        complete = final is not None
+        complete = True
     else:
         complete = all(bag.traces[topic]['step'].size >= steps for topic in FIELDS) and all(
             traces[topic]['step'].size >= steps for traces in bag.far.values() for topic in traces)
@@ -294,12 +313,22 @@ def summarise_bag(bag: TestBag) -> dict[str, Any]:
         'outcome': outcome,
         'reason': reason,
         'steps': steps,
-        'total_steps': int(final['total_steps']) if final and final['total_steps'] else None,
+        'total_steps': planned_steps(bag),
         **peak_figures(bag.traces, reason),
         'counts': dict(bag.counts),
         'timing': timing,
         **({'link': link_block(bag)} if bag.link_events else {}),
     }
+
+
+def planned_steps(bag: TestBag) -> int | None:
+    """The steps the test was to run: the final status's ``total_steps``, else the last status that
+    announced one (RUNNING, from the numerical node); None when no status did."""
+    final = bag.final_status()
+    if final is not None and final['total_steps']:
+        return int(final['total_steps'])
+    announced = [int(status['total_steps']) for status in bag.statuses if status['total_steps']]
+    return announced[-1] if announced else None
 
 
 def timing_block(bag: TestBag) -> dict[str, Any]:

@@ -460,6 +460,9 @@ def build_parser() -> argparse.ArgumentParser:
     margins.add_argument('--json', action='store_true', help='machine-readable output (SI units)')
     margins.add_argument('--plot', type=Path, help='PNG of delay margin against stiffness')
     margins.set_defaults(func=cmd_margins)
+    from rtht_bringup import param
+
+    param.add_parser(sub)
     return parser
 
 

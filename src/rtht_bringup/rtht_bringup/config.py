@@ -19,6 +19,8 @@ from rtht_analysis.graph import LOOP_NODES, GraphConfig, resolve_graph
 from rtht_bringup import recorder_params
 from rtht_common.errors import ConfigError, yaml_error_text
 from rtht_common.params import ParamSpec, suggestion
+from rtht_common.yaml_text import line_of
+from rtht_common.yaml_text import load as load_yaml
 from rtht_view import params as view_params
 
 #: Every node of a test: the loop nodes, the recorder and the live view (``rtht run --view``).
@@ -71,10 +73,12 @@ def read_params_file(path: Path, node_specs: Mapping[str, tuple[ParamSpec, ...]]
     """Overrides of a ROS params file, by node name (namespaces are ignored), coerced and validated.
 
     Every key must name a parameter of its node (or, in a ``/**`` section, of some node);
-    an error names the file, the key and the reason.
+    an error names the file and line (``path:line:``), the key and the reason. Numbers are read as
+    ROS reads them (``1e3``, ``1.4e6`` are doubles; :mod:`rtht_common.yaml_text`).
     """
     try:
-        document = yaml.safe_load(Path(path).read_text()) or {}
+        text = Path(path).read_text()
+        document = load_yaml(text) or {}
     except OSError as error:
         raise ConfigError(f'cannot read params file {path}: {error.strerror or error}') from error
     except yaml.YAMLError as error:
@@ -94,14 +98,17 @@ def read_params_file(path: Path, node_specs: Mapping[str, tuple[ParamSpec, ...]]
         targets = _section_targets(str(path), key, node_specs)
         wildcard = len(targets) > 1
         for name, value in flat.items():
-            _assign(config, f'{path}: {key}', targets, name, value, node_specs, wildcard=wildcard)
+            line = line_of(text, [key, 'ros__parameters', name])
+            _assign(config, f'{path}:{line}: {key}' if line else f'{path}: {key}', targets, name, value,
+                    node_specs, wildcard=wildcard)
     return config
 
 
 def parse_value(text: str) -> Any:
-    """A ``--set`` value as YAML (``1``, ``0.5``, ``true``, ``[1, 2]``, ``servo``)."""
+    """A ``--set`` value as YAML (``1``, ``0.5``, ``1e3``, ``true``, ``[1, 2]``, ``servo``), numbers read as
+    in a params file (:mod:`rtht_common.yaml_text`)."""
     try:
-        return yaml.safe_load(text)
+        return load_yaml(text)
     except yaml.YAMLError:
         return text
 

@@ -5,6 +5,10 @@ with LuGre friction), 15 N sweep 0.1 -> 50 Hz over 50 s, run once per
 passivity gain (default b = 0, 1, 25 N s/(J m)). Prints a table (outcome and
 reason, peak |x_P|, max delta_e, wall time) and writes the bags, the summaries and
 ``stability.png`` (x_P and delta_e against time for each run) under ``--out``.
+
+The runs are written beside ``--out`` (``<out>.new``) and replace the previous demo's runs and figure
+only once every run has ended, so a demo interrupted by Ctrl-C leaves the previous one whole (and
+says so); the next demo starts its own ``<out>.new`` afresh.
 """
 
 from __future__ import annotations
@@ -15,7 +19,7 @@ from pathlib import Path
 
 from rtht_analysis.bag import read_test_bag
 from rtht_bringup.config import load_config
-from rtht_bringup.launcher import RunResult, run_test
+from rtht_bringup.launcher import LaunchError, RunResult, run_test
 
 
 def _label(gain: float) -> str:
@@ -57,19 +61,28 @@ def run_demo(*, params: Sequence[Path], out: Path, gains: list[float], sets: lis
     """Run the demo; return 0 when every run produced a bag and a summary."""
 
     runs: list[tuple[float, RunResult]] = []
-    out.mkdir(parents=True, exist_ok=True)
-    for gain in gains:
-        config = load_config(params, [*sets, f'passivity.b={gain!r}'], link=link)
-        run_dir = out / _label(gain)
-        if clean and run_dir.exists():
-            print(f'replacing {run_dir} (the previous demo run there)', flush=True)
-            shutil.rmtree(run_dir)
-        print(f'running b = {gain:g} N s/(J m) -> {run_dir}', flush=True)
-        result = run_test(config, run_dir, label=f'b = {gain:g}', link=link, sites=sites)
-        runs.append((gain, result))
-        print(run_outcome(gain, result.summary, result.wall_time), flush=True)
+    out = Path(out).absolute()
+    staging = out.with_name(f'{out.name}.new')
+    if staging.exists():
+        print(f'removing {staging} (an unfinished demo)', flush=True)
+        shutil.rmtree(staging)
+    staging.mkdir(parents=True)
+    try:
+        for gain in gains:
+            config = load_config(params, [*sets, f'passivity.b={gain!r}'], link=link)
+            run_dir = staging / _label(gain)
+            print(f'running b = {gain:g} N s/(J m) -> {run_dir}', flush=True)
+            result = run_test(config, run_dir, label=f'b = {gain:g}', link=link, sites=sites)
+            runs.append((gain, result))
+            print(run_outcome(gain, result.summary, result.wall_time), flush=True)
+    except (LaunchError, KeyboardInterrupt):
+        kept = f'{out} still holds the previous demo, whole' if _demo_entries(out) else f'{out} is unchanged'
+        print(f'demo interrupted: {kept}; the runs of this one are in {staging}', flush=True)
+        raise
+    plot_runs(runs, staging / 'stability.png')
+    runs = [(gain, _moved(result, staging, out)) for gain, result in runs]
+    _replace(staging, out, clean=clean)
     figure = out / 'stability.png'
-    plot_runs(runs, figure)
     print()
     print(f'{"b (N s/(J m))":>14} | {"outcome":8} | {"peak |x_P| (mm)":>15} | {"max delta_e (J)":>15} | '
           f'{"wall (s)":>8} | reason')
@@ -81,6 +94,46 @@ def run_demo(*, params: Sequence[Path], out: Path, gains: list[float], sets: lis
     _print_linear_boundary(params, sets, link=link)
     print(f'\nbags and summaries under {out}/, figure {figure}')
     return 0
+
+
+def _demo_entries(folder: Path) -> list[Path]:
+    """What a demo writes in ``folder``: its runs (``b_*`` folders) and its figure."""
+    if not folder.is_dir():
+        return []
+    return sorted(path for path in folder.iterdir() if (path.is_dir() and path.name.startswith('b_'))
+                  or path.name == 'stability.png')
+
+
+def _replace(staging: Path, out: Path, *, clean: bool) -> None:
+    """Put the finished demo of ``staging`` in ``out``: the previous demo's runs and figure go (``clean``)
+    or stay where the new one has none; anything else in ``out`` stays."""
+    out.mkdir(parents=True, exist_ok=True)
+    previous = _demo_entries(out)
+    if previous and clean:
+        print(f'replacing the previous demo in {out} ({", ".join(path.name for path in previous)})', flush=True)
+    for entry in previous:
+        if clean or (staging / entry.name).exists():
+            shutil.rmtree(entry) if entry.is_dir() else entry.unlink()
+    for entry in _demo_entries(staging):
+        entry.rename(out / entry.name)
+    shutil.rmtree(staging)
+
+
+def _moved(result: RunResult, staging: Path, out: Path) -> RunResult:
+    """``result`` as it will be in ``out``: its paths, and those its summary and params file name."""
+    import dataclasses
+
+    run_dir = result.out
+    for name in ('summary.json', 'params.yaml'):
+        path = run_dir / name
+        if path.exists():
+            path.write_text(path.read_text().replace(str(staging), str(out)))
+    moved = out / run_dir.relative_to(staging)
+    summary = {**result.summary, **({'bag': str(result.summary['bag']).replace(str(staging), str(out))}
+                                    if result.summary.get('bag') else {})}
+    return dataclasses.replace(result, summary=summary, out=moved,
+                               bag=None if result.bag is None else moved / Path(result.bag).relative_to(run_dir),
+                               logs={name: moved / Path(log).relative_to(run_dir) for name, log in result.logs.items()})
 
 
 def _print_linear_boundary(params: Sequence[Path], sets: list[str], *, link: bool = False) -> None:

@@ -570,15 +570,16 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
             # end): what it committed is made readable, as after a kill -9.
             import sqlite3
 
-            from rtht_analysis.bag import recover_bag
+            from rtht_analysis.bag import CLOSED_BEFORE_END, recover_bag
 
             try:
-                recover_bag(bag)
+                recover_bag(bag, custom={'rtht.closed': CLOSED_BEFORE_END})
             except sqlite3.Error:  # not even its tables were written: nothing to recover
                 pass
         if not (bag / 'metadata.yaml').exists():
             raise LaunchError('interrupted before the bag was written') from interrupt
-        _write_summary(out, bag, time.monotonic() - started, outcome='interrupted', reason='interrupted by the user')
+        # The bag says what it holds (interrupted: its recorder marked it so), as rtht analyze will read it.
+        _write_summary(out, bag, time.monotonic() - started)
         raise LaunchError(f'interrupted; the bag recorded so far is {bag}') from interrupt
     finally:
         _stop(processes)

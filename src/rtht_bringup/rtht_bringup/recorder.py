@@ -214,6 +214,10 @@ class RecorderNode(ParameterNode):
             return
         self.take_samples()
         writer, self._writer = self._writer, None
+        if self._ended_at is None:  # Ctrl-C or SIGTERM mid-test: the bag holds part of it, and says so
+            from rtht_analysis.bag import CLOSED_BEFORE_END
+
+            writer.set_custom_data('rtht.closed', CLOSED_BEFORE_END)
         writer.close()
         self.closed = True
         counts = ', '.join(f'{topic} {count}' for topic, count in self.counts.items())

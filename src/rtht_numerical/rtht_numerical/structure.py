@@ -54,7 +54,45 @@ _SYMMETRY = 1e-9  # relative asymmetry tolerated in M and K
 
 
 class ModelError(ConfigError):
-    """A model file that cannot describe a structure (one line: the file and what is wrong)."""
+    """A model file that cannot describe a structure (one line: the file and what is wrong).
+
+    ``field_path``: where in the file's fields the wrong value is (``('mass', 1, 2)``: row 2,
+    column 3 of the mass matrix), for :func:`load_model` to name its line in a YAML file.
+    """
+
+    def __init__(self, message: str, *, field_path: tuple[str | int, ...] = ()) -> None:
+        super().__init__(message)
+        self.field_path = field_path
+
+
+def _is_number(item: Any) -> bool:
+    return isinstance(item, (int, float, np.integer, np.floating)) and not isinstance(item, (bool, np.bool_))
+
+
+def _check_numbers(source: str, name: str, raw: Any, *, rows: bool) -> None:
+    """A list (of rows, ``rows``) from a text file: every item a number, every row as long as a square
+    matrix needs; one :class:`ModelError` naming the row and column otherwise. Arrays (``.npz``,
+    ``.mat``) and scalars pass: numpy checks them."""
+    if not isinstance(raw, (list, tuple)):
+        return
+    if rows and raw and all(isinstance(row, (list, tuple)) for row in raw):
+        lengths = {len(row) for row in raw}
+        for i, row in enumerate(raw):
+            if len(lengths) > 1 and len(row) != len(raw):
+                raise ModelError(f'{source}: {name} row {i + 1} has {len(row)} numbers; {len(raw)} rows make a '
+                                 f'{len(raw)}x{len(raw)} matrix, so each row needs {len(raw)}',
+                                 field_path=(name, i))
+            for j, item in enumerate(row):
+                if not _is_number(item):
+                    raise ModelError(f'{source}: {name} row {i + 1}, column {j + 1}: {item!r} is not a number',
+                                     field_path=(name, i, j))
+        return
+    for i, item in enumerate(raw):
+        if not _is_number(item):
+            what = 'a row' if rows and isinstance(item, (list, tuple)) else repr(item)
+            raise ModelError(f'{source}: {name} item {i + 1}: {what} is not a number'
+                             + (' (write every row of a matrix as a list, or none)' if what == 'a row' else ''),
+                             field_path=(name, i))
 
 
 @dataclass(frozen=True)
@@ -167,6 +205,7 @@ def rayleigh_damping(mass: np.ndarray, stiffness: np.ndarray, ratios: Sequence[f
 
 
 def _matrix(source: str, name: str, raw: Any) -> np.ndarray:
+    _check_numbers(source, name, raw, rows=True)
     try:
         array = np.array(raw, dtype=float)
     except (TypeError, ValueError) as error:
@@ -181,6 +220,7 @@ def _matrix(source: str, name: str, raw: Any) -> np.ndarray:
 
 
 def _vector(source: str, name: str, raw: Any, size: int) -> np.ndarray:
+    _check_numbers(source, name, raw, rows=False)
     try:
         array = np.array(raw, dtype=float).reshape(-1)
     except (TypeError, ValueError) as error:
@@ -194,6 +234,7 @@ def _vector(source: str, name: str, raw: Any, size: int) -> np.ndarray:
 
 def _numbers(source: str, name: str, raw: Any) -> np.ndarray:
     """``raw`` as a flat array of floats, or one :class:`ModelError` line."""
+    _check_numbers(source, name, raw, rows=False)
     try:
         return np.array(raw, dtype=float).reshape(-1)
     except (TypeError, ValueError) as error:
@@ -344,19 +385,25 @@ def load_model(path: str | Path) -> StructureModel:
     if suffix in ('.yaml', '.yml'):
         import yaml
 
+        from rtht_common.yaml_text import load as load_yaml
+
+        text = file.read_text()
         try:
-            document = yaml.safe_load(file.read_text())
+            document = load_yaml(text)  # 1e3, 1.4e6 are numbers, as in a params file
         except yaml.YAMLError as error:
             from rtht_common.errors import yaml_error_text
 
             raise ModelError(f'{source}: not valid YAML: {yaml_error_text(error)}') from None
         if not isinstance(document, Mapping):
             raise ModelError(f'{source}: a model file is a mapping of mass, stiffness, damping, interface_dof, ...')
-        fields: dict[str, Any] = dict(document)
+        try:
+            return build_model(dict(document), source=source)
+        except ModelError as error:
+            raise _with_line(error, source, text, document) from None
     elif suffix == '.npz':
         try:
             with np.load(file, allow_pickle=False) as archive:
-                fields = {name: archive[name] for name in archive.files}
+                fields: dict[str, Any] = {name: archive[name] for name in archive.files}
         except (OSError, ValueError) as error:
             raise ModelError(f'{source}: not a readable .npz ({error})') from None
     elif suffix == '.mat':
@@ -370,6 +417,21 @@ def load_model(path: str | Path) -> StructureModel:
     else:
         raise ModelError(f'{source}: unknown model format {suffix!r} (use .yaml, .npz or .mat)')
     return build_model(fields, source=source)
+
+
+def _with_line(error: ModelError, source: str, text: str, document: Mapping[str, Any]) -> ModelError:
+    """``error`` with the line of the value it names (``file:line: ...``) when it names one."""
+    from rtht_common.yaml_text import line_of
+
+    if not error.field_path:
+        return error
+    name, *rest = error.field_path
+    key = next((alias for alias in _ALIASES.get(str(name), (str(name),)) if alias in document), str(name))
+    line = line_of(text, [key, *rest])
+    message = str(error)
+    if line is None or not message.startswith(f'{source}: '):
+        return error
+    return ModelError(f'{source}:{line}: ' + message[len(source) + 2:], field_path=error.field_path)
 
 
 def single_dof(*, mass: float, damping: float, stiffness: float) -> StructureModel:
