@@ -7,6 +7,7 @@ Each test starts the graph with :func:`rtht_bringup.launcher.run_test` (what
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 from pathlib import Path
 
@@ -164,39 +165,104 @@ def test_the_readme_first_own_test_runs_and_analyses_from_its_run_folder(tmp_pat
     assert "stability of this run's loop (b = 0): servo, lockstep 1000 Hz: unstable above k_P" in analysed.stdout
 
 
+def _start(command: list[str]) -> subprocess.Popen[str]:
+    """A command in a process group of its own (a terminal's Ctrl-C reaches the group), stdout and stderr piped."""
+    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+
+
+def _read_until(stream: object, pattern: str, timeout: float) -> str:
+    """Lines of ``stream`` until one matches ``pattern`` (or ``timeout`` s pass); what was read."""
+    import time
+
+    deadline, text = time.monotonic() + timeout, ''
+    while not re.search(pattern, text) and time.monotonic() < deadline:
+        line = stream.readline()  # type: ignore[attr-defined]
+        if not line:
+            break
+        text += line
+    return text
+
+
 def test_the_demo_prints_each_runs_outcome_as_it_ends_and_says_what_it_replaces(tmp_path: Path) -> None:
+    """As each run ends its outcome is printed; a second demo replaces the first only once all its runs
+    have ended, and one interrupted by Ctrl-C leaves the previous demo whole and says so."""
+    import signal
+
     command = ['rtht', 'demo', '--gains', '0', '25', '--set', 'numerical.duration=0.3', '--out', str(tmp_path)]
     first = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert first.returncode == 0, first.stderr
     lines = first.stdout.splitlines()
     ends = [index for index, line in enumerate(lines) if line.startswith(('b = 0 N s/(J m): ', 'b = 25 N s/(J m): '))]
     table = next(index for index, line in enumerate(lines) if line.lstrip().startswith('b (N s/(J m))'))
-    assert len(ends) == 2 and ends[0] < lines.index(f'running b = 25 N s/(J m) -> {tmp_path / "b_25"}') < ends[1]
+    assert len(ends) == 2 and ends[0] < lines.index(f'running b = 25 N s/(J m) -> {tmp_path}.new/b_25') < ends[1]
     assert ends[1] < table and 'finished after 300 steps' in lines[ends[1]]
+    assert f'bags and summaries under {tmp_path}/, figure {tmp_path}/stability.png' in lines
+    summary = json_of(tmp_path / 'b_0' / 'summary.json')
+    assert summary['bag'] == str(tmp_path / 'b_0' / 'bag') and read_test_bag(tmp_path / 'b_0' / 'bag').counts
     second = subprocess.run(command, capture_output=True, text=True, timeout=300)
-    assert f'replacing {tmp_path / "b_0"} (the previous demo run there)' in second.stdout
+    assert f'replacing the previous demo in {tmp_path} (b_0, b_25, stability.png)' in second.stdout
+    whole = {path: path.read_bytes() for path in (tmp_path / 'b_0' / 'summary.json', tmp_path / 'stability.png')}
+    third = _start(['rtht', 'demo', '--gains', '0', '25', '--set', 'numerical.duration=60', '--set',
+                    'numerical.status_interval=100', '--out', str(tmp_path)])
+    assert re.search(r'step [1-9]', _read_until(third.stderr, r'step [1-9]', 120))  # its first run is running
+    os.killpg(third.pid, signal.SIGINT)
+    stdout, _ = third.communicate(timeout=120)
+    assert third.returncode == 1
+    assert f'demo interrupted: {tmp_path} still holds the previous demo, whole' in stdout
+    assert {path: path.read_bytes() for path in whole} == whole
+    assert sorted(path.name for path in tmp_path.iterdir()) == ['b_0', 'b_25', 'stability.png']
 
 
-def test_an_interrupted_run_leaves_a_readable_bag(tmp_path: Path) -> None:
-    """Ctrl-C on rtht run: the nodes stop, the recorder closes the bag, the command says where it is."""
-    import re
+def json_of(path: Path) -> dict:
+    import json
+
+    return json.loads(path.read_text())
+
+
+def test_a_users_session_tunes_a_running_test_with_rtht_param_then_interrupts_it(tmp_path: Path) -> None:
+    """The README's first own test, as typed: ``rtht param`` on the running test (a set taken, refused,
+    misspelled: exit 0, 1, 2), then Ctrl-C: the nodes stop, the recorder closes the bag, and
+    ``summary.json`` and ``rtht analyze`` tell the interrupted run one way."""
     import signal
-    import time
 
-    process = subprocess.Popen(
-        ['rtht', 'run', '--set', 'numerical.duration=60.0', '--set', 'numerical.excitation.type=sine',
-         '--set', 'numerical.excitation.amplitude=5.0', '--set', 'numerical.status_interval=100',
-         '--out', str(tmp_path / 'run')], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        start_new_session=True)
-    deadline = time.monotonic() + 60.0
-    progress = ''
-    while not re.search(r'step [1-9]', progress) and time.monotonic() < deadline:  # the test is running
-        progress += process.stderr.readline() if process.stderr else ''
+    process = _start(['rtht', 'run', '--set', 'numerical.duration=120.0', '--set', 'numerical.excitation.type=sine',
+                      '--set', 'numerical.excitation.amplitude=5.0', '--set', 'numerical.status_interval=100',
+                      '--out', str(tmp_path / 'run')])
+    assert re.search(r'step [1-9]', _read_until(process.stderr, r'step [1-9]', 120))  # the test is running
+
+    def param(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run(['rtht', 'param', *args], capture_output=True, text=True, timeout=60)
+
+    taken = param('set', '/passivity', 'b', '25')  # an integer for a double: taken as 25.0
+    assert (taken.returncode, taken.stdout) == (0, 'Set parameter successful\n'), taken.stderr
+    assert param('get', 'passivity', 'b').stdout == 'Double value is: 25.0\n'
+    refused = param('set', '/passivity', 'b', '-1e3')
+    assert refused.returncode == 1
+    assert refused.stdout == 'Setting parameter failed: b must be >= 0 N s/(J m), got -1000.0\n'
+    node = param('set', '/pasivity', 'b', '1.0')
+    assert node.returncode == 2 and "no node /pasivity in the graph (did you mean '/passivity'?)" in node.stderr
+    name = param('set', '/passivity', 'bb', '1.0')
+    assert name.returncode == 2 and "/passivity has no parameter 'bb' (did you mean 'b'?)" in name.stderr
+    described = param('describe', '/passivity', 'b')
+    assert described.returncode == 0 and described.stdout.startswith('Parameter name: b\n  Type: double\n')
+    listed = param('list', '/passivity')
+    assert listed.returncode == 0 and '\n  b\n' in listed.stdout
     os.killpg(process.pid, signal.SIGINT)  # like Ctrl-C in a terminal: the whole process group
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == 1
     assert 'interrupted; the bag recorded so far is' in stderr
     bag = read_test_bag(tmp_path / 'run' / 'bag')
-    assert 0 < bag.counts['energy'] < 60000
-    summary = yaml.safe_load((tmp_path / 'run' / 'summary.json').read_text())
-    assert summary['outcome'] == 'interrupted' and summary['steps'] == bag.counts['energy']
+    gains = bag.traces['energy']['gain']
+    assert gains[0] == 1.0 and gains[-1] == 25.0 and set(np.unique(gains)) == {1.0, 25.0}  # never -1000
+    summary = json_of(tmp_path / 'run' / 'summary.json')
+    analysed = subprocess.run(['rtht', 'analyze', '--json', str(tmp_path / 'run')], capture_output=True, text=True,
+                              timeout=300)
+    assert analysed.returncode == 0, analysed.stderr
+    result = yaml.safe_load(analysed.stdout)
+    assert summary['outcome'] == result['outcome'] == 'interrupted'
+    assert summary['bag_complete'] is result['bag_complete'] is False
+    assert summary['steps'] == result['recorded_steps'] == bag.counts['energy'] and 0 < summary['steps'] < 120000
+    assert summary['total_steps'] == result['total_steps'] == 120000
+    assert result['stable'] is True and result['stable_over'] == f"the {summary['steps']} steps recorded of 120000"
+    text = subprocess.run(['rtht', 'analyze', str(tmp_path / 'run')], capture_output=True, text=True, timeout=300)
+    assert f"{summary['steps']} of 120000 steps" in text.stdout and 'stable: yes (over the' in text.stdout

@@ -210,7 +210,12 @@ def _energies(bag: TestBag, steps: int) -> dict[str, Any]:
 
 
 def timing_line(timing: dict[str, Any]) -> str:
-    """One line of a ``summary.json`` timing block."""
+    """One line of a ``summary.json`` timing block; for a test that ended before its clock measured a
+    period (no timing report in the bag, or one of 0 periods: an early abort) it says so, every time."""
+    if not timing or not timing.get('periods', 1):
+        where = f"{timing['mode']} at {timing['rate_hz']:g} Hz: " if timing else ''
+        return (f'timing: {where}nothing measured (the test ended before the clock completed a period and '
+                'reported it)')
     return (f"timing: {timing['mode']} at {timing['rate_hz']:g} Hz, {timing['steps_per_second']:.0f} steps/s over "
             f"{timing['test_wall_time_s']:.2f} s; overruns {timing['overruns']} "
             f"({100 * timing['overrun_fraction']:.2f} %), late samples {timing['late_samples']}, period jitter "
@@ -272,9 +277,7 @@ def format_summary(result: dict[str, Any]) -> str:
             lines.append(f"    {row['name']}: peak {1e3 * row['peak_m']:.4f} mm (monolithic "
                          f"{1e3 * row['reference_peak_m']:.4f}), RMS {1e3 * row['rms_m']:.4f} mm (monolithic "
                          f"{1e3 * row['reference_rms_m']:.4f}), error RMS {100 * row['normalised_error_rms']:.2f} %")
-    timing = result.get('timing')
-    if timing:
-        lines.append(f'  {timing_line(timing)}')
+    lines.append(f"  {timing_line(result.get('timing') or {})}")
     energy = result.get('energy')
     if energy:
         lines.append(f"  energy: e_P final {energy['final_e_physical_J']:.4g} J "

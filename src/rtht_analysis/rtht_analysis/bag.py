@@ -344,7 +344,7 @@ def timing_block(bag: TestBag) -> dict[str, Any]:
         return {}
     periods = int(clock['periods'])
     return {
-        'mode': clock['mode'], 'rate_hz': float(clock['rate']),
+        'mode': clock['mode'], 'rate_hz': float(clock['rate']), 'periods': periods,
         'overruns': int(clock['overruns']),
         'overrun_fraction': int(clock['overruns']) / periods if periods else 0.0,
         'late_samples': sum(int(report['late_samples']) for report in last.values()),

@@ -210,7 +210,8 @@ def run_benchmark(case: int, out: Path, *, perturbed: int = 0, seed: int = 0, or
         if progress is not None:
             print(f'rtht benchmark: case {case}, {label}: running {round(duration * RATE)} steps '
                   f'({"the graph" if graph else "in-process reference loop"})', file=progress)
-        run = _run_graph(config, directory, composed=composed) if graph else _run_reference(config, directory)
+        run = (_run_graph(config, directory, composed=composed, progress=progress, label=f'case {case}, {label}')
+               if graph else _run_reference(config, directory))
         outcome, values, recorded = run
         if outcome['outcome'] != 'finished':
             raise ConfigError(f'case {case}, {label}: the test did not finish: {outcome["reason"]}')
@@ -221,12 +222,14 @@ def run_benchmark(case: int, out: Path, *, perturbed: int = 0, seed: int = 0, or
     return result
 
 
-def _run_graph(config: GraphConfig, directory: Path, *, composed: bool) -> tuple[dict[str, Any], Any, Any]:
+def _run_graph(config: GraphConfig, directory: Path, *, composed: bool, progress: IO[str] | None = None,
+               label: str = '') -> tuple[dict[str, Any], Any, Any]:
     from rtht_analysis.bag import read_test_bag
     from rtht_analysis.graph import LOOP_NODES, resolve_graph
     from rtht_bringup.launcher import run_test
 
-    result = run_test(config, directory, progress=None, label=str(directory), composed=composed)
+    result = run_test(config, directory, progress=progress, label=f'rtht benchmark: {label or directory}',
+                      composed=composed)
     values = resolve_graph(config, LOOP_NODES)
     bag = read_test_bag(result.bag) if result.bag is not None else None
     return result.summary, values, bag

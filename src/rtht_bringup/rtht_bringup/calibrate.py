@@ -36,8 +36,8 @@ def merged(base: dict[str, dict[str, Any]], extra: dict[str, dict[str, Any]]) ->
 
 
 def record_sweeps(params: Sequence[Path], sets: Sequence[str], out: Path, *, duration: float = 50.0,
-                  progress: IO[str] | None = sys.stdout) -> list[Path]:
-    """Run the eight Fig. 7 sweeps of the rig of ``params``; return their bags."""
+                  progress: IO[str] | None = sys.stderr) -> list[Path]:
+    """Run the eight Fig. 7 sweeps of the rig of ``params``; return their bags (progress on ``progress``)."""
     rig = load_config(list(params), list(sets))
     bags = []
     for compensated in (False, True):
@@ -45,8 +45,9 @@ def record_sweeps(params: Sequence[Path], sets: Sequence[str], out: Path, *, dur
             config = merged(rig, cal.sweep_config(amplitude, compensated=compensated, duration=duration))
             name = sweep_name(amplitude, compensated)
             if progress is not None:
-                print(f'sweep {name} ({duration:g} s)', file=progress, flush=True)
-            bag = run_test(config, out / name, progress=None).bag
+                print(f'rtht calibrate: sweep {len(bags) + 1} of {2 * len(cal.AMPLITUDES)}: {name} ({duration:g} s)',
+                      file=progress, flush=True)
+            bag = run_test(config, out / name, progress=progress, label=f'sweep {name}').bag
             if bag is None:  # only a site-B run leaves no bag; a sweep runs on one host
                 raise RuntimeError(f'sweep {name} left no bag')
             bags.append(bag)
@@ -108,18 +109,25 @@ def model_rig(rig: dict[str, Any], shape: dict[str, Any] | None) -> dict[str, An
     return resolve_graph({'rig_sim': {**rig, **friction}}, LOOP_NODES)['rig_sim']
 
 
-def calibrate(bags: Sequence[Path], *, fit: bool = True, shape: dict[str, Any] | None = None) -> Calibration:
+def calibrate(bags: Sequence[Path], *, fit: bool = True, shape: dict[str, Any] | None = None,
+              progress: IO[str] | None = None) -> Calibration:
     """Identify G(s) on the largest compensated sweep, derive the servo, fit the friction level, check the targets.
 
     ``shape``: the ``rig_sim`` values whose friction law (model, ``F_S / F_C``, ``v_S``, bristles)
     is fitted; by default that of the recorded runs' ``rig_sim`` (a real rig's driver has none:
-    pass ``rig_calibrated.yaml``'s).
+    pass ``rig_calibrated.yaml``'s). ``progress``: each phase is told there as it starts.
     """
+    def phase(text: str) -> None:
+        if progress is not None:
+            print(f'rtht calibrate: {text}', file=progress, flush=True)
+
+    phase(f'reading {len(bags)} sweeps')
     read = [read_sweep(bag) for bag in bags]
     sweeps = [sweep for sweep, _ in read]
     compensated = [item for item in read if item[0].compensated] or read
     reference, values = max(compensated, key=lambda item: item[0].amplitude)
     rig = values['rig_sim']
+    phase(f'identifying G(s) on the {1e3 * reference.amplitude:g} mm sweep')
     identification = identify(reference.command, reference.position, reference.rate)
     servo = cal.servo_from_model(identification.model, mass=float(rig['actuator.mass']),
                                  specimen_stiffness=float(rig['specimen.stiffness']))
@@ -129,12 +137,14 @@ def calibrate(bags: Sequence[Path], *, fit: bool = True, shape: dict[str, Any] |
     if fit:
         fitted_rig = model_rig(calibrated_rig, shape)
         law = str(fitted_rig['friction.model'])
+        phase(f'fitting the {law} friction level on {len(sweeps)} sweeps (reference-loop runs)')
         friction_fit = cal.fit_friction(sweeps, fitted_rig,
                                         duration=float(values['numerical']['excitation.sweep_duration']))
         friction = {**{key: value for key, value in fitted_rig.items() if key.startswith('friction.')},
                     **friction_fit.values}
     paper_rig = {**rig, 'actuator.model': 'tf2', 'actuator.tf2.numerator': cal.PAPER_MODEL.b0,
                  'actuator.tf2.a1': cal.PAPER_MODEL.a1, 'actuator.tf2.a0': cal.PAPER_MODEL.a0}
+    phase('checking the targets (the sampled loop\'s stability boundary, Fig. 7)')
     boundary = _loop_boundary(calibrated_rig, values['numerical'])
     paper_boundary = _loop_boundary(paper_rig, values['numerical'])
     found = cal.targets(sweeps, identified=identification.model, boundary=boundary,

@@ -30,10 +30,9 @@ def _print_summary(summary: dict[str, Any]) -> None:
         return
     print(f"steps: {summary['steps']}  peak |x_P|: {1e3 * float(summary['peak_abs_x_physical']):.3f} mm  "
           f"max delta_e: {float(summary['max_delta_e']):.4g} J  wall time: {summary['wall_time_s']} s")
-    if summary.get('timing'):
-        from rtht_analysis.analyze import timing_line
+    from rtht_analysis.analyze import timing_line
 
-        print(timing_line(summary['timing']))
+    print(timing_line(summary.get('timing') or {}))
 
 
 def _check_numerical(config: Any) -> None:
@@ -137,9 +136,12 @@ def _view_options(config: dict[str, dict[str, Any]], args: argparse.Namespace) -
                 return (f'--view: port {port} on {host} is in use (another view or program); '
                         'choose another with --view-port')
             return f'--view: cannot serve on {host}:{port}: {error.strerror}'
+    from ament_index_python.packages import get_package_share_directory
+
     mode = ' (read-only)' if values.get('read_only') else ''
+    layout = Path(get_package_share_directory('rtht_view')).absolute() / 'layouts' / 'rtht_live.json'
     print(f'live view{mode}: ws://{host}:{port} -- in Foxglove: Open connection > Foxglove WebSocket > this URL; '
-          'layout: share/rtht_view/layouts/rtht_live.json', file=sys.stderr, flush=True)
+          f'layout (Layouts > Import from file): {layout}', file=sys.stderr, flush=True)
     return ''
 
 
@@ -209,7 +211,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             print('rtht calibrate: give the bags of recorded sweeps, or --record DIR to run them', file=sys.stderr)
             return EXIT_CONFIG
         shape = load_config([args.friction_law], [])['rig_sim'] if args.friction_law else None
-        result = calibrate(bags, fit=not args.no_fit, shape=shape)
+        result = calibrate(bags, fit=not args.no_fit, shape=shape, progress=sys.stderr)
     except (RthtError, ValueError) as error:
         print(f'rtht calibrate: {error}', file=sys.stderr)
         return EXIT_CONFIG
@@ -373,7 +375,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help='the live view refuses parameter sets and the abort')
     run.set_defaults(func=cmd_run)
     demo = sub.add_parser('demo', help="the paper's stability experiment (section 5.1) with b = 0, 1, 25")
-    demo.add_argument('--out', default='runs/demo', help='output directory (replaced)')
+    demo.add_argument('--out', type=Path, default='runs/demo',
+                      help='output directory (its previous demo is replaced once every run has ended)')
     demo.add_argument('--params', type=Path, action='append',
                       help='params file; repeat to merge (default: rig_calibrated.yaml + stability_sweep.yaml)')
     demo.add_argument('--gains', type=float, nargs='+', default=[0.0, 1.0, 25.0], help='passivity gains b')
@@ -398,7 +401,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument('--composed', action='store_true', help='the four loop nodes in one process')
     bench.add_argument('--in-process', action='store_true',
                        help='the in-process reference loop instead of the graph (same numbers, no ROS)')
-    bench.add_argument('--out', default='runs/benchmark', help='output directory (replaced)')
+    bench.add_argument('--out', type=Path, default='runs/benchmark', help='output directory (replaced)')
     bench.add_argument('--json', action='store_true', help='one JSON object: J1..J9, std, runs, published')
     bench.add_argument('--quiet', action='store_true', help='no progress output')
     bench.set_defaults(func=cmd_benchmark)
@@ -466,9 +469,52 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _subparsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    """The subcommands of ``parser`` by name (empty for a parser without)."""
+    for action in parser._actions:  # noqa: SLF001 - argparse keeps them nowhere public
+        if isinstance(action, argparse._SubParsersAction):  # noqa: SLF001
+            return dict(action.choices)
+    return {}
+
+
+def unknown_option(parser: argparse.ArgumentParser, argv: list[str]) -> tuple[argparse.ArgumentParser, str] | None:
+    """The first ``--option`` of ``argv`` that the (sub)command it belongs to does not take, with a
+    did-you-mean (argparse's own message names only the option, and only after every other error):
+    the parser to report it and the message; None when every option is known. An abbreviation
+    argparse accepts (a prefix of an option) is known."""
+    import difflib
+
+    current = parser
+    for token in argv:
+        if token == '--':
+            break
+        commands = _subparsers(current)
+        if not token.startswith('-') and token in commands:
+            current = commands[token]
+            continue
+        if not token.startswith('--'):
+            continue
+        name = token.split('=', 1)[0]
+        options = [option for action in current._actions for option in action.option_strings  # noqa: SLF001
+                   if option.startswith('--')]
+        if not any(option.startswith(name) for option in options):
+            close = difflib.get_close_matches(name, options, n=1, cutoff=0.6)
+            return current, f'unrecognized option {name}' + (f' (did you mean {close[0]}?)' if close else '')
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``rtht``."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    unknown = unknown_option(parser, list(sys.argv[1:] if argv is None else argv))
+    if unknown is not None:
+        unknown[0].error(unknown[1])  # usage and the message on stderr, exit 2
+    args = parser.parse_args(argv)
+    for key, value in vars(args).items():  # every path printed (and in summary.json) is absolute
+        if isinstance(value, Path):
+            setattr(args, key, value.absolute())
+        elif isinstance(value, list) and value and all(isinstance(item, Path) for item in value):
+            setattr(args, key, [item.absolute() for item in value])
     return int(args.func(args))
 
 

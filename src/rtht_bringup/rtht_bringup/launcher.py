@@ -555,7 +555,7 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
             raise LaunchError(f'{reason}; {where}; its log ({logs[name]}):\n{_tail(logs[name])}')
         if has_recorder:
             recorder = processes['recorder']
-            if not _wait_while_recording(recorder, bag, quiet=RECORDER_QUIET):
+            if not _wait_while_recording(recorder, bag, quiet=RECORDER_QUIET, progress=progress, label=label):
                 raise LaunchError(f'the recorder did not close the bag and wrote nothing to it for '
                                   f'{RECORDER_QUIET:g} s; its log:\n{_tail(logs["recorder"])}')
             if recorder.returncode != 0:
@@ -629,12 +629,15 @@ def _bag_bytes(bag: Path) -> int:
         return 0
 
 
-def _wait_while_recording(recorder: subprocess.Popen[bytes], bag: Path, *, quiet: float) -> bool:
+def _wait_while_recording(recorder: subprocess.Popen[bytes], bag: Path, *, quiet: float,
+                          progress: IO[str] | None = None, label: str = '', every: float = 5.0) -> bool:
     """Wait for the recorder to exit once the test ended; False if it wrote nothing to ``bag`` for
     ``quiet`` s meanwhile (it hangs). It may have a backlog to write: at 10 kHz composed the loop
     publisher sends the last of 60 s of samples minutes after the end (``bench/realtime.py``), and
-    the bag grows at each of the recorder's commits (``flush_interval``) until it closes."""
+    the bag grows at each of the recorder's commits (``flush_interval``) until it closes. A wait
+    longer than ``every`` s is told on ``progress`` every ``every`` s, with the bag's size."""
     size, since = _bag_bytes(bag), time.monotonic()
+    started, told = since, since
     while True:
         try:
             recorder.wait(timeout=1.0)
@@ -642,10 +645,15 @@ def _wait_while_recording(recorder: subprocess.Popen[bytes], bag: Path, *, quiet
         except subprocess.TimeoutExpired:
             pass
         grown = _bag_bytes(bag)
+        now = time.monotonic()
         if grown != size:
-            size, since = grown, time.monotonic()
-        elif time.monotonic() - since > quiet:
+            size, since = grown, now
+        elif now - since > quiet:
             return False
+        if progress is not None and now - told >= every:
+            told = now
+            print(f'{label}: the test has ended; the recorder is still writing the bag ({grown / 1e6:.1f} MB, '
+                  f'{now - started:.0f} s)', file=progress, flush=True)
 
 
 def _wait_for_recorder(executor: Any, recorder: subprocess.Popen[bytes] | None, limit: float = 40.0) -> None:

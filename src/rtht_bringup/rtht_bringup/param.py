@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import difflib
 import os
+import re
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -29,6 +30,10 @@ KINDS = {1: 'boolean', 2: 'integer', 3: 'double', 4: 'string', 5: 'byte array', 
 #: How ``ros2 param get`` words a value of each kind.
 VALUE_WORDS = {1: 'Boolean', 2: 'Integer', 3: 'Double', 4: 'String', 5: 'Byte array', 6: 'Boolean array',
                7: 'Integer array', 8: 'Double array', 9: 'String array'}
+
+
+#: What argparse should take for a negative number, not an option: ``-1e3``, ``-2.5E-3``, ``-1_000``.
+NEGATIVE_NUMBER = re.compile(r'^-(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9]+)(?:[eE][-+]?[0-9]+)?$')
 
 
 class BadInput(Exception):
@@ -266,7 +271,9 @@ def add_parser(sub: Any) -> None:
         parser.add_argument('node', help='node name, e.g. /passivity')
         parser.add_argument('name', help='parameter name, e.g. b')
         if verb == 'set':
-            parser.add_argument('value', help='the value, as YAML (25.0, 1e3, true, [1.0, 2.0], servo)')
+            parser.add_argument('value', help='the value, as YAML (25.0, 1e3, -2.5E-3, true, [1.0, 2.0], servo)')
+            # argparse takes -1.5 for a value but -1e3 for an option: a number in any spelling is a value
+            parser._negative_number_matcher = NEGATIVE_NUMBER  # noqa: SLF001
     for parser in verbs.choices.values():
         parser.add_argument('--timeout', type=float, default=5.0, metavar='S',
                             help='how long to wait for the node and its answers (default 5 s)')

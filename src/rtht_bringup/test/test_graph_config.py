@@ -118,3 +118,28 @@ def test_params_content_is_never_evaluated(tmp_path: Path) -> None:
     with pytest.raises(ConfigError):
         load_config(None, [f"numerical.duration=!!python/object/apply:os.system ['touch {marker}']"])
     assert not marker.exists()
+
+
+@pytest.mark.parametrize(('text', 'number'), [('1e3', 1000.0), ('1.4e6', 1.4e6), ('-2.5E-3', -2.5e-3),
+                                              ('1_000', 1000.0)])
+def test_numbers_as_people_write_them_in_sets_and_params_files(tmp_path: Path, text: str, number: float) -> None:
+    """``1e3`` is a number wherever a float is declared (YAML 1.1 alone reads it as text), nested or dotted."""
+    assert load_config(None, [f'numerical.excitation.amplitude={text}'])['numerical']['excitation.amplitude'] == number
+    path = tmp_path / 'p.yaml'
+    path.write_text(f'numerical:\n  ros__parameters:\n    excitation:\n      amplitude: {text}\n'
+                    f'rig_sim:\n  ros__parameters:\n    specimen.stiffness: {text.lstrip("-")}\n')
+    config = load_config(path, [])
+    amplitude = config['numerical']['excitation.amplitude']
+    assert amplitude == number and type(amplitude) is float
+    assert config['rig_sim']['specimen.stiffness'] == abs(number)
+
+
+def test_a_value_that_is_not_a_number_is_one_line_naming_the_file_line_and_value(tmp_path: Path) -> None:
+    path = tmp_path / 'bad.yaml'
+    path.write_text('passivity:\n  ros__parameters:\n    b: 1e3\n'
+                    'rig_sim:\n  ros__parameters:\n    specimen:\n      stiffness: 1.4e6x\n')
+    with pytest.raises(ConfigError) as caught:
+        load_config(path, [])
+    assert str(caught.value) == (f"{path}:7: rig_sim: rig_sim.specimen.stiffness must be a number, got '1.4e6x'")
+    with pytest.raises(ConfigError, match=r"^--set passivity.b=1e3x: passivity.b must be a number, got '1e3x'$"):
+        load_config(None, ['passivity.b=1e3x'])

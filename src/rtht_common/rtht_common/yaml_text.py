@@ -51,7 +51,8 @@ def parse_number(text: str) -> float | None:
 def line_of(text: str, path: Sequence[str | int]) -> int | None:
     """The 1-based line of the value at ``path`` in the YAML ``text`` (keys of mappings, indices of
     sequences; a key may also be a dotted run of nested keys, ``excitation.amplitude`` written
-    either way), else the line of the deepest part of it that exists; None for unparsable text."""
+    either way), else the line of the deepest part of it that exists; None when not even its first
+    part does, or for unparsable text."""
     try:
         node = yaml.compose(text, Loader=NumberLoader)  # noqa: S506
     except yaml.YAMLError:
@@ -62,13 +63,15 @@ def line_of(text: str, path: Sequence[str | int]) -> int | None:
     parts: list[str | int] = []
     for part in path:
         parts.extend(str(part).split('.') if isinstance(part, str) else [part])
+    found = False
     while parts and node is not None:
         node, used = _child(node, parts)
         if node is None:
             break
+        found = True
         line = node.start_mark.line + 1
         parts = parts[used:]
-    return line
+    return line if found or not path else None
 
 
 def _child(node: yaml.Node, parts: list[str | int]) -> tuple[Any, int]:

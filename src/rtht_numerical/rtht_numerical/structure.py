@@ -90,7 +90,7 @@ def _check_numbers(source: str, name: str, raw: Any, *, rows: bool) -> None:
     for i, item in enumerate(raw):
         if not _is_number(item):
             what = 'a row' if rows and isinstance(item, (list, tuple)) else repr(item)
-            raise ModelError(f'{source}: {name} item {i + 1}: {what} is not a number'
+            raise ModelError(f'{source}: {name} must be numbers: item {i + 1} is {what}'
                              + (' (write every row of a matrix as a list, or none)' if what == 'a row' else ''),
                              field_path=(name, i))
 
@@ -426,7 +426,9 @@ def _with_line(error: ModelError, source: str, text: str, document: Mapping[str,
     if not error.field_path:
         return error
     name, *rest = error.field_path
-    key = next((alias for alias in _ALIASES.get(str(name), (str(name),)) if alias in document), str(name))
+    key = next((alias for alias in _ALIASES.get(str(name), (str(name),)) if alias in document), None)
+    if key is None:  # a value inside another field (damping's modes): that field's own check names it
+        return error
     line = line_of(text, [key, *rest])
     message = str(error)
     if line is None or not message.startswith(f'{source}: '):

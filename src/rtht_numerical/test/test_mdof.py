@@ -174,6 +174,33 @@ def test_every_bad_model_is_refused_in_one_line(tmp_path: Path, fields: dict, me
     assert '\n' not in str(caught.value) and str(path) in str(caught.value)
 
 
+@pytest.mark.parametrize(('text', 'number'), [('1e3', 1000.0), ('1.4e6', 1.4e6), ('-2.5E-3', -2.5e-3),
+                                              ('1_000', 1000.0)])
+def test_numbers_as_people_write_them_in_a_model_file(tmp_path: Path, text: str, number: float) -> None:
+    """The rule of params files and ``--set``: ``1e3`` is a number (YAML 1.1 alone reads it as text)."""
+    path = tmp_path / 'model.yaml'
+    magnitude = text.lstrip('-')
+    path.write_text(f'mass: [[{magnitude}]]\nstiffness: [[{magnitude}]]\ninterface_dof: 0\ninfluence: [{text}]\n')
+    model = load_model(path)
+    assert model.mass[0, 0] == abs(number) and model.stiffness[0, 0] == abs(number)
+    assert model.influence[0] == number
+
+
+def test_a_ragged_matrix_names_its_row_and_how_many_numbers_it_needs(tmp_path: Path) -> None:
+    path = tmp_path / 'model.yaml'
+    path.write_text('mass:\n  - [1.0, 0.0, 0.0]\n  - [0.0, 1.0]\n  - [0.0, 0.0, 1.0]\n'
+                    'stiffness: [[2, -1, 0], [-1, 2, -1], [0, -1, 1]]\ninterface_dof: 0\n')
+    with pytest.raises(ModelError) as caught:
+        load_model(path)
+    assert str(caught.value) == (f'{path}:3: mass row 2 has 2 numbers; 3 rows make a 3x3 matrix, so each row '
+                                 'needs 3')
+    path.write_text('mass: [[1.0, 0.0], [0.0, 1.0]]\nstiffness:\n  - [2.0, -1.0]\n  - [-1.0, 1.0e3x]\n'
+                    'interface_dof: 0\n')
+    with pytest.raises(ModelError) as caught:
+        load_model(path)
+    assert str(caught.value) == f"{path}:4: stiffness row 2, column 2: '1.0e3x' is not a number"
+
+
 def test_bad_model_files_are_refused(tmp_path: Path) -> None:
     with pytest.raises(ModelError, match='not found'):
         load_model(tmp_path / 'missing.yaml')
