@@ -228,7 +228,8 @@ def timing_line(timing: dict[str, Any]) -> str:
 def format_summary(result: dict[str, Any]) -> str:
     """Readable text of :func:`analyse`'s summary."""
     partial = not result.get('bag_complete', True)
-    held = f"{result['recorded_steps']} of {result['total_steps'] or '?'} steps" if partial else f"{result['steps']} steps"
+    held = (f"{result['recorded_steps']} of {result['total_steps'] or '?'} steps" if partial
+            else f"{result['steps']} steps")
     over = f" (over {result['stable_over']})" if partial else ''
     lines = [f"{result['bag']}: {result['outcome']}" + (f" ({result['reason']})" if result['reason'] else ''),
              f"  {held} at {result['rate']:g} Hz, {result['mode']} mode, "

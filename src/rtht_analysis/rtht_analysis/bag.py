@@ -8,41 +8,19 @@ the ``test_status`` messages.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from rosbags.rosbag2 import Reader
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-from rosbags.typesys.store import Typestore
 
 from rtht_analysis.metrics import peak_figures
+from rtht_common.bagfile import PARTS_KEY, custom_data, database_of, typestore, write_metadata
 from rtht_common.errors import RthtError, yaml_error_text
 from rtht_common.timing import TIMING_FIELDS
 from rtht_common.topics import FIELDS
-
-MSG_NAMES = ('DisplacementDemand', 'ActuatorCommand', 'PhysicalFeedback', 'NumericalState',
-             'PassivityDamping', 'Energy', 'TestStatus', 'Timing', 'LinkEvent')
-
-
-def _msg_dir() -> Path:
-    from ament_index_python.packages import get_package_share_directory
-
-    return Path(get_package_share_directory('rtht_msgs')) / 'msg'
-
-
-@lru_cache(maxsize=1)
-def typestore() -> Typestore:
-    """The Jazzy typestore with the ``rtht_msgs`` types registered from their .msg files."""
-    store = get_typestore(Stores.ROS2_JAZZY)
-    types: dict[str, Any] = {}
-    directory = _msg_dir()
-    for name in MSG_NAMES:
-        types.update(get_types_from_msg((directory / f'{name}.msg').read_text(), f'rtht_msgs/msg/{name}'))
-    store.register(types)
-    return store
 
 
 @dataclass
@@ -150,44 +128,11 @@ def recover_bag(path: Path, *, custom: dict[str, str] | None = None) -> bool:
     metadata file was written (False: the bag was closed already, or has no database).
     ``custom``: more ``custom_data`` (``rtht.closed`` for a run interrupted before its recorder could close).
     """
-    import sqlite3
-
-    import yaml
-
     path = Path(path)
-    database = path / f'{path.name}.db3'
-    if (path / 'metadata.yaml').exists() or not database.is_file():
+    if (path / 'metadata.yaml').exists() or not database_of(path).is_file():
         return False
-    with sqlite3.connect(f'file:{database}?mode=ro', uri=True) as connection:
-        topics = connection.execute('SELECT id, name, type, serialization_format, type_description_hash '
-                                    'FROM topics ORDER BY id').fetchall()
-        counts = dict(connection.execute('SELECT topic_id, COUNT(*) FROM messages GROUP BY topic_id').fetchall())
-        first, last = connection.execute('SELECT MIN(timestamp), MAX(timestamp) FROM messages').fetchone()
-    total = sum(counts.values())
-    start, duration = (int(first), int(last) - int(first) + 1) if total else (0, 0)
-    information = {
-        'version': 9, 'storage_identifier': 'sqlite3', 'relative_file_paths': [database.name],
-        'duration': {'nanoseconds': duration}, 'starting_time': {'nanoseconds_since_epoch': start},
-        'message_count': total, 'compression_format': '', 'compression_mode': '', 'ros_distro': 'rosbags',
-        'custom_data': {'rtht.recovered': 'true', **(custom or {})},
-        'files': [{'path': database.name, 'starting_time': {'nanoseconds_since_epoch': start},
-                   'duration': {'nanoseconds': duration}, 'message_count': total}],
-        'topics_with_message_count': [
-            {'message_count': int(counts.get(topic_id, 0)),
-             'topic_metadata': {'name': name, 'type': msgtype, 'serialization_format': serialization,
-                                'offered_qos_profiles': [], 'type_description_hash': type_hash}}
-            for topic_id, name, msgtype, serialization, type_hash in topics],
-    }
-    (path / 'metadata.yaml').write_text(yaml.safe_dump({'rosbag2_bagfile_information': information}))
+    write_metadata(path, custom={'rtht.recovered': 'true', **(custom or {})})
     return True
-
-
-def custom_data(path: Path) -> dict[str, str]:
-    """The ``custom_data`` of a bag's ``metadata.yaml`` (the recorder's namespace, ``rtht.namespace``)."""
-    import yaml
-
-    document = yaml.safe_load((Path(path) / 'metadata.yaml').read_text()) or {}
-    return dict(document.get('rosbag2_bagfile_information', {}).get('custom_data') or {})
 
 
 def _read(path: Path) -> TestBag:
@@ -308,17 +253,39 @@ def summarise_bag(bag: TestBag) -> dict[str, Any]:
     else:
         complete = all(bag.traces[topic]['step'].size >= steps for topic in FIELDS) and all(
             traces[topic]['step'].size >= steps for traces in bag.far.values() for topic in traces)
+    lockstep = timing.get('mode', 'lockstep') != 'realtime'
+    parts = json.loads(bag.custom[PARTS_KEY]) if PARTS_KEY in bag.custom else {}
+    short = short_parts(parts, int(final['step']) if final is not None else steps, lockstep=lockstep)
     return {
-        'bag_complete': complete,
+        'bag_complete': complete and not short,
         'outcome': outcome,
         'reason': reason,
         'steps': steps,
         'total_steps': planned_steps(bag),
+        'parts': {name: held['counts'] for name, held in parts.items()},
+        'short_parts': short,
         **peak_figures(bag.traces, reason),
         'counts': dict(bag.counts),
         'timing': timing,
         **({'link': link_block(bag)} if bag.link_events else {}),
     }
+
+
+def short_parts(parts: dict[str, Any], steps: int | None, *, lockstep: bool) -> dict[str, dict[str, Any]]:
+    """The parts of a merged bag (``rtht.parts``: name -> counts and whether it was recovered) that hold
+    less than the test made: each recovered part (its process was killed: what it made after its last
+    commit is lost) with how many samples of each of its topics it lacks against ``steps`` (the steps
+    the test ran), and in lockstep (one sample a step on every topic) any part that lacks more than the
+    one sample of a step in flight. The recorder's part is judged by the bag's completeness."""
+    short: dict[str, dict[str, Any]] = {}
+    for name, held in parts.items():
+        if name == 'recorder':
+            continue
+        missing = {topic: steps - count for topic, count in held['counts'].items()
+                   if steps is not None and count < steps}
+        if held['recovered'] or (lockstep and any(count > 1 for count in missing.values())):
+            short[name] = {'recovered': bool(held['recovered']), 'short_by': missing}
+    return short
 
 
 def planned_steps(bag: TestBag) -> int | None:

@@ -142,7 +142,8 @@ class ComposedLoop:
         for node in (transfer, rig, passivity):
             node.defer = self.at_step_boundary
         numerical.driver = self
-        settings = {'mode': numerical.mode, 'reliability': str(numerical.values['qos.reliability'])}
+        settings = {'mode': numerical.mode, 'reliability': str(numerical.values['qos.reliability']),
+                    'part': str(numerical.values['record.part'])}
         text = json.dumps(settings).encode()
         writer.send(b'Q' + LENGTH.pack(len(text)) + text)
 

@@ -34,6 +34,8 @@ from typing import IO, Any
 
 from rtht_analysis.bag import read_test_bag, summarise_bag
 from rtht_analysis.graph import with_link_defaults
+from rtht_bringup.bag_parts import RECORDER as RECORDER_PART
+from rtht_bringup.bag_parts import merge_parts, parts_directory, plan_parts
 from rtht_bringup.config import GraphConfig, write_params_file
 from rtht_common.discovery import fast_discovery_environment
 
@@ -275,6 +277,33 @@ def _stop(processes: dict[str, subprocess.Popen[bytes]], grace: float = 10.0) ->
             process.wait()
 
 
+def _stop_writing(processes: dict[str, subprocess.Popen[bytes]], parts: Path, *, quiet: float = 10.0) -> None:
+    """Stop every process (SIGINT) and wait for each to exit, however long it takes while the parts of
+    the bag under ``parts`` still grow (a process writes what it made before it exits: the composed
+    loop's publisher its backlog); one that wrote nothing for ``quiet`` s is killed (its part is taken up
+    to its last commit)."""
+    for process in processes.values():
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+    size, since = _bag_bytes_under(parts), time.monotonic()
+    while any(process.poll() is None for process in processes.values()):
+        time.sleep(0.05)
+        grown = _bag_bytes_under(parts)
+        if grown != size:
+            size, since = grown, time.monotonic()
+        elif time.monotonic() - since > quiet:
+            break
+    _stop(processes, grace=0.0)
+
+
+def _bag_bytes_under(directory: Path) -> int:
+    """Bytes of every file under ``directory`` (0 when it does not exist)."""
+    try:
+        return sum(path.stat().st_size for path in directory.rglob('*') if path.is_file())
+    except OSError:
+        return 0
+
+
 _RUNS = itertools.count()
 
 
@@ -379,13 +408,15 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
 
     out = Path(out)
     bag = out / 'bag'
-    if bag.exists():
-        raise LaunchError(f'{bag} exists already: choose another --out or remove it')
+    for taken in (bag, parts_directory(bag)):
+        if taken.exists():
+            raise LaunchError(f'{taken} exists already: choose another --out or remove it')
+    recorder_bag = parts_directory(bag) / RECORDER_PART  # the recorder's part; the others are the loop processes'
     logs_dir = out / 'logs'
     logs_dir.mkdir(parents=True, exist_ok=True)
     spaces = site_namespaces(namespace, link)
     full: GraphConfig = {node: dict(values) for node, values in with_link_defaults(config).items()}
-    full.setdefault('recorder', {}).update({'output': str(bag.resolve()), 'storage': storage})
+    full.setdefault('recorder', {}).update({'output': str(recorder_bag.resolve()), 'storage': 'sqlite3'})
     required = ['transfer', 'rig_sim', 'passivity', 'recorder']
     if link:
         required = ['passivity', 'recorder', 'link', f'{spaces["b"]}/transfer', f'{spaces["b"]}/rig_sim']
@@ -407,8 +438,6 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
     else:
         full.pop('view', None)
     full.setdefault('numerical', {}).setdefault('start.required_nodes', required)
-    params = out / 'params.yaml'
-    write_params_file(params, full)
 
     site_of = {**SITE_OF, **({rig[0]: 'b'} if rig is not None else {})}
     processes_to_start = COMPOSED if composed else NODES
@@ -422,6 +451,16 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
                                    for name, package, exe in processes_to_start)
     if site is not None:
         processes_to_start = tuple(each for each in processes_to_start if site_of[each[0]] == site)
+    # Each loop process writes what it publishes into a part of the bag; the recorder the rest.
+    producers = {name: spaces[site_of.get(name, 'a')] for name, _, _ in processes_to_start
+                 if name in ('numerical', 'transfer', 'rig_sim', 'passivity') and (rig is None or name != rig[0])}
+    parts, held = plan_parts(bag, producers, composed=composed)
+    for name, part in parts.items():
+        full.setdefault(name, {})['record.part'] = str(part.resolve())
+    if held:
+        full['recorder']['skip'] = held
+    params = out / 'params.yaml'
+    write_params_file(params, full)
     paths = {name: executable(package, exe) for name, package, exe in processes_to_start}
     base_args = ['--ros-args', '--params-file', str(params.resolve())]
     env = dict(os.environ)
@@ -531,12 +570,9 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
             node_died = None if foreign is None else (None, foreign)
         if node_died is not None:
             name, reason = node_died
-            _stop(processes)
-            if has_recorder and name == 'recorder':
-                from rtht_analysis.bag import recover_bag
-
-                recover_bag(bag)  # what it committed before it died (flush_interval)
-            if has_recorder and (bag / 'metadata.yaml').exists():
+            # every part whole (a killed process's up to its last commit), then the one bag
+            _stop_writing(processes, parts_directory(bag))
+            if has_recorder and merge_parts(bag, storage=storage):
                 try:
                     _write_summary(out, bag, time.monotonic() - started, outcome='aborted', reason=reason)
                     where = f'the bag up to the fault is {bag}, the summary {out / "summary.json"}'
@@ -555,7 +591,8 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
             raise LaunchError(f'{reason}; {where}; its log ({logs[name]}):\n{_tail(logs[name])}')
         if has_recorder:
             recorder = processes['recorder']
-            if not _wait_while_recording(recorder, bag, quiet=RECORDER_QUIET, progress=progress, label=label):
+            if not _wait_while_recording(recorder, recorder_bag, quiet=RECORDER_QUIET, progress=progress,
+                                         label=label):
                 raise LaunchError(f'the recorder did not close the bag and wrote nothing to it for '
                                   f'{RECORDER_QUIET:g} s; its log:\n{_tail(logs["recorder"])}')
             if recorder.returncode != 0:
@@ -564,25 +601,16 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
         executor.remove_node(node)
         node.destroy_node()
     except (KeyboardInterrupt, ExternalShutdownException) as interrupt:
-        _stop(processes)  # SIGINT: the recorder closes the bag on its way out
-        if has_recorder and not (bag / 'metadata.yaml').exists() and any(bag.glob('*.db3')):
-            # Interrupted before the recorder could close it (still starting, or killed at the grace's
-            # end): what it committed is made readable, as after a kill -9.
-            import sqlite3
-
-            from rtht_analysis.bag import CLOSED_BEFORE_END, recover_bag
-
-            try:
-                recover_bag(bag, custom={'rtht.closed': CLOSED_BEFORE_END})
-            except sqlite3.Error:  # not even its tables were written: nothing to recover
-                pass
-        if not (bag / 'metadata.yaml').exists():
+        # SIGINT: each process closes its part on its way out (the recorder marks its own interrupted); a part
+        # its process could not close (still starting, or killed at the grace's end) is taken up to its last commit
+        _stop_writing(processes, parts_directory(bag))
+        if not (has_recorder and merge_parts(bag, storage=storage, interrupted=True)):
             raise LaunchError('interrupted before the bag was written') from interrupt
         # The bag says what it holds (interrupted: its recorder marked it so), as rtht analyze will read it.
         _write_summary(out, bag, time.monotonic() - started)
         raise LaunchError(f'interrupted; the bag recorded so far is {bag}') from interrupt
     finally:
-        _stop(processes)
+        _stop_writing(processes, parts_directory(bag))
         rclpy.try_shutdown(context=context)
         for key, value in saved.items():
             if value is None:
@@ -591,7 +619,10 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
                 os.environ[key] = value
     wall = time.monotonic() - started
     if not has_recorder:
+        merge_parts(bag, storage=storage, site_only=True)  # this site's own parts (site B)
         return _site_result(out, final, wall, logs)
+    if not merge_parts(bag, storage=storage):
+        raise LaunchError(f'the recorder left no bag ({recorder_bag}); its log:\n{_tail(logs["recorder"])}')
     summary = _write_summary(out, bag, wall)
     if not summary['bag_complete']:
         raise LaunchError(f'the bag {bag} is incomplete ({summary["counts"]}); see {logs["recorder"]}')

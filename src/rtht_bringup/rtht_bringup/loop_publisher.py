@@ -11,8 +11,10 @@ GIL released) and this process -- node ``loop_publisher``, started by the compos
 with the same ROS arguments, so in the same namespace and domain -- publishes them, with
 the content and stamps the separate nodes publish, as the same CDR bytes
 (:mod:`rtht_common.cdr`: no message objects, about a quarter of the cost), for the
-readers outside the process (the recorder, ``ros2 topic echo``, another host). It is the
-one publisher of each loop topic of the composed graph.
+readers outside the process (``ros2 topic echo``, the live view, another host) -- only while
+one is matched -- and writes every sample into the composed loop's part of the test's bag
+(:mod:`rtht_common.bagfile`; the numerical node's ``record.part``). It is the one publisher of
+each loop topic of the composed graph.
 
 Frames on the pipe: ``Q`` + JSON (timing mode and reliability: the publishers are made),
 ``S`` + start (epoch ns, rate), ``T`` + :data:`rtht_common.messages.TICK`, ``D`` + a linear
@@ -49,12 +51,13 @@ class LoopPublisher:
     def __init__(self, node: Any) -> None:
         self.node = node
         self.publishers: dict[str, Any] = {}
+        self.part: Any = None  # the composed loop's part of the bag (the numerical node's record.part)
         self.epoch_ns = 0
         self.rate = 1.0
         self._dofs: tuple[tuple[float, ...], tuple[float, ...]] | None = None  # the next tick's DOF frame
 
     def configure(self, settings: dict[str, str]) -> None:
-        from rtht_common.loop_node import message_type
+        from rtht_common.loop_node import LoopOutput, open_part
         from rtht_common.qos import loop_qos
         from rtht_common.topics import (
             ACTUATOR_COMMAND,
@@ -67,9 +70,12 @@ class LoopPublisher:
         )
 
         qos = loop_qos(settings['mode'], settings['reliability'])
-        self.publishers = {topic: self.node.create_publisher(message_type(topic), topic, qos)
-                           for topic in LOOP_TOPICS}
-        publish = {topic: publisher.publish for topic, publisher in self.publishers.items()}
+        self.part = open_part(self.node, settings.get('part', ''), tuple(LOOP_TOPICS))
+        # Every reader of these topics is outside the process (the loop runs in the composed one): each sample
+        # goes into the part, and on DDS only while a reader is matched.
+        outputs = {topic: LoopOutput(self.node, topic, qos, self.part, on_demand=True) for topic in LOOP_TOPICS}
+        self.publishers = {topic: output.publisher for topic, output in outputs.items()}
+        publish = {topic: output.publish for topic, output in outputs.items()}
         self._feedback, self._damping, self._energy = (publish[PHYSICAL_FEEDBACK], publish[PASSIVITY_DAMPING],
                                                        publish[ENERGY])
         self._state, self._demand, self._command = (publish[NUMERICAL_STATE], publish[DISPLACEMENT_DEMAND],
@@ -178,6 +184,8 @@ def main(args: list[str] | None = None) -> int:
         serve(own.fd, publisher)
         publisher.wait_for_readers(ACK_TIMEOUT)
     finally:
+        if publisher.part is not None:
+            publisher.part.close()
         node.destroy_node()
         rclpy.try_shutdown()
     return 0

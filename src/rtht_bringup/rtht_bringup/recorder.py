@@ -1,4 +1,9 @@
-"""``recorder`` node: writes every loop topic and ``test_status`` to a rosbag2 bag.
+"""``recorder`` node: writes ``test_status``, ``timing`` and the loop topics no part holds to a rosbag2 bag.
+
+The loop nodes write what they publish into parts of the test's bag themselves
+(:mod:`rtht_common.bagfile`, ``record.part``); ``skip`` names the topics the parts hold, which the
+recorder then neither subscribes to nor writes (with the live view in its process it still reads
+them for the view). What it writes is its own part: ``rtht run`` merges it with the others.
 
 In a distributed test (``far_namespaces``) it records the other sites' loop topics too, in
 their own namespaces, and the link's ``link_events``: the bag holds what each side saw and
@@ -32,7 +37,7 @@ from typing import Any
 from rclpy.serialization import deserialize_message
 from rosbags.rosbag2 import StoragePlugin, Writer
 
-from rtht_analysis.bag import typestore
+from rtht_common.bagfile import typestore
 from rtht_bringup.recorder_params import PARAMETERS
 from rtht_common.parameters import ParameterNode, declare_parameters
 from rtht_common.polled import PolledReaders
@@ -65,7 +70,7 @@ _STORAGE = {'sqlite3': StoragePlugin.SQLITE3, 'mcap': StoragePlugin.MCAP}
 class RecorderNode(ParameterNode):
     """Raw readers of the loop topics, written to a bag with rosbags."""
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, *, feed_view: bool = False, **kwargs: Any) -> None:
         super().__init__('recorder', **kwargs)
         self.values = declare_parameters(self, PARAMETERS)
         output = str(self.values['output'])
@@ -102,11 +107,17 @@ class RecorderNode(ParameterNode):
         self._connections: dict[str, Any] = {}
         polled: dict[str, Any] = {}
         timing_subscription: dict[str, Any] = {}
+        skip = {name for name in self.values['skip'] if name}
+        # Read but not written: the loop topics a part holds, which the live view in this process still shows.
+        self._shown_only = {topic for topic in topics if self.resolve_topic_name(topic) in skip} if feed_view else set()
+        topics = {topic: msgtype for topic, msgtype in topics.items()
+                  if self.resolve_topic_name(topic) not in skip or topic in self._shown_only}
         for topic, msgtype in topics.items():
             msg_class = getattr(rtht_msg, msgtype.rsplit('/', 1)[-1])
-            self._connections[topic] = self._writer.add_connection(self.resolve_topic_name(topic), msgtype,
-                                                                   typestore=store)
-            self.counts[topic] = 0
+            if topic not in self._shown_only:
+                self._connections[topic] = self._writer.add_connection(self.resolve_topic_name(topic), msgtype,
+                                                                       typestore=store)
+                self.counts[topic] = 0
             if msgtype in LOOP_TOPICS.values() or topic == LINK_EVENTS:
                 polled[topic] = msg_class
                 continue
@@ -117,7 +128,8 @@ class RecorderNode(ParameterNode):
         # The loop topics (thousands of samples a second): no callback per sample, a timer takes them
         # (rtht_common.polled); test_status and timing (a few a second) through ordinary callbacks.
         self._readers = PolledReaders(self, polled, lambda topic: qos)
-        self._loop_topics = [topic for topic, msgtype in topics.items() if msgtype in LOOP_TOPICS.values()]
+        self._loop_topics = [topic for topic, msgtype in topics.items()
+                             if msgtype in LOOP_TOPICS.values() and topic not in self._shown_only]
         self.create_timer(float(self.values['poll_interval']), self.take_samples)
         self.create_timer(0.1, self._tick)
         self.create_timer(float(self.values['flush_interval']), self.flush)
@@ -148,7 +160,8 @@ class RecorderNode(ParameterNode):
 
     def _on_sample(self, topic: str, raw: bytes) -> None:
         """One polled loop sample (``take_samples`` calls this only while the bag is open)."""
-        self._write(topic, raw)
+        if topic not in self._shown_only:
+            self._write(topic, raw)
         if topic in LOOP_TOPICS:
             for tap in self._taps:
                 tap(topic, raw)
@@ -252,7 +265,7 @@ def main_with_view(args: list[str] | None = None) -> int:
     nodes: list[RecorderNode] = []
 
     def recorder() -> RecorderNode:
-        nodes.append(RecorderNode())
+        nodes.append(RecorderNode(feed_view=True))
         return nodes[0]
 
     return run_nodes([recorder, lambda: ViewNode(source=nodes[0])], args, lead=True)

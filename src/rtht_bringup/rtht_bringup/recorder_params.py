@@ -21,5 +21,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('poll_interval', 0.005, 'Take the loop samples that arrived this often (no callback per sample; the '
               'middleware holds up to the loop QoS depth meanwhile)', 's', minimum=0.0, exclusive_minimum=True,
               maximum=1.0),
+    ParamSpec('skip', [''], 'Topics (fully qualified) that a part of the bag holds -- written by the process that '
+              'publishes them (record.part) -- so the recorder neither subscribes to them nor writes them (empty: '
+              'it records every topic of its site)'),
     reliability_spec(),
 )

@@ -319,6 +319,12 @@ class LoopNode(ParameterNode):
     def on_end(self) -> None:
         """The test ended (override to stop timers and hold safe)."""
 
+    def close(self) -> None:
+        """Shutdown (:func:`rtht_common.process.run_nodes`): close this node's part of the bag, if it writes one."""
+        part = getattr(self, 'part', None)
+        if part is not None:
+            part.close()
+
 
 def _now(change: Callable[[], None]) -> None:
     change()
@@ -382,3 +388,56 @@ def message_type(topic: str) -> Any:
     from rtht_msgs import msg
 
     return getattr(msg, LOOP_TOPICS[topic].rsplit('/', 1)[-1])
+
+
+def open_part(node: Any, part: str, topics: Sequence[str]) -> Any:
+    """This node's part of the test's bag (``record.part``; :class:`rtht_common.bagfile.BagPart`) for the
+    loop ``topics`` it publishes, by their fully qualified names; None when ``part`` is empty."""
+    if not part:
+        return None
+    from pathlib import Path
+
+    from rtht_common.bagfile import BagPart
+
+    return BagPart(Path(part), {node.resolve_topic_name(topic): LOOP_TOPICS[topic] for topic in topics},
+                   name=node.get_name())
+
+
+class LoopOutput:
+    """A loop topic's publisher whose samples also go into this process's part of the bag.
+
+    :attr:`publish` takes the serialized message. With a ``part`` each sample is recorded there as it is
+    made; ``on_demand``: it is published only while a reader is matched (a topic no node of the loop
+    reads -- ``energy`` -- or the composed loop's, whose readers are all outside the process: ``ros2 topic
+    echo``, the live view, another host), so DDS carries only what someone reads; otherwise always
+    (the next node of the loop reads it, and a sample published before the writer matched that reader
+    waits in the transient-local history).
+    """
+
+    def __init__(self, node: Any, topic: str, qos: Any, part: Any, *, on_demand: bool = False) -> None:
+        self.publisher = node.create_publisher(message_type(topic), topic, qos)
+        record = part.writer(node.resolve_topic_name(topic)) if part is not None else None
+        publish = self.publisher.publish
+        readers = self.publisher.get_subscription_count
+        self.publish: Callable[[bytes], None]
+        if record is None and not on_demand:
+            self.publish = publish
+        elif record is None:
+            def publish_on_demand(raw: bytes) -> None:
+                if readers():
+                    publish(raw)
+
+            self.publish = publish_on_demand
+        elif on_demand:
+            def record_and_publish_on_demand(raw: bytes) -> None:
+                record(raw)
+                if readers():
+                    publish(raw)
+
+            self.publish = record_and_publish_on_demand
+        else:
+            def record_and_publish(raw: bytes) -> None:
+                record(raw)
+                publish(raw)
+
+            self.publish = record_and_publish

@@ -267,6 +267,15 @@ def reaction_specs() -> tuple[ParamSpec, ...]:
     )
 
 
+def record_spec() -> ParamSpec:
+    """Where a loop node writes the samples it publishes: its part of the test's bag
+    (:mod:`rtht_common.bagfile`)."""
+    return ParamSpec('record.part', '', 'Directory of this node\'s part of the test\'s bag: every sample it publishes '
+                     'on a loop topic is written there as it is made (a rosbag2 sqlite3 bag, committed every second; '
+                     'rtht run merges the parts into one bag). Empty: it writes none (a recorder subscribed to its '
+                     'topics records them). Composed: the numerical node\'s names the part of the whole loop')
+
+
 def reliability_spec() -> ParamSpec:
     """QoS reliability of the loop topics (every loop node and the recorder: they must agree)."""
     return ParamSpec('qos.reliability', 'reliable',

@@ -6,7 +6,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from rtht_common.errors import ConfigError
-from rtht_common.params import ParamSpec, clock_specs, rate_spec, timing_specs
+from rtht_common.params import ParamSpec, clock_specs, rate_spec, record_spec, timing_specs
 from rtht_numerical.excitation import KINDS, Excitation
 from rtht_numerical.ground import record_of
 from rtht_numerical.mdof import LinearSubstructure
@@ -16,6 +16,7 @@ from rtht_numerical.substructure import DisplacementDrive, NumericalSubstructure
 PARAMETERS: tuple[ParamSpec, ...] = (
     rate_spec(),
     *timing_specs(),
+    record_spec(),
     *clock_specs(),
     ParamSpec('mode', 'hybrid',
               'hybrid: numerical substructure driven by the excitation force; displacement: the demand is the '

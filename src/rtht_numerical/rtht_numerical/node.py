@@ -28,7 +28,15 @@ from rtht_common.errors import RthtError
 from rtht_common.guard import InputGuard
 from rtht_common.handshake import ready_name
 from rtht_common.lockstep import LockstepError, LockstepJoin
-from rtht_common.loop_node import answered_step, crowded_input, message_type, sample_reader, screen
+from rtht_common.loop_node import (
+    LoopOutput,
+    answered_step,
+    crowded_input,
+    message_type,
+    open_part,
+    sample_reader,
+    screen,
+)
 from rtht_common.parameters import ParameterNode, declare_parameters
 from rtht_common.process import run_node
 from rtht_common.qos import loop_qos, status_qos
@@ -40,6 +48,7 @@ from rtht_common.timing import TimingMonitor
 from rtht_common.topics import (
     ACTUATOR_COMMAND,
     DISPLACEMENT_DEMAND,
+    ENERGY,
     FIELDS,
     LOOP_TOPICS,
     NUMERICAL_STATE,
@@ -48,7 +57,7 @@ from rtht_common.topics import (
     TEST_STATUS,
     TIMING,
 )
-from rtht_msgs.msg import DisplacementDemand, NumericalState, TestStatus, Timing
+from rtht_msgs.msg import TestStatus, Timing
 from rtht_numerical.config import PARAMETERS, build_core, total_steps
 
 _SOURCES = {'feedback': f'{PHYSICAL_FEEDBACK} (from rig_sim)',
@@ -79,9 +88,11 @@ class NumericalNode(ParameterNode):
         self.state = self.WAITING
         self.reason = ''
         qos = loop_qos(self.mode, str(self.values['qos.reliability']))
+        self.part = None
         if not intra_process:  # composed: the loop's publisher process is the one publisher of the loop topics
-            self._demand_publisher = self.create_publisher(DisplacementDemand, DISPLACEMENT_DEMAND, qos)
-            self._state_publisher = self.create_publisher(NumericalState, NUMERICAL_STATE, qos)
+            self.part = open_part(self, str(self.values['record.part']), (DISPLACEMENT_DEMAND, NUMERICAL_STATE))
+            self._demand_publisher = LoopOutput(self, DISPLACEMENT_DEMAND, qos, self.part)
+            self._state_publisher = LoopOutput(self, NUMERICAL_STATE, qos, self.part)
         self._status_step = 0  # composed: the last step a RUNNING status was published for
         self._status_publisher = self.create_publisher(TestStatus, TEST_STATUS, status_qos())
         self._timing_publisher = self.create_publisher(Timing, TIMING, status_qos())
@@ -126,9 +137,9 @@ class NumericalNode(ParameterNode):
             missing += [f'a publisher of {topic} (loop_publisher)' for topic in LOOP_TOPICS
                         if self.count_publishers(topic) < 1]
         else:
-            if self._demand_publisher.get_subscription_count() < 1:
+            if self._demand_publisher.publisher.get_subscription_count() < 1:
                 missing.append(f'a subscriber of {DISPLACEMENT_DEMAND}')
-            if self._state_publisher.get_subscription_count() < 1:
+            if self._state_publisher.publisher.get_subscription_count() < 1:
                 missing.append(f'a subscriber of {NUMERICAL_STATE}')
         for topic, subscription in self._inputs.items():  # none in the composed loop: its inputs are direct
             if subscription.get_publisher_count() < 1:  # matched by this node's own reader
@@ -142,9 +153,13 @@ class NumericalNode(ParameterNode):
         # (A topic with no endpoint at all belongs to another site: with a link, actuator_command.)
         # (The composed loop's own edges are direct: only its outside readers matter, and the recorder's
         # READY covers them.)
+        # (energy has no reader in the loop: its publisher's part records it, so a publisher is enough.)
         for topic in LOOP_TOPICS if self.values['start.all_topics'] and not self.intra_process else ():
             publishers, subscribers = self.count_publishers(topic), self.count_subscribers(topic)
-            if (publishers or subscribers or topic != ACTUATOR_COMMAND) and (publishers < 1 or subscribers < 1):
+            if topic == ENERGY:
+                if publishers < 1:
+                    missing.append(f'a publisher of {topic}')
+            elif (publishers or subscribers or topic != ACTUATOR_COMMAND) and (publishers < 1 or subscribers < 1):
                 missing.append(f'a publisher and a subscriber of {topic}')
         return missing
 
@@ -325,9 +340,11 @@ class NumericalNode(ParameterNode):
             self._answered = answered
 
     def close(self) -> None:
-        """Shutdown: stop the clock thread (after its current period)."""
+        """Shutdown: stop the clock thread (after its current period), then close this node's part of the bag."""
         if self.clock is not None:
             self.clock.stop()
+        if self.part is not None:
+            self.part.close()
 
     # -- status -----------------------------------------------------------------
     def _report_while_running(self) -> None:

@@ -5,12 +5,13 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from rtht_common.params import ParamSpec, rate_spec, reaction_specs, safety_specs, timing_specs
+from rtht_common.params import ParamSpec, rate_spec, reaction_specs, record_spec, safety_specs, timing_specs
 from rtht_passivity.observer import PassivityController
 
 PARAMETERS: tuple[ParamSpec, ...] = (
     rate_spec(),
     *timing_specs(),
+    record_spec(),
     *safety_specs(),
     *reaction_specs(),
     ParamSpec('b', 1.0, 'Passivity controller gain b: c_D = b delta_e for delta_e > 0 (paper 2.1)',

@@ -11,12 +11,11 @@ from __future__ import annotations
 from typing import Any
 
 from rtht_common import cdr
-from rtht_common.loop_node import LoopNode
+from rtht_common.loop_node import LoopNode, LoopOutput, open_part
 from rtht_common.process import run_node
 from rtht_common.stamps import from_time_msg
 from rtht_common.step import AT_REST, PASSIVITY_INPUTS, passivity_update
 from rtht_common.topics import ENERGY, PASSIVITY_DAMPING
-from rtht_msgs.msg import Energy, PassivityDamping
 from rtht_passivity.config import PARAMETERS, build_core
 
 
@@ -27,8 +26,10 @@ class PassivityNode(LoopNode):
         super().__init__('passivity', PARAMETERS, PASSIVITY_INPUTS, trigger='state', wait_for=('feedback',), **kwargs)
         self.core = build_core(self.values)
         if not self.intra_process:  # composed: the loop's publisher process publishes them
-            self._damping_publisher = self.create_publisher(PassivityDamping, PASSIVITY_DAMPING, self.qos)
-            self._energy_publisher = self.create_publisher(Energy, ENERGY, self.qos)
+            self.part = open_part(self, str(self.values['record.part']), (PASSIVITY_DAMPING, ENERGY))
+            self._damping_publisher = LoopOutput(self, PASSIVITY_DAMPING, self.qos, self.part)
+            # no node of the loop reads the energy: on DDS only for a reader (the recorder without a part, a view)
+            self._energy_publisher = LoopOutput(self, ENERGY, self.qos, self.part, on_demand=True)
 
     def on_parameters_changed(self, changed: dict[str, Any]) -> None:
         if 'b' in changed:

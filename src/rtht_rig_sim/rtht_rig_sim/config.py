@@ -7,7 +7,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from rtht_common.errors import ConfigError
-from rtht_common.params import ParamSpec, rate_spec, reaction_specs, safety_specs, timing_specs
+from rtht_common.params import ParamSpec, rate_spec, reaction_specs, record_spec, safety_specs, timing_specs
 from rtht_rig_sim import actuator as act
 from rtht_rig_sim.friction import FRICTION_MODELS, LuGre, Stribeck
 from rtht_rig_sim.plant import LOAD_CELLS, BenchmarkPlant, BenchmarkPlantParameters, transfer_function_plant
@@ -27,6 +27,7 @@ def _coefficients(value: Any) -> str | None:
 PARAMETERS: tuple[ParamSpec, ...] = (
     rate_spec(),
     *timing_specs(),
+    record_spec(),
     *safety_specs(),
     *reaction_specs(),
     ParamSpec('timing.hold', 'arrival',

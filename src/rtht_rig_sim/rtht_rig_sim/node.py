@@ -28,13 +28,12 @@ import time
 from typing import Any
 
 from rtht_common import cdr
-from rtht_common.loop_node import LoopNode
+from rtht_common.loop_node import LoopNode, LoopOutput, open_part
 from rtht_common.process import run_node
 from rtht_common.stamps import from_time_msg, stamp_ns
 from rtht_common.step import RIG_INPUTS, rig_update
 from rtht_common.timing import PeriodSchedule
 from rtht_common.topics import PHYSICAL_FEEDBACK
-from rtht_msgs.msg import PhysicalFeedback
 from rtht_rig_sim.config import PARAMETERS, build_core
 
 
@@ -51,8 +50,9 @@ class RigSimNode(LoopNode):
         self._kinematic = self.values['actuator.model'] != 'servo'
         self._warned_feedforward = False
         # Composed: the loop's publisher process is the one publisher of the loop topics.
-        self._publisher = None if self.intra_process else self.create_publisher(PhysicalFeedback, PHYSICAL_FEEDBACK,
-                                                                                 self.qos)
+        self.part = None if self.intra_process else open_part(self, str(self.values['record.part']),
+                                                              (PHYSICAL_FEEDBACK,))
+        self._publisher = None if self.intra_process else LoopOutput(self, PHYSICAL_FEEDBACK, self.qos, self.part)
         self.get_logger().info(
             f'actuator {self.values["actuator.model"]}, specimen {self.values["specimen.model"]}, '
             f'{self.core.substeps} internal steps per sample')

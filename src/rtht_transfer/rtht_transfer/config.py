@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from rtht_common.params import ParamSpec, rate_spec, reaction_specs, safety_specs, timing_specs
+from rtht_common.params import ParamSpec, rate_spec, reaction_specs, record_spec, safety_specs, timing_specs
 from rtht_transfer.adaptive import AdaptiveCompensator
 from rtht_transfer.compensator import NAMES, PositionCompensator, TransferSystem
 from rtht_transfer.controller import BENCHMARK_FEEDBACK, BENCHMARK_PREFILTER, FeedbackController
@@ -36,6 +36,7 @@ def _length(expected: int, form: str) -> Any:
 PARAMETERS: tuple[ParamSpec, ...] = (
     rate_spec(),
     *timing_specs(),
+    record_spec(),
     *safety_specs(),
     *reaction_specs(),
     ParamSpec('limits.displacement', 0.05, 'Stroke: no command beyond +/- this (the rig\'s limits.displacement)',

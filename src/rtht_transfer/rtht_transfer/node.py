@@ -13,12 +13,11 @@ from typing import Any
 
 from rtht_common import cdr
 from rtht_common.errors import ConfigError
-from rtht_common.loop_node import LoopNode
+from rtht_common.loop_node import LoopNode, LoopOutput, open_part
 from rtht_common.process import run_node
 from rtht_common.stamps import from_time_msg
 from rtht_common.step import TRANSFER_INPUTS, transfer_update
 from rtht_common.topics import ACTUATOR_COMMAND
-from rtht_msgs.msg import ActuatorCommand
 from rtht_transfer.config import PARAMETERS, apply_changes, build_core, check_model
 
 
@@ -29,8 +28,9 @@ class TransferNode(LoopNode):
         super().__init__('transfer', PARAMETERS, TRANSFER_INPUTS, trigger='demand', **kwargs)
         self.core = build_core(self.values)
         # Composed: the loop's publisher process is the one publisher of the loop topics.
-        self._publisher = None if self.intra_process else self.create_publisher(ActuatorCommand, ACTUATOR_COMMAND,
-                                                                                 self.qos)
+        self.part = None if self.intra_process else open_part(self, str(self.values['record.part']),
+                                                              (ACTUATOR_COMMAND,))
+        self._publisher = None if self.intra_process else LoopOutput(self, ACTUATOR_COMMAND, self.qos, self.part)
 
     def check_parameters(self, values: dict[str, Any]) -> str | None:
         try:

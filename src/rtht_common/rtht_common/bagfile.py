@@ -1,0 +1,279 @@
+"""The test's bag in parts: each process writes what it produces, and the parts become one rosbag2 bag.
+
+A sample is recorded in the process that makes it (:class:`BagPart`): the numerical node writes
+``displacement_demand`` and ``numerical_state``, the transfer node ``actuator_command``, the rig
+``physical_feedback``, the passivity node ``energy`` and ``passivity_damping`` (the composed loop's
+publisher process all six), each into its own part -- the same topics, CDR bytes and header
+stamps the recorder wrote when it read them over DDS, which then carried every sample a second
+time for the recorder alone. What no part holds (``test_status``, ``timing``, ``link_events``, a
+third-party rig driver's feedback, the link's relayed copies) the recorder still records.
+
+A part is a rosbag2 sqlite3 bag of its own: the loop's thread only appends ``(topic, stamp, bytes)``
+to a list; a thread of the part inserts the list every ``batch_interval`` (one ``executemany``,
+sqlite's C code: little GIL) and commits every ``flush_interval``, so a process killed by
+``kill -9`` loses at most that much, and :func:`write_metadata` makes what it committed
+readable. At the end :func:`merge` writes the parts into one bag: one sqlite3 file, its messages
+in time order (``INSERT ... SELECT`` per part, in the database engine), with a ``metadata.yaml``
+that names every part and what each held (``rtht.parts``). One file, not a metadata file naming
+the parts: rosbag2 reads the files of a bag one after another (they are splits in time), so
+``ros2 bag play`` would play one part whole before the next, and Foxglove opens one file.
+An MCAP bag is converted from the merged file at the end (rosbags' writer: seconds per 10^5
+messages); the parts are sqlite3 in both cases, so a kill loses at most ``flush_interval`` of the
+killed process's part whatever the final storage.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import threading
+import time
+from collections.abc import Callable, Mapping, Sequence
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+from rtht_common.stamps import serialized_stamp_ns
+
+MSG_NAMES = ('DisplacementDemand', 'ActuatorCommand', 'PhysicalFeedback', 'NumericalState',
+             'PassivityDamping', 'Energy', 'TestStatus', 'Timing', 'LinkEvent')
+#: ``custom_data`` key of a part: the node (or process) that wrote it.
+PART_KEY = 'rtht.part'
+#: ``custom_data`` key of the merged bag: each part's name, what it held, and whether it was recovered (JSON).
+PARTS_KEY = 'rtht.parts'
+
+
+def _msg_dir() -> Path:
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory('rtht_msgs')) / 'msg'
+
+
+@lru_cache(maxsize=1)
+def typestore() -> Any:
+    """The Jazzy typestore with the ``rtht_msgs`` types registered from their .msg files."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    types: dict[str, Any] = {}
+    directory = _msg_dir()
+    for name in MSG_NAMES:
+        types.update(get_types_from_msg((directory / f'{name}.msg').read_text(), f'rtht_msgs/msg/{name}'))
+    store.register(types)
+    return store
+
+
+def database_of(bag: Path) -> Path:
+    """The sqlite3 file of a bag this module or the recorder wrote: ``<bag>/<bag name>.db3``."""
+    return Path(bag) / f'{Path(bag).name}.db3'
+
+
+class BagPart:
+    """One process's part of the test's bag (see the module docstring).
+
+    ``topics``: fully qualified topic -> message type (``/displacement_demand`` ->
+    ``rtht_msgs/msg/DisplacementDemand``). :meth:`writer` gives the loop a function that records
+    one serialized message of a topic (stamped with its header's time); :meth:`close` writes what is
+    left and the part's ``metadata.yaml``. ``produced`` counts what was handed in, by topic.
+    """
+
+    def __init__(self, path: Path, topics: Mapping[str, str], *, name: str, flush_interval: float = 1.0,
+                 batch_interval: float = 0.05) -> None:
+        from rosbags.rosbag2 import StoragePlugin, Writer
+
+        self.path = Path(path)
+        self.name = name
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        # rosbags writes the schema, the topics and their message definitions (the type hashes rosbag2 wants);
+        # the messages this part inserts itself, from its own thread and connection.
+        creator = Writer(self.path, version=9, storage_plugin=StoragePlugin.SQLITE3)
+        creator.open()
+        store = typestore()
+        self._ids = {topic: creator.add_connection(topic, msgtype, typestore=store).id
+                     for topic, msgtype in topics.items()}
+        storage: Any = creator.storage
+        storage.conn.commit()
+        storage.conn.close()
+        self.produced = {topic: 0 for topic in topics}
+        self._pending: list[tuple[int, int, bytes]] = []
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._flush_interval = flush_interval
+        self._batch_interval = batch_interval
+        self.error: BaseException | None = None
+        self.closed = False
+        self._thread = threading.Thread(target=self._run, name=f'bag part {name}', daemon=True)
+        self._thread.start()
+
+    def writer(self, topic: str) -> Callable[[bytes], None]:
+        """A function that records one serialized message of ``topic`` (cheap: an append)."""
+        topic_id = self._ids[topic]
+        pending = self._pending
+        produced = self.produced
+
+        def write(raw: bytes) -> None:
+            pending.append((topic_id, serialized_stamp_ns(raw), raw))
+            produced[topic] += 1
+
+        return write
+
+    def _take(self) -> list[tuple[int, int, bytes]]:
+        with self._lock:
+            batch = self._pending[:]
+            del self._pending[:len(batch)]
+        return batch
+
+    def _run(self) -> None:
+        try:
+            connection = sqlite3.connect(database_of(self.path))
+            committed = time.monotonic()
+            while True:
+                stopping = self._stop.wait(self._batch_interval)
+                batch = self._take()
+                if batch:
+                    connection.executemany('INSERT INTO messages (topic_id, timestamp, data) VALUES(?, ?, ?)',
+                                           batch)
+                now = time.monotonic()
+                if stopping or now - committed >= self._flush_interval:
+                    connection.commit()
+                    committed = now
+                if stopping and not self._pending:
+                    break
+            connection.close()
+        except BaseException as error:  # noqa: BLE001 - told by close(), the part's process runs on
+            self.error = error
+
+    def close(self) -> None:
+        """Write what is pending, commit, and write the part's ``metadata.yaml`` (idempotent)."""
+        if self.closed:
+            return
+        self.closed = True
+        self._stop.set()
+        self._thread.join()
+        write_metadata(self.path, custom={PART_KEY: self.name,
+                                          'rtht.produced': json.dumps(self.produced, sort_keys=True)})
+        if self.error is not None:
+            raise RuntimeError(f'bag part {self.path}: {self.error}') from self.error
+
+
+def write_metadata(path: Path, *, custom: Mapping[str, str] | None = None) -> None:
+    """Write ``metadata.yaml`` of the sqlite3 bag ``path`` from its database: topics, counts, times.
+
+    What a bag part writes at close, what :func:`merge` writes for the merged bag, and what makes a
+    killed process's part (or recorder's bag) readable up to its last commit."""
+    import yaml
+
+    path = Path(path)
+    database = database_of(path)
+    with sqlite3.connect(f'file:{database}?mode=ro', uri=True) as connection:
+        topics = connection.execute('SELECT id, name, type, serialization_format, type_description_hash, '
+                                    'offered_qos_profiles FROM topics ORDER BY id').fetchall()
+        counts = dict(connection.execute('SELECT topic_id, COUNT(*) FROM messages GROUP BY topic_id').fetchall())
+        first, last = connection.execute('SELECT MIN(timestamp), MAX(timestamp) FROM messages').fetchone()
+    total = sum(counts.values())
+    start, duration = (int(first), int(last) - int(first) + 1) if total else (0, 0)
+    information = {
+        'version': 9, 'storage_identifier': 'sqlite3', 'relative_file_paths': [database.name],
+        'duration': {'nanoseconds': duration}, 'starting_time': {'nanoseconds_since_epoch': start},
+        'message_count': total, 'compression_format': '', 'compression_mode': '', 'ros_distro': 'rosbags',
+        'custom_data': dict(custom or {}),
+        'files': [{'path': database.name, 'starting_time': {'nanoseconds_since_epoch': start},
+                   'duration': {'nanoseconds': duration}, 'message_count': total}],
+        'topics_with_message_count': [
+            {'message_count': int(counts.get(topic_id, 0)),
+             'topic_metadata': {'name': name, 'type': msgtype, 'serialization_format': serialization,
+                                'offered_qos_profiles': qos or [], 'type_description_hash': type_hash}}
+            for topic_id, name, msgtype, serialization, type_hash, qos in topics],
+    }
+    (path / 'metadata.yaml').write_text(yaml.safe_dump({'rosbag2_bagfile_information': information}))
+
+
+def custom_data(path: Path) -> dict[str, str]:
+    """The ``custom_data`` of a bag's ``metadata.yaml`` ({} when it has none)."""
+    import yaml
+
+    document = yaml.safe_load((Path(path) / 'metadata.yaml').read_text()) or {}
+    return dict(document.get('rosbag2_bagfile_information', {}).get('custom_data') or {})
+
+
+def part_counts(path: Path) -> dict[str, int]:
+    """Messages by topic in the database of bag ``path`` (what it holds, committed)."""
+    with sqlite3.connect(f'file:{database_of(path)}?mode=ro', uri=True) as connection:
+        return dict(connection.execute('SELECT topics.name, COUNT(messages.id) FROM topics LEFT JOIN messages '
+                                       'ON messages.topic_id = topics.id GROUP BY topics.id').fetchall())
+
+
+def merge(parts: Sequence[Path], out: Path, *, storage: str = 'sqlite3',
+          custom: Mapping[str, str] | None = None) -> dict[str, dict[str, Any]]:
+    """Write the bags ``parts`` (sqlite3: the recorder's and each process's part) as one bag ``out``.
+
+    A part without ``metadata.yaml`` (its process was killed) is taken up to its last commit and
+    marked ``recovered``. Topics are matched by name (a topic in two parts is one topic of ``out``);
+    ``custom``: the merged bag's ``custom_data`` (the recorder's), beside :data:`PARTS_KEY`. Returns,
+    by part name, what each held (``counts``) and whether it was ``recovered``.
+    """
+    out = Path(out)
+    if out.exists():
+        raise FileExistsError(f'{out} exists already')
+    target = out if storage == 'sqlite3' else out.with_name(f'{out.name}.sqlite3')
+    target.mkdir(parents=True)
+    held: dict[str, dict[str, Any]] = {}
+    with sqlite3.connect(database_of(target)) as connection:
+        first = True
+        topic_ids: dict[str, int] = {}
+        for part in parts:
+            part = Path(part)
+            if not database_of(part).is_file():
+                continue
+            recovered = not (part / 'metadata.yaml').is_file()
+            name = custom_data(part).get(PART_KEY, part.name) if not recovered else part.name
+            connection.execute('ATTACH DATABASE ? AS part', (f'file:{database_of(part)}?mode=ro',))
+            if first:  # the schema, message definitions included, as the first part has it
+                for (sql,) in connection.execute("SELECT sql FROM part.sqlite_master WHERE type IN ('table', 'index') "
+                                                 "AND sql IS NOT NULL ORDER BY type DESC").fetchall():
+                    connection.execute(sql)
+                connection.execute('INSERT INTO main.schema SELECT * FROM part.schema')
+                first = False
+            known = {row[2] for row in connection.execute('SELECT * FROM main.message_definitions').fetchall()}
+            for row in connection.execute('SELECT topic_type, encoding, encoded_message_definition, '
+                                          'type_description_hash FROM part.message_definitions').fetchall():
+                if row[0] not in known:
+                    connection.execute('INSERT INTO main.message_definitions (topic_type, encoding, '
+                                       'encoded_message_definition, type_description_hash) VALUES (?, ?, ?, ?)', row)
+            counts = {}
+            for topic_id, name_of_topic, *rest in connection.execute(
+                    'SELECT id, name, type, serialization_format, offered_qos_profiles, type_description_hash '
+                    'FROM part.topics').fetchall():
+                if name_of_topic not in topic_ids:
+                    topic_ids[name_of_topic] = len(topic_ids) + 1
+                    connection.execute('INSERT INTO main.topics VALUES (?, ?, ?, ?, ?, ?)',
+                                       (topic_ids[name_of_topic], name_of_topic, *rest))
+                cursor = connection.execute('INSERT INTO main.messages (topic_id, timestamp, data) SELECT ?, '
+                                            'timestamp, data FROM part.messages WHERE topic_id = ? ORDER BY id',
+                                            (topic_ids[name_of_topic], topic_id))
+                counts[name_of_topic] = cursor.rowcount
+            connection.commit()
+            connection.execute('DETACH DATABASE part')
+            held[name] = {'counts': counts, 'recovered': recovered}
+    merged_custom = {**(custom or {}), PARTS_KEY: json.dumps(held, sort_keys=True)}
+    write_metadata(target, custom=merged_custom)
+    if storage != 'sqlite3':
+        _convert(target, out, storage=storage, custom=merged_custom)
+        import shutil
+
+        shutil.rmtree(target)
+    return held
+
+
+def _convert(source: Path, out: Path, *, storage: str, custom: Mapping[str, str]) -> None:
+    """The sqlite3 bag ``source`` as a bag of ``storage`` (mcap) at ``out``, message for message."""
+    from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+
+    store = typestore()
+    with Reader(source) as reader, Writer(out, version=9, storage_plugin=StoragePlugin[storage.upper()]) as writer:
+        for key, value in custom.items():
+            writer.set_custom_data(key, value)
+        connections = {connection.id: writer.add_connection(connection.topic, connection.msgtype, typestore=store)
+                       for connection in reader.connections}
+        for connection, timestamp, raw in reader.messages():
+            writer.write(connections[connection.id], timestamp, raw)
