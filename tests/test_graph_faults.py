@@ -85,6 +85,11 @@ def test_kill_9_of_a_node_ends_the_test_aborted_with_a_summary_and_a_readable_ba
     bag = read_test_bag(out / 'bag')
     assert bag.final_status() is not None and bag.final_status()['state'] == 3
     assert bag.traces['energy']['delta_e'].size == summary['steps']
+    # the killed process's part of the bag is taken up to its last commit, and the summary names it; the
+    # others are whole
+    assert list(summary['short_parts']) == [victim] and summary['short_parts'][victim]['recovered'] is True
+    assert not summary['bag_complete']
+    assert set(summary['parts']) == {'numerical', 'transfer', 'rig_sim', 'passivity', 'recorder'}
 
 
 def test_kill_9_of_the_recorder_leaves_what_it_committed_readable(tmp_path: Path) -> None:

@@ -17,7 +17,14 @@ import numpy as np
 from rosbags.rosbag2 import Reader
 
 from rtht_analysis.metrics import peak_figures
-from rtht_common.bagfile import PARTS_KEY, custom_data, database_of, typestore, write_metadata
+from rtht_common.bagfile import (
+    PARTS_KEY,
+    custom_data,
+    database_of,
+    parts_directory,
+    typestore,
+    write_metadata,
+)
 from rtht_common.errors import RthtError, yaml_error_text
 from rtht_common.timing import TIMING_FIELDS
 from rtht_common.topics import FIELDS
@@ -69,16 +76,23 @@ class BagError(RthtError):
 
 
 def bag_path(path: Path) -> Path:
-    """The bag of ``path``: itself, or the ``bag/`` of a run folder (what ``rtht run --out`` leaves)."""
+    """The bag of ``path``: itself, or the ``bag/`` of a run folder (what ``rtht run --out`` leaves, or
+    only its parts, which :func:`read_test_bag` merges)."""
     path = Path(path)
-    if not (path / 'metadata.yaml').is_file() and (path / 'bag' / 'metadata.yaml').is_file():
+    if not (path / 'metadata.yaml').is_file() and ((path / 'bag' / 'metadata.yaml').is_file()
+                                                   or parts_directory(path / 'bag').is_dir()):
         return path / 'bag'
     return path
 
 
 def read_test_bag(path: Path) -> TestBag:
-    """Read a bag written by the recorder (any namespace); :class:`BagError` when it cannot."""
+    """Read a bag written by ``rtht run`` or the recorder (any namespace); :class:`BagError` when it cannot.
+
+    A bag whose parts were never merged (``rtht run`` itself was killed, its processes closed their
+    parts) is merged first (:func:`merge_parts`)."""
     path = Path(path)
+    if not (path / 'metadata.yaml').is_file() and parts_directory(path).is_dir():
+        merge_parts(path, storage='sqlite3')
     if not (path / 'metadata.yaml').is_file():
         what = 'does not exist' if not path.exists() else 'has no metadata.yaml (not a closed rosbag2 bag)'
         raise BagError(f'bag {path} {what}')
@@ -222,6 +236,47 @@ def link_block(bag: TestBag) -> dict[str, Any]:
 
 #: ``custom_data`` ``rtht.closed`` of a bag the recorder closed before the test ended (Ctrl-C, SIGTERM).
 CLOSED_BEFORE_END = 'before the test ended'
+#: The recorder's part of a bag (``<bag>.parts/recorder``): test_status, timing and what no process's part holds.
+RECORDER = 'recorder'
+
+
+def merge_parts(bag: Path, *, storage: str, interrupted: bool = False, site_only: bool = False) -> bool:
+    """Merge the parts of ``bag`` into it (once: an existing ``bag`` is left as it is) and remove them;
+    whether ``bag`` exists afterwards. Without the recorder's part (it never started, or died before
+    opening its bag) there is no test_status to tell the test by: no bag. ``interrupted``: the run was
+    interrupted, so a recorder's part its process could not close is marked so (as the recorder marks
+    the one it closes). ``site_only``: this run starts no recorder (one site of a distributed test on a
+    host of its own): its processes' parts are its bag."""
+    from rtht_common.bagfile import merge
+
+    if (bag / 'metadata.yaml').is_file():
+        return True
+    directory = parts_directory(bag)
+    if not directory.is_dir():
+        return False
+    recorder = directory / RECORDER
+    others = sorted(path for path in directory.iterdir() if path.is_dir() and path.name != RECORDER
+                    and database_of(path).is_file())
+    custom: dict[str, str] = {}
+    if not database_of(recorder).is_file():
+        if not site_only or not others:
+            return False
+        recorder_parts: list[Path] = []  # a site without the recorder (site B): a bag of its own parts
+    elif (recorder / 'metadata.yaml').is_file():
+        custom = custom_data(recorder)
+    else:
+        custom = {'rtht.recovered': 'true', **({'rtht.closed': CLOSED_BEFORE_END} if interrupted else {})}
+    if database_of(recorder).is_file():
+        recorder_parts = [recorder]
+    if bag.exists():  # a merge cut short: the parts are still whole
+        import shutil
+
+        shutil.rmtree(bag)
+    merge([*recorder_parts, *others], bag, storage=storage, custom=custom)
+    import shutil
+
+    shutil.rmtree(directory)
+    return True
 
 
 def summarise_bag(bag: TestBag) -> dict[str, Any]:
@@ -255,7 +310,10 @@ def summarise_bag(bag: TestBag) -> dict[str, Any]:
             traces[topic]['step'].size >= steps for traces in bag.far.values() for topic in traces)
     lockstep = timing.get('mode', 'lockstep') != 'realtime'
     parts = json.loads(bag.custom[PARTS_KEY]) if PARTS_KEY in bag.custom else {}
-    short = short_parts(parts, int(final['step']) if final is not None else steps, lockstep=lockstep)
+    # the steps the test ran: its final status says; a bag without one, its longest loop topic
+    ran = int(final['step']) if final is not None else max(
+        (int(bag.traces[topic]['step'].size) for topic in FIELDS if topic in bag.traces), default=0)
+    short = short_parts(parts, ran, lockstep=lockstep)
     return {
         'bag_complete': complete and not short,
         'outcome': outcome,

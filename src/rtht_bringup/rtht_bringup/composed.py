@@ -143,7 +143,7 @@ class ComposedLoop:
             node.defer = self.at_step_boundary
         numerical.driver = self
         settings = {'mode': numerical.mode, 'reliability': str(numerical.values['qos.reliability']),
-                    'part': str(numerical.values['record.part'])}
+                    'part': str(numerical.values['record.part']), 'rate': numerical.rate}
         text = json.dumps(settings).encode()
         writer.send(b'Q' + LENGTH.pack(len(text)) + text)
 

@@ -32,11 +32,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
-from rtht_analysis.bag import read_test_bag, summarise_bag
+from rtht_analysis.bag import RECORDER as RECORDER_PART
+from rtht_analysis.bag import merge_parts, read_test_bag, summarise_bag
 from rtht_analysis.graph import with_link_defaults
-from rtht_bringup.bag_parts import RECORDER as RECORDER_PART
-from rtht_bringup.bag_parts import merge_parts, parts_directory, plan_parts
+from rtht_bringup.bag_parts import plan_parts
 from rtht_bringup.config import GraphConfig, write_params_file
+from rtht_common.bagfile import parts_directory
 from rtht_common.discovery import fast_discovery_environment
 
 #: Executables of the graph, in start order (the clock, numerical, last).
@@ -277,23 +278,40 @@ def _stop(processes: dict[str, subprocess.Popen[bytes]], grace: float = 10.0) ->
             process.wait()
 
 
-def _stop_writing(processes: dict[str, subprocess.Popen[bytes]], parts: Path, *, quiet: float = 10.0) -> None:
-    """Stop every process (SIGINT) and wait for each to exit, however long it takes while the parts of
-    the bag under ``parts`` still grow (a process writes what it made before it exits: the composed
-    loop's publisher its backlog); one that wrote nothing for ``quiet`` s is killed (its part is taken up
-    to its last commit)."""
+def _stop_writing(processes: dict[str, subprocess.Popen[bytes]], parts: Path, *, quiet: float = 10.0,
+                  grace: float = 10.0) -> None:
+    """Stop every process (SIGINT) and wait for each to exit, as long as a part of the bag under ``parts``
+    is open and still grows (a process writes what it made before it exits: the composed loop's
+    publisher its backlog); once every part is closed, ``grace`` s more. A process is then killed (its
+    part, if still open, is taken up to its last commit). Last, a part still open -- written by a
+    process this one does not hold (the composed loop's publisher) -- is given until it stops growing."""
     for process in processes.values():
         if process.poll() is None:
             process.send_signal(signal.SIGINT)
     size, since = _bag_bytes_under(parts), time.monotonic()
     while any(process.poll() is None for process in processes.values()):
         time.sleep(0.05)
+        grown, now = _bag_bytes_under(parts), time.monotonic()
+        if grown != size:
+            size, since = grown, now
+        elif now - since > (quiet if _open_parts(parts) else grace):
+            break
+    _stop(processes, grace=0.0)
+    size, since = _bag_bytes_under(parts), time.monotonic()
+    while _open_parts(parts) and time.monotonic() - since < 2.0:
+        time.sleep(0.05)
         grown = _bag_bytes_under(parts)
         if grown != size:
             size, since = grown, time.monotonic()
-        elif time.monotonic() - since > quiet:
-            break
-    _stop(processes, grace=0.0)
+
+
+def _open_parts(parts: Path) -> list[Path]:
+    """The parts under ``parts`` with a database and no ``metadata.yaml`` yet (open, or their process killed)."""
+    from rtht_common.bagfile import database_of
+
+    if not parts.is_dir():
+        return []
+    return [part for part in parts.iterdir() if database_of(part).is_file() and not (part / 'metadata.yaml').exists()]
 
 
 def _bag_bytes_under(directory: Path) -> int:

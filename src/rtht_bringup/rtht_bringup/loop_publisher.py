@@ -69,7 +69,7 @@ class LoopPublisher:
             PHYSICAL_FEEDBACK,
         )
 
-        qos = loop_qos(settings['mode'], settings['reliability'])
+        qos = loop_qos(settings['mode'], settings['reliability'], rate=float(settings['rate']))
         self.part = open_part(self.node, settings.get('part', ''), tuple(LOOP_TOPICS))
         # Every reader of these topics is outside the process (the loop runs in the composed one): each sample
         # goes into the part, and on DDS only while a reader is matched.
@@ -182,6 +182,8 @@ def main(args: list[str] | None = None) -> int:
     publisher = LoopPublisher(node)
     try:
         serve(own.fd, publisher)
+        if publisher.part is not None:  # whole now: closed before the readers' acknowledgements are awaited
+            publisher.part.close()
         publisher.wait_for_readers(ACK_TIMEOUT)
     finally:
         if publisher.part is not None:

@@ -97,24 +97,20 @@ def format_value(kind: int, value: Any) -> str:
 
 
 def format_descriptor(descriptor: Any) -> str:
-    """A parameter's descriptor, as ``ros2 param describe`` prints it."""
+    """A parameter's descriptor, as ``ros2 param describe`` prints it (its lines, in its order)."""
     lines = [f'Parameter name: {descriptor.name}', f'  Type: {KINDS.get(int(descriptor.type), "not set")}']
     if descriptor.description:
         lines.append(f'  Description: {descriptor.description}')
-    constraints = []
-    if descriptor.additional_constraints:
-        constraints.append(f'    {descriptor.additional_constraints}')
-    for ranges in (descriptor.floating_point_range, descriptor.integer_range):
-        for bounds in ranges:
-            constraints += [f'    Min value: {bounds.from_value}', f'    Max value: {bounds.to_value}']
-            if bounds.step:
-                constraints.append(f'    Step: {bounds.step}')
+    lines.append('  Constraints:')
     if descriptor.read_only:
-        constraints.append('    Read only: true')
-    if descriptor.dynamic_typing:
-        constraints.append('    Dynamic typing: true')
-    if constraints:
-        lines += ['  Constraints:', *constraints]
+        lines.append('    Read only: true')
+    ranges = [*descriptor.floating_point_range, *descriptor.integer_range]
+    if ranges:
+        lines += [f'    Min value: {ranges[0].from_value}', f'    Max value: {ranges[0].to_value}']
+        if ranges[0].step:
+            lines.append(f'    Step: {ranges[0].step}')
+    if descriptor.additional_constraints:
+        lines.append(f'    Additional constraints: {descriptor.additional_constraints}')
     return '\n'.join(lines)
 
 

@@ -37,8 +37,8 @@ from typing import Any
 from rclpy.serialization import deserialize_message
 from rosbags.rosbag2 import StoragePlugin, Writer
 
-from rtht_common.bagfile import typestore
 from rtht_bringup.recorder_params import PARAMETERS
+from rtht_common.bagfile import typestore
 from rtht_common.parameters import ParameterNode, declare_parameters
 from rtht_common.polled import PolledReaders
 from rtht_common.process import run_node

@@ -41,11 +41,12 @@ def test_values_and_descriptors_print_as_ros2_param_prints_them() -> None:
     assert format_value(STRING, 'servo') == 'String value is: servo'
     assert format_value(0, None) == 'Parameter not set.'
     bounds = SimpleNamespace(from_value=0.0, to_value=1e4, step=0.0)
-    descriptor = SimpleNamespace(name='b', type=DOUBLE, description='Passivity gain', additional_constraints='',
-                                 floating_point_range=[bounds], integer_range=[], read_only=False,
-                                 dynamic_typing=False)
+    descriptor = SimpleNamespace(name='b', type=DOUBLE, description='Passivity gain',
+                                 additional_constraints='b >= 0 N s/(J m)', floating_point_range=[bounds],
+                                 integer_range=[], read_only=True, dynamic_typing=False)
     assert format_descriptor(descriptor) == ('Parameter name: b\n  Type: double\n  Description: Passivity gain\n'
-                                             '  Constraints:\n    Min value: 0.0\n    Max value: 10000.0')
+                                             '  Constraints:\n    Read only: true\n    Min value: 0.0\n'
+                                             '    Max value: 10000.0\n    Additional constraints: b >= 0 N s/(J m)')
 
 
 @pytest.mark.parametrize(('argv', 'message'), [

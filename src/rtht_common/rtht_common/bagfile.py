@@ -63,6 +63,11 @@ def typestore() -> Any:
     return store
 
 
+def parts_directory(bag: Path) -> Path:
+    """Where the parts of ``bag`` are written while the test runs: ``<bag>.parts`` (one folder a part)."""
+    return Path(bag).with_name(f'{Path(bag).name}.parts')
+
+
 def database_of(bag: Path) -> Path:
     """The sqlite3 file of a bag this module or the recorder wrote: ``<bag>/<bag name>.db3``."""
     return Path(bag) / f'{Path(bag).name}.db3'

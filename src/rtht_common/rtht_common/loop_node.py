@@ -72,6 +72,8 @@ class LoopNode(ParameterNode):
         self.latest: dict[str, Any] = {}
         self._pending: int | None = None  # realtime: the trigger's step waiting for its other inputs
         self.qos = loop_qos(self.mode, str(self.values['qos.reliability']))
+        #: The writers' QoS: a history of :func:`rtht_common.qos.writer_depth` samples (late joiners see now).
+        self.writer_qos = loop_qos(self.mode, str(self.values['qos.reliability']), rate=self.rate)
         self.timing = TimingMonitor(rate=self.rate, mode=self.mode)
         self.stopped = False
         self.last_step = -1

@@ -62,7 +62,7 @@ class LinkNode(LoopNode):
         if self.far == self.get_namespace():
             raise RthtError(f'link: far_namespace resolves to this node\'s own namespace {self.far}: '
                             'the two sites need namespaces of their own')
-        self._event_publisher = self.create_publisher(LinkEvent, LINK_EVENTS, self.qos)
+        self._event_publisher = self.create_publisher(LinkEvent, LINK_EVENTS, self.writer_qos)
         self._lock = threading.Lock()  # the timing monitor, shared with the realtime sender thread
         self._expected: dict[str, int] = {}
         self._relays = build_relays(self.values) if not self.realtime else {}
@@ -72,7 +72,7 @@ class LinkNode(LoopNode):
         for topic, direction in CHANNELS.items():
             msg_type = message_type(topic)
             source, target = (topic, self._far(topic)) if direction == 'out' else (self._far(topic), topic)
-            self._outputs[topic] = self.create_publisher(msg_type, target, self.qos)
+            self._outputs[topic] = self.create_publisher(msg_type, target, self.writer_qos)
             sources[source] = self.create_subscription(msg_type, source,
                                                        lambda msg, topic=topic: self._relay(topic, msg), self.qos)
         # Control plane, relayed at once: status both ways (our own relays come back on the

@@ -52,7 +52,8 @@ class RigSimNode(LoopNode):
         # Composed: the loop's publisher process is the one publisher of the loop topics.
         self.part = None if self.intra_process else open_part(self, str(self.values['record.part']),
                                                               (PHYSICAL_FEEDBACK,))
-        self._publisher = None if self.intra_process else LoopOutput(self, PHYSICAL_FEEDBACK, self.qos, self.part)
+        self._publisher = (None if self.intra_process
+                           else LoopOutput(self, PHYSICAL_FEEDBACK, self.writer_qos, self.part))
         self.get_logger().info(
             f'actuator {self.values["actuator.model"]}, specimen {self.values["specimen.model"]}, '
             f'{self.core.substeps} internal steps per sample')

@@ -30,7 +30,8 @@ class TransferNode(LoopNode):
         # Composed: the loop's publisher process is the one publisher of the loop topics.
         self.part = None if self.intra_process else open_part(self, str(self.values['record.part']),
                                                               (ACTUATOR_COMMAND,))
-        self._publisher = None if self.intra_process else LoopOutput(self, ACTUATOR_COMMAND, self.qos, self.part)
+        self._publisher = (None if self.intra_process
+                           else LoopOutput(self, ACTUATOR_COMMAND, self.writer_qos, self.part))
 
     def check_parameters(self, values: dict[str, Any]) -> str | None:
         try:

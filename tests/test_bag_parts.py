@@ -1,0 +1,109 @@
+"""The test's bag in parts (``rtht_common.bagfile``): each process's part, one bag at the end, a killed part.
+
+Round trips with the rosbags reader as the independent truth: what a part was handed is what the
+merged bag holds, in time order, one file; a part whose process died mid-test is read up to its
+last commit and named; the merged bag's metadata says what each part held.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from pathlib import Path
+
+import pytest
+from rosbags.rosbag2 import Reader
+
+from rtht_analysis.bag import read_test_bag, summarise_bag
+from rtht_common import cdr
+from rtht_common.bagfile import PARTS_KEY, BagPart, custom_data, merge
+from rtht_common.topics import LOOP_TOPICS
+
+EPOCH = 1_800_000_000_000_000_000
+RATE = 1000.0
+
+
+def _stamp(step: int) -> int:
+    return EPOCH + step * 1_000_000
+
+
+def _part(path: Path, name: str, topics: tuple[str, ...], **options: float) -> BagPart:
+    return BagPart(path, {f'/{topic}': LOOP_TOPICS[topic] for topic in topics}, name=name, **options)
+
+
+def _loop(directory: Path, steps: int) -> list[Path]:
+    """Two parts written as two processes would: the numerical node's and the rig's."""
+    numerical = _part(directory / 'numerical', 'numerical', ('displacement_demand',))
+    rig = _part(directory / 'rig_sim', 'rig_sim', ('physical_feedback',))
+    demand, feedback = numerical.writer('/displacement_demand'), rig.writer('/physical_feedback')
+    for step in range(steps):
+        demand(cdr.demand(_stamp(step), step, 1e-3 * step, 0.0))
+        feedback(cdr.feedback(_stamp(step), step, 1e-3 * step, 2.0 * step, step))
+    numerical.close()
+    rig.close()
+    assert numerical.produced == {'/displacement_demand': steps} and rig.produced == {'/physical_feedback': steps}
+    return [directory / 'numerical', directory / 'rig_sim']
+
+
+def test_the_parts_are_one_bag_in_time_order_that_rosbags_reads(tmp_path: Path) -> None:
+    parts = _loop(tmp_path / 'parts', 500)
+    held = merge(parts, tmp_path / 'bag', custom={'rtht.namespace': '/'})
+    assert held == {'numerical': {'counts': {'/displacement_demand': 500}, 'recovered': False},
+                    'rig_sim': {'counts': {'/physical_feedback': 500}, 'recovered': False}}
+    assert sorted(path.name for path in (tmp_path / 'bag').iterdir()) == ['bag.db3', 'metadata.yaml']
+    with Reader(tmp_path / 'bag') as reader:
+        assert {c.topic: c.msgcount for c in reader.connections} == {'/displacement_demand': 500,
+                                                                    '/physical_feedback': 500}
+        stamps = [timestamp for _, timestamp, _ in reader.messages()]
+    assert stamps == sorted(stamps) and len(stamps) == 1000
+    assert json.loads(custom_data(tmp_path / 'bag')[PARTS_KEY]) == held
+    bag = read_test_bag(tmp_path / 'bag')
+    assert bag.traces['displacement_demand']['step'].tolist() == list(range(500))
+    assert bag.traces['physical_feedback']['f'].tolist() == [2.0 * step for step in range(500)]
+
+
+def test_an_mcap_bag_is_converted_from_the_merged_parts(tmp_path: Path) -> None:
+    parts = _loop(tmp_path / 'parts', 50)
+    merge(parts, tmp_path / 'bag', storage='mcap')
+    assert [path.suffix for path in (tmp_path / 'bag').iterdir() if path.name != 'metadata.yaml'] == ['.mcap']
+    bag = read_test_bag(tmp_path / 'bag')
+    assert bag.counts == {'displacement_demand': 50, 'physical_feedback': 50}
+    assert not (tmp_path / 'bag.sqlite3').exists()
+
+
+def test_a_killed_processs_part_is_read_up_to_its_last_commit_and_named(tmp_path: Path) -> None:
+    """``kill -9`` mid-test: the part has no metadata.yaml; the merge takes what it committed (every
+    ``flush_interval``) and marks it recovered; the summary names it and how many samples it lacks."""
+    whole = _part(tmp_path / 'parts' / 'numerical', 'numerical', ('displacement_demand',))
+    dying = _part(tmp_path / 'parts' / 'rig_sim', 'rig_sim', ('physical_feedback',), flush_interval=0.05,
+                  batch_interval=0.01)
+    demand, feedback = whole.writer('/displacement_demand'), dying.writer('/physical_feedback')
+    for step in range(300):
+        demand(cdr.demand(_stamp(step), step, 0.0, 0.0))
+        if step < 200:
+            feedback(cdr.feedback(_stamp(step), step, 0.0, 0.0, step))
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline:  # until its thread committed what it was handed
+        time.sleep(0.05)
+        if dying._pending == []:  # noqa: SLF001 - the snapshot must follow a commit
+            time.sleep(0.2)
+            break
+    snapshot = tmp_path / 'killed' / 'rig_sim'
+    shutil.copytree(tmp_path / 'parts' / 'rig_sim', snapshot)  # the part as a kill -9 leaves it
+    whole.close()
+    dying.close()
+    assert not (snapshot / 'metadata.yaml').exists()
+    held = merge([tmp_path / 'parts' / 'numerical', snapshot], tmp_path / 'bag')
+    assert held['rig_sim'] == {'counts': {'/physical_feedback': 200}, 'recovered': True}
+    summary = summarise_bag(read_test_bag(tmp_path / 'bag'))
+    assert summary['short_parts'] == {'rig_sim': {'recovered': True, 'short_by': {'/physical_feedback': 100}}}
+    assert summary['parts'] == {'numerical': {'/displacement_demand': 300}, 'rig_sim': {'/physical_feedback': 200}}
+    assert summary['bag_complete'] is False
+
+
+def test_a_merge_refuses_to_overwrite(tmp_path: Path) -> None:
+    parts = _loop(tmp_path / 'parts', 5)
+    (tmp_path / 'bag').mkdir()
+    with pytest.raises(FileExistsError):
+        merge(parts, tmp_path / 'bag')
