@@ -97,7 +97,9 @@ def test_a_reliable_reader_matched_before_the_start_gets_every_step(tmp_path: Pa
         process = _rtht_run(tmp_path / 'run', 'numerical.duration=3.0', composed=composed)
         try:
             _spin_until(executor, lambda: process.poll() is not None, 300.0, 'the test to end')
-            _spin_until(executor, lambda: len(energy) >= 3000 and len(feedback) >= 3000, 10.0, 'the last samples')
+            _spin_until(executor, lambda: len(energy) >= 3000 and len(feedback) >= 3000, 10.0,
+                        f'the last samples (energy {len(energy)}: {energy[:3]}..{energy[-3:]}, feedback '
+                        f'{len(feedback)}: {feedback[:3]}..{feedback[-3:]})')
         finally:
             if process.poll() is None:
                 os.killpg(process.pid, signal.SIGINT)

@@ -9,6 +9,7 @@ installs it from ``../shared/ros2cli`` when that folder exists).
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -118,6 +119,13 @@ def test_the_readme_recipe_with_the_real_ros2_command_line(graph: Graph) -> None
     graph.start('numerical', package, executable, *parameters)  # the clock: the test starts
     echoed = until_ok('topic', 'echo', '/energy', '--once', '--no-daemon', contains='delta_e:')
     assert 'gain: 1.0' in echoed
+    # A late joiner sees now: the writers keep a quarter of a second of history, so the first sample echoed
+    # is within a second of the present (at least what the recorder has committed by then), not step 0.
+    _wait_for(lambda: committed(graph.bag, 'physical_feedback') >= 3000, 120.0, 'step 3000 in the bag')
+    present = committed(graph.bag, 'physical_feedback')
+    late = until_ok('topic', 'echo', '/physical_feedback', '--once', '--no-daemon', contains='command_step:')
+    first = int(re.search(r'^step: (\d+)$', late, re.MULTILINE).group(1))  # type: ignore[union-attr]
+    assert first >= present - 1000, (first, present)
 
     integer = until_ok('param', 'set', '/passivity', 'b', '25', '--no-daemon', contains='parameter')
     assert 'b is a double parameter in N s/(J m); got 25: write it as 25.0' in integer

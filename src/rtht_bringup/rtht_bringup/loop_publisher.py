@@ -73,13 +73,27 @@ class LoopPublisher:
         self.part = open_part(self.node, settings.get('part', ''), tuple(LOOP_TOPICS))
         # Every reader of these topics is outside the process (the loop runs in the composed one): each sample
         # goes into the part, and on DDS only while a reader is matched.
-        outputs = {topic: LoopOutput(self.node, topic, qos, self.part, on_demand=True) for topic in LOOP_TOPICS}
+        outputs = {topic: LoopOutput(self.node, topic, qos, self.part, on_demand=True,
+                                        paced=settings['mode'] != 'realtime') for topic in LOOP_TOPICS}
         self.publishers = {topic: output.publisher for topic, output in outputs.items()}
         publish = {topic: output.publish for topic, output in outputs.items()}
+        self._await_readers(list(outputs.values()))
         self._feedback, self._damping, self._energy = (publish[PHYSICAL_FEEDBACK], publish[PASSIVITY_DAMPING],
                                                        publish[ENERGY])
         self._state, self._demand, self._command = (publish[NUMERICAL_STATE], publish[DISPLACEMENT_DEMAND],
                                                     publish[ACTUATOR_COMMAND])
+
+    def _await_readers(self, outputs: list[Any], *, settle: float = 0.3, limit: float = 2.0) -> None:
+        """Before the first tick: wait (``settle`` s at least, ``limit`` at most) until each writer has matched
+        every reader the graph shows, so that a reader outside that was there before the start gets the first
+        step (the ticks wait in the pipe meanwhile: none is lost, the clock waits for none)."""
+        import time
+
+        started = time.monotonic()
+        while time.monotonic() - started < limit:
+            if time.monotonic() - started >= settle and not any(output.unmatched(self.node) for output in outputs):
+                return
+            time.sleep(0.02)
 
     def start(self, epoch_ns: int, rate: float) -> None:
         self.epoch_ns, self.rate = epoch_ns, rate

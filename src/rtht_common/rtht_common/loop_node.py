@@ -76,6 +76,8 @@ class LoopNode(ParameterNode):
         self.writer_qos = loop_qos(self.mode, str(self.values['qos.reliability']), rate=self.rate)
         self.timing = TimingMonitor(rate=self.rate, mode=self.mode)
         self.stopped = False
+        #: The loop outputs this node publishes (:class:`LoopOutput` adds itself).
+        self.outputs: list[LoopOutput] = []
         self.last_step = -1
         self._epoch_ns: int | None = None
         self._status_publisher = self.create_publisher(TestStatus, TEST_STATUS, status_qos())
@@ -141,7 +143,21 @@ class LoopNode(ParameterNode):
         (the start handshake, :mod:`rtht_common.handshake`)."""
         from rtht_common.handshake import ReadyAnnouncer
 
-        self.ready = ReadyAnnouncer(self, subscriptions, self._status_publisher, timing_mode=self.mode)
+        self.ready = ReadyAnnouncer(self, subscriptions, self._status_publisher, timing_mode=self.mode,
+                                    waiting=self._unmatched_readers)
+
+    def _unmatched_readers(self) -> list[str]:
+        """The on-demand outputs (``energy``) whose writer has not matched every reader this node's graph
+        shows: a reader there before the start gets the first step too. For at most
+        :data:`OUTSIDE_READER_WAIT` s (a reader whose QoS cannot match would hold the start for ever)."""
+        outputs = [output for output in getattr(self, 'outputs', []) if output.on_demand]
+        if not outputs:
+            return []
+        now = time.monotonic()
+        self._readers_since = getattr(self, '_readers_since', now)
+        if now - self._readers_since > OUTSIDE_READER_WAIT:
+            return []
+        return [f'{output.topic} to match its readers' for output in outputs if output.unmatched(self)]
 
     def _offer(self, stream: str, msg: Any) -> None:
         from rtht_common.lockstep import LockstepError
@@ -392,6 +408,13 @@ def message_type(topic: str) -> Any:
     return getattr(msg, LOOP_TOPICS[topic].rsplit('/', 1)[-1])
 
 
+#: How long a node's READY waits for its on-demand writers to match the readers its graph shows.
+OUTSIDE_READER_WAIT = 2.0
+#: Lockstep: how long a writer waits, every half history, for its readers' acknowledgements (a reader that
+#: stopped -- a paused ``ros2 topic echo`` -- holds the loop no longer than this each time).
+PACE_TIMEOUT = 1.0
+
+
 def open_part(node: Any, part: str, topics: Sequence[str]) -> Any:
     """This node's part of the test's bag (``record.part``; :class:`rtht_common.bagfile.BagPart`) for the
     loop ``topics`` it publishes, by their fully qualified names; None when ``part`` is empty."""
@@ -413,33 +436,47 @@ class LoopOutput:
     reads -- ``energy`` -- or the composed loop's, whose readers are all outside the process: ``ros2 topic
     echo``, the live view, another host), so DDS carries only what someone reads; otherwise always
     (the next node of the loop reads it, and a sample published before the writer matched that reader
-    waits in the transient-local history).
+    waits in the transient-local history). ``paced`` (lockstep): every half history the writer waits
+    (``PACE_TIMEOUT`` at most) until its reliable readers have acknowledged what it sent, so a reader
+    slower than the loop -- which in lockstep runs as fast as it goes -- loses no sample to the short
+    history; in real time nothing waits (a reader that lags more than the history loses the oldest).
     """
 
-    def __init__(self, node: Any, topic: str, qos: Any, part: Any, *, on_demand: bool = False) -> None:
+    def __init__(self, node: Any, topic: str, qos: Any, part: Any, *, on_demand: bool = False,
+                 paced: bool = False) -> None:
+        from rclpy.duration import Duration
+
+        self.topic = topic
+        self.on_demand = on_demand
         self.publisher = node.create_publisher(message_type(topic), topic, qos)
+        if hasattr(node, 'outputs'):
+            node.outputs.append(self)
         record = part.writer(node.resolve_topic_name(topic)) if part is not None else None
         publish = self.publisher.publish
         readers = self.publisher.get_subscription_count
-        self.publish: Callable[[bytes], None]
-        if record is None and not on_demand:
-            self.publish = publish
-        elif record is None:
-            def publish_on_demand(raw: bytes) -> None:
-                if readers():
-                    publish(raw)
+        if record is None and not on_demand and not paced:
+            self.publish: Callable[[bytes], None] = publish
+            return
+        window = max(1, int(qos.depth) // 2)
+        wait_for_acks = self.publisher.wait_for_all_acked
+        timeout = Duration(seconds=PACE_TIMEOUT)
+        sent = [0]
 
-            self.publish = publish_on_demand
-        elif on_demand:
-            def record_and_publish_on_demand(raw: bytes) -> None:
+        def record_and_publish(raw: bytes) -> None:
+            if record is not None:
                 record(raw)
-                if readers():
-                    publish(raw)
+            if on_demand and not readers():
+                return
+            publish(raw)
+            if paced:
+                sent[0] += 1
+                if sent[0] >= window:
+                    sent[0] = 0
+                    wait_for_acks(timeout)
 
-            self.publish = record_and_publish_on_demand
-        else:
-            def record_and_publish(raw: bytes) -> None:
-                record(raw)
-                publish(raw)
+        self.publish = record_and_publish
 
-            self.publish = record_and_publish
+    def unmatched(self, node: Any) -> bool:
+        """Whether the graph (as ``node`` sees it) shows a reader of this topic that the writer has not
+        matched yet (discovery: an on-demand sample published meanwhile would not reach it)."""
+        return self.publisher.get_subscription_count() < node.count_subscribers(self.topic)

@@ -31,7 +31,8 @@ class TransferNode(LoopNode):
         self.part = None if self.intra_process else open_part(self, str(self.values['record.part']),
                                                               (ACTUATOR_COMMAND,))
         self._publisher = (None if self.intra_process
-                           else LoopOutput(self, ACTUATOR_COMMAND, self.writer_qos, self.part))
+                           else LoopOutput(self, ACTUATOR_COMMAND, self.writer_qos, self.part,
+                                      paced=not self.realtime))
 
     def check_parameters(self, values: dict[str, Any]) -> str | None:
         try:
