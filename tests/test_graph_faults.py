@@ -263,7 +263,7 @@ def test_the_launcher_sees_each_node_process_exit_as_that_process_exited() -> No
     on a running process; a process reaped by a pid-based wait elsewhere still gets its code."""
     import subprocess
 
-    from rtht_bringup.launcher import NodeProcess
+    from rtht_bringup.processes import NodeProcess
 
     running = NodeProcess(['sleep', '30'])
     assert running.poll() is None
@@ -284,7 +284,7 @@ def test_the_launcher_believes_an_exit_only_if_the_process_is_gone() -> None:
     whose number now names another file. A real exit is then seen as before."""
     import subprocess
 
-    from rtht_bringup.launcher import NodeProcess
+    from rtht_bringup.processes import NodeProcess
 
     notes: list[str] = []
     process = NodeProcess(['sleep', '30'], on_anomaly=notes.append)

@@ -121,8 +121,10 @@ def calibrate(bags: Sequence[Path], *, fit: bool = True, shape: dict[str, Any] |
         if progress is not None:
             print(f'rtht calibrate: {text}', file=progress, flush=True)
 
-    phase(f'reading {len(bags)} sweeps')
     read = [read_sweep(bag) for bag in bags]
+    if fit and shape is None:  # refused in one line before any progress (a rig driver's bags have no law)
+        model_rig(read[0][1]['rig_sim'], None)
+    phase(f'read {len(bags)} sweeps')
     sweeps = [sweep for sweep, _ in read]
     compensated = [item for item in read if item[0].compensated] or read
     reference, values = max(compensated, key=lambda item: item[0].amplitude)

@@ -20,23 +20,31 @@ import functools
 import itertools
 import json
 import os
-import select
-import shutil
-import signal
 import subprocess
 import sys
 import time
 from collections import Counter
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
 from rtht_analysis.bag import RECORDER as RECORDER_PART
-from rtht_analysis.bag import merge_parts, read_test_bag, summarise_bag
+from rtht_analysis.bag import merge_parts
 from rtht_analysis.graph import with_link_defaults
 from rtht_bringup.bag_parts import plan_parts
 from rtht_bringup.config import GraphConfig, write_params_file
+from rtht_bringup.processes import (
+    RECORDER_QUIET,
+    NodeProcess,
+    exit_text,
+    note_anomaly,
+    orphan_guard,
+    stop_writing,
+    tail,
+    wait_while_recording,
+)
+from rtht_bringup.summary import LaunchError, RunResult, site_result, write_summary
 from rtht_common.bagfile import parts_directory
 from rtht_common.discovery import fast_discovery_environment
 
@@ -62,21 +70,6 @@ COMPOSED: tuple[tuple[str, str, str], ...] = (
 )
 
 
-class LaunchError(RuntimeError):
-    """A node could not be started or died; the message names it and says why."""
-
-
-@dataclass
-class RunResult:
-    """What :func:`run_test` leaves: the summary (also in ``summary.json``) and paths."""
-
-    summary: dict[str, Any]
-    out: Path
-    bag: Path | None
-    wall_time: float
-    logs: dict[str, Path] = field(default_factory=dict)
-
-
 def executable(package: str, name: str) -> Path:
     """``<prefix>/lib/<package>/<name>`` of an installed package (what ``ros2 run`` runs)."""
     from ament_index_python.packages import PackageNotFoundError, get_package_prefix
@@ -89,26 +82,6 @@ def executable(package: str, name: str) -> Path:
     if not os.access(path, os.X_OK):
         raise LaunchError(f'{path} is missing or not executable')
     return path
-
-
-def orphan_guard() -> list[str]:
-    """Command prefix that ends a node with SIGINT when ``rtht run`` dies (``kill -9``, a test
-    harness's timeout), so no orphan goes on publishing into the next test.
-
-    ``setpriv --pdeathsig`` (util-linux) sets the parent-death signal and execs the node;
-    SIGINT is the clean path (the recorder closes its bag, the rig holds safe). Where
-    ``setpriv`` is missing the nodes start without it, as before.
-    """
-    setpriv = shutil.which('setpriv')
-    return [setpriv, '--pdeathsig', 'INT'] if setpriv else []
-
-
-def _tail(path: Path, lines: int = 15) -> str:
-    try:
-        text = path.read_text(errors='replace').splitlines()
-    except OSError:
-        return '(no log)'
-    return '\n'.join('    ' + line for line in text[-lines:])
 
 
 class _Progress:
@@ -136,190 +109,6 @@ class _Progress:
         if self.stream is not None and self.tty:
             self.stream.write('\n')
             self.stream.flush()
-
-
-def _proc_stat(pid: int) -> tuple[str, str] | None:
-    """(state, start time in clock ticks) of process ``pid`` from ``/proc`` (None: no such process).
-    The start time tells one process from a later one that carries the same pid."""
-    try:
-        stat = Path(f'/proc/{pid}/stat').read_text()
-    except OSError:
-        return None
-    fields = stat[stat.rindex(')') + 2:].split()
-    return fields[0], fields[19]
-
-
-class NodeProcess(subprocess.Popen[bytes]):
-    """A node's process whose exit is seen through a pidfd (Linux 5.4+; elsewhere as ``Popen``).
-
-    ``poll()`` and ``wait()`` then answer for this process only: they reap it with
-    ``waitid(P_PIDFD)`` once the pidfd says it has exited, never by its pid, which another process
-    can carry by then (on this project's hosts ``pid_max`` is 32768, and one full test run goes
-    through it: every thread of every node takes a pid).
-
-    An exit is believed only if ``/proc`` agrees: in full-suite CI, ``poll()`` reported the recorder
-    of a running test "killed by SIGKILL" while that very process (the same start time) went on,
-    logged, closed its bag and exited 0 a quarter of a minute later, and the kernel's signal
-    tracepoints showed no SIGKILL sent to it. Such a report goes to ``on_anomaly`` (the launcher
-    writes it to ``logs/launcher.log``) and the process is watched on.
-    """
-
-    def __init__(self, *args: Any, on_anomaly: Callable[[str], None] | None = None, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
-        self._on_anomaly = on_anomaly
-        self._started = _proc_stat(self.pid)
-        self._pidfd: int | None = None
-        self._pidfd_inode = 0
-        self._how = ''  # the pidfd wait that gave the last exit code, if it did (for a note that it was not believed)
-        self._open_pidfd()
-
-    def _open_pidfd(self) -> None:
-        try:
-            self._pidfd = os.pidfd_open(self.pid)
-            self._pidfd_inode = os.fstat(self._pidfd).st_ino
-        except (AttributeError, OSError):  # not Linux, or a kernel before 5.3
-            self._pidfd = None
-
-    def _still_running(self) -> bool:
-        """Whether this very process is still there and not a zombie (``/proc``, by start time)."""
-        now = _proc_stat(self.pid)
-        return (self._started is not None and now is not None and now[1] == self._started[1]
-                and now[0] not in ('Z', 'X'))
-
-    def _anomaly(self, text: str) -> None:
-        if self._on_anomaly is not None:
-            command = ' '.join(map(str, self.args)) if isinstance(self.args, (list, tuple)) else str(self.args)
-            self._on_anomaly(f'pid {self.pid} ({command}): {text}')
-
-    def poll(self) -> int | None:
-        if self.returncode is not None:
-            return self.returncode
-        code = super().poll() if self._pidfd is None else self._reap(0.0)
-        return self._believed(code)
-
-    def wait(self, timeout: float | None = None) -> int:
-        deadline = None if timeout is None else time.monotonic() + timeout
-        while True:
-            remaining = None if deadline is None else max(0.0, deadline - time.monotonic())
-            if self.returncode is not None:
-                return self.returncode
-            if self._pidfd is None:
-                code = self._believed(super().wait(remaining))
-            else:
-                code = self._believed(self._reap(remaining))
-            if code is not None:
-                return code
-            if deadline is not None and time.monotonic() >= deadline:
-                raise subprocess.TimeoutExpired(self.args, timeout or 0.0)
-
-    def _believed(self, code: int | None) -> int | None:
-        """``code`` unless ``/proc`` shows this process still running (then None, and it is watched on)."""
-        how, self._how = self._how or 'a wait by pid', ''
-        if code is None or not self._still_running():
-            return code
-        self._anomaly(f'reported as exited with {code} by {how} while still running '
-                      f'(state {_proc_stat(self.pid)}); watching it on')
-        self.returncode = None
-        if self._pidfd is None:
-            self._open_pidfd()
-        return None
-
-    def _reap(self, timeout: float | None) -> int | None:
-        assert self._pidfd is not None
-        try:
-            same = os.fstat(self._pidfd).st_ino == self._pidfd_inode
-        except OSError:
-            same = False
-        if not same:  # the descriptor was closed behind our back and its number reused: it is not ours
-            self._anomaly(f'pidfd {self._pidfd} no longer names this process; watching by pid')
-            self._pidfd = None
-            return super().poll()
-        poller = select.poll()  # not select(): a pidfd's number can pass FD_SETSIZE in a long test session
-        poller.register(self._pidfd, select.POLLIN)
-        if not poller.poll(None if timeout is None else 1000.0 * timeout):
-            return None  # still running
-        try:
-            info = os.waitid(os.P_PIDFD, self._pidfd, os.WEXITED | os.WNOHANG)
-        except ChildProcessError:  # reaped by a pid-based wait elsewhere: Popen knows what it got
-            info = None
-        if info is None and self._still_running():  # readable with no exit to report, and running
-            self._anomaly('its pidfd polled readable while it runs; watching by pid')
-            os.close(self._pidfd)
-            self._pidfd = None
-            return None
-        os.close(self._pidfd)
-        self._pidfd = None
-        if info is None:
-            return super().poll()
-        self._how = (f'waitid on its pidfd (pid {info.si_pid}, code {info.si_code}, status {info.si_status})')
-        if info.si_pid != self.pid:
-            self._anomaly(f'waitid on its pidfd reported pid {info.si_pid}')
-        self.returncode = info.si_status if info.si_code == os.CLD_EXITED else -info.si_status
-        return self.returncode
-
-
-def _note_anomaly(logs_dir: Path, name: str, text: str) -> None:
-    """One line in ``logs/launcher.log``: what the watch of node ``name``'s process did not believe."""
-    with open(logs_dir / 'launcher.log', 'a') as log:
-        log.write(f'{time.time():.3f} {name}: {text}\n')
-
-
-def _stop(processes: dict[str, subprocess.Popen[bytes]], grace: float = 10.0) -> None:
-    for process in processes.values():
-        if process.poll() is None:
-            process.send_signal(signal.SIGINT)
-    deadline = time.monotonic() + grace
-    for process in processes.values():
-        remaining = max(0.1, deadline - time.monotonic())
-        try:
-            process.wait(timeout=remaining)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
-
-
-def _stop_writing(processes: dict[str, subprocess.Popen[bytes]], parts: Path, *, quiet: float = 10.0,
-                  grace: float = 10.0) -> None:
-    """Stop every process (SIGINT) and wait for each to exit, as long as a part of the bag under ``parts``
-    is open and still grows (a process writes what it made before it exits: the composed loop's
-    publisher its backlog); once every part is closed, ``grace`` s more. A process is then killed (its
-    part, if still open, is taken up to its last commit). Last, a part still open -- written by a
-    process this one does not hold (the composed loop's publisher) -- is given until it stops growing."""
-    for process in processes.values():
-        if process.poll() is None:
-            process.send_signal(signal.SIGINT)
-    size, since = _bag_bytes_under(parts), time.monotonic()
-    while any(process.poll() is None for process in processes.values()):
-        time.sleep(0.05)
-        grown, now = _bag_bytes_under(parts), time.monotonic()
-        if grown != size:
-            size, since = grown, now
-        elif now - since > (quiet if _open_parts(parts) else grace):
-            break
-    _stop(processes, grace=0.0)
-    size, since = _bag_bytes_under(parts), time.monotonic()
-    while _open_parts(parts) and time.monotonic() - since < 2.0:
-        time.sleep(0.05)
-        grown = _bag_bytes_under(parts)
-        if grown != size:
-            size, since = grown, time.monotonic()
-
-
-def _open_parts(parts: Path) -> list[Path]:
-    """The parts under ``parts`` with a database and no ``metadata.yaml`` yet (open, or their process killed)."""
-    from rtht_common.bagfile import database_of
-
-    if not parts.is_dir():
-        return []
-    return [part for part in parts.iterdir() if database_of(part).is_file() and not (part / 'metadata.yaml').exists()]
-
-
-def _bag_bytes_under(directory: Path) -> int:
-    """Bytes of every file under ``directory`` (0 when it does not exist)."""
-    try:
-        return sum(path.stat().st_size for path in directory.rglob('*') if path.is_file())
-    except OSError:
-        return 0
 
 
 _RUNS = itertools.count()
@@ -355,19 +144,6 @@ def _foreign_graph_reason(node: Any, namespaces: Iterable[str], names: Iterable[
     return (f'another test graph is running in this namespace on ROS_DOMAIN_ID {domain}: two nodes are named '
             f'{", ".join(duplicates)}; stop it (ros2 node list shows it), or give this test a --namespace '
             'of its own')
-
-
-def _write_summary(out: Path, bag: Path, wall: float, **overrides: Any) -> dict[str, Any]:
-    """Summarise ``bag`` into ``out/summary.json`` (``overrides`` replace computed fields)."""
-    from rtht_analysis.bag import BagError
-
-    try:
-        summary = summarise_bag(read_test_bag(bag))
-    except BagError as error:
-        raise LaunchError(f'the test ran but its bag cannot be summarised: {error}') from error
-    summary.update(overrides, wall_time_s=round(wall, 3), bag=str(bag))
-    (out / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
-    return summary
 
 
 def site_namespaces(namespace: str, link: bool) -> dict[str, str]:
@@ -415,23 +191,29 @@ def run_test(config: GraphConfig, out: Path, *, namespace: str = '', progress: I
         raise LaunchError(f'cannot make the test network: {error}') from error
 
 
-def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | None, label: str, storage: str,
-         timeout: float | None, on_running: Callable[[], None] | None, composed: bool, link: bool,
-         site: str | None, network: Any, view: bool = False, rig: tuple[str, str, str] | None = None) -> RunResult:
-    import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+@dataclass(frozen=True)
+class Plan:
+    """What a run starts, where each process runs and writes: the outcome of :func:`_plan`."""
 
-    from rtht_common.qos import status_qos
-    from rtht_msgs.msg import TestStatus
+    spaces: dict[str, str]  # site -> ROS namespace
+    site_of: dict[str, str]  # process -> site
+    processes: tuple[tuple[str, str, str], ...]  # (name, package, executable), in start order
+    recorder_bag: Path  # the recorder's part of the bag
+    params: Path  # the params file every process reads
 
-    out = Path(out)
+
+def _plan(config: GraphConfig, out: Path, *, namespace: str, composed: bool, link: bool, site: str | None,
+          view: bool, rig: tuple[str, str, str] | None) -> Plan:
+    """The processes of the run and the params file they read: each node's parameters, the start
+    handshake's required nodes (each announces READY once its inputs are matched; the numerical
+    node starts the clock when every one has), each loop process's part of the bag and what the
+    recorder leaves to the parts (written to ``out/params.yaml``)."""
     bag = out / 'bag'
     for taken in (bag, parts_directory(bag)):
         if taken.exists():
             raise LaunchError(f'{taken} exists already: choose another --out or remove it')
     recorder_bag = parts_directory(bag) / RECORDER_PART  # the recorder's part; the others are the loop processes'
-    logs_dir = out / 'logs'
-    logs_dir.mkdir(parents=True, exist_ok=True)
+    out.mkdir(parents=True, exist_ok=True)
     spaces = site_namespaces(namespace, link)
     full: GraphConfig = {node: dict(values) for node, values in with_link_defaults(config).items()}
     full.setdefault('recorder', {}).update({'output': str(recorder_bag.resolve()), 'storage': 'sqlite3'})
@@ -482,6 +264,26 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
         full['recorder']['skip'] = held
     params = out / 'params.yaml'
     write_params_file(params, full)
+    return Plan(spaces=spaces, site_of=site_of, processes=processes_to_start, recorder_bag=recorder_bag,
+                params=params)
+
+
+def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | None, label: str, storage: str,
+         timeout: float | None, on_running: Callable[[], None] | None, composed: bool, link: bool,
+         site: str | None, network: Any, view: bool = False, rig: tuple[str, str, str] | None = None) -> RunResult:
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    from rtht_common.qos import status_qos
+    from rtht_msgs.msg import TestStatus
+
+    out = Path(out)
+    bag = out / 'bag'
+    plan = _plan(config, out, namespace=namespace, composed=composed, link=link, site=site, view=view, rig=rig)
+    logs_dir = out / 'logs'
+    logs_dir.mkdir(parents=True, exist_ok=True)
+    spaces, site_of, processes_to_start = plan.spaces, plan.site_of, plan.processes
+    recorder_bag, params = plan.recorder_bag, plan.params
     paths = {name: executable(package, exe) for name, package, exe in processes_to_start}
     base_args = ['--ros-args', '--params-file', str(params.resolve())]
     env = dict(os.environ)
@@ -511,7 +313,7 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
             prefix = [*(network.prefix(site_of.get(name, 'a')) if network is not None else []), *guard]
             with open(logs[name], 'wb') as log:
                 processes[name] = NodeProcess([*prefix, str(paths[name]), *ros_args], stdout=log, env=env,
-                                              on_anomaly=functools.partial(_note_anomaly, logs_dir, name),
+                                              on_anomaly=functools.partial(note_anomaly, logs_dir, name),
                                               stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
         # One name per run, even for runs in threads of one process (tests): a duplicate is another graph.
         node = rclpy.create_node(f'rtht_run_{os.getpid()}_{next(_RUNS)}', namespace=home, context=context)
@@ -578,7 +380,7 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
                     # A node stops with 0 on SIGINT: a Ctrl-C reached the whole process group, this
                     # process too, and the run is interrupted, not aborted by a dying node.
                     raise ExternalShutdownException()
-                node_died = abort(name, f'node {name} {_exit_text(code)} before the test ended')
+                node_died = abort(name, f'node {name} {exit_text(code)} before the test ended')
                 break
             if node_died is not None:
                 break
@@ -592,10 +394,10 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
         if node_died is not None:
             name, reason = node_died
             # every part whole (a killed process's up to its last commit), then the one bag
-            _stop_writing(processes, parts_directory(bag))
+            stop_writing(processes, parts_directory(bag))
             if has_recorder and merge_parts(bag, storage=storage):
                 try:
-                    _write_summary(out, bag, time.monotonic() - started, outcome='aborted', reason=reason)
+                    write_summary(out, bag, time.monotonic() - started, outcome='aborted', reason=reason)
                     where = f'the bag up to the fault is {bag}, the summary {out / "summary.json"}'
                 except LaunchError as error:  # the abort's reason must not be lost behind the bag's
                     (out / 'summary.json').write_text(json.dumps(
@@ -604,34 +406,34 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
                     where = f'{error}; the summary {out / "summary.json"}'
             elif has_recorder:
                 where = (f'no bag was closed (the recorder died or never started); its log ({logs["recorder"]}):\n'
-                         f'{_tail(logs["recorder"])}')
+                         f'{tail(logs["recorder"])}')
             else:
                 where = 'this site records no bag'
             if name is None:
                 raise LaunchError(f'{reason}; {where}')
-            raise LaunchError(f'{reason}; {where}; its log ({logs[name]}):\n{_tail(logs[name])}')
+            raise LaunchError(f'{reason}; {where}; its log ({logs[name]}):\n{tail(logs[name])}')
         if has_recorder:
             recorder = processes['recorder']
-            if not _wait_while_recording(recorder, recorder_bag, quiet=RECORDER_QUIET, progress=progress,
+            if not wait_while_recording(recorder, recorder_bag, quiet=RECORDER_QUIET, progress=progress,
                                          label=label):
                 raise LaunchError(f'the recorder did not close the bag and wrote nothing to it for '
-                                  f'{RECORDER_QUIET:g} s; its log:\n{_tail(logs["recorder"])}')
+                                  f'{RECORDER_QUIET:g} s; its log:\n{tail(logs["recorder"])}')
             if recorder.returncode != 0:
                 raise LaunchError(f'the recorder exited with code {recorder.returncode}; its log:\n'
-                                  f'{_tail(logs["recorder"])}')
+                                  f'{tail(logs["recorder"])}')
         executor.remove_node(node)
         node.destroy_node()
     except (KeyboardInterrupt, ExternalShutdownException) as interrupt:
         # SIGINT: each process closes its part on its way out (the recorder marks its own interrupted); a part
         # its process could not close (still starting, or killed at the grace's end) is taken up to its last commit
-        _stop_writing(processes, parts_directory(bag))
+        stop_writing(processes, parts_directory(bag))
         if not (has_recorder and merge_parts(bag, storage=storage, interrupted=True)):
             raise LaunchError('interrupted before the bag was written') from interrupt
         # The bag says what it holds (interrupted: its recorder marked it so), as rtht analyze will read it.
-        _write_summary(out, bag, time.monotonic() - started)
+        write_summary(out, bag, time.monotonic() - started)
         raise LaunchError(f'interrupted; the bag recorded so far is {bag}') from interrupt
     finally:
-        _stop_writing(processes, parts_directory(bag))
+        stop_writing(processes, parts_directory(bag))
         rclpy.try_shutdown(context=context)
         for key, value in saved.items():
             if value is None:
@@ -641,10 +443,10 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
     wall = time.monotonic() - started
     if not has_recorder:
         merge_parts(bag, storage=storage, site_only=True)  # this site's own parts (site B)
-        return _site_result(out, final, wall, logs)
+        return site_result(out, final, wall, logs)
     if not merge_parts(bag, storage=storage):
-        raise LaunchError(f'the recorder left no bag ({recorder_bag}); its log:\n{_tail(logs["recorder"])}')
-    summary = _write_summary(out, bag, wall)
+        raise LaunchError(f'the recorder left no bag ({recorder_bag}); its log:\n{tail(logs["recorder"])}')
+    summary = write_summary(out, bag, wall)
     if not summary['bag_complete']:
         raise LaunchError(f'the bag {bag} is incomplete ({summary["counts"]}); see {logs["recorder"]}')
     return RunResult(summary=summary, out=out, bag=bag, wall_time=wall, logs=logs)
@@ -659,55 +461,6 @@ def _interrupted(executor: Any, context: Any, grace: float = 1.0) -> bool:
     return not context.ok()
 
 
-def _exit_text(code: int) -> str:
-    """``exited with code 3`` or ``was killed by SIGKILL``."""
-    if code < 0:
-        try:
-            return f'was killed by {signal.Signals(-code).name}'
-        except ValueError:
-            return f'was killed by signal {-code}'
-    return f'exited with code {code}'
-
-
-#: How long the recorder may write nothing to its bag, after the test ended, before it is taken for hung.
-RECORDER_QUIET = 60.0
-
-
-def _bag_bytes(bag: Path) -> int:
-    """Bytes of the files of ``bag`` so far (0 before it has any)."""
-    try:
-        return sum(path.stat().st_size for path in bag.iterdir())
-    except OSError:
-        return 0
-
-
-def _wait_while_recording(recorder: subprocess.Popen[bytes], bag: Path, *, quiet: float,
-                          progress: IO[str] | None = None, label: str = '', every: float = 5.0) -> bool:
-    """Wait for the recorder to exit once the test ended; False if it wrote nothing to ``bag`` for
-    ``quiet`` s meanwhile (it hangs). It may have a backlog to write: at 10 kHz composed the loop
-    publisher sends the last of 60 s of samples minutes after the end (``bench/realtime.py``), and
-    the bag grows at each of the recorder's commits (``flush_interval``) until it closes. A wait
-    longer than ``every`` s is told on ``progress`` every ``every`` s, with the bag's size."""
-    size, since = _bag_bytes(bag), time.monotonic()
-    started, told = since, since
-    while True:
-        try:
-            recorder.wait(timeout=1.0)
-            return True
-        except subprocess.TimeoutExpired:
-            pass
-        grown = _bag_bytes(bag)
-        now = time.monotonic()
-        if grown != size:
-            size, since = grown, now
-        elif now - since > quiet:
-            return False
-        if progress is not None and now - told >= every:
-            told = now
-            print(f'{label}: the test has ended; the recorder is still writing the bag ({grown / 1e6:.1f} MB, '
-                  f'{now - started:.0f} s)', file=progress, flush=True)
-
-
 def _wait_for_recorder(executor: Any, recorder: subprocess.Popen[bytes] | None, limit: float = 40.0) -> None:
     """Spin until the recorder has closed the bag and exited (it does on an ABORTED status, within its
     ``complete_timeout``, 15 s, of it; on a loaded host it may still be starting when the test is aborted)."""
@@ -716,12 +469,3 @@ def _wait_for_recorder(executor: Any, recorder: subprocess.Popen[bytes] | None, 
         executor.spin_once(timeout_sec=0.1)
 
 
-def _site_result(out: Path, final: Any, wall: float, logs: dict[str, Path]) -> RunResult:
-    """``summary.json`` of a site without the recorder: the outcome its nodes were told."""
-    outcome = 'finished' if final is not None and final.state == 2 else 'aborted'
-    reason = '' if outcome == 'finished' else (f'{final.node}: {final.reason}' if final is not None else '')
-    summary = {'outcome': outcome, 'reason': reason, 'steps': int(final.step) if final is not None else 0,
-               'site': 'b', 'bag': None, 'wall_time_s': round(wall, 3),
-               'note': 'the bag is recorded at site A (rtht run --site A)'}
-    (out / 'summary.json').write_text(json.dumps(summary, indent=2) + '\n')
-    return RunResult(summary=summary, out=out, bag=None, wall_time=wall, logs=logs)

@@ -69,12 +69,16 @@ class LoopPublisher:
             PHYSICAL_FEEDBACK,
         )
 
-        qos = loop_qos(settings['mode'], settings['reliability'], rate=float(settings['rate']))
+        # Lockstep composed runs many times faster than real time, and no reader outside can hold it back: its
+        # writers keep a reader's depth of history (a reliable reader that lags that far loses nothing; they
+        # publish only while a reader is matched, so a reader that joins an unread test still gets the present).
+        # In real time a quarter of a second, as every loop writer.
+        lockstep = settings['mode'] != 'realtime'
+        qos = loop_qos(settings['mode'], settings['reliability'], rate=None if lockstep else float(settings['rate']))
         self.part = open_part(self.node, settings.get('part', ''), tuple(LOOP_TOPICS))
         # Every reader of these topics is outside the process (the loop runs in the composed one): each sample
         # goes into the part, and on DDS only while a reader is matched.
-        outputs = {topic: LoopOutput(self.node, topic, qos, self.part, on_demand=True,
-                                        paced=settings['mode'] != 'realtime') for topic in LOOP_TOPICS}
+        outputs = {topic: LoopOutput(self.node, topic, qos, self.part, on_demand=True) for topic in LOOP_TOPICS}
         self.publishers = {topic: output.publisher for topic, output in outputs.items()}
         publish = {topic: output.publish for topic, output in outputs.items()}
         self._await_readers(list(outputs.values()))

@@ -410,9 +410,6 @@ def message_type(topic: str) -> Any:
 
 #: How long a node's READY waits for its on-demand writers to match the readers its graph shows.
 OUTSIDE_READER_WAIT = 2.0
-#: Lockstep: how long a writer waits, every half history, for its readers' acknowledgements (a reader that
-#: stopped -- a paused ``ros2 topic echo`` -- holds the loop no longer than this each time).
-PACE_TIMEOUT = 1.0
 
 
 def open_part(node: Any, part: str, topics: Sequence[str]) -> Any:
@@ -436,16 +433,10 @@ class LoopOutput:
     reads -- ``energy`` -- or the composed loop's, whose readers are all outside the process: ``ros2 topic
     echo``, the live view, another host), so DDS carries only what someone reads; otherwise always
     (the next node of the loop reads it, and a sample published before the writer matched that reader
-    waits in the transient-local history). ``paced`` (lockstep): every half history the writer waits
-    (``PACE_TIMEOUT`` at most) until its reliable readers have acknowledged what it sent, so a reader
-    slower than the loop -- which in lockstep runs as fast as it goes -- loses no sample to the short
-    history; in real time nothing waits (a reader that lags more than the history loses the oldest).
+    waits in the transient-local history).
     """
 
-    def __init__(self, node: Any, topic: str, qos: Any, part: Any, *, on_demand: bool = False,
-                 paced: bool = False) -> None:
-        from rclpy.duration import Duration
-
+    def __init__(self, node: Any, topic: str, qos: Any, part: Any, *, on_demand: bool = False) -> None:
         self.topic = topic
         self.on_demand = on_demand
         self.publisher = node.create_publisher(message_type(topic), topic, qos)
@@ -454,27 +445,28 @@ class LoopOutput:
         record = part.writer(node.resolve_topic_name(topic)) if part is not None else None
         publish = self.publisher.publish
         readers = self.publisher.get_subscription_count
-        if record is None and not on_demand and not paced:
-            self.publish: Callable[[bytes], None] = publish
-            return
-        window = max(1, int(qos.depth) // 2)
-        wait_for_acks = self.publisher.wait_for_all_acked
-        timeout = Duration(seconds=PACE_TIMEOUT)
-        sent = [0]
+        self.publish: Callable[[bytes], None]
+        if record is None and not on_demand:
+            self.publish = publish
+        elif record is None:
+            def publish_on_demand(raw: bytes) -> None:
+                if readers():
+                    publish(raw)
 
-        def record_and_publish(raw: bytes) -> None:
-            if record is not None:
+            self.publish = publish_on_demand
+        elif on_demand:
+            def record_and_publish_on_demand(raw: bytes) -> None:
                 record(raw)
-            if on_demand and not readers():
-                return
-            publish(raw)
-            if paced:
-                sent[0] += 1
-                if sent[0] >= window:
-                    sent[0] = 0
-                    wait_for_acks(timeout)
+                if readers():
+                    publish(raw)
 
-        self.publish = record_and_publish
+            self.publish = record_and_publish_on_demand
+        else:
+            def record_and_publish(raw: bytes) -> None:
+                record(raw)
+                publish(raw)
+
+            self.publish = record_and_publish
 
     def unmatched(self, node: Any) -> bool:
         """Whether the graph (as ``node`` sees it) shows a reader of this topic that the writer has not

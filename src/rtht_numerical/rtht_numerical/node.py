@@ -92,9 +92,8 @@ class NumericalNode(ParameterNode):
         if not intra_process:  # composed: the loop's publisher process is the one publisher of the loop topics
             self.part = open_part(self, str(self.values['record.part']), (DISPLACEMENT_DEMAND, NUMERICAL_STATE))
             writer_qos = loop_qos(self.mode, str(self.values['qos.reliability']), rate=self.rate)
-            paced = not self.realtime
-            self._demand_publisher = LoopOutput(self, DISPLACEMENT_DEMAND, writer_qos, self.part, paced=paced)
-            self._state_publisher = LoopOutput(self, NUMERICAL_STATE, writer_qos, self.part, paced=paced)
+            self._demand_publisher = LoopOutput(self, DISPLACEMENT_DEMAND, writer_qos, self.part)
+            self._state_publisher = LoopOutput(self, NUMERICAL_STATE, writer_qos, self.part)
         self._status_step = 0  # composed: the last step a RUNNING status was published for
         self._status_publisher = self.create_publisher(TestStatus, TEST_STATUS, status_qos())
         self._timing_publisher = self.create_publisher(Timing, TIMING, status_qos())

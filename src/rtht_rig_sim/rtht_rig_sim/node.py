@@ -53,8 +53,7 @@ class RigSimNode(LoopNode):
         self.part = None if self.intra_process else open_part(self, str(self.values['record.part']),
                                                               (PHYSICAL_FEEDBACK,))
         self._publisher = (None if self.intra_process
-                           else LoopOutput(self, PHYSICAL_FEEDBACK, self.writer_qos, self.part,
-                                      paced=not self.realtime))
+                           else LoopOutput(self, PHYSICAL_FEEDBACK, self.writer_qos, self.part))
         self.get_logger().info(
             f'actuator {self.values["actuator.model"]}, specimen {self.values["specimen.model"]}, '
             f'{self.core.substeps} internal steps per sample')

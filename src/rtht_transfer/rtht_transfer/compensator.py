@@ -5,12 +5,15 @@ extrapolation, adaptive) implement :class:`PositionCompensator`; the Coulomb
 friction compensation (section 2.2) adds a feed-forward force and combines with
 any of them. :class:`TransferSystem`
 
-* steps *every* compensator each sample, so that each one's history is warm and a
-  switch can happen at any step;
+* steps only the *selected* compensator each sample (an unselected one costs nothing
+  per step) and keeps the last ``warmup`` seconds of demand, feedback and command: what
+  bumpless transfer strictly needs. At a switch the new compensator is brought up to
+  date by replaying that window (every compensator here forgets its input within it:
+  the polynomial's fit window is shorter, the inverse model and the feedback controller
+  are stable filters, the adaptive one forgets; one coming back is replayed on top of
+  the state it was left in). A re-tuned compensator is warmed the same way;
 * switches bumplessly: at the switch the command stays on the old compensator's
   value and the difference to the new one decays with ``switch_time_constant``;
-  a re-tuned compensator is warmed by replaying the recent samples, then handed
-  over the same way;
 * refuses a non-finite demand or command, so a bad sample never reaches the
   actuator.
 """
@@ -87,26 +90,38 @@ class TransferSystem:
     def select(self, name: str) -> None:
         """Use compensator ``name`` from the next step, bumplessly.
 
-        The offset takes up the difference of the two compensators' outputs at the
-        last step, so the command continues from where the old one was.
+        It is brought up to date on the recent samples (:meth:`_warm`); the offset takes up the
+        difference of the two compensators' outputs at the last step, so the command continues
+        from where the old one was.
         """
         if name not in self.compensators:
             raise ConfigError(f'compensator must be one of {", ".join(self.compensators)}; got {name!r}')
-        if name != self.selected and self._last_outputs:
-            self._offset += self._last_outputs[self.selected] - self._last_outputs[name]
+        if name == self.selected:
+            return
+        output = self._warm(self.compensators[name])
+        if output is not None and self.selected in self._last_outputs:
+            self._offset += self._last_outputs[self.selected] - output
+        self._last_outputs = {} if output is None else {name: output}
         self.selected = name
 
     def replace(self, name: str, compensator: PositionCompensator) -> None:
-        """Swap in a re-tuned compensator, warmed on the recent samples, handed over bumplessly."""
+        """Swap in a re-tuned compensator; the selected one is warmed on the recent samples and handed
+        over bumplessly (another is warmed when it is selected)."""
+        if name == self.selected:
+            output = self._warm(compensator)
+            if output is not None:
+                self._offset += self._last_outputs[name] - output
+                self._last_outputs[name] = output
+        self.compensators[name] = compensator
+
+    def _warm(self, compensator: PositionCompensator) -> float | None:
+        """Replay the recent samples (demand, feedback, the command applied) through ``compensator``;
+        its output at the last of them (None before the first step)."""
         output = None
         for x_demand, v_demand, x_feedback, command in self._history:
             output = compensator.step(x_demand=x_demand, v_demand=v_demand, x_feedback=x_feedback)
             compensator.record_command(command)
-        if output is not None:
-            if name == self.selected:
-                self._offset += self._last_outputs[name] - output
-            self._last_outputs[name] = output
-        self.compensators[name] = compensator
+        return output
 
     def step(self, *, step: int, x_demand: float, v_demand: float,
              x_feedback: float | None = None) -> Command:
@@ -114,10 +129,10 @@ class TransferSystem:
         if not (math.isfinite(x_demand) and math.isfinite(v_demand)):
             raise NonFiniteError(
                 f'non-finite displacement demand at step {step} (x={x_demand!r}, v={v_demand!r})')
-        outputs = self._last_outputs
-        for name, compensator in self.compensators.items():
-            outputs[name] = compensator.step(x_demand=x_demand, v_demand=v_demand, x_feedback=x_feedback)
-        x_command = outputs[self.selected] + self._offset
+        selected = self.compensators[self.selected]
+        output = selected.step(x_demand=x_demand, v_demand=v_demand, x_feedback=x_feedback)
+        self._last_outputs[self.selected] = output
+        x_command = output + self._offset
         self._offset *= self._decay
         force = 0.0
         if self.friction is not None:
@@ -128,7 +143,6 @@ class TransferSystem:
                                  f'x={x_command!r}, force_feedforward={force!r}')
         if self.limiter is not None:
             x_command = self.limiter.limit(step, x_command)
-        for compensator in self.compensators.values():
-            compensator.record_command(x_command)
+        selected.record_command(x_command)
         self._history.append((x_demand, v_demand, x_feedback, x_command))
         return Command(x=x_command, force_feedforward=force)

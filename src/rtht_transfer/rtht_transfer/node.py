@@ -31,8 +31,7 @@ class TransferNode(LoopNode):
         self.part = None if self.intra_process else open_part(self, str(self.values['record.part']),
                                                               (ACTUATOR_COMMAND,))
         self._publisher = (None if self.intra_process
-                           else LoopOutput(self, ACTUATOR_COMMAND, self.writer_qos, self.part,
-                                      paced=not self.realtime))
+                           else LoopOutput(self, ACTUATOR_COMMAND, self.writer_qos, self.part))
 
     def check_parameters(self, values: dict[str, Any]) -> str | None:
         try:
