@@ -50,7 +50,7 @@ bench: build
 
 CORES := src/rtht_numerical/rtht_numerical/structure.py src/rtht_numerical/rtht_numerical/ground.py src/rtht_numerical/rtht_numerical/mdof.py src/rtht_common/rtht_common/second_order.py src/rtht_common/rtht_common/lockstep.py \
 	src/rtht_common/rtht_common/params.py src/rtht_common/rtht_common/step.py src/rtht_analysis/rtht_analysis/describing.py src/rtht_common/rtht_common/guard.py \
-	src/rtht_common/rtht_common/scheduler.py src/rtht_common/rtht_common/messages.py src/rtht_common/rtht_common/discovery.py src/rtht_common/rtht_common/cdr.py \
+	src/rtht_common/rtht_common/scheduler.py src/rtht_common/rtht_common/messages.py src/rtht_common/rtht_common/yaml_text.py src/rtht_common/rtht_common/discovery.py src/rtht_common/rtht_common/cdr.py \
 	src/rtht_transfer/rtht_transfer/limiter.py \
 	src/rtht_numerical/rtht_numerical/substructure.py src/rtht_link/rtht_link/channel.py src/rtht_link/rtht_link/config.py \
 	src/rtht_numerical/rtht_numerical/excitation.py src/rtht_rig_sim/rtht_rig_sim/actuator.py \
