@@ -23,7 +23,6 @@ from rtht_common.bagfile import (
     database_of,
     parts_directory,
     typestore,
-    write_metadata,
 )
 from rtht_common.errors import RthtError, yaml_error_text
 from rtht_common.timing import TIMING_FIELDS
@@ -134,21 +133,6 @@ def _table(rows: list[tuple[float, ...]], stamps: list[int], columns: tuple[str,
     return traces
 
 
-def recover_bag(path: Path, *, custom: dict[str, str] | None = None) -> bool:
-    """Make the bag of a recorder that died readable: write ``metadata.yaml`` from its sqlite3 file.
-
-    The recorder commits every ``flush_interval``; what it committed before it was killed is
-    in ``<bag>/<bag>.db3`` but the metadata is written only at close. Returns whether a
-    metadata file was written (False: the bag was closed already, or has no database).
-    ``custom``: more ``custom_data`` (``rtht.closed`` for a run interrupted before its recorder could close).
-    """
-    path = Path(path)
-    if (path / 'metadata.yaml').exists() or not database_of(path).is_file():
-        return False
-    write_metadata(path, custom={'rtht.recovered': 'true', **(custom or {})})
-    return True
-
-
 def _read(path: Path) -> TestBag:
     store = typestore()
     bag = TestBag(path=path)
@@ -257,24 +241,20 @@ def merge_parts(bag: Path, *, storage: str, interrupted: bool = False, site_only
     recorder = directory / RECORDER
     others = sorted(path for path in directory.iterdir() if path.is_dir() and path.name != RECORDER
                     and database_of(path).is_file())
-    custom: dict[str, str] = {}
-    if not database_of(recorder).is_file():
-        if not site_only or not others:
-            return False
-        recorder_parts: list[Path] = []  # a site without the recorder (site B): a bag of its own parts
+    has_recorder = database_of(recorder).is_file()
+    if not has_recorder and not (site_only and others):  # site B alone: a bag of its own parts
+        return False
+    if not has_recorder:
+        custom: dict[str, str] = {}
     elif (recorder / 'metadata.yaml').is_file():
         custom = custom_data(recorder)
     else:
         custom = {'rtht.recovered': 'true', **({'rtht.closed': CLOSED_BEFORE_END} if interrupted else {})}
-    if database_of(recorder).is_file():
-        recorder_parts = [recorder]
-    if bag.exists():  # a merge cut short: the parts are still whole
-        import shutil
-
-        shutil.rmtree(bag)
-    merge([*recorder_parts, *others], bag, storage=storage, custom=custom)
     import shutil
 
+    if bag.exists():  # a merge cut short: the parts are still whole
+        shutil.rmtree(bag)
+    merge([*([recorder] if has_recorder else []), *others], bag, storage=storage, custom=custom)
     shutil.rmtree(directory)
     return True
 

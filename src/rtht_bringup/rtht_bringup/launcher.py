@@ -253,8 +253,7 @@ def _plan(config: GraphConfig, out: Path, *, namespace: str, composed: bool, lin
         processes_to_start = tuple(each for each in processes_to_start if site_of[each[0]] == site)
     # Each loop process writes what it publishes into a part of the bag; the recorder the rest.
     # (Composed, the one loop process -- 'graph' -- runs the numerical node, whose part is the whole loop's.)
-    loop_nodes = {'numerical' if (name, package, exe) in COMPOSED and name != 'recorder' else name
-                  for name, package, exe in processes_to_start}
+    loop_nodes = {'numerical' if name == 'graph' else name for name, _, _ in processes_to_start}
     producers = {name: spaces[site_of.get(name, 'a')] for name in loop_nodes
                  if name in ('numerical', 'transfer', 'rig_sim', 'passivity') and (rig is None or name != rig[0])}
     parts, held = plan_parts(bag, producers, composed=composed)

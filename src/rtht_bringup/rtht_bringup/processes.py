@@ -237,14 +237,6 @@ def exit_text(code: int) -> str:
 RECORDER_QUIET = 60.0
 
 
-def _bag_bytes(bag: Path) -> int:
-    """Bytes of the files of ``bag`` so far (0 before it has any)."""
-    try:
-        return sum(path.stat().st_size for path in bag.iterdir())
-    except OSError:
-        return 0
-
-
 def wait_while_recording(recorder: subprocess.Popen[bytes], bag: Path, *, quiet: float,
                           progress: IO[str] | None = None, label: str = '', every: float = 5.0) -> bool:
     """Wait for the recorder to exit once the test ended; False if it wrote nothing to ``bag`` for
@@ -252,7 +244,7 @@ def wait_while_recording(recorder: subprocess.Popen[bytes], bag: Path, *, quiet:
     publisher sends the last of 60 s of samples minutes after the end (``bench/realtime.py``), and
     the bag grows at each of the recorder's commits (``flush_interval``) until it closes. A wait
     longer than ``every`` s is told on ``progress`` every ``every`` s, with the bag's size."""
-    size, since = _bag_bytes(bag), time.monotonic()
+    size, since = _bag_bytes_under(bag), time.monotonic()
     started, told = since, since
     while True:
         try:
@@ -260,7 +252,7 @@ def wait_while_recording(recorder: subprocess.Popen[bytes], bag: Path, *, quiet:
             return True
         except subprocess.TimeoutExpired:
             pass
-        grown = _bag_bytes(bag)
+        grown = _bag_bytes_under(bag)
         now = time.monotonic()
         if grown != size:
             size, since = grown, now

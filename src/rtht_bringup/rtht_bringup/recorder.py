@@ -23,7 +23,7 @@ readable bag. With ``stop_on_end`` the node then exits. It announces READY on
 handshake, :mod:`rtht_common.handshake`): the test does not start before the bag can hold
 all of it. With sqlite3 storage what was recorded is committed every ``flush_interval``
 (1 s), so a recorder killed mid-test (``kill -9``, power loss) loses at most that much:
-:func:`rtht_analysis.bag.recover_bag` writes the missing ``metadata.yaml`` from the
+:func:`rtht_common.bagfile.write_metadata` writes the missing ``metadata.yaml`` from the
 database (``rtht run`` does it for you).
 """
 

@@ -101,7 +101,6 @@ class BagPart:
         storage.conn.close()
         self.produced = {topic: 0 for topic in topics}
         self._pending: list[tuple[int, int, bytes]] = []
-        self._lock = threading.Lock()
         self._stop = threading.Event()
         self._flush_interval = flush_interval
         self._batch_interval = batch_interval
@@ -123,9 +122,9 @@ class BagPart:
         return write
 
     def _take(self) -> list[tuple[int, int, bytes]]:
-        with self._lock:
-            batch = self._pending[:]
-            del self._pending[:len(batch)]
+        """What was appended so far (an append between the copy and the delete stays for the next take)."""
+        batch = self._pending[:]
+        del self._pending[:len(batch)]
         return batch
 
     def _run(self) -> None:
@@ -199,13 +198,6 @@ def custom_data(path: Path) -> dict[str, str]:
 
     document = yaml.safe_load((Path(path) / 'metadata.yaml').read_text()) or {}
     return dict(document.get('rosbag2_bagfile_information', {}).get('custom_data') or {})
-
-
-def part_counts(path: Path) -> dict[str, int]:
-    """Messages by topic in the database of bag ``path`` (what it holds, committed)."""
-    with sqlite3.connect(f'file:{database_of(path)}?mode=ro', uri=True) as connection:
-        return dict(connection.execute('SELECT topics.name, COUNT(messages.id) FROM topics LEFT JOIN messages '
-                                       'ON messages.topic_id = topics.id GROUP BY topics.id').fetchall())
 
 
 def merge(parts: Sequence[Path], out: Path, *, storage: str = 'sqlite3',

@@ -76,8 +76,10 @@ class LoopNode(ParameterNode):
         self.writer_qos = loop_qos(self.mode, str(self.values['qos.reliability']), rate=self.rate)
         self.timing = TimingMonitor(rate=self.rate, mode=self.mode)
         self.stopped = False
-        #: The loop outputs this node publishes (:class:`LoopOutput` adds itself).
+        #: The loop outputs this node publishes (:class:`LoopOutput` adds itself), and its part of the bag.
         self.outputs: list[LoopOutput] = []
+        self.part: Any = None
+        self._readers_since: float | None = None  # when READY first waited for its on-demand writers
         self.last_step = -1
         self._epoch_ns: int | None = None
         self._status_publisher = self.create_publisher(TestStatus, TEST_STATUS, status_qos())
@@ -150,11 +152,12 @@ class LoopNode(ParameterNode):
         """The on-demand outputs (``energy``) whose writer has not matched every reader this node's graph
         shows: a reader there before the start gets the first step too. For at most
         :data:`OUTSIDE_READER_WAIT` s (a reader whose QoS cannot match would hold the start for ever)."""
-        outputs = [output for output in getattr(self, 'outputs', []) if output.on_demand]
+        outputs = [output for output in self.outputs if output.on_demand]
         if not outputs:
             return []
         now = time.monotonic()
-        self._readers_since = getattr(self, '_readers_since', now)
+        if self._readers_since is None:
+            self._readers_since = now
         if now - self._readers_since > OUTSIDE_READER_WAIT:
             return []
         return [f'{output.topic} to match its readers' for output in outputs if output.unmatched(self)]
@@ -339,9 +342,8 @@ class LoopNode(ParameterNode):
 
     def close(self) -> None:
         """Shutdown (:func:`rtht_common.process.run_nodes`): close this node's part of the bag, if it writes one."""
-        part = getattr(self, 'part', None)
-        if part is not None:
-            part.close()
+        if self.part is not None:
+            self.part.close()
 
 
 def _now(change: Callable[[], None]) -> None:

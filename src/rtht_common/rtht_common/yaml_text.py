@@ -37,17 +37,6 @@ def load(text: str) -> Any:
     return yaml.load(text, Loader=NumberLoader)  # noqa: S506 - a SafeLoader subclass
 
 
-def parse_number(text: str) -> float | None:
-    """``text`` as a number by the same rule (``1e3``, ``1_000``, ``-2.5E-3``), else None."""
-    try:
-        value = load(text)
-    except yaml.YAMLError:
-        return None
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return None
-    return float(value)
-
-
 def line_of(text: str, path: Sequence[str | int]) -> int | None:
     """The 1-based line of the value at ``path`` in the YAML ``text`` (keys of mappings, indices of
     sequences; a key may also be a dotted run of nested keys, ``excitation.amplitude`` written

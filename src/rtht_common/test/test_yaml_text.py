@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 import yaml
 
-from rtht_common.yaml_text import line_of, load, parse_number
+from rtht_common.yaml_text import line_of, load
 
 
 @pytest.mark.parametrize(('text', 'number'), [
@@ -14,7 +14,6 @@ from rtht_common.yaml_text import line_of, load, parse_number
 ])
 def test_the_four_spellings_and_the_usual_ones_are_numbers(text: str, number: float) -> None:
     assert load(text) == number and type(load(text)) is type(number)
-    assert parse_number(text) == float(number)
     assert load(f'b: {text}') == {'b': number} and load(f'[{text}, 1.0]') == [number, 1.0]
 
 
@@ -24,9 +23,9 @@ def test_what_pyyaml_alone_reads_as_text_is_the_difference() -> None:
     assert yaml.safe_load('1e3') == '1e3' and yaml.safe_load('1.4e6') == '1.4e6'
     for text in ('abc', '1e', 'e3', '1.2.3', 'inf', '1e3x', 'servo'):
         assert load(text) == yaml.safe_load(text), text
-        assert parse_number(text) is None, text
+        assert isinstance(load(text), str), text
     assert load("'1e3'") == '1e3' and load('"1.4e6"') == '1.4e6'  # quoted is text
-    assert load('true') is True and parse_number('true') is None
+    assert load('true') is True
 
 
 def test_a_value_is_found_by_its_line_nested_or_dotted() -> None:
