@@ -107,3 +107,26 @@ def test_a_merge_refuses_to_overwrite(tmp_path: Path) -> None:
     (tmp_path / 'bag').mkdir()
     with pytest.raises(FileExistsError):
         merge(parts, tmp_path / 'bag')
+
+
+def test_a_part_killed_before_it_wrote_its_tables_holds_nothing_and_the_rest_is_merged(tmp_path: Path) -> None:
+    parts = _loop(tmp_path / 'parts', 20)
+    empty = tmp_path / 'parts' / 'passivity'
+    empty.mkdir()
+    (empty / 'passivity.db3').write_bytes(b'')  # created, killed before its schema was written
+    held = merge([*parts, empty], tmp_path / 'bag')
+    assert held['passivity'] == {'counts': {}, 'recovered': True}
+    assert read_test_bag(tmp_path / 'bag').counts == {'displacement_demand': 20, 'physical_feedback': 20}
+
+
+def test_a_run_whose_parts_cannot_be_merged_is_one_line_from_rtht_analyze(tmp_path: Path) -> None:
+    import subprocess
+
+    garbage = tmp_path / 'run' / 'bag.parts' / 'recorder'
+    garbage.mkdir(parents=True)
+    (garbage / 'recorder.db3').write_bytes(b'not a database at all' * 100)
+    (tmp_path / 'run' / 'params.yaml').write_text('{}\n')
+    done = subprocess.run(['rtht', 'analyze', str(tmp_path / 'run')], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2
+    assert done.stderr.count('\n') == 1 and 'cannot be merged' in done.stderr and 'Traceback' not in done.stderr
+    assert (garbage / 'recorder.db3').is_file()  # the parts are left as they were

@@ -9,6 +9,7 @@ the ``test_status`` messages.
 from __future__ import annotations
 
 import json
+import sqlite3
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -230,7 +231,8 @@ def merge_parts(bag: Path, *, storage: str, interrupted: bool = False, site_only
     opening its bag) there is no test_status to tell the test by: no bag. ``interrupted``: the run was
     interrupted, so a recorder's part its process could not close is marked so (as the recorder marks
     the one it closes). ``site_only``: this run starts no recorder (one site of a distributed test on a
-    host of its own): its processes' parts are its bag."""
+    host of its own): its processes' parts are its bag. :class:`BagError` when they cannot be merged
+    (the parts are left as they are)."""
     from rtht_common.bagfile import merge
 
     if (bag / 'metadata.yaml').is_file():
@@ -254,7 +256,11 @@ def merge_parts(bag: Path, *, storage: str, interrupted: bool = False, site_only
 
     if bag.exists():  # a merge cut short: the parts are still whole
         shutil.rmtree(bag)
-    merge([*([recorder] if has_recorder else []), *others], bag, storage=storage, custom=custom)
+    try:
+        merge([*([recorder] if has_recorder else []), *others], bag, storage=storage, custom=custom)
+    except (ValueError, OSError, sqlite3.Error) as error:
+        shutil.rmtree(bag, ignore_errors=True)
+        raise BagError(f'the parts of {bag} ({directory}) cannot be merged: {error}') from error
     shutil.rmtree(directory)
     return True
 

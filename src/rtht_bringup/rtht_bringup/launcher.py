@@ -394,20 +394,19 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
             name, reason = node_died
             # every part whole (a killed process's up to its last commit), then the one bag
             stop_writing(processes, parts_directory(bag))
-            if has_recorder and merge_parts(bag, storage=storage):
-                try:
+            where = ''
+            try:
+                if has_recorder and _merge(bag, storage=storage):
                     write_summary(out, bag, time.monotonic() - started, outcome='aborted', reason=reason)
                     where = f'the bag up to the fault is {bag}, the summary {out / "summary.json"}'
-                except LaunchError as error:  # the abort's reason must not be lost behind the bag's
-                    (out / 'summary.json').write_text(json.dumps(
-                        {'outcome': 'aborted', 'reason': reason, 'bag': str(bag), 'bag_error': str(error),
-                         'wall_time_s': round(time.monotonic() - started, 3)}, indent=2) + '\n')
-                    where = f'{error}; the summary {out / "summary.json"}'
-            elif has_recorder:
-                where = (f'no bag was closed (the recorder died or never started); its log ({logs["recorder"]}):\n'
-                         f'{tail(logs["recorder"])}')
-            else:
-                where = 'this site records no bag'
+            except LaunchError as error:  # the abort's reason must not be lost behind the bag's
+                (out / 'summary.json').write_text(json.dumps(
+                    {'outcome': 'aborted', 'reason': reason, 'bag': str(bag), 'bag_error': str(error),
+                     'wall_time_s': round(time.monotonic() - started, 3)}, indent=2) + '\n')
+                where = f'{error}; the summary {out / "summary.json"}'
+            if not where:
+                where = ((f'no bag was closed (the recorder died or never started); its log ({logs["recorder"]}):\n'
+                          f'{tail(logs["recorder"])}') if has_recorder else 'this site records no bag')
             if name is None:
                 raise LaunchError(f'{reason}; {where}')
             raise LaunchError(f'{reason}; {where}; its log ({logs[name]}):\n{tail(logs[name])}')
@@ -426,7 +425,7 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
         # SIGINT: each process closes its part on its way out (the recorder marks its own interrupted); a part
         # its process could not close (still starting, or killed at the grace's end) is taken up to its last commit
         stop_writing(processes, parts_directory(bag))
-        if not (has_recorder and merge_parts(bag, storage=storage, interrupted=True)):
+        if not (has_recorder and _merge(bag, storage=storage, interrupted=True)):
             raise LaunchError('interrupted before the bag was written') from interrupt
         # The bag says what it holds (interrupted: its recorder marked it so), as rtht analyze will read it.
         write_summary(out, bag, time.monotonic() - started)
@@ -441,14 +440,24 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
                 os.environ[key] = value
     wall = time.monotonic() - started
     if not has_recorder:
-        merge_parts(bag, storage=storage, site_only=True)  # this site's own parts (site B)
+        _merge(bag, storage=storage, site_only=True)  # this site's own parts (site B)
         return site_result(out, final, wall, logs)
-    if not merge_parts(bag, storage=storage):
+    if not _merge(bag, storage=storage):
         raise LaunchError(f'the recorder left no bag ({recorder_bag}); its log:\n{tail(logs["recorder"])}')
     summary = write_summary(out, bag, wall)
     if not summary['bag_complete']:
         raise LaunchError(f'the bag {bag} is incomplete ({summary["counts"]}); see {logs["recorder"]}')
     return RunResult(summary=summary, out=out, bag=bag, wall_time=wall, logs=logs)
+
+
+def _merge(bag: Path, **options: Any) -> bool:
+    """:func:`rtht_analysis.bag.merge_parts`, its refusal a :class:`LaunchError` (one line, the parts kept)."""
+    from rtht_analysis.bag import BagError
+
+    try:
+        return merge_parts(bag, **options)
+    except BagError as error:
+        raise LaunchError(str(error)) from error
 
 
 def _interrupted(executor: Any, context: Any, grace: float = 1.0) -> bool:

@@ -205,9 +205,11 @@ def merge(parts: Sequence[Path], out: Path, *, storage: str = 'sqlite3',
     """Write the bags ``parts`` (sqlite3: the recorder's and each process's part) as one bag ``out``.
 
     A part without ``metadata.yaml`` (its process was killed) is taken up to its last commit and
-    marked ``recovered``. Topics are matched by name (a topic in two parts is one topic of ``out``);
-    ``custom``: the merged bag's ``custom_data`` (the recorder's), beside :data:`PARTS_KEY`. Returns,
-    by part name, what each held (``counts``) and whether it was ``recovered``.
+    marked ``recovered``; one whose database cannot be read (killed before it wrote its tables) holds
+    nothing and is marked so too; none readable at all is a ``ValueError``. Topics are matched by name
+    (a topic in two parts is one topic of ``out``); ``custom``: the merged bag's ``custom_data`` (the
+    recorder's), beside :data:`PARTS_KEY`. Returns, by part name, what each held (``counts``) and
+    whether it was ``recovered``.
     """
     out = Path(out)
     if out.exists():
@@ -225,33 +227,17 @@ def merge(parts: Sequence[Path], out: Path, *, storage: str = 'sqlite3',
             recovered = not (part / 'metadata.yaml').is_file()
             name = custom_data(part).get(PART_KEY, part.name) if not recovered else part.name
             connection.execute('ATTACH DATABASE ? AS part', (f'file:{database_of(part)}?mode=ro',))
-            if first:  # the schema, message definitions included, as the first part has it
-                for (sql,) in connection.execute("SELECT sql FROM part.sqlite_master WHERE type IN ('table', 'index') "
-                                                 "AND sql IS NOT NULL ORDER BY type DESC").fetchall():
-                    connection.execute(sql)
-                connection.execute('INSERT INTO main.schema SELECT * FROM part.schema')
+            try:
+                counts = _take_part(connection, topic_ids, schema=first)
                 first = False
-            known = {row[2] for row in connection.execute('SELECT * FROM main.message_definitions').fetchall()}
-            for row in connection.execute('SELECT topic_type, encoding, encoded_message_definition, '
-                                          'type_description_hash FROM part.message_definitions').fetchall():
-                if row[0] not in known:
-                    connection.execute('INSERT INTO main.message_definitions (topic_type, encoding, '
-                                       'encoded_message_definition, type_description_hash) VALUES (?, ?, ?, ?)', row)
-            counts = {}
-            for topic_id, name_of_topic, *rest in connection.execute(
-                    'SELECT id, name, type, serialization_format, offered_qos_profiles, type_description_hash '
-                    'FROM part.topics').fetchall():
-                if name_of_topic not in topic_ids:
-                    topic_ids[name_of_topic] = len(topic_ids) + 1
-                    connection.execute('INSERT INTO main.topics VALUES (?, ?, ?, ?, ?, ?)',
-                                       (topic_ids[name_of_topic], name_of_topic, *rest))
-                cursor = connection.execute('INSERT INTO main.messages (topic_id, timestamp, data) SELECT ?, '
-                                            'timestamp, data FROM part.messages WHERE topic_id = ? ORDER BY id',
-                                            (topic_ids[name_of_topic], topic_id))
-                counts[name_of_topic] = cursor.rowcount
+            except sqlite3.DatabaseError:  # killed before its tables were written, or not a database: nothing
+                connection.rollback()
+                counts, recovered = {}, True
             connection.commit()
             connection.execute('DETACH DATABASE part')
             held[name] = {'counts': counts, 'recovered': recovered}
+    if first:
+        raise ValueError(f'no part of {out} holds a readable bag database ({", ".join(str(p) for p in parts)})')
     merged_custom = {**(custom or {}), PARTS_KEY: json.dumps(held, sort_keys=True)}
     write_metadata(target, custom=merged_custom)
     if storage != 'sqlite3':
@@ -260,6 +246,34 @@ def merge(parts: Sequence[Path], out: Path, *, storage: str = 'sqlite3',
 
         shutil.rmtree(target)
     return held
+
+
+def _take_part(connection: sqlite3.Connection, topic_ids: dict[str, int], *, schema: bool) -> dict[str, int]:
+    """Copy the attached database ``part`` into ``main``: its schema first if ``schema`` (message definitions
+    included), its message definitions and topics (matched by name through ``topic_ids``) and its messages
+    in order; the messages it held by topic."""
+    if schema:
+        for (sql,) in connection.execute("SELECT sql FROM part.sqlite_master WHERE type IN ('table', 'index') "
+                                         "AND sql IS NOT NULL ORDER BY type DESC").fetchall():
+            connection.execute(sql)
+        connection.execute('INSERT INTO main.schema SELECT * FROM part.schema')
+    known = {row[2] for row in connection.execute('SELECT * FROM main.message_definitions').fetchall()}
+    for row in connection.execute('SELECT topic_type, encoding, encoded_message_definition, '
+                                  'type_description_hash FROM part.message_definitions').fetchall():
+        if row[0] not in known:
+            connection.execute('INSERT INTO main.message_definitions (topic_type, encoding, '
+                               'encoded_message_definition, type_description_hash) VALUES (?, ?, ?, ?)', row)
+    counts = {}
+    for topic_id, name, *rest in connection.execute(
+            'SELECT id, name, type, serialization_format, offered_qos_profiles, type_description_hash '
+            'FROM part.topics').fetchall():
+        if name not in topic_ids:
+            topic_ids[name] = len(topic_ids) + 1
+            connection.execute('INSERT INTO main.topics VALUES (?, ?, ?, ?, ?, ?)', (topic_ids[name], name, *rest))
+        cursor = connection.execute('INSERT INTO main.messages (topic_id, timestamp, data) SELECT ?, timestamp, data '
+                                    'FROM part.messages WHERE topic_id = ? ORDER BY id', (topic_ids[name], topic_id))
+        counts[name] = cursor.rowcount
+    return counts
 
 
 def _convert(source: Path, out: Path, *, storage: str, custom: Mapping[str, str]) -> None:
