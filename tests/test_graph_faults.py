@@ -310,3 +310,29 @@ def test_the_launcher_believes_an_exit_only_if_the_process_is_gone() -> None:
         if process.poll() is None:
             process.kill()
             process.wait()
+
+
+def test_a_run_that_raises_leaves_no_node_of_its_own_in_the_graph(tmp_path: Path) -> None:
+    """The launcher's own node leaves the graph whatever the run's end, even while the LaunchError's
+    traceback is still held: a node that outlived its run kept its transient-local ABORTED on
+    ``test_status`` and a later test on the same domain aborted at step 0 on it (seen in CI)."""
+    from rclpy import create_node
+    from rclpy.executors import SingleThreadedExecutor
+
+    from rtht_common.testing import isolated_context
+
+    with pytest.raises(LaunchError, match='did not end within') as caught:
+        run_test({'numerical': dict(SINE)}, tmp_path / 'run', progress=None, timeout=0.5)
+    assert caught.value is not None  # the traceback (and whatever its frames hold) is alive here
+    with isolated_context() as context:
+        observer = create_node('observer', context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(observer)
+        launcher = f'rtht_run_{os.getpid()}_'
+        deadline = time.monotonic() + 3.0  # several of the discovery profile's 0.2 s announcements
+        names: list[str] = []
+        while time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+            names = [name for name, _ in observer.get_node_names_and_namespaces()]
+        assert not [name for name in names if name.startswith(launcher)], names
+        observer.destroy_node()

@@ -297,6 +297,8 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
     saved = {key: os.environ.get(key) for key in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_STATIC_PEERS',
                                                   *discovery)}
     context = rclpy.Context()
+    node: Any = None
+    executor: Any = None
     started = time.monotonic()
     final: Any = None
     has_recorder = any(name == 'recorder' for name, _, _ in processes_to_start)
@@ -419,8 +421,6 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
             if recorder.returncode != 0:
                 raise LaunchError(f'the recorder exited with code {recorder.returncode}; its log:\n'
                                   f'{tail(logs["recorder"])}')
-        executor.remove_node(node)
-        node.destroy_node()
     except (KeyboardInterrupt, ExternalShutdownException) as interrupt:
         # SIGINT: each process closes its part on its way out (the recorder marks its own interrupted); a part
         # its process could not close (still starting, or killed at the grace's end) is taken up to its last commit
@@ -432,6 +432,14 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
         raise LaunchError(f'interrupted; the bag recorded so far is {bag}') from interrupt
     finally:
         stop_writing(processes, parts_directory(bag))
+        # This run's node leaves the graph however the run ended: a node that outlives its context (a raised
+        # LaunchError's traceback holds it) keeps its transient-local ABORTED on test_status, and a later test on
+        # this domain would start by hearing it (CI: two tests after the fault tests aborted at step 0 "by
+        # rtht_run: node recorder was killed by SIGKILL", the reason of an earlier test's kill -9).
+        if executor is not None:
+            executor.shutdown()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown(context=context)
         for key, value in saved.items():
             if value is None:
