@@ -125,6 +125,21 @@ def test_a_node_started_mid_test_does_not_rejoin_it(context: Any) -> None:
     peer.close()
 
 
+def test_a_node_whose_first_input_is_another_tests_present_says_it_joined_a_running_test(context: Any) -> None:
+    """A graph started in a running test's namespace hears that test's samples: its rig, at step 0, is handed
+    step 132 first. That is no lost sample of its own test but a test already running, and the reason says so
+    (the second graph's abort is heard on the shared test_status, so the running test is told why too)."""
+    rig = RigSimNode(context=context)
+    peer = Peer(context, rig)
+    command = peer.peer.create_publisher(msg.ActuatorCommand, 'actuator_command', loop_qos())
+    peer.running()
+    command.publish(_command(132))
+    aborted = peer.wait_aborted()
+    assert aborted.node == 'rig_sim'
+    assert aborted.reason.startswith('joined a running test at step 132'), aborted.reason
+    peer.close()
+
+
 def _realtime_transfer(context: Any, **overrides: Any) -> tuple[TransferNode, Peer, Any]:
     parameters = [Parameter('timing.mode', value='realtime'), Parameter('qos.reliability', value='reliable'),
                   *(Parameter(name, value=value) for name, value in overrides.items())]

@@ -23,7 +23,15 @@ from rtht_common.errors import RthtError
 
 
 class LockstepError(RthtError):
-    """A stream delivered a step out of order (lost, repeated or late sample)."""
+    """A stream delivered a step out of order (lost, repeated or late sample).
+
+    ``first`` is true when the stream had delivered nothing before: a first sample past the
+    expected one is no loss inside this test but the present of a test already running.
+    """
+
+    def __init__(self, message: str, *, first: bool = False) -> None:
+        super().__init__(message)
+        self.first = first
 
 
 class LockstepJoin:
@@ -41,6 +49,7 @@ class LockstepJoin:
         self._next_expected: dict[str, int] = {name: first_step + off if first_step + off > 0 else 0
                                                for name, off in offsets.items()}
         self.next_step = first_step
+        self._heard: set[str] = set()
 
     def offer(self, stream: str, step: int, payload: Any) -> None:
         """Store the message of ``stream`` for ``step``; raise on a gap or repeat."""
@@ -48,7 +57,9 @@ class LockstepJoin:
         if step != expected:
             kind = 'lost' if step > expected else 'repeated or late'
             raise LockstepError(
-                f'{stream}: expected step {expected}, received step {step} ({kind} sample)')
+                f'{stream}: expected step {expected}, received step {step} ({kind} sample)',
+                first=stream not in self._heard)
+        self._heard.add(stream)
         self._pending[stream][step] = payload
         self._next_expected[stream] = step + 1
 

@@ -187,7 +187,10 @@ class LoopNode(ParameterNode):
         try:
             self.join.offer(stream, int(msg.step), msg)
         except LockstepError as error:
-            self.fault(str(error))
+            if error.first and self.last_step < 0 and not self.intra_process:
+                self._joined_late(msg)  # another graph's present, or this node (re)started mid-test
+            else:
+                self.fault(str(error))
             return
         while not self.stopped:
             ready = self.join.pop_ready()
@@ -334,7 +337,8 @@ class LoopNode(ParameterNode):
     def _joined_late(self, msg: Any) -> bool:
         """A test already past step 0 before this node took part: (re)started mid-test, it does not rejoin."""
         self.fault(f'joined a running test at step {msg.step} (this node has taken part in no step): a node '
-                   '(re)started mid-test does not rejoin it; end the test and start a new one')
+                   '(re)started mid-test does not rejoin it, and a graph started in a running test\'s namespace '
+                   'meets that test; end the test and start a new one, or give each test a --namespace of its own')
         return True
 
     def on_end(self) -> None:

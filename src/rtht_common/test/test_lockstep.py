@@ -48,3 +48,16 @@ def test_a_repeated_sample_raises() -> None:
     join.offer('feedback', 0, None)
     with pytest.raises(LockstepError, match='repeated or late'):
         join.offer('feedback', 0, None)
+
+
+def test_a_first_sample_past_the_expected_one_is_told_apart_from_a_loss() -> None:
+    """A stream's first sample at step 132 is another test's present (first=True); a gap after a sample
+    is a loss inside this test (first=False)."""
+    join = LockstepJoin({'demand': 0, 'feedback': -1})
+    with pytest.raises(LockstepError, match=r'demand: expected step 0, received step 132') as first:
+        join.offer('demand', 132, None)
+    assert first.value.first
+    join.offer('demand', 0, None)
+    with pytest.raises(LockstepError) as lost:
+        join.offer('demand', 2, None)
+    assert not lost.value.first
