@@ -129,6 +129,11 @@ class ProtocolClient:
                 self._next_id += 1
         self.send({'op': 'subscribe', 'subscriptions': subscriptions})
 
+    def unsubscribe(self, topics: list[str]) -> None:
+        with self._lock:
+            ids = [number for number, topic in self._subscriptions.items() if topic in topics]
+        self.send({'op': 'unsubscribe', 'subscriptionIds': ids})
+
     def get_parameters(self, names: list[str], request: str) -> list[dict[str, Any]]:
         self.send({'op': 'getParameters', 'parameterNames': names, 'id': request})
         self.wait(lambda: request in self.parameters, f'the answer to getParameters {request}')

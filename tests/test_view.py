@@ -143,9 +143,8 @@ def test_the_view_is_ready_only_once_it_has_the_parameters_of_every_node_it_offe
     from rtht_common.testing import isolated_context, spin_until
     from rtht_view.node import ViewNode
 
-    tap = type('Source', (), {'add_tap': lambda self, callback: None})()  # no loop readers to match
     with isolated_context() as context:
-        view = ViewNode(source=tap, context=context, namespace='/viewready', parameter_overrides=[
+        view = ViewNode(context=context, namespace='/viewready', parameter_overrides=[
             Parameter('port', value=0), Parameter('nodes', value=['passivity', 'rig_sim'])])
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(view)
@@ -164,6 +163,53 @@ def test_the_view_is_ready_only_once_it_has_the_parameters_of_every_node_it_offe
         finally:
             executor.shutdown()
             view.close()
+
+
+def test_the_view_reads_a_loop_topic_only_while_a_client_watches_a_channel_it_feeds() -> None:
+    """No client: no loop reader, so a loop writer (which publishes only while an outside reader is
+    matched) pays nothing for the view. A client on tracking_error makes the demand's and the feedback's
+    readers, one on energy adds energy's; unsubscribing or leaving drops them. Asserted on the graph as
+    the writers see it (the publishers' matched readers), not only on the view's own bookkeeping."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    from rtht_common.qos import loop_qos
+    from rtht_common.testing import isolated_context, spin_until
+    from rtht_msgs import msg
+    from rtht_view.node import ViewNode
+
+    with isolated_context() as context:
+        view = ViewNode(context=context, namespace='/viewdemand', parameter_overrides=[
+            Parameter('port', value=0), Parameter('nodes', value=['passivity'])])
+        writer = rclpy.create_node('writers', namespace='/viewdemand', context=context)
+        publishers = {topic: writer.create_publisher(getattr(msg, kind.rsplit('/', 1)[-1]), topic, loop_qos())
+                      for topic, kind in LOOP_TOPICS.items()}
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(view)
+
+        def matched() -> list[str]:
+            return sorted(topic for topic, publisher in publishers.items() if publisher.get_subscription_count())
+
+        client = ProtocolClient(f'ws://127.0.0.1:{view.server.port}').start_reading()
+        try:
+            assert not spin_until(executor, lambda: matched() != [], timeout=1.0)
+            assert view.reading == [] and matched() == []
+            client.subscribe(['/viewdemand/view/tracking_error'])
+            both = ['displacement_demand', 'physical_feedback']
+            assert spin_until(executor, lambda: matched() == both, timeout=10.0), matched()
+            assert view.reading == both
+            client.subscribe(['/viewdemand/energy'])
+            assert spin_until(executor, lambda: matched() == sorted([*both, 'energy']), timeout=10.0), matched()
+            client.unsubscribe(['/viewdemand/view/tracking_error'])
+            assert spin_until(executor, lambda: matched() == ['energy'], timeout=10.0), matched()
+        finally:
+            client.close()
+        assert spin_until(executor, lambda: matched() == [], timeout=10.0), matched()  # the client left
+        assert view.reading == []
+        executor.shutdown()
+        view.close()
+        writer.destroy_node()
 
 
 def test_the_operator_abort_from_the_view_ends_the_test_with_a_closed_bag_and_a_summary(tmp_path: Path) -> None:

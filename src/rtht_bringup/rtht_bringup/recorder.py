@@ -2,8 +2,7 @@
 
 The loop nodes write what they publish into parts of the test's bag themselves
 (:mod:`rtht_common.bagfile`, ``record.part``); ``skip`` names the topics the parts hold, which the
-recorder then neither subscribes to nor writes (with the live view in its process it still reads
-them for the view). What it writes is its own part: ``rtht run`` merges it with the others.
+recorder then neither subscribes to nor writes. What it writes is its own part: ``rtht run`` merges it with the others.
 
 In a distributed test (``far_namespaces``) it records the other sites' loop topics too, in
 their own namespaces, and the link's ``link_events``: the bag holds what each side saw and
@@ -30,7 +29,6 @@ database (``rtht run`` does it for you).
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -70,7 +68,7 @@ _STORAGE = {'sqlite3': StoragePlugin.SQLITE3, 'mcap': StoragePlugin.MCAP}
 class RecorderNode(ParameterNode):
     """Raw readers of the loop topics, written to a bag with rosbags."""
 
-    def __init__(self, *, feed_view: bool = False, **kwargs: Any) -> None:
+    def __init__(self, **kwargs: Any) -> None:
         super().__init__('recorder', **kwargs)
         self.values = declare_parameters(self, PARAMETERS)
         output = str(self.values['output'])
@@ -85,7 +83,6 @@ class RecorderNode(ParameterNode):
         self._writer.set_custom_data('rtht.namespace', self.get_namespace())
         store = typestore()
         self.counts: dict[str, int] = {}
-        self._taps: list[Callable[[str, bytes], None]] = []
         self._ended_at: float | None = None
         self._final_step = 0
         self._finished = False
@@ -108,16 +105,12 @@ class RecorderNode(ParameterNode):
         polled: dict[str, Any] = {}
         timing_subscription: dict[str, Any] = {}
         skip = {name for name in self.values['skip'] if name}
-        # Read but not written: the loop topics a part holds, which the live view in this process still shows.
-        self._shown_only = {topic for topic in topics if self.resolve_topic_name(topic) in skip} if feed_view else set()
-        topics = {topic: msgtype for topic, msgtype in topics.items()
-                  if self.resolve_topic_name(topic) not in skip or topic in self._shown_only}
+        topics = {topic: msgtype for topic, msgtype in topics.items() if self.resolve_topic_name(topic) not in skip}
         for topic, msgtype in topics.items():
             msg_class = getattr(rtht_msg, msgtype.rsplit('/', 1)[-1])
-            if topic not in self._shown_only:
-                self._connections[topic] = self._writer.add_connection(self.resolve_topic_name(topic), msgtype,
-                                                                       typestore=store)
-                self.counts[topic] = 0
+            self._connections[topic] = self._writer.add_connection(self.resolve_topic_name(topic), msgtype,
+                                                                   typestore=store)
+            self.counts[topic] = 0
             if msgtype in LOOP_TOPICS.values() or topic == LINK_EVENTS:
                 polled[topic] = msg_class
                 continue
@@ -128,8 +121,7 @@ class RecorderNode(ParameterNode):
         # The loop topics (thousands of samples a second): no callback per sample, a timer takes them
         # (rtht_common.polled); test_status and timing (a few a second) through ordinary callbacks.
         self._readers = PolledReaders(self, polled, lambda topic: qos)
-        self._loop_topics = [topic for topic, msgtype in topics.items()
-                             if msgtype in LOOP_TOPICS.values() and topic not in self._shown_only]
+        self._loop_topics = [topic for topic, msgtype in topics.items() if msgtype in LOOP_TOPICS.values()]
         self.create_timer(float(self.values['poll_interval']), self.take_samples)
         self.create_timer(0.1, self._tick)
         self.create_timer(float(self.values['flush_interval']), self.flush)
@@ -142,14 +134,9 @@ class RecorderNode(ParameterNode):
                                     seen=timing_subscription)
         self.get_logger().info(f'recording to {self.path}')
 
-    def add_tap(self, tap: Callable[[str, bytes], None]) -> None:
-        """Hand every sample of this site's loop topics (relative name, serialized message) to ``tap``
-        as it is recorded: the live view in this process reads them so, without DDS readers of its own."""
-        self._taps.append(tap)
-
     def take_samples(self) -> None:
-        """Write every loop sample the readers hold (and hand it to the taps)."""
-        if self._writer is not None and self._readers.take(self._on_sample):
+        """Write every loop sample the readers hold."""
+        if self._writer is not None and self._readers.take(self._write):
             self._last_message = time.monotonic()
 
     def _write(self, topic: str, raw: bytes) -> None:
@@ -157,14 +144,6 @@ class RecorderNode(ParameterNode):
         assert self._writer is not None
         self._writer.write(self._connections[topic], serialized_stamp_ns(raw), raw)
         self.counts[topic] += 1
-
-    def _on_sample(self, topic: str, raw: bytes) -> None:
-        """One polled loop sample (``take_samples`` calls this only while the bag is open)."""
-        if topic not in self._shown_only:
-            self._write(topic, raw)
-        if topic in LOOP_TOPICS:
-            for tap in self._taps:
-                tap(topic, raw)
 
     def _make_callback(self, topic: str) -> Any:
         is_status = topic == TEST_STATUS
@@ -252,20 +231,10 @@ def main(args: list[str] | None = None) -> int:
 
 def main_with_view(args: list[str] | None = None) -> int:
     """Entry point of ``recorder_view_node`` (``rtht run --view``): the recorder and the live view in one
-    process, the view fed the samples the recorder receives (:meth:`RecorderNode.add_tap`).
-
-    A view of its own (``view_node``) is one more DDS reader of every loop topic: at 1 kHz that cost
-    about a third of a core in the view and more in every loop publisher on this project's 2-core
-    host, and raised a composed real-time test's overruns from about 1 % to over 20 %
-    (``bench/view.py``). Sharing the recorder's readers costs a stamp check per sample.
+    process (one process less on a 2-core host). The view reads a loop topic only while a client watches
+    a channel it feeds (:class:`rtht_view.node.ViewNode`), so with no client it costs the loop nothing.
     """
     from rtht_common.process import run_nodes
     from rtht_view.node import ViewNode
 
-    nodes: list[RecorderNode] = []
-
-    def recorder() -> RecorderNode:
-        nodes.append(RecorderNode(feed_view=True))
-        return nodes[0]
-
-    return run_nodes([recorder, lambda: ViewNode(source=nodes[0])], args, lead=True)
+    return run_nodes([RecorderNode, ViewNode], args, lead=True)

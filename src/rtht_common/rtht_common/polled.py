@@ -19,21 +19,35 @@ from typing import Any
 
 
 class PolledReaders:
-    """Raw readers of ``topics`` (key -> message class), keyed as given, taken by :meth:`take`."""
+    """Raw readers of ``topics`` (key -> message class), keyed as given, taken by :meth:`take`;
+    :meth:`add` and :meth:`remove` make and drop one while it runs (the live view reads a topic only
+    while a client watches it)."""
 
     def __init__(self, owner: Any, topics: Mapping[str, Any], qos: Callable[[str], Any]) -> None:
         from rclpy.node import Node
 
         self.node = Node(f'{owner.get_name()}_samples', namespace=owner.get_namespace(), context=owner.context,
                          use_global_arguments=False, start_parameter_services=False, enable_rosout=False)
+        self._owner = owner
+        self._qos = qos
         #: key -> subscription (their matched publisher counts: the start handshake).
         self.subscriptions: dict[str, Any] = {}
         self._readers: list[tuple[str, Any, Any]] = []
         for key, message_type in topics.items():
-            subscription = self.node.create_subscription(message_type, owner.resolve_topic_name(key),
-                                                         _never_called, qos(key), raw=True)
-            self.subscriptions[key] = subscription
-            self._readers.append((key, message_type, subscription))
+            self.add(key, message_type)
+
+    def add(self, key: str, message_type: Any) -> None:
+        """A reader of ``key`` from now on (it receives what is published from its match on)."""
+        subscription = self.node.create_subscription(message_type, self._owner.resolve_topic_name(key),
+                                                     _never_called, self._qos(key), raw=True)
+        self.subscriptions[key] = subscription
+        self._readers.append((key, message_type, subscription))
+
+    def remove(self, key: str) -> None:
+        """Drop the reader of ``key`` (what it held and was not taken is dropped with it)."""
+        subscription = self.subscriptions.pop(key)
+        self._readers = [entry for entry in self._readers if entry[0] != key]
+        self.node.destroy_subscription(subscription)
 
     def take(self, handle: Callable[[str, bytes], None]) -> int:
         """Hand every sample held to ``handle(key, serialized)``; how many there were.

@@ -3,13 +3,18 @@
 A thin node around :mod:`rtht_view.feed` (what is sent), :mod:`rtht_view.steering` (what may be
 set) and :mod:`rtht_view.server` (the Foxglove WebSocket protocol):
 
-* it reads every loop topic (raw, best effort, volatile: a view can never hold up a writer or
-  receive a backlog of history) without a Python callback per sample: the readers belong to a
-  helper node, ``view_samples``, that no executor spins, and a timer takes what has arrived
-  every ``poll_interval`` (the middleware queues it meanwhile, in C++). Of what it takes it
-  decodes only the samples it sends (``rate``). A callback per sample cost the view about a
-  third of a core at 1 kHz on this project's 2-core host (six topics); it relays ``test_status``
-  and ``timing`` (a few messages a second) through ordinary subscriptions;
+* it reads a loop topic only while a client is subscribed to a channel that topic feeds (its
+  own, or a derived one: ``tracking_error`` from the demand and the feedback): with no client it
+  has no loop reader, and a loop writer, which publishes only while a reader outside its process
+  is matched (:class:`rtht_common.loop_node.LoopOutput`), pays nothing for it. A reader is raw,
+  best effort and volatile (a view can never hold up a writer or receive a backlog of history),
+  and it has no Python callback per sample: the readers belong to a helper node,
+  ``view_samples``, that no executor spins, and a timer takes what has arrived every
+  ``poll_interval`` (the middleware queues it meanwhile, in C++), making and dropping readers as
+  clients come and go. Of what it takes it decodes only the samples it sends (``rate``). A
+  callback per sample cost the view about a third of a core at 1 kHz on this project's 2-core
+  host (six topics); it relays ``test_status`` and ``timing`` (a few messages a second) through
+  ordinary subscriptions;
 * it offers the run-time parameters of ``nodes`` as ``<node>.<parameter>``, kept current from
   ``/parameter_events``; a set from the view is a ``set_parameters`` request to the owning node;
 * the abort -- the protocol service and the ROS service ``~/abort`` (``std_srvs/srv/Trigger``,
@@ -19,8 +24,8 @@ set) and :mod:`rtht_view.server` (the Foxglove WebSocket protocol):
 * ``read_only`` refuses the sets and the protocol abort, each with the reason. The ROS service
   stays: whoever is on the test's DDS domain can already publish ``test_status``.
 
-It announces READY once it has matched every loop topic, so ``rtht run --view`` starts the test
-only when the view can show it from step 0.
+It announces READY once it has the parameters of every node it offers (see ``nodes``), so the
+operator can steer from step 0. A client that subscribes mid-test sees the samples from then on.
 """
 
 from __future__ import annotations
@@ -94,14 +99,9 @@ def _sample_qos() -> QoSProfile:
 
 
 class ViewNode(ParameterNode):
-    """The live view (see the module docstring).
+    """The live view (see the module docstring)."""
 
-    ``source``: a node of the same process that receives the loop topics already (the recorder,
-    ``rtht run --view``) and hands each sample to ``source.add_tap(callable(topic, raw))``; the view
-    then has no loop readers of its own.
-    """
-
-    def __init__(self, *, source: Any = None, **kwargs: Any) -> None:
+    def __init__(self, **kwargs: Any) -> None:
         super().__init__('view', **kwargs)
         self.values = declare_parameters(self, PARAMETERS)
         self.read_only = bool(self.values['read_only'])
@@ -123,16 +123,10 @@ class ViewNode(ParameterNode):
         self._types = {key: getattr(rtht_msg, type_name.rsplit('/', 1)[-1]) for key, type_name in LOOP_TOPICS.items()}
         #: The channels each loop topic feeds: its own, and the derived ones made from it.
         self._feeds = {key: (key, *self.feed.derived_from(key)) for key in LOOP_TOPICS}
-        subscriptions = {}
-        self._readers: PolledReaders | None = None
-        if source is not None:
-            source.add_tap(self._on_sample)
-        else:
-            # The loop topics' readers: on a node of their own that no executor spins (no callback per
-            # sample); the timer takes what they hold.
-            self._readers = PolledReaders(self, self._types, lambda key: _sample_qos())
-            subscriptions = self._readers.subscriptions
-            self.create_timer(POLL_INTERVAL, self._take_samples)
+        # The loop topics' readers, made while a client watches: on a node of their own that no
+        # executor spins (no callback per sample); the timer takes what they hold.
+        self._readers = PolledReaders(self, {}, lambda key: _sample_qos())
+        self.create_timer(POLL_INTERVAL, self._take_samples)
         self.create_subscription(rtht_msg.TestStatus, TEST_STATUS, lambda msg: self._relay(TEST_STATUS, msg),
                                  status_qos())
         self.create_subscription(rtht_msg.Timing, TIMING, lambda msg: self._relay(TIMING, msg), status_qos())
@@ -148,16 +142,29 @@ class ViewNode(ParameterNode):
 
         # READY (the start handshake, when the view is in it) once every node's parameters are known:
         # fetched mid-run instead, from a process busy with the loop, they came too late to steer.
-        self.ready = ReadyAnnouncer(self, subscriptions, self._status_publisher, waiting=self.undiscovered)
+        self.ready = ReadyAnnouncer(self, {}, self._status_publisher, waiting=self.undiscovered)
         mode = 'read-only' if self.read_only else 'steering and abort enabled'
         self.get_logger().info(f'live view on {self.server.url} ({mode}); open it in Foxglove: '
                                'Open connection > Foxglove WebSocket')
 
     # -- samples ----------------------------------------------------------------
     def _take_samples(self) -> None:
-        """Take every sample the readers hold; decode and send those the feed wants."""
-        if self._readers is not None:
-            self._readers.take(self._on_sample)
+        """Read the loop topics the clients watch (a reader made or dropped as they come and go); take
+        every sample the readers hold, and decode and send those the feed wants."""
+        readers = self._readers
+        for key, channels in self._feeds.items():
+            watched = self.server.watched(channels)
+            if watched != (key in readers.subscriptions):
+                if watched:
+                    readers.add(key, self._types[key])
+                else:
+                    readers.remove(key)
+        readers.take(self._on_sample)
+
+    @property
+    def reading(self) -> list[str]:
+        """The loop topics the view reads now (those a client watches)."""
+        return sorted(self._readers.subscriptions)
 
     def _on_sample(self, key: str, raw: bytes) -> None:
         """One serialized loop sample: decoded and sent if the feed wants it (``rate``) and a client
@@ -311,8 +318,7 @@ class ViewNode(ParameterNode):
     def close(self) -> None:
         """Stop serving (the process is ending)."""
         self.server.stop()
-        if self._readers is not None:
-            self._readers.destroy()
+        self._readers.destroy()
 
 
 def main(args: list[str] | None = None) -> int:
