@@ -116,12 +116,35 @@ def test_rtht_benchmark_json_of_perturbed_runs_and_rtht_analyze_of_their_bags(tm
     assert json.loads((out / 'perturbed_1' / 'criteria.json').read_text()) == result['runs'][0]['J']
 
 
+def test_rtht_benchmark_in_real_time_composed_gives_the_reference_loops_criteria_and_its_timing(tmp_path: Path) -> None:
+    """``--timing realtime --composed``: case 1 on the wall clock at 4096 Hz. The composed loop runs the
+    reference loop's calls in its order whatever the clock does (a late tick is late, never skipped), so
+    J1-J9 are the in-process loop's, exactly; the run's timing block is kept and printed beside them.
+    (The overrun limit is lifted: this asserts the numbers, not how a loaded host kept time.)"""
+    arguments = ['--case', '1', '--duration', '6', '--quiet', '--set', '*.timing.max_overrun_fraction=1.0']
+    timed = subprocess.run(['rtht', 'benchmark', *arguments, '--timing', 'realtime', '--composed', '--json',
+                            '--out', str(tmp_path / 'realtime')], capture_output=True, text=True)
+    assert timed.returncode == 0, timed.stderr
+    reference = subprocess.run(['rtht', 'benchmark', *arguments, '--in-process', '--json',
+                                '--out', str(tmp_path / 'reference')], capture_output=True, text=True, check=True)
+    realtime, lockstep = json.loads(timed.stdout), json.loads(reference.stdout)
+    assert {name: realtime[name] for name in NAMES} == {name: lockstep[name] for name in NAMES}
+    timing = realtime['runs'][0]['timing']
+    assert timing['mode'] == 'realtime' and timing['rate_hz'] == 4096.0 and timing['periods'] >= 6 * 4096
+    from rtht_bringup.benchmark import BenchmarkResult
+
+    text = BenchmarkResult(case=1, order=realtime['order'], runs=realtime['runs'],
+                           published=realtime['published']).describe()
+    assert text.splitlines()[-1].startswith('nominal: timing: realtime at 4096 Hz'), text
+
+
 @pytest.mark.parametrize(('arguments', 'message'), [
     (['--case', '5'], '--case must be 1, 2, 3 or 4'),
     (['--duration', '0'], '--duration must be in'),
     (['--perturbed', '-1'], '--perturbed must be >= 0'),
     (['--duration', '3'], 'El Centro starts at 5 s'),
     (['--gain', '-1'], '--gain (passivity b) must be >= 0'),
+    (['--timing', 'realtime'], '--timing realtime runs the graph on the wall clock; --in-process has no clock'),
 ])
 def test_rtht_benchmark_refuses_bad_options_in_one_line(tmp_path: Path, arguments, message) -> None:
     completed = subprocess.run(['rtht', 'benchmark', '--in-process', '--out', str(tmp_path / 'b'), *arguments],

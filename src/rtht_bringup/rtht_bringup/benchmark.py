@@ -170,16 +170,25 @@ class BenchmarkResult:
         rows['ours - published'] = {name: mean[name] - value for name, value in self.published.items()}
         title = (f'RTHS benchmark case {self.case}, El Centro x {EARTHQUAKE_SCALE:g}, {RATE:g} Hz, '
                  f'step order: {self.order}')
-        return summary_table(rows, title=title)
+        table = summary_table(rows, title=title)
+        timed = [run for run in self.runs if run.get('timing', {}).get('mode') == 'realtime']
+        if not timed:
+            return table
+        from rtht_analysis.analyze import timing_line
+
+        return table + ''.join(f"\n{run['label']}: {timing_line(run['timing'])}" for run in timed)
 
 
 def run_benchmark(case: int, out: Path, *, perturbed: int = 0, seed: int = 0, order: str = 'benchmark',
                   noise: bool = True, gain: float = 0.0, duration: float = DURATION, graph: bool = True,
-                  composed: bool = False, sets: Sequence[str] = (),
+                  composed: bool = False, timing: str = 'lockstep', sets: Sequence[str] = (),
                   progress: IO[str] | None = sys.stderr) -> BenchmarkResult:
     """Run case ``case`` (nominal, or ``perturbed`` draws of the uncertain plant from ``seed``) and
     compute J1-J9 of each run; ``graph`` False runs the in-process reference loop instead. ``sets``:
-    ``NODE.PARAM=VALUE`` overrides on top of the benchmark's configuration (your own controller)."""
+    ``NODE.PARAM=VALUE`` overrides on top of the benchmark's configuration (your own controller).
+    ``timing``: ``lockstep`` (the default: the numbers of the reference loop, as fast as they go) or
+    ``realtime`` (the loop on the wall clock at the benchmark's 4096 Hz, as on its real-time target;
+    each run's timing block is kept beside its J1-J9)."""
     from rtht_analysis.benchmark import bag_criteria, published
     from rtht_analysis.graph import resolve_graph
     from rtht_bringup.config import ALL_NODES, TEST_NODES, apply_sets, write_params_file
@@ -187,6 +196,10 @@ def run_benchmark(case: int, out: Path, *, perturbed: int = 0, seed: int = 0, or
 
     if case not in (1, 2, 3, 4):
         raise ConfigError(f'--case must be 1, 2, 3 or 4 (the benchmark\'s partitioning cases); got {case!r}')
+    if timing not in ('lockstep', 'realtime'):
+        raise ConfigError(f"--timing must be lockstep or realtime; got {timing!r}")
+    if timing == 'realtime' and not graph:
+        raise ConfigError('--timing realtime runs the graph on the wall clock; --in-process has no clock')
     if perturbed < 0:
         raise ConfigError(f'--perturbed must be >= 0 runs; got {perturbed!r}')
     if not (0.0 < duration <= DURATION):
@@ -205,7 +218,8 @@ def run_benchmark(case: int, out: Path, *, perturbed: int = 0, seed: int = 0, or
         directory = out / label.replace(' ', '_')
         model = write_model(directory / 'model.yaml', case, plant)
         config = apply_sets(benchmark_config(case, model, plant, order=order, noise=noise, gain=gain,
-                                             seed=seed + index, duration=duration), sets, ALL_NODES)
+                                             seed=seed + index, duration=duration),
+                            [f'*.timing.mode={timing}', *sets], ALL_NODES)
         resolve_graph(config, TEST_NODES)
         if progress is not None:
             print(f'rtht benchmark: case {case}, {label}: running {round(duration * RATE)} steps '
@@ -216,7 +230,8 @@ def run_benchmark(case: int, out: Path, *, perturbed: int = 0, seed: int = 0, or
         if outcome['outcome'] != 'finished':
             raise ConfigError(f'case {case}, {label}: the test did not finish: {outcome["reason"]}')
         criteria = bag_criteria(recorded, values)
-        result.runs.append({'label': label, 'J': criteria, 'plant': asdict(plant), 'dir': str(directory)})
+        result.runs.append({'label': label, 'J': criteria, 'plant': asdict(plant), 'dir': str(directory),
+                            'timing': outcome.get('timing') or {}})
         write_params_file(directory / 'params.yaml', config)
         (directory / 'criteria.json').write_text(json.dumps(criteria, indent=2) + '\n')
     return result
@@ -241,4 +256,4 @@ def _run_reference(config: GraphConfig, directory: Path) -> tuple[dict[str, Any]
 
     directory.mkdir(parents=True, exist_ok=True)
     run = run_reference(config)
-    return {'outcome': run.outcome, 'reason': run.reason}, resolve_graph(config, LOOP_NODES), run
+    return {'outcome': run.outcome, 'reason': run.reason, 'timing': {}}, resolve_graph(config, LOOP_NODES), run

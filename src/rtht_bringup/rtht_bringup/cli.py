@@ -318,7 +318,8 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     try:
         result = run_benchmark(args.case, Path(args.out), perturbed=args.perturbed, seed=args.seed, order=args.order,
                                noise=not args.no_noise, gain=args.gain, duration=args.duration,
-                               graph=not args.in_process, composed=args.composed, sets=args.set or [],
+                               graph=not args.in_process, composed=args.composed, timing=args.timing,
+                               sets=args.set or [],
                                progress=None if args.quiet else sys.stderr)
     except ConfigError as error:
         print(f'rtht benchmark: {error}', file=sys.stderr)
@@ -399,6 +400,9 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument('--set', action='append', metavar='NODE.PARAM=VALUE',
                        help='override the benchmark configuration, e.g. transfer.controller.lead_time=0.004')
     bench.add_argument('--composed', action='store_true', help='the four loop nodes in one process')
+    bench.add_argument('--timing', choices=('lockstep', 'realtime'), default='lockstep',
+                       help='lockstep (default: the reference numbers, as fast as they go) or realtime (the '
+                            "benchmark's 4096 Hz on the wall clock; with --composed, each run's timing printed)")
     bench.add_argument('--in-process', action='store_true',
                        help='the in-process reference loop instead of the graph (same numbers, no ROS)')
     bench.add_argument('--out', type=Path, default='runs/benchmark', help='output directory (replaced)')

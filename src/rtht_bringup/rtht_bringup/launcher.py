@@ -16,6 +16,7 @@ two machines (each runs ``rtht run --site A`` or ``--site B`` with the same para
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import itertools
 import json
@@ -23,8 +24,7 @@ import os
 import subprocess
 import sys
 import time
-from collections import Counter
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
@@ -45,6 +45,7 @@ from rtht_bringup.processes import (
     wait_while_recording,
 )
 from rtht_bringup.summary import LaunchError, RunResult, site_result, write_summary
+from rtht_bringup.watch import GRAPH_NODE_NAMES, Progress, TestWatch
 from rtht_common.bagfile import parts_directory
 from rtht_common.discovery import fast_discovery_environment
 
@@ -60,8 +61,8 @@ NODES: tuple[tuple[str, str, str], ...] = (
 SITE_OF = {'recorder': 'a', 'passivity': 'a', 'numerical': 'a', 'link': 'a', 'rig_sim': 'b', 'transfer': 'b',
            'view': 'a'}
 LINK = ('link', 'rtht_link', 'link_node')
-#: ``--view``: the recorder's process also serves the live view (node ``view``, fed the samples the recorder
-#: receives: no DDS readers of its own), which the test waits for (READY).
+#: ``--view``: the recorder's process also serves the live view (node ``view``, which reads a loop topic only
+#: while a client watches it), which the test waits for (READY).
 RECORDER_WITH_VIEW = ('recorder', 'rtht_bringup', 'recorder_view_node')
 #: ``--composed``: the recorder, and the four loop nodes in one process.
 COMPOSED: tuple[tuple[str, str, str], ...] = (
@@ -84,66 +85,7 @@ def executable(package: str, name: str) -> Path:
     return path
 
 
-class _Progress:
-    """Progress line on a terminal, every ~10 % otherwise."""
-
-    def __init__(self, stream: IO[str] | None, label: str) -> None:
-        self.stream = stream
-        self.label = label
-        self.tty = bool(stream is not None and stream.isatty())
-        self._last_decile = -1
-
-    def update(self, step: int, total: int) -> None:
-        if self.stream is None or total <= 0:
-            return
-        fraction = step / total
-        if self.tty:
-            self.stream.write(f'\r{self.label}: step {step}/{total} ({100 * fraction:5.1f} %)')
-            self.stream.flush()
-        elif int(10 * fraction) > self._last_decile:
-            self._last_decile = int(10 * fraction)
-            self.stream.write(f'{self.label}: step {step}/{total} ({100 * fraction:.0f} %)\n')
-            self.stream.flush()
-
-    def done(self) -> None:
-        if self.stream is not None and self.tty:
-            self.stream.write('\n')
-            self.stream.flush()
-
-
 _RUNS = itertools.count()
-
-
-def duplicate_nodes(graph: Iterable[tuple[str, str]], namespaces: Iterable[str],
-                    names: Iterable[str] | None = None) -> list[str]:
-    """Fully qualified names that more than one node of ``graph`` ((name, namespace) pairs, as
-    ``Node.get_node_names_and_namespaces`` gives them) has, within ``namespaces`` and, if ``names`` is
-    given, among those node names (the graph's own: two idle tools that share a name are no test graph).
-
-    ROS lets two nodes share a name; two test graphs in one namespace on one domain then hear each
-    other's loop topics (a node joins the other test, a recorder records both), so a launcher that
-    sees a duplicate of one of its nodes in its own namespaces ends its test rather than run it mixed.
-    """
-    ours = {space.rstrip('/') or '/' for space in namespaces}
-    wanted = None if names is None else set(names)
-    counts = Counter(f"{space.rstrip('/')}/{name}" for name, space in graph
-                     if (space.rstrip('/') or '/') in ours and (wanted is None or name in wanted))
-    return sorted(name for name, count in counts.items() if count > 1)
-
-
-#: Names of the nodes a run can start (the rig driver's is added per run): what the foreign-graph check compares.
-GRAPH_NODE_NAMES = ('numerical', 'transfer', 'rig_sim', 'passivity', 'recorder', 'link', 'view')
-
-
-def _foreign_graph_reason(node: Any, namespaces: Iterable[str], names: Iterable[str]) -> str | None:
-    """Why this test cannot go on, when another graph shares a namespace of it (None: it does not)."""
-    duplicates = duplicate_nodes(node.get_node_names_and_namespaces(), namespaces, names)
-    if not duplicates:
-        return None
-    domain = node.context.get_domain_id()
-    return (f'another test graph is running in this namespace on ROS_DOMAIN_ID {domain}: two nodes are named '
-            f'{", ".join(duplicates)}; stop it (ros2 node list shows it), or give this test a --namespace '
-            'of its own')
 
 
 def site_namespaces(namespace: str, link: bool) -> dict[str, str]:
@@ -271,156 +213,33 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
          timeout: float | None, on_running: Callable[[], None] | None, composed: bool, link: bool,
          site: str | None, network: Any, view: bool = False, rig: tuple[str, str, str] | None = None) -> RunResult:
     import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-
-    from rtht_common.qos import status_qos
-    from rtht_msgs.msg import TestStatus
+    from rclpy.executors import ExternalShutdownException
 
     out = Path(out)
     bag = out / 'bag'
     plan = _plan(config, out, namespace=namespace, composed=composed, link=link, site=site, view=view, rig=rig)
-    logs_dir = out / 'logs'
-    logs_dir.mkdir(parents=True, exist_ok=True)
-    spaces, site_of, processes_to_start = plan.spaces, plan.site_of, plan.processes
-    recorder_bag, params = plan.recorder_bag, plan.params
-    paths = {name: executable(package, exe) for name, package, exe in processes_to_start}
-    base_args = ['--ros-args', '--params-file', str(params.resolve())]
-    env = dict(os.environ)
-    if network is not None:
-        env.update(network.environment())
-    discovery = fast_discovery_environment(os.environ)  # a running graph seen in ms (rtht_common.discovery)
-    env.update(discovery)
-    processes: dict[str, subprocess.Popen[bytes]] = {}
-    guard = orphan_guard()
-    logs: dict[str, Path] = {}
-    home = spaces[site or 'a']
-    saved = {key: os.environ.get(key) for key in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_STATIC_PEERS',
-                                                  *discovery)}
     context = rclpy.Context()
-    node: Any = None
-    executor: Any = None
+    watch: TestWatch | None = None
+    processes: dict[str, NodeProcess] = {}
+    logs: dict[str, Path] = {}
     started = time.monotonic()
-    final: Any = None
-    has_recorder = any(name == 'recorder' for name, _, _ in processes_to_start)
+    has_recorder = any(name == 'recorder' for name, _, _ in plan.processes)
     try:
-        if network is not None:
-            os.environ.update(network.environment())  # this process's participant joins the test network
-        os.environ.update(discovery)
-        rclpy.init(args=['--ros-args'], context=context)
-        for name, _, _ in processes_to_start:
-            logs[name] = logs_dir / f'{name}.log'
-            node_space = spaces[site_of.get(name, 'a')]
-            ros_args = base_args + (['-r', f'__ns:={node_space}'] if node_space != '/' else [])
-            prefix = [*(network.prefix(site_of.get(name, 'a')) if network is not None else []), *guard]
-            with open(logs[name], 'wb') as log:
-                processes[name] = NodeProcess([*prefix, str(paths[name]), *ros_args], stdout=log, env=env,
-                                              on_anomaly=functools.partial(note_anomaly, logs_dir, name),
-                                              stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
-        # One name per run, even for runs in threads of one process (tests): a duplicate is another graph.
-        node = rclpy.create_node(f'rtht_run_{os.getpid()}_{next(_RUNS)}', namespace=home, context=context)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        bar = _Progress(progress, label)
-        running_seen = False
-        last_step = 0
-
-        def on_status(msg: TestStatus) -> None:
-            nonlocal final, running_seen
-            nonlocal last_step
-            last_step = max(last_step, int(msg.step))
-            if msg.state == TestStatus.STATE_RUNNING:
-                if not running_seen and on_running is not None:
-                    on_running()
-                running_seen = True
-                bar.update(int(msg.step), int(msg.total_steps))
-            elif final is None and msg.state in (TestStatus.STATE_FINISHED, TestStatus.STATE_ABORTED):
-                final = msg
-                if msg.total_steps:
-                    bar.update(int(msg.step), int(msg.total_steps))
-
-        node.create_subscription(TestStatus, 'test_status', on_status, status_qos())
-        publisher = node.create_publisher(TestStatus, 'test_status', status_qos())
-        # (node whose log explains it, or None; reason) of a test that cannot end as it should
-        node_died: tuple[str | None, str] | None = None
-
-        def abort(culprit: str | None, reason: str) -> tuple[str | None, str]:
-            """Tell every node (ABORTED on ``test_status``: they stop, the recorder closes the bag with the
-            reason) and wait for the recorder, unless it is the one that died."""
-            from rtht_common.status import status_message
-
-            node.get_logger().error(f'aborting the test: {reason}')
-            publisher.publish(status_message(node='rtht_run', state=TestStatus.STATE_ABORTED, step=last_step,
-                                             stamp_nanoseconds=node.get_clock().now().nanoseconds, reason=reason))
-            _wait_for_recorder(executor, processes.get('recorder') if culprit != 'recorder' else None)
-            return culprit, reason
-
-        recorder_done = False
-        next_graph_check = 0.0
-        our_spaces = [spaces[site or 'a']] if site is not None else list(spaces.values())
-        our_names = (*GRAPH_NODE_NAMES, *((rig[0],) if rig is not None else ()))
-        while final is None and not recorder_done:
-            executor.spin_once(timeout_sec=0.1)
-            if final is not None:
-                break
-            if time.monotonic() >= next_graph_check:
-                next_graph_check = time.monotonic() + 0.25
-                foreign = _foreign_graph_reason(node, our_spaces, our_names)
-                if foreign is not None:
-                    node_died = abort(None, foreign)
-                    break
-            for name, process in processes.items():
-                code = process.poll()
-                if code is None:
-                    continue
-                if name == 'recorder' and code == 0:
-                    # The recorder exits cleanly only after it saw the end of the test
-                    # (it can beat this process to the final status under load).
-                    recorder_done = True
-                    break
-                if code == 0 and _interrupted(executor, context):
-                    # A node stops with 0 on SIGINT: a Ctrl-C reached the whole process group, this
-                    # process too, and the run is interrupted, not aborted by a dying node.
-                    raise ExternalShutdownException()
-                node_died = abort(name, f'node {name} {exit_text(code)} before the test ended')
-                break
-            if node_died is not None:
-                break
-            if timeout is not None and time.monotonic() - started > timeout:
-                raise LaunchError(f'the test did not end within {timeout:g} s')
-        bar.done()
-        if node_died is None and final is not None:
-            # A foreign graph found only as the test ended (its status may be what ended this one).
-            foreign = _foreign_graph_reason(node, our_spaces, our_names)
-            node_died = None if foreign is None else (None, foreign)
-        if node_died is not None:
-            name, reason = node_died
-            # every part whole (a killed process's up to its last commit), then the one bag
-            stop_writing(processes, parts_directory(bag))
-            where = ''
-            try:
-                if has_recorder and _merge(bag, storage=storage):
-                    write_summary(out, bag, time.monotonic() - started, outcome='aborted', reason=reason)
-                    where = f'the bag up to the fault is {bag}, the summary {out / "summary.json"}'
-            except LaunchError as error:  # the abort's reason must not be lost behind the bag's
-                (out / 'summary.json').write_text(json.dumps(
-                    {'outcome': 'aborted', 'reason': reason, 'bag': str(bag), 'bag_error': str(error),
-                     'wall_time_s': round(time.monotonic() - started, 3)}, indent=2) + '\n')
-                where = f'{error}; the summary {out / "summary.json"}'
-            if not where:
-                where = ((f'no bag was closed (the recorder died or never started); its log ({logs["recorder"]}):\n'
-                          f'{tail(logs["recorder"])}') if has_recorder else 'this site records no bag')
-            if name is None:
-                raise LaunchError(f'{reason}; {where}')
-            raise LaunchError(f'{reason}; {where}; its log ({logs[name]}):\n{tail(logs[name])}')
-        if has_recorder:
-            recorder = processes['recorder']
-            if not wait_while_recording(recorder, recorder_bag, quiet=RECORDER_QUIET, progress=progress,
-                                         label=label):
-                raise LaunchError(f'the recorder did not close the bag and wrote nothing to it for '
-                                  f'{RECORDER_QUIET:g} s; its log:\n{tail(logs["recorder"])}')
-            if recorder.returncode != 0:
-                raise LaunchError(f'the recorder exited with code {recorder.returncode}; its log:\n'
-                                  f'{tail(logs["recorder"])}')
+        with _test_environment(network) as env:
+            rclpy.init(args=['--ros-args'], context=context)
+            processes, logs = _start_processes(plan, out / 'logs', env, network)
+            # One name per run, even for runs in threads of one process (tests): a duplicate is another graph.
+            watch = TestWatch(context, name=f'rtht_run_{os.getpid()}_{next(_RUNS)}', namespace=plan.spaces[site or 'a'],
+                              progress=Progress(progress, label), on_running=on_running,
+                              namespaces=[plan.spaces[site or 'a']] if site is not None else list(plan.spaces.values()),
+                              names=(*GRAPH_NODE_NAMES, *((rig[0],) if rig is not None else ())))
+            fault = _supervise(watch, processes, started=started, timeout=timeout)
+            if fault is not None:
+                _end_on_fault(fault, out, bag, processes, logs, storage=storage, has_recorder=has_recorder,
+                              started=started)
+            if has_recorder:
+                _await_recorder(processes['recorder'], plan.recorder_bag, logs['recorder'], progress=progress,
+                                label=label)
     except (KeyboardInterrupt, ExternalShutdownException) as interrupt:
         # SIGINT: each process closes its part on its way out (the recorder marks its own interrupted); a part
         # its process could not close (still starting, or killed at the grace's end) is taken up to its last commit
@@ -432,30 +251,142 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
         raise LaunchError(f'interrupted; the bag recorded so far is {bag}') from interrupt
     finally:
         stop_writing(processes, parts_directory(bag))
-        # This run's node leaves the graph however the run ended: a node that outlives its context (a raised
-        # LaunchError's traceback holds it) keeps its transient-local ABORTED on test_status, and a later test on
-        # this domain would start by hearing it (CI: two tests after the fault tests aborted at step 0 "by
-        # rtht_run: node recorder was killed by SIGKILL", the reason of an earlier test's kill -9).
-        if executor is not None:
-            executor.shutdown()
-        if node is not None:
-            node.destroy_node()
+        if watch is not None:
+            watch.close()  # this run's node leaves the graph however the run ended
         rclpy.try_shutdown(context=context)
+    wall = time.monotonic() - started
+    if not has_recorder:
+        _merge(bag, storage=storage, site_only=True)  # this site's own parts (site B)
+        return site_result(out, watch.final, wall, logs)
+    if not _merge(bag, storage=storage):
+        raise LaunchError(f'the recorder left no bag ({plan.recorder_bag}); its log:\n{tail(logs["recorder"])}')
+    summary = write_summary(out, bag, wall)
+    if not summary['bag_complete']:
+        raise LaunchError(f'the bag {bag} is incomplete ({summary["counts"]}); see {logs["recorder"]}')
+    return RunResult(summary=summary, out=out, bag=bag, wall_time=wall, logs=logs)
+
+
+@contextlib.contextmanager
+def _test_environment(network: Any) -> Iterator[dict[str, str]]:
+    """The environment of the test's processes (the emulated network's, fast discovery); this process's own
+    participant joins the same (restored afterwards). Yields the processes' environment."""
+    env = dict(os.environ)
+    if network is not None:
+        env.update(network.environment())
+    discovery = fast_discovery_environment(os.environ)  # a running graph seen in ms (rtht_common.discovery)
+    env.update(discovery)
+    saved = {key: os.environ.get(key) for key in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_STATIC_PEERS',
+                                                  *discovery)}
+    try:
+        if network is not None:
+            os.environ.update(network.environment())  # this process's participant joins the test network
+        os.environ.update(discovery)
+        yield env
+    finally:
         for key, value in saved.items():
             if value is None:
                 os.environ.pop(key, None)
             else:
                 os.environ[key] = value
-    wall = time.monotonic() - started
-    if not has_recorder:
-        _merge(bag, storage=storage, site_only=True)  # this site's own parts (site B)
-        return site_result(out, final, wall, logs)
-    if not _merge(bag, storage=storage):
-        raise LaunchError(f'the recorder left no bag ({recorder_bag}); its log:\n{tail(logs["recorder"])}')
-    summary = write_summary(out, bag, wall)
-    if not summary['bag_complete']:
-        raise LaunchError(f'the bag {bag} is incomplete ({summary["counts"]}); see {logs["recorder"]}')
-    return RunResult(summary=summary, out=out, bag=bag, wall_time=wall, logs=logs)
+
+
+def _start_processes(plan: Plan, logs_dir: Path, env: dict[str, str],
+                     network: Any) -> tuple[dict[str, NodeProcess], dict[str, Path]]:
+    """Start every process of ``plan`` (in its site's namespace and network), each logging to
+    ``logs_dir/<name>.log`` and ending with this one (:func:`orphan_guard`); the processes and their logs."""
+    logs_dir.mkdir(parents=True, exist_ok=True)
+    base_args = ['--ros-args', '--params-file', str(plan.params.resolve())]
+    guard = orphan_guard()
+    processes: dict[str, NodeProcess] = {}
+    logs: dict[str, Path] = {}
+    for name, package, exe in plan.processes:
+        logs[name] = logs_dir / f'{name}.log'
+        site = plan.site_of.get(name, 'a')
+        node_space = plan.spaces[site]
+        ros_args = base_args + (['-r', f'__ns:={node_space}'] if node_space != '/' else [])
+        prefix = [*(network.prefix(site) if network is not None else []), *guard]
+        with open(logs[name], 'wb') as log:
+            processes[name] = NodeProcess([*prefix, str(executable(package, exe)), *ros_args], stdout=log, env=env,
+                                          on_anomaly=functools.partial(note_anomaly, logs_dir, name),
+                                          stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+    return processes, logs
+
+
+def _supervise(watch: TestWatch, processes: dict[str, NodeProcess], *, started: float,
+               timeout: float | None) -> tuple[str | None, str] | None:
+    """Spin until the test ends; the fault that ended it, (the process whose log explains it, or None; the
+    reason), told to every node, or None when it ended as a test ends (FINISHED, ABORTED by a node of its
+    own, the recorder done). A Ctrl-C raises ``ExternalShutdownException``; ``timeout`` a LaunchError."""
+    from rclpy.executors import ExternalShutdownException
+
+    fault: tuple[str | None, str] | None = None
+    while watch.final is None and fault is None:
+        watch.spin(0.1)
+        if watch.final is not None:
+            break
+        foreign = watch.foreign_graph()
+        if foreign is not None:
+            fault = (None, foreign)
+            break
+        exited = next(((name, code) for name, process in processes.items()
+                       if (code := process.poll()) is not None), None)
+        if exited is not None:
+            name, code = exited
+            if name == 'recorder' and code == 0:
+                # The recorder exits cleanly only after it saw the end of the test
+                # (it can beat this process to the final status under load).
+                return None
+            if code == 0 and watch.interrupted():
+                # A node stops with 0 on SIGINT: a Ctrl-C reached the whole process group, this
+                # process too, and the run is interrupted, not aborted by a dying node.
+                raise ExternalShutdownException()
+            fault = (name, f'node {name} {exit_text(code)} before the test ended')
+        if timeout is not None and time.monotonic() - started > timeout:
+            raise LaunchError(f'the test did not end within {timeout:g} s')
+    watch.progress.done()
+    if fault is None:
+        # A foreign graph found only as the test ended (its status may be what ended this one).
+        foreign = watch.foreign_graph(now=True)
+        return None if foreign is None else (None, foreign)
+    culprit, reason = fault
+    watch.abort(reason, recorder=processes.get('recorder') if culprit != 'recorder' else None)
+    return fault
+
+
+def _end_on_fault(fault: tuple[str | None, str], out: Path, bag: Path, processes: dict[str, NodeProcess],
+                  logs: dict[str, Path], *, storage: str, has_recorder: bool, started: float) -> None:
+    """The test ended on ``fault``: every part whole (a killed process's up to its last commit), then the one
+    bag and an aborted summary; raise the LaunchError that says why, where the bag is and what the culprit's
+    log says."""
+    name, reason = fault
+    stop_writing(processes, parts_directory(bag))
+    where = ''
+    try:
+        if has_recorder and _merge(bag, storage=storage):
+            write_summary(out, bag, time.monotonic() - started, outcome='aborted', reason=reason)
+            where = f'the bag up to the fault is {bag}, the summary {out / "summary.json"}'
+    except LaunchError as error:  # the abort's reason must not be lost behind the bag's
+        (out / 'summary.json').write_text(json.dumps(
+            {'outcome': 'aborted', 'reason': reason, 'bag': str(bag), 'bag_error': str(error),
+             'wall_time_s': round(time.monotonic() - started, 3)}, indent=2) + '\n')
+        where = f'{error}; the summary {out / "summary.json"}'
+    if not where:
+        where = ((f'no bag was closed (the recorder died or never started); its log ({logs["recorder"]}):\n'
+                  f'{tail(logs["recorder"])}') if has_recorder else 'this site records no bag')
+    if name is None:
+        raise LaunchError(f'{reason}; {where}')
+    raise LaunchError(f'{reason}; {where}; its log ({logs[name]}):\n{tail(logs[name])}')
+
+
+def _await_recorder(recorder: NodeProcess, recorder_bag: Path, log: Path, *, progress: IO[str] | None,
+                    label: str) -> None:
+    """The test ended: wait while the recorder writes its backlog and closes its bag; a LaunchError if it
+    stops writing without closing it, or exits with an error."""
+    if not wait_while_recording(recorder, recorder_bag, quiet=RECORDER_QUIET, progress=progress, label=label):
+        raise LaunchError(f'the recorder did not close the bag and wrote nothing to it for '
+                          f'{RECORDER_QUIET:g} s; its log:\n{tail(log)}')
+    if recorder.returncode != 0:
+        raise LaunchError(f'the recorder exited with code {recorder.returncode}; its log:\n{tail(log)}')
 
 
 def _merge(bag: Path, **options: Any) -> bool:
@@ -466,22 +397,3 @@ def _merge(bag: Path, **options: Any) -> bool:
         return merge_parts(bag, **options)
     except BagError as error:
         raise LaunchError(str(error)) from error
-
-
-def _interrupted(executor: Any, context: Any, grace: float = 1.0) -> bool:
-    """Whether this process got the SIGINT that made a node exit with 0: rclpy's signal handler shuts
-    the context down, possibly a moment after the node (which got the same Ctrl-C) already exited."""
-    deadline = time.monotonic() + grace
-    while context.ok() and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.05)
-    return not context.ok()
-
-
-def _wait_for_recorder(executor: Any, recorder: subprocess.Popen[bytes] | None, limit: float = 40.0) -> None:
-    """Spin until the recorder has closed the bag and exited (it does on an ABORTED status, within its
-    ``complete_timeout``, 15 s, of it; on a loaded host it may still be starting when the test is aborted)."""
-    deadline = time.monotonic() + limit
-    while recorder is not None and recorder.poll() is None and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.1)
-
-

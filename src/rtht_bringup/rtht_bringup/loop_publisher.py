@@ -75,7 +75,13 @@ class LoopPublisher:
         # In real time a quarter of a second, as every loop writer.
         lockstep = settings['mode'] != 'realtime'
         qos = loop_qos(settings['mode'], settings['reliability'], rate=None if lockstep else float(settings['rate']))
-        self.part = open_part(self.node, settings.get('part', ''), tuple(LOOP_TOPICS))
+        if not lockstep:
+            # Beside the real-time clock thread this whole process is slack work (a part, and DDS for the readers
+            # outside): under SCHED_IDLE, it never holds the core the clock thread wakes up on.
+            from rtht_common.scheduler import make_idle
+
+            make_idle(process=True)
+        self.part = open_part(self.node, settings.get('part', ''), tuple(LOOP_TOPICS), realtime=not lockstep)
         # Every reader of these topics is outside the process (the loop runs in the composed one): each sample
         # goes into the part, and on DDS only while a reader is matched.
         outputs = {topic: LoopOutput(self.node, topic, qos, self.part, on_demand=True) for topic in LOOP_TOPICS}

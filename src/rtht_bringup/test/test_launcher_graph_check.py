@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from rtht_bringup.launcher import duplicate_nodes
+from rtht_bringup.watch import duplicate_nodes
 
 OURS = [('numerical', '/'), ('transfer', '/'), ('rig_sim', '/'), ('passivity', '/'), ('recorder', '/'),
         ('rtht_run_41', '/')]

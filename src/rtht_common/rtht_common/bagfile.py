@@ -80,10 +80,13 @@ class BagPart:
     ``rtht_msgs/msg/DisplacementDemand``). :meth:`writer` gives the loop a function that records
     one serialized message of a topic (stamped with its header's time); :meth:`close` writes what is
     left and the part's ``metadata.yaml``. ``produced`` counts what was handed in, by topic.
+    ``idle``: the inserting thread runs under ``SCHED_IDLE`` (:func:`rtht_common.scheduler.make_idle`;
+    beside a real-time loop, which leaves idle time every period). Not in lockstep, where the loop
+    keeps every core busy and an idle thread could wait for the whole test, unsaved.
     """
 
     def __init__(self, path: Path, topics: Mapping[str, str], *, name: str, flush_interval: float = 1.0,
-                 batch_interval: float = 0.05) -> None:
+                 batch_interval: float = 0.05, idle: bool = False) -> None:
         from rosbags.rosbag2 import StoragePlugin, Writer
 
         self.path = Path(path)
@@ -104,6 +107,7 @@ class BagPart:
         self._stop = threading.Event()
         self._flush_interval = flush_interval
         self._batch_interval = batch_interval
+        self._idle = idle
         self.error: BaseException | None = None
         self.closed = False
         self._thread = threading.Thread(target=self._run, name=f'bag part {name}', daemon=True)
@@ -128,6 +132,10 @@ class BagPart:
         return batch
 
     def _run(self) -> None:
+        if self._idle:
+            from rtht_common.scheduler import make_idle
+
+            make_idle()  # beside a real-time loop: the inserts never take the clock's core
         try:
             connection = sqlite3.connect(database_of(self.path))
             committed = time.monotonic()

@@ -418,9 +418,10 @@ def message_type(topic: str) -> Any:
 OUTSIDE_READER_WAIT = 2.0
 
 
-def open_part(node: Any, part: str, topics: Sequence[str]) -> Any:
+def open_part(node: Any, part: str, topics: Sequence[str], *, realtime: bool) -> Any:
     """This node's part of the test's bag (``record.part``; :class:`rtht_common.bagfile.BagPart`) for the
-    loop ``topics`` it publishes, by their fully qualified names; None when ``part`` is empty."""
+    loop ``topics`` it publishes, by their fully qualified names; None when ``part`` is empty. In
+    ``realtime`` its inserts run under ``SCHED_IDLE`` (never on the clock's core when it wants it)."""
     if not part:
         return None
     from pathlib import Path
@@ -428,7 +429,7 @@ def open_part(node: Any, part: str, topics: Sequence[str]) -> Any:
     from rtht_common.bagfile import BagPart
 
     return BagPart(Path(part), {node.resolve_topic_name(topic): LOOP_TOPICS[topic] for topic in topics},
-                   name=node.get_name())
+                   name=node.get_name(), idle=realtime)
 
 
 class LoopOutput:

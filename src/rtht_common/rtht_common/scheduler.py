@@ -101,6 +101,29 @@ def apply_privileges(privileges: Privileges, warn: Callable[[str], None], *,
     return granted
 
 
+def make_idle(*, process: bool = False) -> bool:
+    """Put the calling thread (``process``: every thread of this process, and so every thread it makes
+    from now on, which inherit the policy) under ``SCHED_IDLE``: it runs only on a core no normal
+    thread wants, and a normal thread that wakes takes the core from it at once.
+
+    For the work beside a real-time loop that has slack and no deadline of its own -- a bag part's
+    inserts, the composed loop's DDS publisher process: at the normal policy they shared a core with
+    the clock thread whenever they woke (the part's batch every 50 ms showed as an overrun every 52
+    steps at 1 kHz, priority 0). Any user may lower their own threads' policy; False when the OS has
+    no ``SCHED_IDLE`` (not Linux) or refused it, and the work runs at the normal policy.
+    """
+    policy = getattr(os, 'SCHED_IDLE', None)
+    if policy is None:
+        return False
+    threads = [int(tid) for tid in os.listdir('/proc/self/task')] if process else [0]
+    try:
+        for tid in threads:
+            os.sched_setscheduler(tid, policy, os.sched_param(0))
+    except OSError:
+        return False
+    return True
+
+
 class ClockThread:
     """Runs ``period(k) -> bool`` for ``k = first, first + 1, ...`` on absolute deadlines until it
     returns False or :meth:`stop` is called.

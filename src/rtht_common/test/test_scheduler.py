@@ -90,3 +90,37 @@ def test_the_clock_thread_runs_its_periods_and_reports_a_refusal(monkeypatch: py
     thread.join(5.0)
     assert seen == list(range(10)) and thread.error is None
     assert len(warnings) == 1 and 'SCHED_FIFO' in warnings[0]
+
+
+@pytest.mark.skipif(not hasattr(os, 'SCHED_IDLE'), reason='SCHED_IDLE is Linux only')
+def test_make_idle_puts_the_calling_thread_alone_or_every_thread_of_the_process_under_sched_idle() -> None:
+    """The calling thread only (its neighbours keep their policy); with ``process``, every thread, and the
+    threads made afterwards inherit it (a child process, so that pytest itself stays as it is)."""
+    import subprocess
+    import sys
+    import threading
+
+    from rtht_common.scheduler import make_idle
+
+    seen: dict[str, int] = {}
+
+    def worker() -> None:
+        seen['granted'] = make_idle()
+        seen['policy'] = os.sched_getscheduler(0)
+
+    thread = threading.Thread(target=worker)
+    thread.start()
+    thread.join()
+    assert seen == {'granted': True, 'policy': os.SCHED_IDLE}
+    assert os.sched_getscheduler(0) != os.SCHED_IDLE  # this thread is untouched
+    script = ('import os, threading\n'
+              'from rtht_common.scheduler import make_idle\n'
+              'before = threading.Thread(target=threading.Event().wait, daemon=True); before.start()\n'
+              'assert make_idle(process=True)\n'
+              'policies = []\n'
+              'after = threading.Thread(target=lambda: policies.append(os.sched_getscheduler(0))); after.start(); '
+              'after.join()\n'
+              'tasks = os.listdir("/proc/self/task")\n'
+              'assert len(tasks) >= 2 and all(os.sched_getscheduler(int(t)) == os.SCHED_IDLE for t in tasks)\n'
+              'assert policies == [os.SCHED_IDLE]\n')
+    subprocess.run([sys.executable, '-c', script], check=True, timeout=60)

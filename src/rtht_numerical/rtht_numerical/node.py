@@ -90,7 +90,8 @@ class NumericalNode(ParameterNode):
         qos = loop_qos(self.mode, str(self.values['qos.reliability']))
         self.part = None
         if not intra_process:  # composed: the loop's publisher process is the one publisher of the loop topics
-            self.part = open_part(self, str(self.values['record.part']), (DISPLACEMENT_DEMAND, NUMERICAL_STATE))
+            self.part = open_part(self, str(self.values['record.part']), (DISPLACEMENT_DEMAND, NUMERICAL_STATE),
+                                  realtime=self.realtime)
             writer_qos = loop_qos(self.mode, str(self.values['qos.reliability']), rate=self.rate)
             self._demand_publisher = LoopOutput(self, DISPLACEMENT_DEMAND, writer_qos, self.part)
             self._state_publisher = LoopOutput(self, NUMERICAL_STATE, writer_qos, self.part)

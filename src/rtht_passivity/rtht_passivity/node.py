@@ -26,7 +26,8 @@ class PassivityNode(LoopNode):
         super().__init__('passivity', PARAMETERS, PASSIVITY_INPUTS, trigger='state', wait_for=('feedback',), **kwargs)
         self.core = build_core(self.values)
         if not self.intra_process:  # composed: the loop's publisher process publishes them
-            self.part = open_part(self, str(self.values['record.part']), (PASSIVITY_DAMPING, ENERGY))
+            self.part = open_part(self, str(self.values['record.part']), (PASSIVITY_DAMPING, ENERGY),
+                                  realtime=self.realtime)
             self._damping_publisher = LoopOutput(self, PASSIVITY_DAMPING, self.writer_qos, self.part)
             # no node of the loop reads the energy: on DDS only for a reader (the recorder without a part, a view)
             self._energy_publisher = LoopOutput(self, ENERGY, self.writer_qos, self.part, on_demand=True)

@@ -51,7 +51,7 @@ class RigSimNode(LoopNode):
         self._warned_feedforward = False
         # Composed: the loop's publisher process is the one publisher of the loop topics.
         self.part = None if self.intra_process else open_part(self, str(self.values['record.part']),
-                                                              (PHYSICAL_FEEDBACK,))
+                                                              (PHYSICAL_FEEDBACK,), realtime=self.realtime)
         self._publisher = (None if self.intra_process
                            else LoopOutput(self, PHYSICAL_FEEDBACK, self.writer_qos, self.part))
         self.get_logger().info(

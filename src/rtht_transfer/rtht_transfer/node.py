@@ -29,7 +29,7 @@ class TransferNode(LoopNode):
         self.core = build_core(self.values)
         # Composed: the loop's publisher process is the one publisher of the loop topics.
         self.part = None if self.intra_process else open_part(self, str(self.values['record.part']),
-                                                              (ACTUATOR_COMMAND,))
+                                                              (ACTUATOR_COMMAND,), realtime=self.realtime)
         self._publisher = (None if self.intra_process
                            else LoopOutput(self, ACTUATOR_COMMAND, self.writer_qos, self.part))
 
