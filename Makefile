@@ -38,6 +38,7 @@ test: build $(ROS2CLI)
 bench: build
 	scripts/env.sh python bench/realtime.py
 	scripts/env.sh python bench/sweep_realtime.py
+	scripts/env.sh python bench/separate_rates.py
 	scripts/env.sh python bench/executors.py
 	scripts/env.sh python bench/core_step.py
 	scripts/env.sh python bench/step_cost.py

@@ -34,6 +34,8 @@ from executors import ring  # noqa: E402
 SINE = {'excitation.type': 'sine', 'excitation.amplitude': 10.0, 'excitation.frequency': 5.0}
 #: The link of the target: 1 ms each way.
 LINK_DELAY = 0.001
+#: The lossy link of the target: 5 % of the samples lost each way.
+LINK_LOSS = 0.05
 
 
 def in_process_ring(hops: int, loops: int) -> float:
@@ -253,7 +255,7 @@ def reference_steps_per_second(steps: int, runs: int = 3) -> float:
 
 
 def graph_run(*, timing: str, composed: bool, duration: float, rate: float = 1000.0, priority: int = 0,
-              link_delay: float | None = None, react_priority: int = 0) -> dict:
+              link_delay: float | None = None, react_priority: int = 0, link_loss: float = 0.0) -> dict:
     """The timing block of one run of the bench's test (``link_delay``: through the link node, that
     one-way delay in s), with ``recorded``, the fewest samples the bag holds of the loop's topics.
     ``priority`` is the clock thread's; ``react_priority`` the executor thread's of each reacting node
@@ -271,15 +273,19 @@ def graph_run(*, timing: str, composed: bool, duration: float, rate: float = 100
     for node in nodes[1:]:
         config[node]['timing.priority'] = react_priority
     if link_delay is not None:
-        config['link']['delay'] = link_delay
+        config['link'].update(delay=link_delay, loss=link_loss, seed=1)
     with tempfile.TemporaryDirectory() as directory:
         cpu = GraphCpu(directory, start=3.0, length=max(1.0, min(10.0, duration - 2.0)))
         result = run_test(config, Path(directory) / 'run', progress=None, composed=composed,
                           link=link_delay is not None)
         timing = dict(result.summary['timing'])
         timing['cpu'] = cpu.result()
-    timing['recorded'] = min(result.summary['counts'].get(topic, 0) for topic in
+    counts = result.summary['counts']
+    timing['recorded'] = min(counts.get(topic, 0) for topic in
                              ('displacement_demand', 'physical_feedback', 'energy'))
+    # Every sample each process made is in the bag: each part's count of its topics against its own count.
+    timing['produced_in_bag'] = all(counts.get(topic, 0) == made for part in result.summary.get('produced', {}).values()
+                                    for topic, made in part.items())
     return timing
 
 
@@ -414,31 +420,41 @@ def main() -> None:
 
     # (rate, priority, runs): the targets' configurations, each beside the bare clock thread at that
     # rate and priority, measured just before it; a run is (composed, the link's one-way delay or None).
-    both = ((True, None), (False, None), (False, LINK_DELAY))
-    plan = ((1000.0, 0, both), (1000.0, 50, both), (4096.0, 50, ((True, None),)), (10000.0, 50, ((True, None),)))
+    # a run: (composed, the link's one-way delay or None, the link's loss each way); composed with a link is a
+    # process a site
+    both = ((True, None, 0.0), (False, None, 0.0), (False, LINK_DELAY, 0.0), (True, LINK_DELAY, 0.0),
+            (True, LINK_DELAY, LINK_LOSS))
+    plan = ((1000.0, 0, both), (1000.0, 50, both), (4096.0, 50, ((True, None, 0.0),)),
+            (10000.0, 50, ((True, None, 0.0),)))
     for rate, priority, runs in plan:
         base = bare_clock_thread(rate, duration, priority)
         rows.append(f'BASELINE bare clock thread {rate:g} Hz, priority {priority}: overruns '
                     f'{100 * base["overrun_fraction"]:.3f} %, jitter p99 {base["period_jitter_p99_ms"]:.3f} ms, '
                     f'step p50 {base["step_p50_ms"]:.3f} ms')
-        without_link: dict | None = None
-        for is_composed, link_delay in runs:
+        without_link: dict[bool, dict] = {}
+        for is_composed, link_delay, loss in runs:
             label = 'composed' if is_composed else 'separate processes'
             if link_delay is not None:
-                label += f', link {1e3 * link_delay:g} ms each way'
+                label = ('two sites, a process each' if is_composed else label) + \
+                    f', link {1e3 * link_delay:g} ms each way' + (f', {100 * loss:g} % lost each way' if loss else '')
             try:
                 timing = graph_run(timing='realtime', composed=is_composed, duration=duration, rate=rate,
-                                   priority=priority, link_delay=link_delay)
+                                   priority=priority, link_delay=link_delay, link_loss=loss)
             except LaunchError as error:  # the moonshot's recorder can fall behind for good: say so, go on
                 rows.append(f'  realtime {rate:g} Hz, {label}, priority {priority}: the run failed: '
                             f'{str(error).splitlines()[0]}')
                 continue
             rows.append('  ' + realtime_row(timing, base, rate=rate, priority=priority, label=label))
             rows.append(f'    CPU of the graph: {timing["cpu"]}')
-            if link_delay is None and not is_composed:
-                without_link = timing
-            elif link_delay is not None and without_link is not None:
-                rows.append('    ' + link_row(timing, without_link))
+            if link_delay is None:
+                without_link[is_composed] = timing
+            else:
+                if is_composed in without_link:
+                    rows.append('    ' + link_row(timing, without_link[is_composed]))
+                bound = 2 * link_delay * 1e3 + 1e3 / rate + 0.2
+                rows.append(f'    loop latency p99 {timing["loop_latency_p99_ms"]:.2f} ms against 2 x the delay + 1 '
+                            f'period + 0.2 ms = {bound:.2f} ms; every sample each process made in the bag: '
+                            f'{"yes" if timing["produced_in_bag"] else "no"}')
     if not args.ladder:
         return
     ladder = (250.0, 500.0, 1000.0, 2000.0, 4000.0)

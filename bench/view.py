@@ -37,7 +37,7 @@ def _free_port() -> int:
         return int(probe.getsockname()[1])
 
 
-def run(*, view: bool, client: bool, duration: float, rate: float) -> dict[str, Any]:
+def run(*, view: bool, client: bool, duration: float, rate: float, priority: int) -> dict[str, Any]:
     """One real-time composed run; its timing block, and what the client received."""
     from rtht_bringup.launcher import run_test
 
@@ -46,6 +46,7 @@ def run(*, view: bool, client: bool, duration: float, rate: float) -> dict[str, 
                                                 'timing.max_overrun_fraction': 1.0, 'timing.max_input_age': 5.0}
                                          for node in nodes}
     config['numerical'].update(SINE, duration=duration)
+    config['numerical']['timing.priority'] = priority
     config['passivity']['b'] = 25.0
     port = _free_port()
     config['view'] = {'port': port}
@@ -82,6 +83,8 @@ def main() -> None:
     parser.add_argument('--duration', type=float, default=60.0, help='seconds per run (default 60)')
     parser.add_argument('--rate', type=float, default=1000.0, help='loop rate (Hz)')
     parser.add_argument('--repeat', type=int, default=2, help='rounds of the three runs')
+    parser.add_argument('--priority', type=int, default=50,
+                        help="the clock thread's timing.priority (default 50, as bench/realtime.py's targets)")
     args = parser.parse_args()
     kinds = {'no view': (False, False), 'view, no client': (True, False), 'view, a client on every channel':
              (True, True)}
@@ -89,11 +92,13 @@ def main() -> None:
     machine = []
     for _ in range(args.repeat):
         # What Python itself holds on the machine right now (bench/realtime.py's baseline), per round.
-        machine.append(bare_clock_thread(args.rate, 5.0)['overrun_fraction'])
+        machine.append(bare_clock_thread(args.rate, 5.0, args.priority)['overrun_fraction'])
         for kind, (view, client) in kinds.items():
-            results[kind].append(run(view=view, client=client, duration=args.duration, rate=args.rate))
+            results[kind].append(run(view=view, client=client, duration=args.duration, rate=args.rate,
+                                     priority=args.priority))
     base = sum(t['overrun_fraction'] for t in results['view, no client']) / args.repeat
-    print(f'live view cost, realtime composed {args.rate:g} Hz, {args.duration:g} s runs x {args.repeat} '
+    print(f'live view cost, realtime composed {args.rate:g} Hz, priority {args.priority}, {args.duration:g} s runs '
+          f'x {args.repeat} '
           f'(bare clock thread before each round: {", ".join(f"{100 * m:.3f}" for m in machine)} % overruns):')
     for kind, timings in results.items():
         over = sum(t['overrun_fraction'] for t in timings) / len(timings)

@@ -49,8 +49,11 @@ def _loop(directory: Path, steps: int) -> list[Path]:
 def test_the_parts_are_one_bag_in_time_order_that_rosbags_reads(tmp_path: Path) -> None:
     parts = _loop(tmp_path / 'parts', 500)
     held = merge(parts, tmp_path / 'bag', custom={'rtht.namespace': '/'})
-    assert held == {'numerical': {'counts': {'/displacement_demand': 500}, 'recovered': False},
-                    'rig_sim': {'counts': {'/physical_feedback': 500}, 'recovered': False}}
+    # what each part holds, and what its process counted it made (its metadata)
+    assert held == {'numerical': {'counts': {'/displacement_demand': 500}, 'recovered': False,
+                                  'produced': {'/displacement_demand': 500}},
+                    'rig_sim': {'counts': {'/physical_feedback': 500}, 'recovered': False,
+                                'produced': {'/physical_feedback': 500}}}
     assert sorted(path.name for path in (tmp_path / 'bag').iterdir()) == ['bag.db3', 'metadata.yaml']
     with Reader(tmp_path / 'bag') as reader:
         assert {c.topic: c.msgcount for c in reader.connections} == {'/displacement_demand': 500,
@@ -95,7 +98,7 @@ def test_a_killed_processs_part_is_read_up_to_its_last_commit_and_named(tmp_path
     dying.close()
     assert not (snapshot / 'metadata.yaml').exists()
     held = merge([tmp_path / 'parts' / 'numerical', snapshot], tmp_path / 'bag')
-    assert held['rig_sim'] == {'counts': {'/physical_feedback': 200}, 'recovered': True}
+    assert held['rig_sim'] == {'counts': {'/physical_feedback': 200}, 'recovered': True, 'produced': None}
     summary = summarise_bag(read_test_bag(tmp_path / 'bag'))
     assert summary['short_parts'] == {'rig_sim': {'recovered': True, 'short_by': {'/physical_feedback': 100}}}
     assert summary['parts'] == {'numerical': {'/displacement_demand': 300}, 'rig_sim': {'/physical_feedback': 200}}
@@ -115,7 +118,7 @@ def test_a_part_killed_before_it_wrote_its_tables_holds_nothing_and_the_rest_is_
     empty.mkdir()
     (empty / 'passivity.db3').write_bytes(b'')  # created, killed before its schema was written
     held = merge([*parts, empty], tmp_path / 'bag')
-    assert held['passivity'] == {'counts': {}, 'recovered': True}
+    assert held['passivity'] == {'counts': {}, 'recovered': True, 'produced': None}
     assert read_test_bag(tmp_path / 'bag').counts == {'displacement_demand': 20, 'physical_feedback': 20}
 
 
@@ -130,3 +133,18 @@ def test_a_run_whose_parts_cannot_be_merged_is_one_line_from_rtht_analyze(tmp_pa
     assert done.returncode == 2
     assert done.stderr.count('\n') == 1 and 'cannot be merged' in done.stderr and 'Traceback' not in done.stderr
     assert (garbage / 'recorder.db3').is_file()  # the parts are left as they were
+
+
+def test_a_part_that_holds_less_than_its_process_made_is_short_whatever_the_steps() -> None:
+    """In real time over a lossy link a node makes fewer samples than the steps (one for each input that reached
+    it): judged against its own count, a whole part is not short, and one that lost any of what it made is,
+    by that much."""
+    from rtht_analysis.bag import short_parts
+
+    whole = {'counts': {'/site_b/actuator_command': 950}, 'recovered': False,
+             'produced': {'/site_b/actuator_command': 950}}
+    lossy = {'counts': {'/site_b/actuator_command': 940}, 'recovered': False,
+             'produced': {'/site_b/actuator_command': 950}}
+    assert short_parts({'transfer': whole}, 1000, lockstep=False) == {}
+    assert short_parts({'transfer': lossy}, 1000, lockstep=False) == {
+        'transfer': {'recovered': False, 'short_by': {'/site_b/actuator_command': 10}}}

@@ -56,9 +56,15 @@ def _assert_equals_reference(bag_path: Path, config: dict[str, dict[str, Any]]) 
     assert reference.outcome == ('finished' if bag.final_status()['state'] == 2 else 'aborted')
 
 
-def test_one_host_link_lockstep_equals_the_linked_reference_and_records_both_sides(tmp_path: Path) -> None:
+@pytest.mark.parametrize('composed', [False, True], ids=['a-process-a-node', 'a-process-a-site'])
+def test_one_host_link_lockstep_equals_the_linked_reference_and_records_both_sides(tmp_path: Path,
+                                                                                   composed: bool) -> None:
+    """A process a node, or (``--composed``) a process a site: numerical and passivity in one, transfer and
+    rig_sim in the other, their edges inside the process; the same numbers either way."""
     config = _config(25.0)
-    result = run_test(config, tmp_path / 'run', progress=None, link=True)
+    result = run_test(config, tmp_path / 'run', progress=None, link=True, composed=composed)
+    assert set(result.logs) == ({'recorder', 'link', 'site_a', 'site_b'} if composed else
+                                {'recorder', 'link', 'numerical', 'passivity', 'transfer', 'rig_sim'})
     summary = result.summary
     assert summary['outcome'] == 'finished' and summary['steps'] == 1500
     _assert_equals_reference(result.bag, config)
@@ -102,9 +108,10 @@ def test_one_host_link_b0_diverges_where_the_same_loop_without_link_is_stable(tm
         'is above it: this loop without passivity control is unstable with it')
 
 
-def test_a_lossy_jittery_link_in_lockstep_is_deterministic_and_counted(tmp_path: Path) -> None:
+@pytest.mark.parametrize('composed', [False, True], ids=['a-process-a-node', 'a-process-a-site'])
+def test_a_lossy_jittery_link_in_lockstep_is_deterministic_and_counted(tmp_path: Path, composed: bool) -> None:
     config = _config(25.0, loss=0.05, jitter=0.001, seed=3)
-    result = run_test(config, tmp_path / 'run', progress=None, link=True)
+    result = run_test(config, tmp_path / 'run', progress=None, link=True, composed=composed)
     assert result.summary['outcome'] == 'finished'
     _assert_equals_reference(result.bag, config)
     # The drops recorded are the channels' own draws for this seed (an independent replay).
@@ -112,6 +119,31 @@ def test_a_lossy_jittery_link_in_lockstep_is_deterministic_and_counted(tmp_path:
     for topic, channel in build_channels(values).items():
         fates = [channel.send(float(step)).fate for step in range(1500)]
         assert result.summary['link'][topic]['dropped'] == fates.count(DROPPED) > 0
+
+
+def test_sites_as_processes_in_real_time_over_a_lossy_link_keep_every_sample_each_process_made(tmp_path: Path) -> None:
+    """Real time, a process a site, 5 % of the samples lost each way: site B makes a command and a feedback for
+    each demand that reached it (fewer than the steps), and the bag holds every sample each process made
+    (each part's count of its topics equals what its process counted it made) -- the loss is the link's, not
+    the record's. The timing block has each node's report."""
+    config = tolerant_loop(duration=3.0)
+    config['link'] = {**LENIENT, 'rate': REALTIME_RATE, 'delay': 0.001, 'loss': 0.05, 'seed': 2}
+    config['passivity']['b'] = 25.0
+    result = run_test(config, tmp_path / 'run', progress=None, link=True, composed=True)
+    summary = result.summary
+    assert summary['outcome'] == 'finished', summary['reason']
+    assert summary['short_parts'] == {} and summary['bag_complete']
+    steps = summary['steps']
+    for name in ('numerical', 'passivity', 'transfer', 'rig_sim'):
+        made = summary['produced'][name]
+        assert made and summary['parts'][name] == made, name
+        for topic, count in made.items():  # the bag's count (site A's topics as the recorder there names them)
+            assert summary['counts'][topic.removeprefix('/site_a/')] == count, topic
+    demand = summary['produced']['numerical']['/site_a/displacement_demand']
+    commands = summary['produced']['transfer']['/site_b/actuator_command']
+    assert demand == steps and commands < steps - 0.02 * steps  # what the link lost never reached site B
+    assert set(summary['timing']['nodes']) == {'numerical', 'transfer', 'rig_sim', 'passivity', 'link'}
+    assert summary['link'][DISPLACEMENT_DEMAND]['dropped'] > 0
 
 
 @pytest.mark.distributed

@@ -30,6 +30,8 @@ setup(
             'recorder_node = rtht_bringup.recorder:main',
             'recorder_view_node = rtht_bringup.recorder:main_with_view',
             'composed_node = rtht_bringup.composed:main',
+            'site_a_node = rtht_bringup.site:main_a',
+            'site_b_node = rtht_bringup.site:main_b',
             'rtht = rtht_bringup.cli:main',
         ],
     },

@@ -307,6 +307,7 @@ def summarise_bag(bag: TestBag) -> dict[str, Any]:
         'steps': steps,
         'total_steps': planned_steps(bag),
         'parts': {name: held['counts'] for name, held in parts.items()},
+        'produced': {name: held['produced'] for name, held in parts.items() if held.get('produced') is not None},
         'short_parts': short,
         **peak_figures(bag.traces, reason),
         'counts': dict(bag.counts),
@@ -320,10 +321,18 @@ def short_parts(parts: dict[str, Any], steps: int | None, *, lockstep: bool) -> 
     less than the test made: each recovered part (its process was killed: what it made after its last
     commit is lost) with how many samples of each of its topics it lacks against ``steps`` (the steps
     the test ran), and in lockstep (one sample a step on every topic) any part that lacks more than the
-    one sample of a step in flight. The recorder's part is judged by the bag's completeness."""
+    one sample of a step in flight; and any part that holds less than its process counted it made
+    (``produced``: in real time a node makes a sample for each input that reached it, which a lossy
+    link makes fewer than the steps). The recorder's part is judged by the bag's completeness."""
     short: dict[str, dict[str, Any]] = {}
     for name, held in parts.items():
         if name == 'recorder':
+            continue
+        made = held.get('produced')
+        if made is not None and any(held['counts'].get(topic, 0) < count for topic, count in made.items()):
+            short[name] = {'recovered': False, 'short_by': {topic: count - held['counts'].get(topic, 0)
+                                                           for topic, count in made.items()
+                                                           if held['counts'].get(topic, 0) < count}}
             continue
         missing = {topic: steps - count for topic, count in held['counts'].items()
                    if steps is not None and count < steps}

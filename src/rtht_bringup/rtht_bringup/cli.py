@@ -58,9 +58,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     except ConfigError as error:
         print(f'rtht run: {error}', file=sys.stderr)
         return EXIT_CONFIG
-    if args.composed and (args.link or args.sites or args.site):
-        print('rtht run: --composed runs the four loop nodes in one process: it cannot be split into sites '
-              '(drop --composed, or --link/--sites/--site)', file=sys.stderr)
+    if args.composed and (args.sites or args.site) and not args.link:
+        print('rtht run: --composed with --sites or --site needs --link (each site is then one process: numerical '
+              'and passivity at site A, transfer and rig_sim at site B)', file=sys.stderr)
         return EXIT_CONFIG
     numerical = config.get('numerical', {})
     ground_motion = numerical.get('excitation.type') == 'ground_motion'
@@ -359,7 +359,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument('--timing', choices=('lockstep', 'realtime'),
                      help='timing.mode of every node (default: the params, else lockstep)')
     run.add_argument('--composed', action='store_true',
-                     help='run the four loop nodes in one process (the recorder stays separate)')
+                     help='run the four loop nodes in one process (the recorder stays separate); with --link, each '
+                          "site's nodes in one process")
     run.add_argument('--link', action='store_true',
                      help='a distributed test: site A (numerical, passivity, recorder) and site B (transfer, '
                           'rig_sim) in namespaces of their own, coupled by the link emulator (link.delay, ...)')

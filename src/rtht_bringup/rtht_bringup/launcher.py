@@ -59,7 +59,7 @@ NODES: tuple[tuple[str, str, str], ...] = (
 )
 #: The site of each node in a distributed test (``site_a``: the numerical side).
 SITE_OF = {'recorder': 'a', 'passivity': 'a', 'numerical': 'a', 'link': 'a', 'rig_sim': 'b', 'transfer': 'b',
-           'view': 'a'}
+           'view': 'a', 'site_a': 'a', 'site_b': 'b'}
 LINK = ('link', 'rtht_link', 'link_node')
 #: ``--view``: the recorder's process also serves the live view (node ``view``, which reads a loop topic only
 #: while a client watches it), which the test waits for (READY).
@@ -69,6 +69,15 @@ COMPOSED: tuple[tuple[str, str, str], ...] = (
     ('recorder', 'rtht_bringup', 'recorder_node'),
     ('graph', 'rtht_bringup', 'composed_node'),
 )
+#: ``--composed --link``: each site one process (:mod:`rtht_bringup.site`), the link between them.
+SITES: tuple[tuple[str, str, str], ...] = (
+    ('recorder', 'rtht_bringup', 'recorder_node'),
+    ('site_b', 'rtht_bringup', 'site_b_node'),
+    LINK,
+    ('site_a', 'rtht_bringup', 'site_a_node'),
+)
+#: The loop nodes each process of a run holds (a process not named here is the node of its name).
+PROCESS_NODES = {'graph': ('numerical',), 'site_a': ('numerical', 'passivity'), 'site_b': ('transfer', 'rig_sim')}
 
 
 def executable(package: str, name: str) -> Path:
@@ -105,7 +114,8 @@ def run_test(config: GraphConfig, out: Path, *, namespace: str = '', progress: I
     with the four loop nodes); leave ``out/bag`` and ``out/summary.json``.
 
     ``link``: the sites in namespaces of their own, coupled by the ``link`` node
-    (``config['link']``); ``sites``: each site on a host of its own (network namespaces);
+    (``config['link']``); with ``composed``, each site's loop nodes in one process
+    (:mod:`rtht_bringup.site`); ``sites``: each site on a host of its own (network namespaces);
     ``site`` ('a' or 'b'): start that site's nodes only (site B leaves no bag: the recorder
     is at site A; its ``summary.json`` has the outcome). ``on_running`` (tests) is called
     once the test runs. ``view``: start the live view too (``config['view']``: host, port,
@@ -116,8 +126,8 @@ def run_test(config: GraphConfig, out: Path, *, namespace: str = '', progress: I
     """
     from rtht_bringup.netns import NetworkError, TestNetwork
 
-    if composed and (link or sites or site):
-        raise LaunchError('--composed runs the four loop nodes in one process: it cannot split them into sites')
+    if composed and (sites or site) and not link:
+        raise LaunchError('--composed with --sites or --site needs --link: each site is then one process')
     if site is not None and site not in ('a', 'b'):
         raise LaunchError(f'site must be A or B; got {site!r}')
     if not sites:
@@ -127,7 +137,7 @@ def run_test(config: GraphConfig, out: Path, *, namespace: str = '', progress: I
     try:
         with TestNetwork() as network:
             return _run(config, out, namespace=namespace, progress=progress, label=label, storage=storage,
-                        timeout=timeout, on_running=on_running, composed=False, link=link, site=site,
+                        timeout=timeout, on_running=on_running, composed=composed, link=link, site=site,
                         network=network, view=view, rig=rig)
     except NetworkError as error:
         raise LaunchError(f'cannot make the test network: {error}') from error
@@ -168,7 +178,8 @@ def _plan(config: GraphConfig, out: Path, *, namespace: str, composed: bool, lin
         full.pop('link', None)
     if rig is not None:
         if composed:
-            raise LaunchError('--composed runs rig_sim in the loop process: a rig driver runs as a node of its own')
+            raise LaunchError('--composed runs rig_sim in the loop process (with --link, in site B\'s): a rig '
+                              'driver runs as a node of its own')
         required = [rig[0] if name == 'rig_sim' else name for name in required]
     if view:
         # the nodes of this test, whose parameters the view has before it is READY (so before step 0);
@@ -184,7 +195,7 @@ def _plan(config: GraphConfig, out: Path, *, namespace: str, composed: bool, lin
     site_of = {**SITE_OF, **({rig[0]: 'b'} if rig is not None else {})}
     processes_to_start = COMPOSED if composed else NODES
     if link:
-        processes_to_start = (*NODES[:-1], LINK, NODES[-1])
+        processes_to_start = SITES if composed else (*NODES[:-1], LINK, NODES[-1])
     if rig is not None:
         processes_to_start = tuple(rig if name == 'rig_sim' else (name, package, exe)
                                    for name, package, exe in processes_to_start)
@@ -193,12 +204,14 @@ def _plan(config: GraphConfig, out: Path, *, namespace: str, composed: bool, lin
                                    for name, package, exe in processes_to_start)
     if site is not None:
         processes_to_start = tuple(each for each in processes_to_start if site_of[each[0]] == site)
-    # Each loop process writes what it publishes into a part of the bag; the recorder the rest.
-    # (Composed, the one loop process -- 'graph' -- runs the numerical node, whose part is the whole loop's.)
-    loop_nodes = {'numerical' if name == 'graph' else name for name, _, _ in processes_to_start}
-    producers = {name: spaces[site_of.get(name, 'a')] for name in loop_nodes
+    # Each loop node writes what it publishes into a part of the bag; the recorder the rest.
+    # (Composed, the one loop process -- 'graph' -- runs the numerical node, whose part is the whole loop's;
+    # a site's process, each of its nodes its own.)
+    loop_nodes = {node: site_of.get(name, 'a') for name, _, _ in processes_to_start
+                  for node in PROCESS_NODES.get(name, (name,))}
+    producers = {name: spaces[node_site] for name, node_site in loop_nodes.items()
                  if name in ('numerical', 'transfer', 'rig_sim', 'passivity') and (rig is None or name != rig[0])}
-    parts, held = plan_parts(bag, producers, composed=composed)
+    parts, held = plan_parts(bag, producers, composed=composed and not link)
     for name, part in parts.items():
         full.setdefault(name, {})['record.part'] = str(part.resolve())
     if held:

@@ -216,8 +216,9 @@ def merge(parts: Sequence[Path], out: Path, *, storage: str = 'sqlite3',
     marked ``recovered``; one whose database cannot be read (killed before it wrote its tables) holds
     nothing and is marked so too; none readable at all is a ``ValueError``. Topics are matched by name
     (a topic in two parts is one topic of ``out``); ``custom``: the merged bag's ``custom_data`` (the
-    recorder's), beside :data:`PARTS_KEY`. Returns, by part name, what each held (``counts``) and
-    whether it was ``recovered``.
+    recorder's), beside :data:`PARTS_KEY`. Returns, by part name, what each held (``counts``), whether it
+    was ``recovered``, and what its process counted it made (``produced``, by topic; None for a recovered
+    part, whose process could not say, and for the recorder's).
     """
     out = Path(out)
     if out.exists():
@@ -233,7 +234,10 @@ def merge(parts: Sequence[Path], out: Path, *, storage: str = 'sqlite3',
             if not database_of(part).is_file():
                 continue
             recovered = not (part / 'metadata.yaml').is_file()
-            name = custom_data(part).get(PART_KEY, part.name) if not recovered else part.name
+            own = custom_data(part) if not recovered else {}
+            name = own.get(PART_KEY, part.name)
+            # What the part's process says it made (a closed part: BagPart's count; None for the recorder's)
+            produced = json.loads(own['rtht.produced']) if 'rtht.produced' in own else None
             connection.execute('ATTACH DATABASE ? AS part', (f'file:{database_of(part)}?mode=ro',))
             try:
                 counts = _take_part(connection, topic_ids, schema=first)
@@ -243,7 +247,7 @@ def merge(parts: Sequence[Path], out: Path, *, storage: str = 'sqlite3',
                 counts, recovered = {}, True
             connection.commit()
             connection.execute('DETACH DATABASE part')
-            held[name] = {'counts': counts, 'recovered': recovered}
+            held[name] = {'counts': counts, 'recovered': recovered, 'produced': produced}
     if first:
         raise ValueError(f'no part of {out} holds a readable bag database ({", ".join(str(p) for p in parts)})')
     merged_custom = {**(custom or {}), PARTS_KEY: json.dumps(held, sort_keys=True)}

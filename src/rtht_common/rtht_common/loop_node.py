@@ -51,9 +51,11 @@ class LoopNode(ParameterNode):
 
     def __init__(self, node_name: str, specs: Sequence[ParamSpec], inputs: dict[str, Input],
                  trigger: str | None = None, *, wait_for: tuple[str, ...] = (), intra_process: bool = False,
-                 **kwargs: Any) -> None:
+                 bus: Any = None, **kwargs: Any) -> None:
         super().__init__(node_name, **kwargs)
         self.intra_process = intra_process
+        #: A site's in-process edges (:class:`rtht_common.local.LocalBus`), or None: every input over DDS.
+        self.bus = bus
         self.wait_for = wait_for
         #: How a change of the core reaches it: at once here, at the next step boundary in the composed loop.
         self.defer: Callable[[Callable[[], None]], None] = _now
@@ -84,14 +86,19 @@ class LoopNode(ParameterNode):
         self._epoch_ns: int | None = None
         self._status_publisher = self.create_publisher(TestStatus, TEST_STATUS, status_qos())
         self._timing_publisher = self.create_publisher(Timing, TIMING, status_qos())
-        self.create_subscription(TestStatus, TEST_STATUS, self._on_status, status_qos())
+        self.create_subscription(TestStatus, TEST_STATUS,
+                                 self._on_status if bus is None else bus.guarded(self._on_status), status_qos())
+        local = {stream: each for stream, each in inputs.items() if bus is not None and bus.carries(each.topic)}
         subscriptions = {} if intra_process else {each.topic: self._subscribe(message_type(each.topic), each.topic,
                                                                                stream)
-                                                  for stream, each in inputs.items()}
+                                                  for stream, each in inputs.items() if stream not in local}
+        for stream, each in local.items():  # written by a node of this process: no DDS between them
+            take = sample_reader(message_type(each.topic))
+            bus.read(each.topic, lambda raw, stream=stream, take=take: self._offer(stream, take(raw)))
         self.ready: Any = None
-        # A node with subscriptions of its own (the link) announces once it made them; intra-process, its
-        # inputs are direct: it is ready at once.
-        if subscriptions or intra_process:
+        # A node with subscriptions of its own (the link) announces once it made them; intra-process, or with
+        # every input in this process, its inputs are direct: it is ready at once.
+        if subscriptions or intra_process or local:
             self.announce_ready(subscriptions)
         self.create_timer(float(self.values['timing.report_interval']), self._report_while_running)
         from rtht_common.guard import InputGuard
@@ -137,8 +144,12 @@ class LoopNode(ParameterNode):
     def _subscribe(self, msg_type: Any, topic: str, stream: str) -> Any:
         """Subscribe ``topic`` as lockstep stream ``stream``."""
         take = sample_reader(msg_type)
-        return self.create_subscription(msg_type, topic, lambda raw: self._offer(stream, take(raw)), self.qos,
-                                        raw=True)
+
+        def callback(raw: bytes) -> None:
+            self._offer(stream, take(raw))
+
+        return self.create_subscription(msg_type, topic, callback if self.bus is None else self.bus.guarded(callback),
+                                        self.qos, raw=True)
 
     def announce_ready(self, subscriptions: dict[str, Any]) -> None:
         """Announce READY once every one of ``subscriptions`` (topic -> subscription) is matched
@@ -440,11 +451,17 @@ class LoopOutput:
     reads -- ``energy`` -- or the composed loop's, whose readers are all outside the process: ``ros2 topic
     echo``, the live view, another host), so DDS carries only what someone reads; otherwise always
     (the next node of the loop reads it, and a sample published before the writer matched that reader
-    waits in the transient-local history).
+    waits in the transient-local history). When the node's ``bus`` (a site: its loop nodes in one process)
+    carries the topic, each sample is also handed to its reader in the process
+    (:class:`rtht_common.local.LocalBus`), and on DDS it is on demand unless a loop node outside reads it.
     """
 
     def __init__(self, node: Any, topic: str, qos: Any, part: Any, *, on_demand: bool = False) -> None:
         self.topic = topic
+        bus = getattr(node, 'bus', None)
+        local = bus is not None and bus.carries(topic)
+        if local:  # its loop reader is in this process (a site): DDS only for the readers outside, if no loop node
+            on_demand = on_demand or bus.on_demand(topic)
         self.on_demand = on_demand
         self.publisher = node.create_publisher(message_type(topic), topic, qos)
         if hasattr(node, 'outputs'):
@@ -474,6 +491,14 @@ class LoopOutput:
                 publish(raw)
 
             self.publish = record_and_publish
+        if local:
+            outward, deliver = self.publish, bus.deliver
+
+            def publish_and_deliver(raw: bytes) -> None:
+                outward(raw)
+                deliver(topic, raw)
+
+            self.publish = publish_and_deliver
 
     def unmatched(self, node: Any) -> bool:
         """Whether the graph (as ``node`` sees it) shows a reader of this topic that the writer has not

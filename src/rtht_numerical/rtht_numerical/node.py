@@ -69,9 +69,11 @@ class NumericalNode(ParameterNode):
 
     WAITING, RUNNING, FINISHED, ABORTED = 'waiting', 'running', 'finished', 'aborted'
 
-    def __init__(self, *, intra_process: bool = False, **kwargs: Any) -> None:
+    def __init__(self, *, intra_process: bool = False, bus: Any = None, **kwargs: Any) -> None:
         super().__init__('numerical', **kwargs)
         self.intra_process = intra_process
+        #: A site's in-process edges (:class:`rtht_common.local.LocalBus`: site A's state and damping), or None.
+        self.bus = bus
         #: Composed: the loop that drives the cores once the start gate opens (it sets itself here).
         self.driver: Any = None
         self.clock: ClockThread | None = None
@@ -105,7 +107,11 @@ class NumericalNode(ParameterNode):
         self.create_timer(float(self.values['timing.report_interval']), self._report_while_running)
         self._inputs = {} if intra_process else {
             each.topic: self._subscribe_raw(message_type(each.topic), each.topic, stream, qos)
-            for stream, each in NUMERICAL_INPUTS.items()}
+            for stream, each in NUMERICAL_INPUTS.items() if bus is None or not bus.carries(each.topic)}
+        for stream, each in NUMERICAL_INPUTS.items():
+            if bus is not None and bus.carries(each.topic):  # written in this process (site A's damping)
+                take = sample_reader(message_type(each.topic))
+                bus.read(each.topic, lambda raw, stream=stream, take=take: self._offer(stream, take(raw)))
         self._ready: set[str] = set()  # fully qualified names of the nodes that announced READY
         self.create_subscription(TestStatus, TEST_STATUS, self._on_status, status_qos())
         self._epoch_ns = 0
@@ -139,10 +145,10 @@ class NumericalNode(ParameterNode):
             missing += [f'a publisher of {topic} (loop_publisher)' for topic in LOOP_TOPICS
                         if self.count_publishers(topic) < 1]
         else:
-            if self._demand_publisher.publisher.get_subscription_count() < 1:
-                missing.append(f'a subscriber of {DISPLACEMENT_DEMAND}')
-            if self._state_publisher.publisher.get_subscription_count() < 1:
-                missing.append(f'a subscriber of {NUMERICAL_STATE}')
+            for output in (self._demand_publisher, self._state_publisher):
+                local = self.bus is not None and self.bus.carries(output.topic)
+                if (self.bus.readers(output.topic) if local else output.publisher.get_subscription_count()) < 1:
+                    missing.append(f'a subscriber of {output.topic}')
         for topic, subscription in self._inputs.items():  # none in the composed loop: its inputs are direct
             if subscription.get_publisher_count() < 1:  # matched by this node's own reader
                 missing.append(f'a publisher of {topic}')
@@ -158,7 +164,7 @@ class NumericalNode(ParameterNode):
         # (energy has no reader in the loop: its publisher's part records it, so a publisher is enough.)
         for topic in LOOP_TOPICS if self.values['start.all_topics'] and not self.intra_process else ():
             publishers, subscribers = self.count_publishers(topic), self.count_subscribers(topic)
-            if topic == ENERGY:
+            if topic == ENERGY or (self.bus is not None and self.bus.on_demand(topic)):  # no loop reader on DDS
                 if publishers < 1:
                     missing.append(f'a publisher of {topic}')
             elif (publishers or subscribers or topic != ACTUATOR_COMMAND) and (publishers < 1 or subscribers < 1):
@@ -295,7 +301,12 @@ class NumericalNode(ParameterNode):
     def _subscribe_raw(self, msg_type: Any, topic: str, stream: str, qos: Any) -> Any:
         """Subscribe ``topic`` raw, its samples read with :func:`~rtht_common.loop_node.sample_reader`."""
         take = sample_reader(msg_type)
-        return self.create_subscription(msg_type, topic, lambda raw: self._offer(stream, take(raw)), qos, raw=True)
+
+        def callback(raw: bytes) -> None:
+            self._offer(stream, take(raw))
+
+        return self.create_subscription(msg_type, topic, callback if self.bus is None else self.bus.guarded(callback),
+                                        qos, raw=True)
 
     def _offer(self, stream: str, msg: Any) -> None:
         if self.state != self.RUNNING:
