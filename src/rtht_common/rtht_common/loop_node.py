@@ -260,8 +260,11 @@ class LoopNode(ParameterNode):
 
     def _report_while_running(self) -> None:
         """The periodic report: none once the test has ended (its last report went out at the end, and
-        the recorder closes the bag once the graph is quiet)."""
-        if not self.stopped:
+        the recorder closes the bag once the graph is quiet), and none intra-process, where the composed
+        loop runs this node's core on the numerical node's clock and this node measures nothing of its own
+        (a report is a Python callback holding the GIL that the clock thread waits for: at 4096 Hz the three
+        of them showed as overruns twice a second)."""
+        if not self.stopped and not self.intra_process:
             self.publish_timing()
 
     def publish_timing(self) -> None:
