@@ -284,7 +284,9 @@ def graph_run(*, timing: str, composed: bool, duration: float, rate: float = 100
     timing['recorded'] = min(counts.get(topic, 0) for topic in
                              ('displacement_demand', 'physical_feedback', 'energy'))
     # Every sample each process made is in the bag: each part's count of its topics against its own count.
-    timing['produced_in_bag'] = all(counts.get(topic, 0) == made for part in result.summary.get('produced', {}).values()
+    held = result.summary.get('parts', {})
+    timing['produced_in_bag'] = all(held.get(name, {}).get(topic, 0) == made
+                                    for name, part in result.summary.get('produced', {}).items()
                                     for topic, made in part.items())
     return timing
 
@@ -342,7 +344,8 @@ def realtime_row(timing: dict, base: dict, *, rate: float, priority: int, label:
             f'({points:+.3f} points on the baseline), jitter p99 {timing["period_jitter_p99_ms"]:.3f} ms '
             f'({jitter:.1f}x), loop latency p50/p99 {timing["loop_latency_p50_ms"]:.3f}/'
             f'{timing["loop_latency_p99_ms"]:.3f} ms ({timing["loop_latency_p99_ms"] * rate / 1e3:.2f} periods), '
-            f'late samples {timing["late_samples"]} ({100 * timing["late_samples"] / periods:.2f} % of steps), '
+            f'late samples {timing["late_samples"]} ({timing["late_samples"] / periods:.2f} a step, summed over the '
+            f'nodes\' inputs), '
             f'steps in the bag {timing["recorded"]}/{periods}')
 
 

@@ -206,6 +206,9 @@ def main(args: list[str] | None = None) -> int:
     publisher = LoopPublisher(node)
     try:
         serve(own.fd, publisher)
+        from rtht_common.scheduler import make_normal
+
+        make_normal()  # the loop has ended: what this process still has to write and send must not wait for a core
         if publisher.part is not None:  # whole now: closed before the readers' acknowledgements are awaited
             publisher.part.close()
         publisher.wait_for_readers(ACK_TIMEOUT)

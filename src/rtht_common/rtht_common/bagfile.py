@@ -161,6 +161,10 @@ class BagPart:
             return
         self.closed = True
         self._stop.set()
+        if self._idle and self._thread.native_id is not None:
+            from rtht_common.scheduler import make_normal
+
+            make_normal(threads=[self._thread.native_id])  # the loop has ended: what is left is written now
         self._thread.join()
         write_metadata(self.path, custom={PART_KEY: self.name,
                                           'rtht.produced': json.dumps(self.produced, sort_keys=True)})

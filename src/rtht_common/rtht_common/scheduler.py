@@ -101,6 +101,21 @@ def apply_privileges(privileges: Privileges, warn: Callable[[str], None], *,
     return granted
 
 
+def make_normal(*, threads: list[int] | None = None) -> None:
+    """Back to the normal policy (``SCHED_OTHER``): the threads ``threads`` (native ids; None: every thread
+    of this process). For work made idle beside a loop that has now ended: on a busy machine an idle thread
+    may get no core at all, and what it still has to write must not wait for one (or be killed unwritten)."""
+    policy = getattr(os, 'SCHED_OTHER', None)
+    if policy is None:
+        return
+    for tid in threads if threads is not None else [int(tid) for tid in os.listdir('/proc/self/task')]:
+        try:
+            if os.sched_getscheduler(tid) == getattr(os, 'SCHED_IDLE', -1):
+                os.sched_setscheduler(tid, policy, os.sched_param(0))
+        except OSError:
+            pass  # the thread has ended, or the OS refuses: nothing to restore
+
+
 def make_idle(*, process: bool = False) -> bool:
     """Put the calling thread (``process``: every thread of this process, and so every thread it makes
     from now on, which inherit the policy) under ``SCHED_IDLE``: it runs only on a core no normal
@@ -116,11 +131,13 @@ def make_idle(*, process: bool = False) -> bool:
     if policy is None:
         return False
     threads = [int(tid) for tid in os.listdir('/proc/self/task')] if process else [0]
-    try:
-        for tid in threads:
+    for tid in threads:
+        try:
             os.sched_setscheduler(tid, policy, os.sched_param(0))
-    except OSError:
-        return False
+        except ProcessLookupError:
+            continue  # a thread that ended since the listing
+        except OSError:
+            return False
     return True
 
 

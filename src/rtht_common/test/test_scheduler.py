@@ -120,7 +120,32 @@ def test_make_idle_puts_the_calling_thread_alone_or_every_thread_of_the_process_
               'policies = []\n'
               'after = threading.Thread(target=lambda: policies.append(os.sched_getscheduler(0))); after.start(); '
               'after.join()\n'
-              'tasks = os.listdir("/proc/self/task")\n'
-              'assert len(tasks) >= 2 and all(os.sched_getscheduler(int(t)) == os.SCHED_IDLE for t in tasks)\n'
+              'assert {os.sched_getscheduler(t) for t in (threading.get_native_id(), before.native_id)} '
+              '== {os.SCHED_IDLE}\n'
               'assert policies == [os.SCHED_IDLE]\n')
     subprocess.run([sys.executable, '-c', script], check=True, timeout=60)
+
+
+@pytest.mark.skipif(not hasattr(os, 'SCHED_IDLE'), reason='SCHED_IDLE is Linux only')
+def test_make_normal_gives_an_idle_thread_its_normal_policy_back() -> None:
+    """What an idle thread still has to write once the loop ended gets a core like any other thread."""
+    import threading
+
+    from rtht_common.scheduler import make_idle, make_normal
+
+    made_idle, release, seen = threading.Event(), threading.Event(), {}
+
+    def worker() -> None:
+        make_idle()
+        made_idle.set()
+        release.wait(10.0)
+        seen['policy'] = os.sched_getscheduler(0)
+
+    thread = threading.Thread(target=worker)
+    thread.start()
+    assert made_idle.wait(10.0)
+    assert thread.native_id is not None and os.sched_getscheduler(thread.native_id) == os.SCHED_IDLE
+    make_normal(threads=[thread.native_id])
+    release.set()
+    thread.join()
+    assert seen['policy'] == os.SCHED_OTHER
