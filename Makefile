@@ -49,7 +49,7 @@ bench: build
 	scripts/env.sh python bench/view.py
 	scripts/env.sh python bench/discovery.py
 
-CORES := src/rtht_numerical/rtht_numerical/structure.py src/rtht_numerical/rtht_numerical/ground.py src/rtht_numerical/rtht_numerical/mdof.py src/rtht_common/rtht_common/second_order.py src/rtht_common/rtht_common/lockstep.py \
+CORES := src/rtht_numerical/rtht_numerical/structure.py src/rtht_numerical/rtht_numerical/ground.py src/rtht_numerical/rtht_numerical/mdof.py src/rtht_common/rtht_common/second_order.py src/rtht_common/rtht_common/lockstep.py src/rtht_common/rtht_common/local.py \
 	src/rtht_common/rtht_common/params.py src/rtht_common/rtht_common/step.py src/rtht_analysis/rtht_analysis/describing.py src/rtht_common/rtht_common/guard.py \
 	src/rtht_common/rtht_common/scheduler.py src/rtht_common/rtht_common/messages.py src/rtht_common/rtht_common/yaml_text.py src/rtht_common/rtht_common/discovery.py src/rtht_common/rtht_common/cdr.py \
 	src/rtht_transfer/rtht_transfer/limiter.py \
