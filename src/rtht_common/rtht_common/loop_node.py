@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import struct
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from rtht_common.errors import RthtError
@@ -88,13 +88,8 @@ class LoopNode(ParameterNode):
         self._timing_publisher = self.create_publisher(Timing, TIMING, status_qos())
         self.create_subscription(TestStatus, TEST_STATUS,
                                  self._on_status if bus is None else bus.guarded(self._on_status), status_qos())
-        local = {stream: each for stream, each in inputs.items() if bus is not None and bus.carries(each.topic)}
-        subscriptions = {} if intra_process else {each.topic: self._subscribe(message_type(each.topic), each.topic,
-                                                                               stream)
-                                                  for stream, each in inputs.items() if stream not in local}
-        for stream, each in local.items():  # written by a node of this process: no DDS between them
-            take = sample_reader(message_type(each.topic))
-            bus.read(each.topic, lambda raw, stream=stream, take=take: self._offer(stream, take(raw)))
+        local = bus is not None and any(bus.carries(each.topic) for each in inputs.values())
+        subscriptions = {} if intra_process else subscribe_inputs(self, inputs, self.qos, self._offer, bus)
         self.ready: Any = None
         # A node with subscriptions of its own (the link) announces once it made them; intra-process, or with
         # every input in this process, its inputs are direct: it is ready at once.
@@ -140,16 +135,6 @@ class LoopNode(ParameterNode):
     def on_step(self, step: int, inputs: dict[str, Any]) -> None:
         """Process one complete step (override)."""
         raise NotImplementedError
-
-    def _subscribe(self, msg_type: Any, topic: str, stream: str) -> Any:
-        """Subscribe ``topic`` as lockstep stream ``stream``."""
-        take = sample_reader(msg_type)
-
-        def callback(raw: bytes) -> None:
-            self._offer(stream, take(raw))
-
-        return self.create_subscription(msg_type, topic, callback if self.bus is None else self.bus.guarded(callback),
-                                        self.qos, raw=True)
 
     def announce_ready(self, subscriptions: dict[str, Any]) -> None:
         """Announce READY once every one of ``subscriptions`` (topic -> subscription) is matched
@@ -394,6 +379,28 @@ def crowded_input(node: Any, inputs: dict[str, Input]) -> str:
             return (f'{publishers} publishers on {each.topic} ({stream}): a loop topic has exactly one '
                     'publisher; refusing to act on inputs of unknown origin')
     return ''
+
+
+def subscribe_inputs(node: Any, inputs: Mapping[str, Input], qos: Any, offer: Callable[[str, Any], None],
+                     bus: Any) -> dict[str, Any]:
+    """Read each of ``inputs`` raw (:func:`sample_reader`) and hand it to ``offer(stream, sample)``: over DDS,
+    or, when ``bus`` (a site's :class:`rtht_common.local.LocalBus`) carries its topic, from the node of this
+    process that writes it; with a bus, a DDS input runs under its lock too. The DDS subscriptions, by topic
+    (what the node's READY waits to match)."""
+    subscriptions: dict[str, Any] = {}
+    for stream, each in inputs.items():
+        msg_type = message_type(each.topic)
+        take = sample_reader(msg_type)
+
+        def callback(raw: bytes, stream: str = stream, take: Callable[[bytes], Any] = take) -> None:
+            offer(stream, take(raw))
+
+        if bus is not None and bus.carries(each.topic):
+            bus.read(each.topic, callback)
+        else:
+            subscriptions[each.topic] = node.create_subscription(
+                msg_type, each.topic, callback if bus is None else bus.guarded(callback), qos, raw=True)
+    return subscriptions
 
 
 def answered_step(sample: Any) -> int:

@@ -101,17 +101,23 @@ def apply_privileges(privileges: Privileges, warn: Callable[[str], None], *,
     return granted
 
 
+def _own_threads() -> list[int]:
+    """The native ids of this process's threads now."""
+    return [int(tid) for tid in os.listdir('/proc/self/task')]
+
+
 def make_normal(*, threads: list[int] | None = None) -> None:
     """Back to the normal policy (``SCHED_OTHER``): the threads ``threads`` (native ids; None: every thread
-    of this process). For work made idle beside a loop that has now ended: on a busy machine an idle thread
-    may get no core at all, and what it still has to write must not wait for one (or be killed unwritten)."""
-    policy = getattr(os, 'SCHED_OTHER', None)
-    if policy is None:
+    of this process) that are idle. For work made idle beside a loop that has now ended: on a busy machine an
+    idle thread may get no core at all, and what it still has to write must not wait for one (or be killed
+    unwritten)."""
+    idle = getattr(os, 'SCHED_IDLE', None)
+    if idle is None:
         return
-    for tid in threads if threads is not None else [int(tid) for tid in os.listdir('/proc/self/task')]:
+    for tid in threads if threads is not None else _own_threads():
         try:
-            if os.sched_getscheduler(tid) == getattr(os, 'SCHED_IDLE', -1):
-                os.sched_setscheduler(tid, policy, os.sched_param(0))
+            if os.sched_getscheduler(tid) == idle:
+                os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
         except OSError:
             pass  # the thread has ended, or the OS refuses: nothing to restore
 
@@ -127,13 +133,12 @@ def make_idle(*, process: bool = False) -> bool:
     steps at 1 kHz, priority 0). Any user may lower their own threads' policy; False when the OS has
     no ``SCHED_IDLE`` (not Linux) or refused it, and the work runs at the normal policy.
     """
-    policy = getattr(os, 'SCHED_IDLE', None)
-    if policy is None:
+    idle = getattr(os, 'SCHED_IDLE', None)
+    if idle is None:
         return False
-    threads = [int(tid) for tid in os.listdir('/proc/self/task')] if process else [0]
-    for tid in threads:
+    for tid in _own_threads() if process else [0]:
         try:
-            os.sched_setscheduler(tid, policy, os.sched_param(0))
+            os.sched_setscheduler(tid, idle, os.sched_param(0))
         except ProcessLookupError:
             continue  # a thread that ended since the listing
         except OSError:

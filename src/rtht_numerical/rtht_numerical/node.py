@@ -32,10 +32,9 @@ from rtht_common.loop_node import (
     LoopOutput,
     answered_step,
     crowded_input,
-    message_type,
     open_part,
-    sample_reader,
     screen,
+    subscribe_inputs,
 )
 from rtht_common.parameters import ParameterNode, declare_parameters
 from rtht_common.process import run_node
@@ -107,13 +106,7 @@ class NumericalNode(ParameterNode):
         self._answered = -1  # newest demand step a feedback has answered
         self._last_feedback = 0.0
         self.create_timer(float(self.values['timing.report_interval']), self._report_while_running)
-        self._inputs = {} if intra_process else {
-            each.topic: self._subscribe_raw(message_type(each.topic), each.topic, stream, qos)
-            for stream, each in NUMERICAL_INPUTS.items() if bus is None or not bus.carries(each.topic)}
-        for stream, each in NUMERICAL_INPUTS.items():
-            if bus is not None and bus.carries(each.topic):  # written in this process (site A's damping)
-                take = sample_reader(message_type(each.topic))
-                bus.read(each.topic, lambda raw, stream=stream, take=take: self._offer(stream, take(raw)))
+        self._inputs = {} if intra_process else subscribe_inputs(self, NUMERICAL_INPUTS, qos, self._offer, bus)
         self._ready: set[str] = set()  # fully qualified names of the nodes that announced READY
         self.create_subscription(TestStatus, TEST_STATUS, self._on_status, status_qos())
         self._epoch_ns = 0
@@ -312,16 +305,6 @@ class NumericalNode(ParameterNode):
         self._state_publisher.publish(cdr.numerical_state(nanoseconds, sample, sample.dof_x, sample.dof_v))
         if sample.step and sample.step % int(self.values['status_interval']) == 0:
             self._publish_status(TestStatus.STATE_RUNNING, sample.step)
-
-    def _subscribe_raw(self, msg_type: Any, topic: str, stream: str, qos: Any) -> Any:
-        """Subscribe ``topic`` raw, its samples read with :func:`~rtht_common.loop_node.sample_reader`."""
-        take = sample_reader(msg_type)
-
-        def callback(raw: bytes) -> None:
-            self._offer(stream, take(raw))
-
-        return self.create_subscription(msg_type, topic, callback if self.bus is None else self.bus.guarded(callback),
-                                        qos, raw=True)
 
     def _offer(self, stream: str, msg: Any) -> None:
         if self.state != self.RUNNING:

@@ -5,8 +5,9 @@ set) and :mod:`rtht_view.server` (the Foxglove WebSocket protocol):
 
 * it reads a loop topic only while a client is subscribed to a channel that topic feeds (its
   own, or a derived one: ``tracking_error`` from the demand and the feedback): with no client it
-  has no loop reader, and a loop writer, which publishes only while a reader outside its process
-  is matched (:class:`rtht_common.loop_node.LoopOutput`), pays nothing for it. A reader is raw,
+  has no loop reader, so no loop writer delivers anything to it (and the on-demand writers --
+  ``energy``, the composed loop's -- publish nothing for it: :class:`rtht_common.loop_node.LoopOutput`).
+  A reader is raw,
   best effort and volatile (a view can never hold up a writer or receive a backlog of history),
   and it has no Python callback per sample: the readers belong to a helper node,
   ``view_samples``, that no executor spins, and a timer takes what has arrived every
