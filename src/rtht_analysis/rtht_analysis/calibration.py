@@ -10,8 +10,9 @@ reproduce:
   higher" than at 2 mm (friction is more complex than the compensator's Coulomb law);
 * the second-order model identified from the sweep (section 5.3, Fig. 15) is the paper's
   ``G(s) = 72590 / (s^2 + 223.8 s + 61660)`` within 2 dB and 6 degrees over 0.1-50 Hz;
-* the sampled loop's stability boundary is that of the paper's G(s) in the same loop
-  (2.19 N/mm, ``rtht margins``) within 5 %.
+* the frictionless loop's stability boundary is Fig. 10's 2.4 N/mm (the targets file's
+  ``boundary``, :mod:`rtht_analysis.calibration_targets`; :mod:`rtht_analysis.rig_fit` fits the
+  rig to every target, this module checks recorded sweeps).
 
 :func:`targets` turns those sentences into checks on recorded sweeps; "markedly higher"
 is read as: the compensated lag at 0.5 mm at least :data:`MARKED_RATIO` times that at
@@ -53,10 +54,9 @@ AMPLITUDES = (0.0005, 0.001, 0.0015, 0.002)
 LAG_BAND = (0.1, 10.0)
 #: "Markedly higher": compensated lag at 0.5 mm over that at 2 mm, at least.
 MARKED_RATIO = 1.5
-#: Fig. 15 fit tolerances and the boundary tolerance of the issue.
+#: Fig. 15 fit tolerances (the paper's own agreement figures).
 MAX_AMPLITUDE_ERROR_DB = 2.0
 MAX_PHASE_ERROR_DEG = 6.0
-MAX_BOUNDARY_ERROR = 0.05
 #: The paper's identified G(s) (section 2.3).
 PAPER_MODEL = SecondOrderModel(b0=72590.0, a1=223.8, a0=61660.0)
 
@@ -97,12 +97,14 @@ def mean_lag(frequencies: np.ndarray, response: np.ndarray) -> float:
 
 @dataclass(frozen=True)
 class Target:
-    """One calibration target: what it asks, the measured value, the requirement and the verdict."""
+    """One calibration target: what it asks, the measured value, the requirement, the verdict and the
+    room (``slack``: relative, >= 0 when met; how far it misses when < 0)."""
 
     name: str
     value: str
     requirement: str
     met: bool
+    slack: float = math.nan
 
 
 def lag_table(sweeps: Sequence[Sweep]) -> dict[tuple[bool, float], float]:
@@ -120,46 +122,69 @@ def model_error(model: SecondOrderModel, reference: SecondOrderModel = PAPER_MOD
             float(np.max(np.abs(np.degrees(np.angle(ours / theirs))))))
 
 
-def targets(sweeps: Sequence[Sweep], *, identified: SecondOrderModel, boundary: float | None,
-            paper_boundary: float) -> list[Target]:
-    """The calibration targets of the module docstring, checked on recorded sweeps.
-
-    ``identified`` is the G(s) fitted to the 2 mm compensated sweep; ``boundary`` the
-    critical stiffness (N/m) of the calibrated rig's sampled loop, ``paper_boundary`` that
-    of the paper's G(s) in the same loop.
-    """
+def fig7_targets(sweeps: Sequence[Sweep], *, marked_ratio: float = MARKED_RATIO) -> list[Target]:
+    """The Fig. 7 targets of the module docstring on recorded sweeps."""
     lags = lag_table(sweeps)
     found: list[Target] = []
     for compensated in (False, True):
         row = [lags[(compensated, a)] for a in AMPLITUDES if (compensated, a) in lags]
         label = 'with' if compensated else 'without'
-        found.append(Target(f'lag falls with amplitude, {label} compensation',
+        steps = [(a - b) / a for a, b in zip(row, row[1:], strict=False)]
+        found.append(Target(f'Fig. 7: lag falls with amplitude, {label} compensation',
                             ' > '.join(f'{v:.2f}' for v in row) + ' deg',
                             'strictly decreasing from 0.5 to 2 mm',
-                            len(row) == len(AMPLITUDES) and all(a > b for a, b in zip(row, row[1:], strict=False))))
+                            len(row) == len(AMPLITUDES) and all(step > 0.0 for step in steps),
+                            min(steps, default=-1.0)))
     for amplitude in AMPLITUDES:
         if (False, amplitude) in lags and (True, amplitude) in lags:
             raw, comp = lags[(False, amplitude)], lags[(True, amplitude)]
-            found.append(Target(f'compensation reduces the lag at {1e3 * amplitude:g} mm',
-                                f'{raw:.2f} -> {comp:.2f} deg', 'lower with compensation', comp < raw))
+            found.append(Target(f'Fig. 7: compensation reduces the lag at {1e3 * amplitude:g} mm',
+                                f'{raw:.2f} -> {comp:.2f} deg', 'lower with compensation', comp < raw,
+                                (raw - comp) / raw))
     small, large = lags.get((True, AMPLITUDES[0])), lags.get((True, AMPLITUDES[-1]))
     if small is not None and large is not None:
-        found.append(Target('compensated lag at 0.5 mm markedly higher than at 2 mm',
-                            f'{small:.2f} / {large:.2f} = {small / large:.2f}', f'>= {MARKED_RATIO:g}',
-                            small >= MARKED_RATIO * large))
-    db, deg = model_error(identified)
-    found.append(Target("identified G(s) against the paper's (0.1-50 Hz)", f'{db:.2f} dB, {deg:.2f} deg',
-                        f'<= {MAX_AMPLITUDE_ERROR_DB:g} dB and {MAX_PHASE_ERROR_DEG:g} deg',
-                        db <= MAX_AMPLITUDE_ERROR_DB and deg <= MAX_PHASE_ERROR_DEG))
-    if boundary is None:
-        found.append(Target('stability boundary of the loop', 'stable over the range',
-                            f'{paper_boundary / 1e3:.3f} N/mm +- 5 %', False))
-    else:
-        error = boundary / paper_boundary - 1.0
-        found.append(Target('stability boundary of the loop', f'{boundary / 1e3:.3f} N/mm ({100 * error:+.1f} %)',
-                            f"paper's G(s): {paper_boundary / 1e3:.3f} N/mm +- 5 %",
-                            abs(error) <= MAX_BOUNDARY_ERROR))
+        found.append(Target('Fig. 7: compensated lag at 0.5 mm markedly higher than at 2 mm',
+                            f'{small:.2f} / {large:.2f} = {small / large:.2f}', f'>= {marked_ratio:g}',
+                            small >= marked_ratio * large, small / large / marked_ratio - 1.0))
     return found
+
+
+def model_target(model: SecondOrderModel, reference: SecondOrderModel = PAPER_MODEL, *, amplitude: float,
+                 compensated: bool, max_db: float = MAX_AMPLITUDE_ERROR_DB,
+                 max_deg: float = MAX_PHASE_ERROR_DEG) -> Target:
+    """Fig. 15: the G(s) identified on a sweep against the paper's, over 0.1-50 Hz."""
+    db, deg = model_error(model, reference)
+    label = 'compensated' if compensated else 'uncompensated'
+    return Target(f"Fig. 15: G(s) identified on the {1e3 * amplitude:g} mm {label} sweep against the paper's",
+                  f'{db:.2f} dB, {deg:.2f} deg', f'<= {max_db:g} dB and {max_deg:g} deg',
+                  db <= max_db and deg <= max_deg, min(1.0 - db / max_db, 1.0 - deg / max_deg))
+
+
+def boundary_target(boundary: float | None, goal: float, tolerance: float) -> Target:
+    """Fig. 10: the frictionless loop's critical stiffness (N/m) against ``goal`` within ``tolerance``."""
+    name = 'Fig. 10: critical stiffness of the frictionless loop (rtht margins)'
+    requirement = f'{goal / 1e3:.3f} N/mm +- {100 * tolerance:g} %'
+    if boundary is None:
+        return Target(name, 'stable over the range', requirement, False, -1.0)
+    error = boundary / goal - 1.0
+    return Target(name, f'{boundary / 1e3:.3f} N/mm ({100 * error:+.1f} %)', requirement,
+                  abs(error) <= tolerance, 1.0 - abs(error) / tolerance)
+
+
+def targets(sweeps: Sequence[Sweep], *, identified: SecondOrderModel, boundary: float | None,
+            goal: float = 2400.0, tolerance: float = 0.03, marked_ratio: float = MARKED_RATIO,
+            reference: SecondOrderModel = PAPER_MODEL) -> list[Target]:
+    """The Fig. 7, Fig. 15 and Fig. 10 targets on recorded sweeps (``rtht calibrate BAGS``).
+
+    ``identified`` is the G(s) fitted to the largest compensated sweep; ``boundary`` the critical
+    stiffness (N/m) of the frictionless servo derived from it, in the sampled loop; ``goal`` and
+    ``tolerance`` the Fig. 10 target (the targets file's ``boundary``).
+    """
+    compensated = [s for s in sweeps if s.compensated] or list(sweeps)
+    largest = max(compensated, key=lambda s: s.amplitude)
+    return [*fig7_targets(sweeps, marked_ratio=marked_ratio),
+            model_target(identified, reference, amplitude=largest.amplitude, compensated=largest.compensated),
+            boundary_target(boundary, goal, tolerance)]
 
 
 def servo_from_model(model: SecondOrderModel, *, mass: float, specimen_stiffness: float) -> dict[str, float]:

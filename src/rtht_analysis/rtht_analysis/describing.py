@@ -156,7 +156,8 @@ class Balance:
     """The harmonic balance at one amplitude and operating point.
 
     ``frequency``: the phase crossover (Hz); ``gain``: ``|L|`` there (> 1 gains energy);
-    ``growth``: the oscillation's growth rate (1/s; > 0 grows).
+    ``growth``: the oscillation's growth rate (1/s; > 0 grows); ``rig_gain``: ``|R(A, w)|`` there,
+    so that ``rig_gain * amplitude`` is the amplitude of ``x_P`` (``amplitude`` is the demand's).
     """
 
     amplitude: float
@@ -165,6 +166,7 @@ class Balance:
     frequency: float
     gain: float
     growth: float
+    rig_gain: float = 1.0
 
 
 @dataclass
@@ -236,8 +238,11 @@ class LoopModel:
         log_gain = float(lo[1].real + weight * (hi[1].real - lo[1].real))
         slope = (hi[1] - lo[1]) / (2.0 * math.pi * (hi[0] - lo[0]) / self.rate)
         growth = self.rate * log_gain * float((1.0 / slope).imag) if slope != 0 else 0.0
+        numerical = numerical_response(mass=self.mass, damping=self.damping, stiffness=self.stiffness,
+                                       rate=self.rate, frequencies=np.array([f_cross]))[0]
         return Balance(amplitude=amplitude, stiffness=stiffness, drive_velocity=drive_velocity,
-                       frequency=f_cross, gain=math.exp(log_gain), growth=growth)
+                       frequency=f_cross, gain=math.exp(log_gain), growth=growth,
+                       rig_gain=math.exp(log_gain) / (stiffness * abs(numerical)))
 
 
 def loop_model(values: Mapping[str, Mapping[str, Any]]) -> LoopModel:
@@ -270,12 +275,18 @@ class Drive:
 class LimitCycle:
     """The describing-function prediction for a drive: mean growth rate against amplitude.
 
+    ``amplitudes`` are those of the demand's oscillation (the grid analysed), ``physical`` those
+    of ``x_P`` it makes (``|R| A``, averaged over the drive; what a run's record shows, about
+    1.2 times the demand's at the hybrid resonance through the paper's G(s)). ``amplitude`` and
+    ``threshold`` are ``x_P`` amplitudes, interpolated on ``physical``.
+
     ``verdict``: ``limit cycle`` (a stable one: ``amplitude`` and ``frequency`` given; an
-    oscillation grows below it and decays above), ``decays`` (at every amplitude analysed),
-    ``diverges`` (grows at every amplitude up to the largest analysed) or ``diverges above``
-    (decays below ``threshold``, grows above it up to the largest analysed). ``threshold``:
-    the smallest amplitude where the growth rate turns positive (an unstable limit cycle),
-    None if it does not.
+    oscillation grows below it and decays above; where the growth falls through zero more than
+    once, the largest such amplitude, which the kicks of the drive's reversals reach),
+    ``decays`` (at every amplitude analysed), ``diverges`` (grows at every amplitude up to the
+    largest analysed) or ``diverges above`` (decays below ``threshold``, grows above it up to the
+    largest analysed). ``threshold``: where the growth rate last turns positive below the limit
+    cycle (an unstable limit cycle; with no limit cycle the first rise), None if it does not.
     """
 
     drive: Drive | None
@@ -286,11 +297,13 @@ class LimitCycle:
     amplitude: float | None
     cycle_frequency: float | None
     threshold: float | None = None
+    physical: np.ndarray | None = None
 
     def as_dict(self) -> dict[str, Any]:
         return {'drive_amplitude_m': None if self.drive is None else self.drive.amplitude,
                 'drive_frequency_hz': None if self.drive is None else self.drive.frequency,
                 'amplitude_m': [float(a) for a in self.amplitudes],
+                'physical_amplitude_m': None if self.physical is None else [float(a) for a in self.physical],
                 'mean_growth_per_s': [float(g) for g in self.growth],
                 'crossover_frequency_hz': [float(f) for f in self.frequency],
                 'verdict': self.verdict, 'limit_cycle_amplitude_m': self.amplitude,
@@ -331,15 +344,18 @@ def limit_cycle(model: LoopModel, specimen: Specimen, amplitudes: Sequence[float
     per = len(points)
     growth = [float(np.mean([b.growth for b in balances[i:i + per]])) for i in range(0, len(balances), per)]
     frequency = [float(np.mean([b.frequency for b in balances[i:i + per]])) for i in range(0, len(balances), per)]
-    grid, rates = np.asarray(amplitudes, dtype=float), np.asarray(growth)
+    physical = np.array([float(np.mean([b.rig_gain * b.amplitude for b in balances[i:i + per]]))
+                         for i in range(0, len(balances), per)])
+    rates = np.asarray(growth)
     amplitude = cycle_frequency = threshold = None
     rises = np.nonzero((rates[:-1] <= 0.0) & (rates[1:] > 0.0))[0]
-    if rises.size:
-        threshold = _zero(grid, rates, int(rises[0]))
     falls = np.nonzero((rates[:-1] > 0.0) & (rates[1:] <= 0.0))[0]
+    if rises.size:
+        below = rises[rises < falls[-1]] if falls.size else rises
+        threshold = _zero(physical, rates, int(below[-1] if falls.size and below.size else rises[0]))
     if falls.size:
-        i = int(falls[0])
-        amplitude = _zero(grid, rates, i)
+        i = int(falls[-1])
+        amplitude = _zero(physical, rates, i)
         weight = rates[i] / (rates[i] - rates[i + 1])
         cycle_frequency = float(frequency[i] + weight * (frequency[i + 1] - frequency[i]))
         verdict = 'limit cycle'
@@ -349,8 +365,9 @@ def limit_cycle(model: LoopModel, specimen: Specimen, amplitudes: Sequence[float
         verdict = 'diverges above'
     else:
         verdict = 'decays'
-    return LimitCycle(drive=drive, amplitudes=grid, growth=rates, frequency=np.asarray(frequency), verdict=verdict,
-                      amplitude=amplitude, cycle_frequency=cycle_frequency, threshold=threshold)
+    return LimitCycle(drive=drive, amplitudes=np.asarray(amplitudes, dtype=float), growth=rates,
+                      frequency=np.asarray(frequency), verdict=verdict, amplitude=amplitude,
+                      cycle_frequency=cycle_frequency, threshold=threshold, physical=physical)
 
 
 @dataclass
@@ -485,14 +502,15 @@ class DescribingAnalysis:
         cycle = self.cycle
         assert cycle is not None
         lines = [f'describing-function analysis along {self.drive_source}',
-                 f'{"amplitude (mm)":>14} | {"mean growth (1/s)":>17} | {"crossover (Hz)":>14}']
-        for a, g, f in zip(cycle.amplitudes, cycle.growth, cycle.frequency, strict=True):
-            lines.append(f'{1e3 * a:14.4g} | {g:17.3f} | {f:14.2f}')
+                 f'{"demand (mm)":>11} | {"x_P (mm)":>8} | {"mean growth (1/s)":>17} | {"crossover (Hz)":>14}']
+        physical = cycle.physical if cycle.physical is not None else cycle.amplitudes
+        for a, p, g, f in zip(cycle.amplitudes, physical, cycle.growth, cycle.frequency, strict=True):
+            lines.append(f'{1e3 * a:11.4g} | {1e3 * p:8.4g} | {g:17.3f} | {f:14.2f}')
         if cycle.verdict == 'limit cycle':
             assert cycle.amplitude is not None and cycle.cycle_frequency is not None
             below = ('grows below it' if cycle.threshold is None or cycle.threshold > cycle.amplitude
                      else f'grows from {1e3 * cycle.threshold:.3g} mm up to it')
-            lines.append(f'prediction: a limit cycle of {1e3 * cycle.amplitude:.3g} mm at '
+            lines.append(f'prediction: a limit cycle of {1e3 * cycle.amplitude:.3g} mm of x_P at '
                          f'{cycle.cycle_frequency:.2f} Hz (an oscillation {below} and decays above)')
         elif cycle.verdict == 'diverges above':
             assert cycle.threshold is not None
