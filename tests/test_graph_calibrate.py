@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 from pathlib import Path
 
@@ -48,11 +49,31 @@ def test_rtht_calibrate_on_recorded_sweeps(tmp_path: Path) -> None:
     assert 'identified on the 2 mm compensated sweep: G(s) =' in out
     assert 'friction level of the lugre law fitted' in out
     assert 'compensated lag at 0.5 mm markedly higher than at 2 mm' in out
-    written = load_config([tmp_path / 'rig.yaml'], [])
-    assert written['rig_sim']['friction.model'] == 'lugre'
-    # The level found from 5 s sweeps is the rig's 10 N within a few per cent.
-    assert written['rig_sim']['friction.coulomb'] == pytest.approx(10.0, rel=0.05)
-    assert written['transfer']['friction_compensation.coulomb'] == written['rig_sim']['friction.coulomb']
+    assert not (tmp_path / 'rig.yaml').exists()  # a target unmet: nothing written
+    assert 'rig.yaml left as it was' in completed.stderr
+    # The level found from 5 s sweeps is the rig's own within a few per cent.
+    level = float(re.search(r'friction\.coulomb = ([0-9.]+)', out).group(1))  # type: ignore[union-attr]
+    rig = load_config([shared_params('rig_calibrated.yaml')], [])['rig_sim']
+    assert level == pytest.approx(rig['friction.coulomb'], rel=0.05)
+
+
+def test_rtht_calibrate_to_targets_it_cannot_meet_says_which_by_how_much_and_writes_nothing(tmp_path: Path) -> None:
+    existing = tmp_path / 'rig.yaml'
+    existing.write_text('# the rig before\n')
+    targets = tmp_path / 'targets.yaml'
+    targets.write_text('boundary:\n  critical_stiffness: 20000.0\n')
+    completed = subprocess.run(['rtht', 'calibrate', '--targets', str(targets), '--params-out', str(existing)],
+                               capture_output=True, text=True, timeout=120)
+    assert completed.returncode == 3, completed.stderr
+    assert 'Fig. 10' in completed.stdout and 'short by 17.' in completed.stderr
+    assert existing.read_text() == '# the rig before\n'
+    targets.write_text('limit_cycle:\n  min_peek: 5.0e-5\n')
+    typo = subprocess.run(['rtht', 'calibrate', '--targets', str(targets), '--params-out', str(existing)],
+                          capture_output=True, text=True, timeout=60)
+    assert typo.returncode == 2
+    assert typo.stderr == (f"rtht calibrate: {targets}:2: limit_cycle.min_peek is not a target of limit_cycle "
+                           "(did you mean 'min_peak'?)\n")
+    assert existing.read_text() == '# the rig before\n'
 
 
 def test_rtht_calibrate_refuses_to_fit_a_rig_without_a_friction_law(tmp_path: Path) -> None:

@@ -158,19 +158,33 @@ def gain_study(named: dict[str, Experiment], gains: tuple[float, ...]) -> tuple[
     return rows, best.gain
 
 
-#: Variants of the sensitivity study of Fig. 16a: label, rig_sim overrides, compensator estimate factor.
+#: Variants of the sensitivity study of Fig. 16a: label, rig_sim overrides (factors on the calibrated rig's
+#: values, by name), compensator estimate factor.
 SENSITIVITY: tuple[tuple[str, dict[str, float], float], ...] = (
     ('calibrated rig', {}, 1.0),
-    ('F_S/F_C = 1 (no Stribeck drop)', {'friction.static': 10.0}, 1.0),
-    ('F_S/F_C = 1.5', {'friction.static': 15.0}, 1.0),
-    ('F_S/F_C = 3', {'friction.static': 30.0}, 1.0),
-    ('v_S = 5 mm/s', {'friction.stribeck_velocity': 0.005}, 1.0),
-    ('v_S = 20 mm/s', {'friction.stribeck_velocity': 0.02}, 1.0),
+    ('F_S = F_C (no Stribeck drop)', {'friction.static': math.nan}, 1.0),
+    ('F_S - F_C halved', {'friction.static': -0.5}, 1.0),
+    ('F_S - F_C doubled', {'friction.static': -2.0}, 1.0),
+    ('v_S halved', {'friction.stribeck_velocity': 0.5}, 1.0),
+    ('v_S doubled', {'friction.stribeck_velocity': 2.0}, 1.0),
     ('compensator estimate -20 %', {}, 0.8),
     ('compensator estimate +20 %', {}, 1.2),
-    ('bristles 1e7 N/m (zeta 0.5)', {'friction.bristle_stiffness': 1.0e7,
-                                     'friction.bristle_damping': math.sqrt(1.0e7 * 2.0)}, 1.0),
+    ('bristles 10x stiffer (zeta 0.5)', {'friction.bristle_stiffness': 10.0,
+                                         'friction.bristle_damping': math.sqrt(10.0)}, 1.0),
 )
+
+
+def _variant(rig: dict[str, Any], factors: dict[str, float]) -> dict[str, float]:
+    """A sensitivity variant's rig_sim values: each factor times the rig's value; for ``friction.static`` a
+    negative factor scales the Stribeck excess ``F_S - F_C`` (its magnitude) and nan sets ``F_S = F_C``."""
+    out = {}
+    for name, factor in factors.items():
+        if name == 'friction.static':
+            coulomb, static = float(rig['friction.coulomb']), float(rig['friction.static'])
+            out[name] = coulomb if math.isnan(factor) else coulomb + abs(factor) * (static - coulomb)
+        else:
+            out[name] = factor * float(rig[name])
+    return out
 SENSITIVITY_CASES = ('uncompensated', 'friction', 'friction+lag', 'passivity')
 
 
@@ -201,7 +215,7 @@ def sensitivity(cases: dict[str, dict[str, dict[str, Any]]], *, frequency: float
         amplitudes, outcomes = {}, {}
         for case, config in cases.items():
             variant = {node: dict(values) for node, values in config.items()}
-            variant['rig_sim'].update(rig)
+            variant['rig_sim'].update(_variant(variant['rig_sim'], rig))
             transfer = variant.setdefault('transfer', {})
             if transfer.get('friction_compensation.enabled'):
                 transfer['friction_compensation.coulomb'] = factor * float(transfer['friction_compensation.coulomb'])
@@ -303,7 +317,7 @@ def comparison_rows(named: dict[str, Experiment], tables: list[Any], *, sweeps: 
         return named[name].result['outcome']
 
     def met(prefix: str) -> bool:
-        return all(t.met for t in targets if t.name.startswith(prefix))
+        return all(t.met for t in targets if t.name.startswith(f'Fig. 7: {prefix}'))
 
     lags = cal.lag_table(sweeps)
     small, large = cal.AMPLITUDES[0], cal.AMPLITUDES[-1]
@@ -316,9 +330,9 @@ def comparison_rows(named: dict[str, Experiment], tables: list[Any], *, sweeps: 
                      f'{lags[(True, small)]:.1f} / {lags[(True, large)]:.1f} deg '
                      f'(ratio {lags[(True, small)] / lags[(True, large)]:.2f})',
                      'agrees' if met('compensat') and met('lag falls with amplitude, with') else 'differs'))
-    fit = [t for t in targets if t.name.startswith('identified G(s)')]
+    fit = [t for t in targets if t.name.startswith('Fig. 15')]
     if fit:
-        rows.append(('Fig. 15', "G(s) identified on the 2 mm sweep against the paper's", '< 2 dB, < 6 deg',
+        rows.append(('Fig. 15', "G(s) identified on the 2 mm compensated sweep against the paper's", '< 2 dB, < 6 deg',
                      fit[0].value, 'agrees' if fit[0].met else 'differs'))
     rows.append(('Fig. 8', '20 kN/m, 3 ms delay, b = 0', 'unstable', outcome('fig8_linear_20kN_b0'),
                  'agrees' if outcome('fig8_linear_20kN_b0') == 'aborted' else 'differs'))
@@ -333,10 +347,10 @@ def comparison_rows(named: dict[str, Experiment], tables: list[Any], *, sweeps: 
                  f"{_fmt(step_b.get('step', {}).get('emulated_settling_time_s'))} s",
                  'qualitative (paper gives no number)'))
     servo, tf2 = tables[0], tables[1]
-    rows.append(('Fig. 10', 'stiffness where the sampled loop (b = 0) loses stability, calibrated rig',
+    rows.append(('Fig. 10', 'stiffness where the frictionless sampled loop (b = 0) loses stability, calibrated rig',
                  '2.4 N/mm (8 mm)', _boundary(servo),
-                 f"{_relative(servo.critical, PAPER_CRITICAL_STIFFNESS)}; "
-                 f"{_relative(servo.critical, tf2.critical)} from the paper's G(s) in the same loop"))
+                 f"{_relative(servo.critical, PAPER_CRITICAL_STIFFNESS)} (the calibration's target); "
+                 f"{_relative(servo.critical, tf2.critical)} from the paper's printed G(s) in the same loop"))
     rows.append(('Fig. 10', "same with the paper's G(s) as the actuator (tf2)", '2.4 N/mm', _boundary(tf2),
                  _relative(tf2.critical, PAPER_CRITICAL_STIFFNESS)))
     rows += [row for row in describing_rows(describing or {}) if row[0] == 'Fig. 10']
@@ -362,18 +376,9 @@ def comparison_rows(named: dict[str, Experiment], tables: list[Any], *, sweeps: 
     error_mm = 1e3 * step.get('steady_state_error_m', math.nan)
     rows.append(('Fig. 13', 'steady-state error', '0.2 mm', f'{error_mm:.3f} mm',
                  'ours is the exact specimen model; the paper attributes its error to the fit'))
-    base_run = named['fig16_0.1Hz_uncompensated'].result
-    base = base_run.get('sine', {}).get('limit_cycle_amplitude_m', math.nan)
-    for case, paper in (('friction', 24.5), ('friction+lag', 64.0), ('passivity', 95.0)):
-        value = named[f'fig16_0.1Hz_{case}'].result.get('sine', {}).get('limit_cycle_amplitude_m', math.nan)
-        if base_run['outcome'] != 'finished':
-            rows.append(('Fig. 16a', f'limit-cycle reduction at 0.1 Hz, {case}', f'{paper:g} %',
-                         f"n/a: uncompensated {base_run['outcome']}; {case} {1e3 * value:.3f} mm", 'differs'))
-            continue
-        reduction = _reduction(base, value)
-        rows.append(('Fig. 16a', f'limit-cycle reduction at 0.1 Hz, {case}', f'{paper:g} %',
-                     f'{_fmt(reduction)} % (uncompensated {1e3 * base:.3f} mm, {case} {1e3 * value:.3f} mm)',
-                     _agreement_points(reduction, paper)))
+    rows.append(fig13_b0_row(named['fig13_step10mm_b0'].result, servo.critical))
+    rows += fig16a_rows(named, describing or {})
+    rows += fig16b_rows(named)
     lags = {case: named[f'fig17_20Hz_{case}'].result.get('sine', {}).get('phase_lag_vs_emulated_deg', math.nan)
             for case in ('passivity', 'passivity+lag')}
     rows.append(('Fig. 17c', 'phase lag at 20 Hz vs emulated, passivity', '35.3 deg', f"{_fmt(lags['passivity'])} deg",
@@ -385,6 +390,103 @@ def comparison_rows(named: dict[str, Experiment], tables: list[Any], *, sweeps: 
                   f"(paper {100 * (1 - 13.7 / 35.3):.0f} %)") if reduced else 'lag compensation does not reduce it'))
     rows += [row for row in describing_rows(describing or {}) if row[0] == 'Fig. 16a']
     return rows
+
+
+#: The paper's Fig. 16a reductions of the limit cycle (%).
+PAPER_REDUCTIONS = {'friction': 24.5, 'friction+lag': 64.0, 'passivity': 95.0}
+
+
+def _cycle_amplitude(describing: dict[str, Any], key: str) -> float | None:
+    analysis = describing.get(key)
+    cycle = analysis.cycle if analysis is not None else None
+    return cycle.amplitude if cycle is not None and cycle.verdict == 'limit cycle' else None
+
+
+def fig16a_rows(named: dict[str, Experiment], describing: dict[str, Any]) -> list[tuple[str, str, str, str, str]]:
+    """Fig. 16a: each method's limit-cycle reduction, run beside the describing function's prediction.
+
+    The describing function models friction and the compensators on the rig (b = 0), so for friction and
+    friction+lag its own reduction is the reason a row agrees or differs; passivity control is a damper
+    on the numerical substructure that the harmonic balance leaves out, so its row gives the energy the
+    actuator added instead (peak delta_e), which the damper takes out.
+    """
+    rows: list[tuple[str, str, str, str, str]] = []
+    base_run = named['fig16_0.1Hz_uncompensated'].result
+    base = base_run.get('sine', {}).get('limit_cycle_amplitude_m', math.nan)
+    base_df = _cycle_amplitude(describing, 'fig16a')
+    for case, paper in PAPER_REDUCTIONS.items():
+        result = named[f'fig16_0.1Hz_{case}'].result
+        value = result.get('sine', {}).get('limit_cycle_amplitude_m', math.nan)
+        if base_run['outcome'] != 'finished':
+            rows.append(('Fig. 16a', f'limit-cycle reduction at 0.1 Hz, {case}', f'{paper:g} %',
+                         f"n/a: uncompensated {base_run['outcome']}; {case} {1e3 * value:.3f} mm", 'differs'))
+            continue
+        reduction = _reduction(base, value)
+        agreement = _agreement_points(reduction, paper)
+        if case == 'passivity':
+            energy = [named[f'fig16_0.1Hz_{c}'].result['energy'].get('peak_delta_e_J', math.nan)
+                      for c in ('uncompensated', 'passivity')]
+            reason = (f'; b = 25 (the paper does not state its Fig. 16 gain): the damper takes out the energy the '
+                      f'actuator adds, peak delta_e {_fmt(energy[0])} J uncompensated, {_fmt(energy[1])} J with it')
+        else:
+            predicted = _cycle_amplitude(describing, f'fig16a_{case}')
+            if base_df is None:
+                reason = '; the describing function predicts no uncompensated limit cycle'
+            elif predicted is None:
+                verdict = describing[f'fig16a_{case}'].cycle.verdict if f'fig16a_{case}' in describing else 'n/a'
+                reason = f'; describing function: {verdict} with {case} compensation (a 100 % reduction)'
+            else:
+                reason = (f'; describing function: {1e3 * predicted:.3f} mm against {1e3 * base_df:.3f} mm '
+                          f'uncompensated, a {_fmt(_reduction(base_df, predicted))} % reduction')
+        rows.append(('Fig. 16a', f'limit-cycle reduction at 0.1 Hz, {case}', f'{paper:g} %',
+                     f'{_fmt(reduction)} % (uncompensated {1e3 * base:.3f} mm, {case} {1e3 * value:.3f} mm)',
+                     agreement + reason))
+    return rows
+
+
+def fig16b_rows(named: dict[str, Experiment]) -> list[tuple[str, str, str, str, str]]:
+    """Fig. 16b at 30 Hz: no limit cycle, friction compensation like none, lag compensation tracking, passivity
+    lagging (paper section 5.3), from the runs' spurious response and phase lag against the emulated system."""
+    sine = {case: named[f'fig16_30Hz_{case}'].result.get('sine', {})
+            for case in ('uncompensated', 'friction', 'friction+lag', 'passivity')}
+    low = named['fig16_0.1Hz_uncompensated'].result.get('sine', {}).get('limit_cycle_amplitude_m', math.nan)
+    high = sine['uncompensated'].get('limit_cycle_amplitude_m', math.nan)
+    rows = [('Fig. 16b', 'spurious response at 30 Hz, uncompensated (what is left after the drive)',
+             'no limit cycle', f'{1e3 * high:.3f} mm against {1e3 * low:.3f} mm at 0.1 Hz',
+             'agrees' if high < 0.1 * low else 'differs')]
+    lag = {case: values.get('phase_lag_vs_emulated_deg', math.nan) for case, values in sine.items()}
+    rows.append(('Fig. 16b', 'phase lag at 30 Hz vs emulated: uncompensated / friction / friction+lag / passivity',
+                 'friction like uncompensated; lag compensation tracks; passivity lags',
+                 ' / '.join(f'{_fmt(lag[c])} deg' for c in lag),
+                 'agrees' if (abs(lag['friction'] - lag['uncompensated']) < 0.25 * abs(lag['uncompensated'])
+                              and abs(lag['friction+lag']) < 0.25 * abs(lag['uncompensated'])
+                              and lag['passivity'] > 0.5 * lag['uncompensated']) else 'differs'))
+    return rows
+
+
+def fig13_b0_row(result: dict[str, Any], boundary: float | None) -> tuple[str, str, str, str, str]:
+    """Fig. 13 without passivity control: what the rig does at 10 mm, and why from the specimen's stiffness there.
+
+    About a 10 mm offset the cubic spring's describing-function stiffness, ``k1 + 3 k3 x0^2 + 3/4 k3 A^2``,
+    is at least its tangent ``k1 + 3 k3 x0^2`` at every oscillation amplitude A: where that tangent is above
+    the frictionless boundary no amplitude decays, and friction (which only adds lag) cannot bound it.
+    """
+    from rtht_rig_sim.specimen import Specimen
+
+    tangent = Specimen(model='cubic').tangent_stiffness(0.01)
+    ours = result['outcome'] + (f": {result.get('reason', '')}" if result['outcome'] != 'finished' else '')
+    if boundary is None:
+        why = 'no boundary in the range'
+    elif tangent > boundary:
+        why = (f'the tangent stiffness at 10 mm, {tangent / 1e3:.2f} N/mm, is above the boundary '
+               f'{boundary / 1e3:.2f} N/mm: no oscillation decays there, so it grows to the interlock '
+               'rather than a limit cycle')
+    else:
+        why = (f'the tangent stiffness at 10 mm, {tangent / 1e3:.2f} N/mm, is below the boundary '
+               f'{boundary / 1e3:.2f} N/mm: friction\'s lag decides')
+    agree = 'agrees' if result['outcome'] == 'finished' else 'differs'
+    return ('Fig. 13', 'step to 10 mm without passivity control (b = 0)', 'sustained limit cycle', ours,
+            f'{agree}: {why}')
 
 
 def sensitivity_sentence(rows: list[SensitivityRow], *, boundary: float | None, stiffness: float) -> str:
@@ -425,9 +527,11 @@ def discussion(named: dict[str, Experiment], rows: list[tuple[str, str, str, str
                        'run `rtht report` for the comparison.')
     calibration = [row for row in rows if row[0] in ('Fig. 7', 'Fig. 15')]
     if calibration:
-        bullets.append('- The rig of Fig. 7 and 11-17 is `rig_calibrated.yaml`: the servo derived exactly from the '
-                       "paper's G(s) and LuGre friction whose levels meet the Fig. 7 targets (section "
-                       '"Calibration" below). Calibration targets: '
+        bullets.append('- The rig of Fig. 7 and 11-17 is `rig_calibrated.yaml`, fitted by `rtht calibrate --targets '
+                       'calibration_targets.yaml`: the servo\'s damping puts the frictionless loop\'s boundary at '
+                       "Fig. 10's 2.4 N/mm, with the static gain and natural frequency of the paper's G(s), and "
+                       'LuGre friction chosen to meet every target (section "Calibration" below). '
+                       'Calibration targets: '
                        + '; '.join(f'{row[1]}: {row[3]} ({row[4]})' for row in calibration) + '.')
     stability = [row for row in rows if row[0] in ('Fig. 8', 'Fig. 11')]
     agreeing = [row for row in stability if row[4] == 'agrees']
@@ -452,7 +556,9 @@ def discussion(named: dict[str, Experiment], rows: list[tuple[str, str, str, str
                f"lies between the two; the paper does not give the details of its linearisation, and the "
                f"difference cannot be traced further from its text." if unit_gain else '')
             + f" The calibrated rig (friction left out of the linear model) loses stability at "
-              f"{servo / 1e3:.2f} N/mm, {_relative(servo, tf2)} from the paper's G(s) in the same loop.")
+              f"{servo / 1e3:.2f} N/mm, Fig. 10's figure, to which it is calibrated (a chosen reading: the "
+              f"paper's printed G(s) was identified with the rig's friction and carries some of its lag), "
+              f"{_relative(servo, tf2)} from the paper's printed G(s) in the same loop.")
     described = {row[1]: row for row in describing_rows(describing or {})}
     if described:
         bullets.append('- Describing function (friction and the cubic spring by harmonic balance, `rtht margins '
@@ -470,14 +576,15 @@ def discussion(named: dict[str, Experiment], rows: list[tuple[str, str, str, str
     differing = [row for row in fig16 if row[4].startswith('differs')]
     amplitudes = ', '.join(f'{case} {1e3 * value:.3f} mm' + ('' if outcomes[case] == 'finished' else
                                                              f' ({outcomes[case]})') for case, value in lc.items())
-    text = (f'- Fig. 16a is a prediction of the calibrated rig (nothing was tuned on it). Spurious response at '
+    text = (f'- Fig. 16a: the uncompensated limit cycle is a calibration target; the three reductions are '
+            f'predictions of the calibrated rig (nothing was tuned on them). Spurious response at '
             f'0.1 Hz (what is left of x_P after the drive and its harmonics, second half): {amplitudes}. ')
     if not differing:
         text += "All three reductions are within 10 points of the paper's."
     else:
         text += ('Differing from the paper by more than 10 points: '
                  + '; '.join(f"{row[1].split(', ')[-1]}: ours {row[3].split(' (')[0]} against {row[2]}"
-                             for row in differing) + '. ')
+                             for row in differing) + ' (each row gives the describing function\'s reason). ')
         if outcomes['uncompensated'] == 'finished' and lc['uncompensated'] < 0.1e-3:
             text += ('The calibrated rig does not limit-cycle without compensation: its LuGre friction sticks '
                      'and slips at each reversal of the 0.1 Hz drive, but the loop at 2.13 N/mm is linearly stable and '
@@ -534,10 +641,10 @@ def report_text(runs: list[Experiment], rows: list[tuple[str, str, str, str, str
                         describing=describing) + ['']
     lines += ['## Fig. 7: actuator with the specimen, swept at 0.5-2 mm, with and without friction compensation', '',
               '![Fig. 7](figures/fig7_actuator.png)', '',
-              '## Calibration (Fig. 7, Fig. 15 and the boundary)', '',
-              'The Fig. 7 sweeps above, through `rtht calibrate` (the same code a lab runs on its own rig\'s '
-              'sweeps): G(s) identified on the 2 mm compensated sweep, the servo derived from it, the LuGre '
-              'levels fitted back from the sweeps by replay, and the targets.', '',
+              '## Calibration (Fig. 7, 10, 11, 15 and 16a)', '',
+              'Every target of `calibration_targets.yaml`, measured afresh on `rig_calibrated.yaml` through the '
+              'reference loop (equal to the graph sample for sample) and the describing function: what `rtht '
+              'calibrate --targets` fitted the rig to.', '',
               '```', calibration, '```', '',
               '## Fig. 13 and 14: the gain b as a design choice', '',
               'Step to 10 mm with friction compensation (Fig. 13) and 100 N, 10 ms impulse without it (Fig. 14), '
@@ -565,6 +672,9 @@ def report_text(runs: list[Experiment], rows: list[tuple[str, str, str, str, str
         lines += ['## Describing function: the friction limit cycle and the sweep boundary (Fig. 10, 16a)', '',
                   '![describing function](figures/describing.png)', '']
         titles = {'fig16a': 'calibrated rig, uncompensated, along the Fig. 16a drive',
+                  'fig16a_friction': 'calibrated rig, friction compensation, along the Fig. 16a drive',
+                  'fig16a_friction+lag': 'calibrated rig, friction and inverse-model compensation, along the '
+                                         'Fig. 16a drive',
                   'calibrated': 'calibrated rig with friction compensation, b = 0 sweep',
                   'tf2': "the paper's G(s), b = 0 sweep"}
         for key, analysis in describing.items():

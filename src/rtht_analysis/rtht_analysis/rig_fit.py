@@ -17,11 +17,16 @@ of friction's lag; the armature is faster where friction fades.
 candidates (the targets file's ``search``): each is run through the reference loop (equal to the
 graph sample for sample) on every target: Fig. 7's eight sweeps and the Fig. 15 identification
 on one of them, the Fig. 11 sweep at b = 0 and at the finishing gains, and the Fig. 16a drive at
-the candidate's levels and ``1 +- friction_spread`` times them. Of those that meet them all, the
-one with the most room is kept (the largest smallest :attr:`Target.slack`), after the
-describing function's Fig. 16a prediction (the costliest check) is also met at all three levels.
-A candidate that misses a target is told with the target it misses and by how much; when none
-meets them all, the closest is what :func:`fit` returns, with its shortfalls.
+the candidate's levels and ``1 +- friction_spread`` times them; then, for those that meet them
+all, the describing function's Fig. 16a prediction (the costliest check) at the three levels.
+Of the candidates that meet every target, the one whose limit cycle the describing function
+predicts best (the largest room of its worst describing-function target) is kept: a limit
+cycle that a first-harmonic balance predicts at each friction level is one set by friction's
+amplitude-dependent lag against the loop's margin, not by how close the loop is to its linear
+boundary, which is the knife edge the Fig. 16a target is about. Ties go to the most room over
+all targets (the largest smallest :attr:`Target.slack`). A candidate that misses a target is
+told with the target it misses and by how much; when none meets them all, :func:`fit` raises
+with the closest one's shortfalls.
 """
 
 from __future__ import annotations
@@ -175,7 +180,8 @@ def emulated_resonance(targets: Targets, rig: dict[str, Any]) -> float:
 
 def sweep_targets(targets: Targets, rig: dict[str, Any]) -> list[cal.Target]:
     """Fig. 11: at b = 0 the sweep aborts on a limit after the resonance; it finishes at each finishing gain."""
-    excitation = {'duration': SWEEP_DURATION, 'excitation.type': 'sweep', 'excitation.amplitude': targets.sweep.amplitude,
+    excitation = {'duration': SWEEP_DURATION, 'excitation.type': 'sweep',
+                  'excitation.amplitude': targets.sweep.amplitude,
                   'excitation.f_start': SWEEP_START, 'excitation.f_end': SWEEP_END,
                   'excitation.sweep_duration': SWEEP_DURATION}
     resonance = emulated_resonance(targets, rig)
@@ -211,8 +217,8 @@ def drive_force(targets: Targets, rig: dict[str, Any]) -> float:
 def limit_cycle_config(targets: Targets, rig: dict[str, Any], **nodes: dict[str, Any]) -> dict[str, dict[str, Any]]:
     """The Fig. 16a test on ``rig``: the uncompensated sine at b = 0 (``nodes`` merged on top)."""
     drive = targets.limit_cycle
-    base = {'numerical': {'duration': drive.duration, 'excitation.type': 'sine', 'excitation.frequency': drive.frequency,
-                          'excitation.amplitude': drive_force(targets, rig)},
+    base = {'numerical': {'duration': drive.duration, 'excitation.type': 'sine',
+                          'excitation.frequency': drive.frequency, 'excitation.amplitude': drive_force(targets, rig)},
             'passivity': {'b': 0.0}, 'transfer': {'compensator': 'none', 'friction_compensation.enabled': False}}
     for node, values in nodes.items():
         base.setdefault(node, {}).update(values)
@@ -288,12 +294,14 @@ def describing_targets(targets: Targets, rig: dict[str, Any], runs: Sequence[Lim
         error = (predicted / run.amplitude - 1.0) if predicted is not None and run.amplitude > 0 else math.inf
         value = (f'{1e3 * predicted:.3f} mm against {1e3 * run.amplitude:.3f} mm ({100 * error:+.1f} %)'
                  if predicted is not None else f'{cycle.verdict} against {1e3 * run.amplitude:.3f} mm')
-        found.append(cal.Target(f'Fig. 16a: describing function against the run, friction x {run.scale:g}', value,
+        found.append(cal.Target(f'{DESCRIBING_NAME}, friction x {run.scale:g}', value,
                                 f'within {100 * tolerance:g} %', abs(error) <= tolerance,
                                 1.0 - abs(error) / tolerance if math.isfinite(error) else -1.0))
     return found
 
 
+#: The name the describing-function targets start with.
+DESCRIBING_NAME = 'Fig. 16a: describing function against the run'
 #: Demand amplitudes (m) of the describing-function check: 20 um to 12 mm.
 DESCRIBING_AMPLITUDES = tuple(float(a) for a in np.geomspace(2e-5, 0.012, 14))
 
@@ -314,6 +322,11 @@ class Evaluation:
         return bool(self.targets) and all(t.met for t in self.targets)
 
     @property
+    def describing_slack(self) -> float:
+        """The room of its worst describing-function target (how well the limit cycle is predicted)."""
+        return min((t.slack for t in self.targets if t.name.startswith(DESCRIBING_NAME)), default=-math.inf)
+
+    @property
     def score(self) -> float:
         """The smallest slack of its targets (the room of the tightest; < 0: a miss)."""
         return min((t.slack for t in self.targets), default=-math.inf)
@@ -331,7 +344,8 @@ def evaluate(targets: Targets, servo: dict[str, float], candidate: Candidate, *,
     result.targets += limit_cycle_targets(targets, result.runs)
     if not result.met and not complete:
         return result
-    result.runs = [limit_cycle_run(targets, rig, s) if s != 1.0 else result.runs[0] for s in limit_cycle_scales(targets)]
+    result.runs = [limit_cycle_run(targets, rig, scale) if scale != 1.0 else result.runs[0]
+                   for scale in limit_cycle_scales(targets)]
     result.targets = result.targets[:1] + limit_cycle_targets(targets, result.runs)
     for check in (sweep_targets, actuator_targets):
         if not result.met and not complete:
@@ -386,11 +400,16 @@ def fit(targets: Targets, *, workers: int = 1, progress: Callable[[str], None] |
         for index, job in enumerate(jobs, 1):
             evaluations.append(_evaluate_job(job))
             tell(_progress_line(index, len(jobs), evaluations[-1]))
-    for evaluation in sorted((e for e in evaluations if e.met), key=lambda e: -e.score):
+    passing = [e for e in evaluations if e.met]
+    for evaluation in passing:
         tell(f'describing function on {evaluation.candidate.describe()}')
         evaluation.targets += describing_targets(targets, evaluation.rig, evaluation.runs, workers=workers)
-        if evaluation.met:
-            return Fit(chosen=evaluation, evaluations=evaluations, servo=servo)
+        worst = min((t for t in evaluation.targets if t.name.startswith(DESCRIBING_NAME)), key=lambda t: t.slack)
+        tell(f'  worst: {worst.name}: {worst.value}')
+    passing = [e for e in passing if e.met]
+    if passing:
+        chosen = max(passing, key=lambda e: (e.describing_slack, e.score))
+        return Fit(chosen=chosen, evaluations=evaluations, servo=servo)
     closest = max(evaluations, key=lambda e: (sum(t.met for t in e.targets), e.score))
     if not closest.complete:
         closest = evaluate(targets, servo, closest.candidate, complete=True)

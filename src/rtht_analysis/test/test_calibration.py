@@ -19,12 +19,14 @@ import yaml
 from scipy import signal
 
 from rtht_analysis import calibration as cal
+from rtht_analysis import rig_fit
+from rtht_analysis.calibration_targets import load_targets
 from rtht_analysis.graph import LOOP_NODES, resolve_graph
-from rtht_analysis.identify import identify
-from rtht_analysis.margins import sampled_loop
 from rtht_analysis.reference import run_reference
+from rtht_common.errors import ConfigError
 
 CALIBRATED = Path(__file__).resolve().parents[2] / 'rtht_bringup' / 'config' / 'rig_calibrated.yaml'
+TARGETS = CALIBRATED.with_name('calibration_targets.yaml')
 
 
 def _flatten(tree: dict[str, Any], prefix: str = '') -> dict[str, Any]:
@@ -39,7 +41,7 @@ def _flatten(tree: dict[str, Any], prefix: str = '') -> dict[str, Any]:
 
 def calibrated_config() -> dict[str, dict[str, Any]]:
     document = yaml.safe_load(CALIBRATED.read_text())
-    return {node: _flatten(section['ros__parameters']) for node, section in document.items()}
+    return {node.split('/')[-1]: _flatten(section['ros__parameters']) for node, section in document.items()}
 
 
 def _sweep(config: dict[str, dict[str, Any]], amplitude: float, compensated: bool,
@@ -69,28 +71,67 @@ def test_the_servo_derived_from_a_g_of_s_responds_as_that_g_of_s() -> None:
     assert np.max(np.abs(measured - expected)) < 0.01 * np.max(np.abs(expected))
 
 
-def test_the_params_file_holds_the_servo_of_the_papers_g_of_s() -> None:
+def _kicked_growth(rig: dict[str, Any], stiffness: float) -> float:
+    """Growth (1/s) of the frictionless loop's impulse response on a linear spring, from a run."""
+    run = run_reference({'rig_sim': {**rig, 'friction.model': 'coulomb', 'friction.coulomb': 0.0,
+                                     'friction.static': 0.0, 'specimen.model': 'linear',
+                                     'specimen.stiffness': stiffness, 'limits.displacement': 10.0,
+                                     'limits.velocity': 1e6, 'limits.acceleration': 1e9, 'limits.force': 1e9},
+                         'numerical': {'excitation.type': 'impulse', 'excitation.amplitude': 10.0,
+                                       'excitation.pulse_width': 0.01, 'duration': 8.0},
+                         'passivity': {'b': 0.0}})
+    x = np.abs(run.traces['physical_feedback']['x'])
+    early, late = np.max(x[1000:2000]), np.max(x[-1000:])
+    return float(np.log(late / early) / 6.0)
+
+
+def test_the_params_file_servo_loses_stability_at_the_fig10_boundary_in_runs_of_the_loop() -> None:
+    """Fig. 10 read as the figure: the fitted servo's frictionless loop is stable at 2 % below 2.4 N/mm and
+    unstable 2 % above it, in time-domain runs of the reference loop (the independent truth of the
+    boundary ``rtht margins`` prints); its response keeps the paper's G(s) static gain and natural frequency."""
     rig = calibrated_config()['rig_sim']
-    gains = cal.servo_from_model(cal.PAPER_MODEL, mass=float(rig['actuator.mass']), specimen_stiffness=2130.0)
-    for name, value in gains.items():
-        assert rig[name] == pytest.approx(value, rel=1e-9), name
+    assert _kicked_growth(rig, 0.98 * 2400.0) < 0.0 < _kicked_growth(rig, 1.02 * 2400.0)
+    kv, kp, gain, mass = (float(rig[k]) for k in ('actuator.kv', 'actuator.kp', 'actuator.command_gain',
+                                                   'actuator.mass'))
+    assert (kv * kp + 2130.0) / mass == pytest.approx(cal.PAPER_MODEL.a0, rel=1e-9)
+    assert gain * kv * kp / mass == pytest.approx(cal.PAPER_MODEL.b0, rel=1e-9)
+    assert kv / mass < cal.PAPER_MODEL.a1  # the armature is faster where friction fades
+
+
+def test_the_targets_file_names_a_typo_and_a_non_number_in_one_line() -> None:
+    text = 'boundary:\n  critical_stiffnes: 2400.0\n'
+    with pytest.raises(ConfigError, match=r"^t\.yaml:2: boundary\.critical_stiffnes is not a target of boundary "
+                                          r"\(did you mean 'critical_stiffness'\?\)$"):
+        load_targets(text, source='t.yaml')
+    with pytest.raises(ConfigError, match=r"^t\.yaml:3: limit_cycle\.min_peak must be a number, got '5e-5x'$"):
+        load_targets('rate: 1000\nlimit_cycle:\n  min_peak: 5e-5x\n', source='t.yaml')
+    with pytest.raises(ConfigError, match=r"^t\.yaml:1: boundry is not a section .*did you mean 'boundary'"):
+        load_targets('boundry: {}\n', source='t.yaml')
+    assert load_targets('limit_cycle: {min_peak: 1e-4}\n', source='t.yaml').limit_cycle.min_peak == 1e-4
+
+
+def test_a_boundary_no_servo_reaches_is_refused_with_the_reach() -> None:
+    targets = load_targets('boundary: {critical_stiffness: 20000.0}\n', source='t.yaml')
+    with pytest.raises(rig_fit.TargetsUnmet, match=r'reaches 20\.000 N/mm.*short by') as caught:
+        rig_fit.servo_for_boundary(targets)
+    assert [t.met for t in caught.value.targets] == [False]
 
 
 @pytest.mark.calibration
 def test_the_calibrated_rig_meets_every_target() -> None:
-    config = calibrated_config()
-    sweeps = [_sweep(config, amplitude, compensated)
-              for compensated in (False, True) for amplitude in cal.AMPLITUDES]
-    reference = sweeps[-1]
-    assert reference.compensated and reference.amplitude == cal.AMPLITUDES[-1]
-    fit = identify(reference.command, reference.position, reference.rate)
-    rig = resolve_graph({'rig_sim': config['rig_sim']}, LOOP_NODES)['rig_sim']
-    boundary = sampled_loop({'rig_sim': dict(rig)}).critical_stiffness()
-    paper = sampled_loop({'rig_sim': {'actuator.model': 'tf2'}}).critical_stiffness()
-    assert paper == pytest.approx(2187.0, rel=0.01)  # rtht margins' corrected figure for the paper's G(s)
-    targets = cal.targets(sweeps, identified=fit.model, boundary=boundary, paper_boundary=paper)
-    assert len(targets) == 9
-    assert all(target.met for target in targets), cal.describe_targets(targets)
+    """Every target of calibration_targets.yaml, measured afresh on the params file's rig (reference loop and
+    the describing function), not read from what rtht calibrate printed."""
+    targets = load_targets(TARGETS.read_text(), source=str(TARGETS))
+    rig = calibrated_config()['rig_sim']
+    servo = {key: float(rig[key]) for key in ('actuator.kv', 'actuator.kp', 'actuator.command_gain')}
+    candidate = rig_fit.Candidate(float(rig['friction.coulomb']),
+                                  float(rig['friction.static']) / float(rig['friction.coulomb']),
+                                  float(rig['friction.stribeck_velocity']))
+    evaluation = rig_fit.evaluate(targets, servo, candidate, complete=True)
+    evaluation.targets += rig_fit.describing_targets(targets, evaluation.rig, evaluation.runs, workers=2)
+    assert len(evaluation.targets) == 1 + 3 + 3 + 7 + 1 + 3
+    assert evaluation.met, cal.describe_targets(evaluation.targets)
+    assert calibrated_config()['transfer']['friction_compensation.coulomb'] == candidate.coulomb
 
 
 @pytest.mark.calibration

@@ -137,7 +137,10 @@ def test_sweep_boundary_against_kicked_runs(rig: dict | None, transfer: dict) ->
         rig, transfer = config['rig_sim'], {**config['transfer'], **transfer}
     config = {'rig_sim': rig, 'transfer': transfer, 'passivity': {'b': 0.0}}
     model = df.loop_model(resolve_graph(config))
-    boundary = df.sweep_boundary(model, Specimen(model='cubic'), (0.006, 0.008, 0.010), workers=2)
+    # The paper's G(s) loses stability near 7 mm; the calibrated rig, whose frictionless loop is at Fig. 10's
+    # 2.4 N/mm, where k1 + 3/4 k3 A^2 reaches it, near 16 mm.
+    grid = (0.006, 0.008, 0.010) if rig.get('actuator.model') == 'tf2' else (0.012, 0.016, 0.020)
+    boundary = df.sweep_boundary(model, Specimen(model='cubic'), grid, workers=2)
     loss = boundary.loss_amplitude
     assert loss is not None and not boundary.unstable_small
     row = ("paper's G(s) (`tf2`), cubic" if rig.get('actuator.model') == 'tf2'
@@ -146,9 +149,10 @@ def test_sweep_boundary_against_kicked_runs(rig: dict | None, transfer: dict) ->
     omega = 2.0 * math.pi * 8.9  # the hybrid resonance: a kick of I N s starts about I / (m omega) of x_N
     for factor, grows in ((0.92, False), (1.08, True)):
         target = factor * loss
-        kick = target * omega  # first guess, then one correction on the measured start
-        first, _, _ = _kicked(config, kick, 0.5)
-        kick *= target / first
+        kick = target * omega  # first guess, then corrections on the measured start (the spring is cubic)
+        for _ in range(3):
+            first, _, _ = _kicked(config, kick, 0.5)
+            kick *= target / first
         first, last, outcome = _kicked(config, kick, 6.0)
         assert first == pytest.approx(target, rel=0.03)
         if grows:
@@ -161,25 +165,28 @@ def test_the_frictionless_reserve_along_the_fig16a_drive_against_a_run() -> None
     """The ceiling of issue 18's Fig. 16a target: the calibrated servo without friction, b = 0, driven
     at 0.1 Hz and 5 mm on the cubic specimen. The drive-averaged growth rate the analysis predicts for a
     small oscillation at the hybrid resonance is the decay rate of the start-up transient in a run of the
-    loop (what is left of x_P once the drive and its harmonics are removed), within 25 %. It is small
-    (about -0.05 /s): friction, which only adds lag to this loop, can only raise it."""
+    loop (what is left of x_P once the drive and its harmonics are removed), within 25 %. It is about
+    -0.45 /s, the margin of a loop calibrated to Fig. 10's 2.4 N/mm driven between 2.13 and 2.24 N/mm:
+    what friction's lag must take for a limit cycle to be sustained."""
     rig = calibrated(**{'friction.model': 'coulomb', 'friction.coulomb': 0.0, 'friction.static': 0.0})
     config = {'rig_sim': rig, 'passivity': {'b': 0.0}}
     model = df.loop_model(resolve_graph(config))
     cycle = df.limit_cycle(model, Specimen(model='cubic'), (1e-4,), drive=df.FIG16A_DRIVE, workers=2)
     predicted = float(cycle.growth[0])
-    assert -0.1 < predicted < 0.0
+    assert -0.6 < predicted < -0.3
     drive = df.FIG16A_DRIVE
     omega = 2.0 * math.pi * drive.frequency
     force = drive.amplitude * abs(complex(1000.0 + 2130.0 - omega ** 2, 10.0 * omega))  # 5 mm on the emulated system
     run = run_reference({**config, 'numerical': {'excitation.type': 'sine', 'excitation.frequency': drive.frequency,
-                                                 'excitation.amplitude': force, 'duration': 80.0}})
+                                                 'excitation.amplitude': force, 'duration': 20.0}})
     assert run.outcome == 'finished'
     x = run.traces['physical_feedback']['x']
     t = np.arange(x.size) / run.rate
     basis = np.column_stack([np.ones_like(t)] + [f(2.0 * math.pi * n * drive.frequency * t)
                                                  for n in range(1, 6) for f in (np.sin, np.cos)])
     spurious = x - basis @ np.linalg.lstsq(basis, x, rcond=None)[0]
-    envelope = _envelope(spurious, run.rate, 10.0)  # a whole drive period per window
-    measured = math.log(envelope[-2] / envelope[1]) / 50.0  # 10-20 s against 60-70 s
+    # The start-up transient over 1-6 s, a whole period of the specimen's stiffness along the drive (x_0^2
+    # repeats every 5 s), while it stands well above what the drive forces (a few tenths of a micrometre).
+    envelope = _envelope(spurious, run.rate, 1.0)
+    measured = math.log(envelope[6] / envelope[1]) / 5.0
     assert measured == pytest.approx(predicted, rel=0.25)

@@ -111,15 +111,19 @@ def test_report_rows_and_discussion_follow_the_measured_figures() -> None:
               for model in ('servo', 'tf2', 'delay')]
     from rtht_analysis.calibration import Target
 
-    unmet = [Target("identified G(s) against the paper's (0.1-50 Hz)", '2.50 dB, 1.00 deg', '<= 2 dB and 6 deg',
-                    False)]
+    unmet = [Target("Fig. 15: G(s) identified on the 2 mm compensated sweep against the paper's", '2.50 dB, 1.00 deg',
+                    '<= 2 dB and 6 deg', False)]
     rows = {(row[0], row[1]): row for row in comparison_rows(named, tables, sweeps=[], targets=unmet,
                                                              gain_match=30.0)}
-    assert rows[('Fig. 15', "G(s) identified on the 2 mm sweep against the paper's")][4] == 'differs'
+    assert rows[('Fig. 15', "G(s) identified on the 2 mm compensated sweep against the paper's")][4] == 'differs'
     assert rows[('Fig. 17c', 'phase lag at 20 Hz vs emulated, passivity+lag')][4] == \
         'lag compensation does not reduce it'
-    assert rows[('Fig. 16a', 'limit-cycle reduction at 0.1 Hz, friction')][4] == 'agrees'
-    assert rows[('Fig. 16a', 'limit-cycle reduction at 0.1 Hz, passivity')][4] == 'differs by -95 points'
+    assert rows[('Fig. 16a', 'limit-cycle reduction at 0.1 Hz, friction')][4].startswith('agrees;')
+    assert rows[('Fig. 16a', 'limit-cycle reduction at 0.1 Hz, passivity')][4].startswith('differs by -95 points;')
+    # No lag at 30 Hz against the emulated system is not what the paper saw (passivity lags there).
+    assert rows[('Fig. 16b', 'phase lag at 30 Hz vs emulated: uncompensated / friction / friction+lag / passivity')][4] \
+        == 'differs'
+    assert rows[('Fig. 13', 'step to 10 mm without passivity control (b = 0)')][4].startswith('agrees: the tangent')
     assert rows[('Fig. 8', '20 kN/m, 3 ms delay, b = 0')][4] == 'differs'  # it finished: not the paper's outcome
     text = '\n'.join(discussion(named, list(rows.values()), tables, quick=False, gain_match=30.0))
     assert 'removes most' not in text and 'reduces it' not in text

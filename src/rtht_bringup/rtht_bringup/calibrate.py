@@ -1,8 +1,12 @@
-"""``rtht calibrate``: record the paper's Fig. 7 sweeps through the graph and calibrate the rig on them.
+"""``rtht calibrate``: fit the simulated rig to the paper's figures, or calibrate it on recorded sweeps.
 
-The maths is in :mod:`rtht_analysis.calibration`; this module runs the sweeps (one
-``rtht run`` each, displacement drive), reads the bags back and writes the calibrated
-``rig_sim`` (and the compensator's Coulomb estimate) as a params file.
+Two ways in. With ``--targets FILE`` alone (:func:`fit_to_targets`) the rig is fitted to the
+targets file by :mod:`rtht_analysis.rig_fit` (the reference loop, equal to the graph sample for
+sample); that is how ``rig_calibrated.yaml`` is made. With bags (or ``--record DIR``, which runs
+the eight Fig. 7 sweeps through the graph first, one ``rtht run`` each) the servo is derived
+from the G(s) identified on the recorded sweeps and the friction level fitted back from them
+(:mod:`rtht_analysis.calibration`): a lab's own rig. Either writes the calibrated ``rig_sim`` (and
+the compensator's Coulomb estimate) as a params file, and only when every target is met.
 """
 
 from __future__ import annotations
@@ -14,12 +18,15 @@ from pathlib import Path
 from typing import IO, Any
 
 from rtht_analysis import calibration as cal
+from rtht_analysis import rig_fit
 from rtht_analysis.bag import read_test_bag
+from rtht_analysis.calibration_targets import Targets, load_targets
 from rtht_analysis.graph import LOOP_NODES, resolve_graph
 from rtht_analysis.identify import Identification, identify
 from rtht_analysis.margins import sampled_loop
 from rtht_bringup.config import load_config, run_values
 from rtht_bringup.launcher import run_test
+from rtht_common.errors import ConfigError
 
 
 def sweep_name(amplitude: float, compensated: bool) -> str:
@@ -77,7 +84,6 @@ class Calibration:
     servo: dict[str, float]
     fit: cal.FrictionFit | None
     boundary: float | None
-    paper_boundary: float | None
     targets: list[cal.Target]
     rig: dict[str, Any]
     fit_law: str = ''
@@ -110,10 +116,11 @@ def model_rig(rig: dict[str, Any], shape: dict[str, Any] | None) -> dict[str, An
 
 
 def calibrate(bags: Sequence[Path], *, fit: bool = True, shape: dict[str, Any] | None = None,
-              progress: IO[str] | None = None) -> Calibration:
+              targets: Targets | None = None, progress: IO[str] | None = None) -> Calibration:
     """Identify G(s) on the largest compensated sweep, derive the servo, fit the friction level, check the targets.
 
-    ``shape``: the ``rig_sim`` values whose friction law (model, ``F_S / F_C``, ``v_S``, bristles)
+    ``targets``: the Fig. 7, 10 and 15 targets (default: the paper's). ``shape``: the ``rig_sim`` values
+    whose friction law (model, ``F_S / F_C``, ``v_S``, bristles)
     is fitted; by default that of the recorded runs' ``rig_sim`` (a real rig's driver has none:
     pass ``rig_calibrated.yaml``'s). ``progress``: each phase is told there as it starts.
     """
@@ -144,16 +151,16 @@ def calibrate(bags: Sequence[Path], *, fit: bool = True, shape: dict[str, Any] |
                                         duration=float(values['numerical']['excitation.sweep_duration']))
         friction = {**{key: value for key, value in fitted_rig.items() if key.startswith('friction.')},
                     **friction_fit.values}
-    paper_rig = {**rig, 'actuator.model': 'tf2', 'actuator.tf2.numerator': cal.PAPER_MODEL.b0,
-                 'actuator.tf2.a1': cal.PAPER_MODEL.a1, 'actuator.tf2.a0': cal.PAPER_MODEL.a0}
-    phase('checking the targets (the sampled loop\'s stability boundary, Fig. 7)')
+    spec = targets if targets is not None else Targets()
+    ident = spec.identification
+    phase('checking the targets (the frictionless loop\'s stability boundary, Fig. 7, Fig. 15)')
     boundary = _loop_boundary(calibrated_rig, values['numerical'])
-    paper_boundary = _loop_boundary(paper_rig, values['numerical'])
     found = cal.targets(sweeps, identified=identification.model, boundary=boundary,
-                        paper_boundary=paper_boundary or float('nan'))
+                        goal=spec.boundary.critical_stiffness, tolerance=spec.boundary.tolerance,
+                        marked_ratio=spec.actuator.marked_ratio,
+                        reference=cal.SecondOrderModel(b0=ident.numerator, a1=ident.a1, a0=ident.a0))
     return Calibration(sweeps=sweeps, identification=identification, servo=servo, fit=friction_fit,
-                       boundary=boundary, paper_boundary=paper_boundary, targets=found, rig=dict(rig), fit_law=law,
-                       friction=friction)
+                       boundary=boundary, targets=found, rig=dict(rig), fit_law=law, friction=friction)
 
 
 def describe(result: Calibration) -> str:
@@ -169,4 +176,48 @@ def describe(result: Calibration) -> str:
                      + ', '.join(f"{1e3 * a:g} mm {'comp' if c else 'raw'} {r:.3f}"
                                  for (c, a), r in sorted(result.fit.residual_deg.items())))
     lines += ['', cal.describe_targets(result.targets)]
+    return '\n'.join(lines)
+
+
+def read_targets(path: Path) -> Targets:
+    """The targets file at ``path`` (ConfigError in one line naming the file, the line and the key)."""
+    try:
+        text = Path(path).read_text()
+    except OSError as error:
+        raise ConfigError(f'{path}: {error.strerror}') from None
+    return load_targets(text, source=str(path))
+
+
+def fit_to_targets(targets: Targets, *, workers: int = 2, progress: IO[str] | None = sys.stderr) -> rig_fit.Fit:
+    """:func:`rtht_analysis.rig_fit.fit` with its progress on ``progress``."""
+    def tell(text: str) -> None:
+        if progress is not None:
+            print(f'rtht calibrate: {text}', file=progress, flush=True)
+
+    return rig_fit.fit(targets, workers=workers, progress=tell)
+
+
+def _shown(path: Path) -> str:
+    """``path`` relative to the working directory when it lies under it (a header that names no home)."""
+    try:
+        return str(Path(path).resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
+def fit_header(result: rig_fit.Fit, targets_path: Path) -> str:
+    """The comment block of a fitted params file: how it was made and what each target measured."""
+    chosen = result.chosen
+    lines = ["The paper's rig (Copley STA2508S with the spring specimen), fitted to its figures by",
+             f'  rtht calibrate --targets {_shown(targets_path)} --params-out <this file>',
+             'Generated: do not edit by hand; change the targets and run it again. SI units throughout.',
+             'Servo: the frictionless second-order response on the specimen spring has the identified',
+             "G(s)'s static gain and natural frequency and the damping that puts the frictionless loop's",
+             'boundary at the Fig. 10 target (rtht_analysis.rig_fit).',
+             f'Friction: {chosen.rig["friction.model"]}, {chosen.candidate.describe()}, chosen of '
+             f'{len(result.evaluations)} candidates',
+             '(of those meeting every target, the one whose limit cycle the describing function predicts',
+             "best); the compensator's estimate is F_C.",
+             '', 'target | measured | required | met']
+    lines += [f'{t.name} | {t.value} | {t.requirement} | {"yes" if t.met else "NO"}' for t in chosen.targets]
     return '\n'.join(lines)

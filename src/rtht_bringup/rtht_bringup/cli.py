@@ -199,7 +199,20 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
     from rtht_analysis.bag import bag_path
-    from rtht_bringup.calibrate import calibrate, describe, record_sweeps
+    from rtht_bringup.calibrate import calibrate, describe, read_targets, record_sweeps
+    from rtht_bringup.config import shared_params
+
+    try:
+        targets = read_targets(args.targets or shared_params('calibration_targets.yaml'))
+    except RthtError as error:
+        print(f'rtht calibrate: {error}', file=sys.stderr)
+        return EXIT_CONFIG
+    if not args.bags and args.record is None:
+        if args.targets is None:
+            print('rtht calibrate: give --targets FILE to fit the rig to targets, or the bags of recorded sweeps '
+                  '(--record DIR runs them)', file=sys.stderr)
+            return EXIT_CONFIG
+        return _fit_to_targets(args, targets)
     from rtht_bringup.config import write_params_file
     from rtht_bringup.launcher import LaunchError
 
@@ -207,11 +220,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         bags = [bag_path(bag) for bag in args.bags]
         if args.record is not None:
             bags += record_sweeps(args.params or [], args.set or [], args.record, duration=args.duration)
-        if not bags:
-            print('rtht calibrate: give the bags of recorded sweeps, or --record DIR to run them', file=sys.stderr)
-            return EXIT_CONFIG
         shape = load_config([args.friction_law], [])['rig_sim'] if args.friction_law else None
-        result = calibrate(bags, fit=not args.no_fit, shape=shape, progress=sys.stderr)
+        result = calibrate(bags, fit=not args.no_fit, shape=shape, targets=targets, progress=sys.stderr)
     except (RthtError, ValueError) as error:
         print(f'rtht calibrate: {error}', file=sys.stderr)
         return EXIT_CONFIG
@@ -219,10 +229,40 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         print(f'rtht calibrate: {error}', file=sys.stderr)
         return EXIT_FAILURE
     print(describe(result))
-    if args.params_out is not None:
+    met = all(target.met for target in result.targets)
+    if args.params_out is not None and met:
         write_params_file(args.params_out, result.params())
         print(f'calibrated rig: {args.params_out}')
-    return EXIT_FINISHED if all(target.met for target in result.targets) else EXIT_ABORTED
+    elif args.params_out is not None:
+        print(f'rtht calibrate: a target is not met: {args.params_out} left as it was', file=sys.stderr)
+    return EXIT_FINISHED if met else EXIT_ABORTED
+
+
+def _fit_to_targets(args: argparse.Namespace, targets: object) -> int:
+    """``rtht calibrate --targets FILE``: fit the rig; write the params only when every target is met."""
+    from rtht_analysis.calibration import describe_targets
+    from rtht_analysis.rig_fit import TargetsUnmet
+    from rtht_bringup.calibrate import fit_header, fit_to_targets
+    from rtht_bringup.config import write_params_file
+
+    try:
+        result = fit_to_targets(targets, workers=args.workers)  # type: ignore[arg-type]
+    except TargetsUnmet as error:
+        print(describe_targets(error.targets))
+        print(f'rtht calibrate: {error}', file=sys.stderr)
+        if args.params_out is not None:
+            print(f'rtht calibrate: {args.params_out} left as it was', file=sys.stderr)
+        return EXIT_ABORTED
+    except RthtError as error:
+        print(f'rtht calibrate: {error}', file=sys.stderr)
+        return EXIT_CONFIG
+    print(f'fitted: {result.chosen.candidate.describe()}; servo '
+          + ', '.join(f'{key} = {value:.6g}' for key, value in result.servo.items()))
+    print(describe_targets(result.chosen.targets))
+    if args.params_out is not None:
+        write_params_file(args.params_out, result.params(), header=fit_header(result, args.targets))
+        print(f'calibrated rig: {args.params_out}')
+    return EXIT_FINISHED
 
 
 def _plot_identification(result: object, path: Path) -> None:
@@ -423,8 +463,12 @@ def build_parser() -> argparse.ArgumentParser:
     ident.add_argument('--params-out', type=Path, help='write the inverse-model parameters as a params file')
     ident.add_argument('--plot', type=Path, help='PNG of measured and fitted frequency responses')
     ident.set_defaults(func=cmd_identify)
-    calib = sub.add_parser('calibrate', help="calibrate the rig on the paper's Fig. 7 sweeps (exit 3: a target "
-                                             'is not met)')
+    calib = sub.add_parser('calibrate', help="fit the rig to the paper's figures (--targets), or calibrate it on "
+                                             'recorded Fig. 7 sweeps (exit 3: a target is not met)')
+    calib.add_argument('--targets', type=Path, metavar='FILE',
+                       help='targets file (calibration_targets.yaml); alone: fit the rig to it in the reference loop; '
+                            'with bags: the Fig. 7, 10 and 15 targets they are checked on (default: the paper\'s)')
+    calib.add_argument('--workers', type=int, default=2, help='processes of the fit (default 2)')
     calib.add_argument('bags', type=Path, nargs='*', help='bags of recorded sweeps (params.yaml beside each)')
     calib.add_argument('--record', type=Path, metavar='DIR',
                        help='first run the eight sweeps (0.5-2 mm, with and without compensation) into DIR')

@@ -166,11 +166,12 @@ def run_values(bag: Path, params: Sequence[Path] | None = None) -> dict[str, dic
     return resolve_graph(load_config(list(params or [beside]), []))
 
 
-def write_params_file(path: Path, config: GraphConfig) -> None:
-    """Write ``config`` as a ROS params file (flat dotted names).
+def write_params_file(path: Path, config: GraphConfig, *, header: str = '') -> None:
+    """Write ``config`` as a ROS params file (flat dotted names), ``header`` as comment lines first.
 
     Sections are keyed ``/**/NODE`` so that they apply in any namespace
     (``-r __ns:=/rig1``).
     """
     document = {f'/**/{node}': {'ros__parameters': dict(values)} for node, values in config.items() if values}
-    Path(path).write_text(yaml.safe_dump(document, sort_keys=True))
+    comments = ''.join(f'# {line}'.rstrip() + '\n' for line in header.splitlines())
+    Path(path).write_text(comments + yaml.safe_dump(document, sort_keys=True))

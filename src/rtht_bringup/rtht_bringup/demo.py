@@ -1,7 +1,7 @@
 """``rtht demo``: the stability experiment of paper section 5.1 through the node graph.
 
-Cubic specimen, the calibrated rig (``rig_calibrated.yaml``: the servo of the paper's G(s)
-with LuGre friction), 15 N sweep 0.1 -> 50 Hz over 50 s, run once per
+Cubic specimen, the calibrated rig (``rig_calibrated.yaml``: a servo and LuGre friction fitted to
+the paper's figures by ``rtht calibrate --targets``), 15 N sweep 0.1 -> 50 Hz over 50 s, run once per
 passivity gain (default b = 0, 1, 25 N s/(J m)). Prints a table (outcome and
 reason, peak |x_P|, max delta_e, wall time) and writes the bags, the summaries and
 ``stability.png`` (x_P and delta_e against time for each run) under ``--out``.

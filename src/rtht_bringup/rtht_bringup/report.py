@@ -34,7 +34,7 @@ from rtht_analysis.report import (
     report_text,
     sensitivity,
 )
-from rtht_bringup.calibrate import calibrate, describe, merged, sweep_name
+from rtht_bringup.calibrate import merged, read_sweep, read_targets, sweep_name
 from rtht_bringup.config import load_config, run_values, shared_params
 from rtht_bringup.launcher import run_test
 
@@ -111,8 +111,10 @@ def experiments(*, quick: bool = False) -> list[Experiment]:
     cases = {'uncompensated': ({}, 0.0), 'friction': (compensate, 0.0),
              'friction+lag': ({**compensate, 'compensator': 'inverse_model'}, 0.0),
              'passivity': ({}, 25.0)}
-    for frequency, duration in ((0.1, 30.0), (30.0, 3.0)):
-        amplitude = _force_for(0.005, frequency) if frequency < 1 else _force_for(0.001, frequency)
+    # Fig. 16: 5 mm on the emulated system at both frequencies (about 162 N at 30 Hz; the paper states 5 mm for
+    # Fig. 17 only, so this is an assumption), 60 s at 0.1 Hz as the calibration's limit-cycle target runs it.
+    for frequency, duration in ((0.1, 60.0), (30.0, 3.0)):
+        amplitude = _force_for(0.005, frequency)
         for case, (transfer, gain) in cases.items():
             runs.append(Experiment(
                 f'fig16_{frequency:g}Hz_{case}', 'Fig. 16',
@@ -131,6 +133,32 @@ def experiments(*, quick: bool = False) -> list[Experiment]:
     return runs
 
 
+#: Friction compensation on, as the paper's compensated cases ran.
+FRICTION = {'friction_compensation.enabled': True}
+
+
+def fig16a_drive() -> dict[str, Any]:
+    """The numerical node's Fig. 16a drive: 0.1 Hz, 5 mm on the emulated system."""
+    return {'excitation.type': 'sine', 'excitation.frequency': 0.1, 'excitation.amplitude': _force_for(0.005, 0.1)}
+
+
+def calibration_targets(*, quick: bool) -> list[cal.Target]:
+    """Every target of ``calibration_targets.yaml`` measured on ``rig_calibrated.yaml`` (reference loop and the
+    describing function; none in ``quick``)."""
+    from rtht_analysis import rig_fit
+
+    if quick:
+        return []
+    targets = read_targets(shared_params('calibration_targets.yaml'))
+    rig = calibrated_rig()['rig_sim']
+    servo = {key: float(rig[key]) for key in ('actuator.kv', 'actuator.kp', 'actuator.command_gain')}
+    candidate = rig_fit.Candidate(float(rig['friction.coulomb']),
+                                  float(rig['friction.static']) / float(rig['friction.coulomb']),
+                                  float(rig['friction.stribeck_velocity']))
+    evaluation = rig_fit.evaluate(targets, servo, candidate, complete=True)
+    return evaluation.targets + rig_fit.describing_targets(targets, evaluation.rig, evaluation.runs, workers=2)
+
+
 def describing_analyses(*, quick: bool) -> dict[str, Any]:
     """The describing-function analyses of the report: the uncompensated calibrated rig along the Fig. 16a
     drive, and the b = 0 sweep boundary of the calibrated rig with friction compensation and of the paper's
@@ -139,12 +167,17 @@ def describing_analyses(*, quick: bool) -> dict[str, Any]:
     from rtht_analysis.graph import LOOP_NODES, resolve_graph
 
     rig = calibrated_rig()
-    amplitudes = (1e-4, 1e-3) if quick else tuple(float(a) for a in np.geomspace(2e-5, 0.02, 13))
+    amplitudes = (1e-4, 1e-3) if quick else tuple(float(a) for a in np.geomspace(2e-5, 0.012, 14))
     sweep = (0.008,) if quick else SWEEP_AMPLITUDES
     compensated = merged(rig, {'transfer': {'friction_compensation.enabled': True}})
+    cases = {f'fig16a_{case}': merged(rig, {'numerical': fig16a_drive(), 'transfer': transfer})
+             for case, transfer in (('friction', FRICTION),
+                                    ('friction+lag', {**FRICTION, 'compensator': 'inverse_model'}))}
     return {
-        'fig16a': describing_analysis(resolve_graph(rig, LOOP_NODES), amplitudes=amplitudes, sweep_amplitudes=None,
-                                      drive_points=2 if quick else 4),
+        'fig16a': describing_analysis(resolve_graph(merged(rig, {'numerical': fig16a_drive()}), LOOP_NODES),
+                                      amplitudes=amplitudes, sweep_amplitudes=None, drive_points=2 if quick else 4),
+        **{key: describing_analysis(resolve_graph(config, LOOP_NODES), amplitudes=amplitudes, sweep_amplitudes=None,
+                                    drive_points=2 if quick else 4) for key, config in cases.items()},
         'calibrated': describing_analysis(resolve_graph(compensated, LOOP_NODES), amplitudes=(),
                                           sweep_amplitudes=sweep),
         'tf2': describing_analysis(resolve_graph({'rig_sim': {'actuator.model': 'tf2'}}, LOOP_NODES), amplitudes=(),
@@ -197,10 +230,11 @@ def write_report(out: Path, *, quick: bool = False, progress: Any = sys.stdout) 
     figures = out / 'figures'
     figures.mkdir(exist_ok=True)
 
-    # Fig. 7 and the calibration on its sweeps (the friction fit is skipped in --quick).
-    fig7 = [named[sweep_name(a, c)] for c in (False, True) for a in cal.AMPLITUDES]
-    calibration = calibrate([Path(run.bag) for run in fig7], fit=not quick)
-    plot_fig7(calibration.sweeps, figures / 'fig7_actuator.png')
+    # Fig. 7 from the graph's sweeps; the calibration's targets measured afresh on rig_calibrated.yaml.
+    fig7 = [read_sweep(Path(named[sweep_name(a, c)].bag))[0] for c in (False, True) for a in cal.AMPLITUDES]
+    plot_fig7(fig7, figures / 'fig7_actuator.png')
+    print('calibration targets on rig_calibrated.yaml (reference loop)', file=progress, flush=True)
+    calibration = calibration_targets(quick=quick)
 
     # Fig. 10: the sampled loop with the calibrated rig, the paper's G(s) (also at unit static gain), the delay.
     rig = {'rig_sim': calibrated_rig()['rig_sim']}
@@ -249,15 +283,15 @@ def write_report(out: Path, *, quick: bool = False, progress: Any = sys.stdout) 
     print('sensitivity of Fig. 16a (reference loop)', file=progress, flush=True)
     variants = sensitivity(cases, frequency=0.1)
     note = ('Limit-cycle amplitude of the uncompensated run and the reduction of each method against it, for '
-            'variants of the calibrated rig (one change each; F_C = 10 N throughout) and of the compensator\'s '
+            'variants of the calibrated rig (one change each; its F_C throughout) and of the compensator\'s '
             'friction estimate. Computed with the in-process reference loop, which the integration tests hold '
             'equal to the node graph sample for sample.')
     print('describing-function analysis (rig core)', file=progress, flush=True)
     analyses = describing_analyses(quick=quick)
     plot_describing_pair(analyses, figures / 'describing.png')
-    rows = comparison_rows(named, tables, sweeps=calibration.sweeps, targets=calibration.targets,
-                           gain_match=gains[1], describing=analyses)
-    lines = report_text(runs, rows, tables, quick, time.monotonic() - started, calibration=describe(calibration),
+    rows = comparison_rows(named, tables, sweeps=fig7, targets=calibration, gain_match=gains[1], describing=analyses)
+    lines = report_text(runs, rows, tables, quick, time.monotonic() - started,
+                        calibration=cal.describe_targets(calibration) if calibration else '',
                         gains=gains, sensitivity_rows=variants, sensitivity_note=note, describing=analyses)
     path = out / 'REPORT.md'
     path.write_text('\n'.join(lines) + '\n')
