@@ -120,9 +120,9 @@ def test_report_rows_and_discussion_follow_the_measured_figures() -> None:
         'lag compensation does not reduce it'
     assert rows[('Fig. 16a', 'limit-cycle reduction at 0.1 Hz, friction')][4].startswith('agrees;')
     assert rows[('Fig. 16a', 'limit-cycle reduction at 0.1 Hz, passivity')][4].startswith('differs by -95 points;')
-    # No lag at 30 Hz against the emulated system is not what the paper saw (passivity lags there).
-    assert rows[('Fig. 16b', 'phase lag at 30 Hz vs emulated: uncompensated / friction / friction+lag / passivity')][4] \
-        == 'differs'
+    # Lag compensation that leaves the 30 Hz lag as it was is not what the paper saw.
+    fig16b = 'phase lag at 30 Hz vs emulated: uncompensated / friction / friction+lag / passivity'
+    assert rows[('Fig. 16b', fig16b)][4] == 'differs'
     assert rows[('Fig. 13', 'step to 10 mm without passivity control (b = 0)')][4].startswith('agrees: the tangent')
     assert rows[('Fig. 8', '20 kN/m, 3 ms delay, b = 0')][4] == 'differs'  # it finished: not the paper's outcome
     text = '\n'.join(discussion(named, list(rows.values()), tables, quick=False, gain_match=30.0))
