@@ -65,7 +65,8 @@ def test_rtht_calibrate_to_targets_it_cannot_meet_says_which_by_how_much_and_wri
     completed = subprocess.run(['rtht', 'calibrate', '--targets', str(targets), '--params-out', str(existing)],
                                capture_output=True, text=True, timeout=120)
     assert completed.returncode == 3, completed.stderr
-    assert 'Fig. 10' in completed.stdout and 'short by 17.' in completed.stderr
+    assert 'Fig. 10' in completed.stdout and re.search(r'reaches 20\.000 N/mm.*short by [0-9.]+ N/mm',
+                                                       completed.stderr)
     assert existing.read_text() == '# the rig before\n'
     targets.write_text('limit_cycle:\n  min_peek: 5.0e-5\n')
     typo = subprocess.run(['rtht', 'calibrate', '--targets', str(targets), '--params-out', str(existing)],
@@ -85,4 +86,4 @@ def test_rtht_calibrate_refuses_to_fit_a_rig_without_a_friction_law(tmp_path: Pa
     assert '--friction-law' in completed.stderr and completed.stderr.count('\n') == 1
     checked = subprocess.run(['rtht', 'calibrate', str(bag), '--no-fit'], capture_output=True, text=True,
                              timeout=120)
-    assert checked.returncode == 3 and 'identified G(s)' in checked.stdout
+    assert checked.returncode == 3 and 'G(s) identified on the 2 mm compensated sweep' in checked.stdout

@@ -1,11 +1,12 @@
 # The paper's rig (Copley STA2508S with the spring specimen), fitted to its figures by
-#   rtht calibrate --targets /work/main/src/rtht_bringup/config/calibration_targets.yaml --params-out <this file>
+#   rtht calibrate --targets src/rtht_bringup/config/calibration_targets.yaml --params-out <this file>
 # Generated: do not edit by hand; change the targets and run it again. SI units throughout.
 # Servo: the frictionless second-order response on the specimen spring has the identified
 # G(s)'s static gain and natural frequency and the damping that puts the frictionless loop's
 # boundary at the Fig. 10 target (rtht_analysis.rig_fit).
 # Friction: lugre, F_C = 5 N, F_S = 15 N, v_S = 5 mm/s, chosen of 12 candidates
-# (the one meeting every target with the most room); the compensator's estimate is F_C.
+# (of those meeting every target, the one whose limit cycle the describing function predicts
+# best); the compensator's estimate is F_C.
 #
 # target | measured | required | met
 # Fig. 10: critical stiffness of the frictionless loop (rtht margins) | 2.400 N/mm (-0.0 %) | 2.400 N/mm +- 3 % | yes
