@@ -81,3 +81,14 @@ def test_the_margins_table_of_the_analysis_page_is_the_models() -> None:
     fast = _critical({node: {'rate': 10000.0} for node in ('numerical', 'transfer', 'passivity')}
                      | {'rig_sim': {'actuator.model': 'tf2', 'rate': 10000.0}})
     assert f'at 10 kHz ({fast:.3f} N/mm)' in text
+
+
+def test_the_paper_results_page_is_the_reports_table() -> None:
+    """docs/paper-results.md is report/REPORT.md's table and discussion, as generated (not typed)."""
+    from rtht_bringup.report_page import results_page
+
+    report = (ROOT / 'report' / 'REPORT.md').read_text()
+    assert (ROOT / 'docs' / 'paper-results.md').read_text() == results_page(report)
+    for row in ('| Fig. 10 |', '| Fig. 13 | step to 10 mm without passivity control (b = 0) |',
+                '| Fig. 16a | limit-cycle reduction at 0.1 Hz, friction |', '| Fig. 16b |', '| Fig. 17c |'):
+        assert row in report, row

@@ -454,8 +454,8 @@ def sweep_boundary(model: LoopModel, specimen: Specimen, amplitudes: Sequence[fl
 FIG16A_DRIVE = Drive(amplitude=0.005, frequency=0.1)
 #: Oscillation amplitudes analysed by default (m): 20 um to 20 mm.
 AMPLITUDES = tuple(float(a) for a in np.geomspace(2e-5, 0.02, 13))
-#: Amplitudes of the b = 0 sweep boundary (m): 0.5 to 12 mm.
-SWEEP_AMPLITUDES = (0.0005, 0.001, 0.002, 0.004, 0.006, 0.008, 0.010, 0.012)
+#: Amplitudes of the b = 0 sweep boundary (m): 0.5 to 20 mm (the calibrated rig's loss is near 16 mm).
+SWEEP_AMPLITUDES = (0.0005, 0.001, 0.002, 0.004, 0.006, 0.008, 0.010, 0.012, 0.016, 0.020)
 
 
 def drive_of(values: Mapping[str, Mapping[str, Any]]) -> tuple[Drive | None, str]:

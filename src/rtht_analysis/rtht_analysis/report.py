@@ -289,9 +289,15 @@ def describing_rows(describing: dict[str, Any]) -> list[tuple[str, str, str, str
         if boundary.loss_amplitude is None:
             ours, agree = 'stable up to the largest amplitude analysed', 'differs'
         else:
-            ours = (f'{1e3 * boundary.loss_amplitude:.1f} mm ({boundary.loss_tangent / 1e3:.2f} N/mm tangent)'
+            from rtht_analysis.describing import specimen_stiffness
+            from rtht_rig_sim.specimen import Specimen
+
+            felt = specimen_stiffness(Specimen(model='cubic'), offset=0.0, amplitude=boundary.loss_amplitude)
+            ours = (f'{1e3 * boundary.loss_amplitude:.1f} mm ({boundary.loss_tangent / 1e3:.2f} N/mm tangent, '
+                    f'{felt / 1e3:.2f} N/mm felt by the oscillation)'
                     + ('; unstable from the smallest amplitude too' if boundary.unstable_small else ''))
-            agree = _relative(boundary.loss_amplitude, PAPER_CRITICAL_DISPLACEMENT)
+            agree = (_relative(boundary.loss_amplitude, PAPER_CRITICAL_DISPLACEMENT)
+                     + "; the paper's 8 mm is the tangent reading of the linear boundary")
         rows.append(('Fig. 10', f'b = 0 on the cubic specimen: amplitude above which an oscillation grows '
                      f'(describing function), {label}', '8 mm (2.4 N/mm tangent)', ours, agree))
     cycle = describing['fig16a'].cycle if 'fig16a' in describing else None
@@ -378,7 +384,7 @@ def comparison_rows(named: dict[str, Experiment], tables: list[Any], *, sweeps: 
                  'ours is the exact specimen model; the paper attributes its error to the fit'))
     rows.append(fig13_b0_row(named['fig13_step10mm_b0'].result, servo.critical))
     rows += fig16a_rows(named, describing or {})
-    rows += fig16b_rows(named)
+    rows += fig16b_rows(named, describing)
     lags = {case: named[f'fig17_20Hz_{case}'].result.get('sine', {}).get('phase_lag_vs_emulated_deg', math.nan)
             for case in ('passivity', 'passivity+lag')}
     rows.append(('Fig. 17c', 'phase lag at 20 Hz vs emulated, passivity', '35.3 deg', f"{_fmt(lags['passivity'])} deg",
@@ -392,6 +398,8 @@ def comparison_rows(named: dict[str, Experiment], tables: list[Any], *, sweeps: 
     return rows
 
 
+#: Below this spurious amplitude (m) a Fig. 16a run has no limit cycle (the calibration's min_peak).
+NO_CYCLE = 5e-5
 #: The paper's Fig. 16a reductions of the limit cycle (%).
 PAPER_REDUCTIONS = {'friction': 24.5, 'friction+lag': 64.0, 'passivity': 95.0}
 
@@ -444,24 +452,60 @@ def fig16a_rows(named: dict[str, Experiment], describing: dict[str, Any]) -> lis
     return rows
 
 
-def fig16b_rows(named: dict[str, Experiment]) -> list[tuple[str, str, str, str, str]]:
+def fig16b_rows(named: dict[str, Experiment], describing: dict[str, Any] | None = None,
+                ) -> list[tuple[str, str, str, str, str]]:
     """Fig. 16b at 30 Hz: no limit cycle, friction compensation like none, lag compensation tracking, passivity
-    lagging (paper section 5.3), from the runs' spurious response and phase lag against the emulated system."""
-    sine = {case: named[f'fig16_30Hz_{case}'].result.get('sine', {})
-            for case in ('uncompensated', 'friction', 'friction+lag', 'passivity')}
+    lagging (paper section 5.3), from the runs' spurious response and phase lag against the emulated system.
+
+    A run that aborts is told with its reason, and why from the describing function: a sine switched on at
+    ``f`` starts a free oscillation of the lightly damped emulated system at its resonance ``f_n`` of about
+    ``X f / f_n`` (``X`` the drive's amplitude), and above the amplitude where the b = 0 loop on the cubic
+    spring grows (the sweep boundary's loss amplitude) it does not decay.
+    """
+    cases = ('uncompensated', 'friction', 'friction+lag', 'passivity')
+    results = {case: named[f'fig16_30Hz_{case}'].result for case in cases}
+    sine = {case: result.get('sine', {}) for case, result in results.items()}
+    aborted = [case for case in cases if results[case]['outcome'] != 'finished']
     low = named['fig16_0.1Hz_uncompensated'].result.get('sine', {}).get('limit_cycle_amplitude_m', math.nan)
-    high = sine['uncompensated'].get('limit_cycle_amplitude_m', math.nan)
-    rows = [('Fig. 16b', 'spurious response at 30 Hz, uncompensated (what is left after the drive)',
-             'no limit cycle', f'{1e3 * high:.3f} mm against {1e3 * low:.3f} mm at 0.1 Hz',
-             'agrees' if high < 0.1 * low else 'differs')]
-    lag = {case: values.get('phase_lag_vs_emulated_deg', math.nan) for case, values in sine.items()}
+    rows: list[tuple[str, str, str, str, str]] = []
+    if aborted:
+        boundary = (describing or {}).get('calibrated')
+        loss = boundary.boundary.loss_amplitude if boundary is not None and boundary.boundary is not None else None
+        start = 0.005 * 30.0 / EMULATED_RESONANCE_HZ
+        grows = (f'above the {1e3 * loss:.1f} mm where the b = 0 loop on the cubic spring grows (describing function)'
+                 if loss is not None else
+                 'and the describing function gives no amplitude where the b = 0 loop on the cubic spring grows')
+        why = (f'the 5 mm drive switched on at 30 Hz starts about {1e3 * start:.0f} mm at the '
+               f'{EMULATED_RESONANCE_HZ:g} Hz resonance, {grows}')
+        rows.append(('Fig. 16b', f'30 Hz sine, 5 mm on the emulated system: {", ".join(aborted)}', 'finishes',
+                     '; '.join(f"{case} aborted: {results[case].get('reason', '')}" for case in aborted),
+                     f'differs: {why}; ' + ', '.join(c for c in cases if c not in aborted) + ' finish'))
+    base = 'uncompensated' if 'uncompensated' not in aborted else None
+    if base is not None:
+        high = sine[base].get('limit_cycle_amplitude_m', math.nan)
+        rows.append(('Fig. 16b', 'spurious response at 30 Hz, uncompensated (what is left after the drive)',
+                     'no limit cycle', f'{1e3 * high:.3f} mm against {1e3 * low:.3f} mm at 0.1 Hz',
+                     'agrees' if high < 0.1 * low else 'differs'))
+    lag = {case: sine[case].get('phase_lag_vs_emulated_deg', math.nan) if case not in aborted else math.nan
+           for case in cases}
+    shown = ' / '.join(f'{_fmt(lag[c])} deg' if c not in aborted else 'aborted' for c in cases)
+    if aborted:
+        agree = 'n/a: ' + ', '.join(aborted) + ' aborted'
+        if not {'friction+lag', 'passivity'} & set(aborted):
+            agree += ('; of the rest, lag compensation tracks' if abs(lag['friction+lag']) < 0.25 * abs(
+                lag['passivity']) else '; of the rest, lag compensation does not track') + ' and passivity lags'
+    else:
+        agree = 'agrees' if (abs(lag['friction'] - lag['uncompensated']) < 0.25 * abs(lag['uncompensated'])
+                             and abs(lag['friction+lag']) < 0.25 * abs(lag['uncompensated'])
+                             and lag['passivity'] > 0.5 * lag['uncompensated']) else 'differs'
     rows.append(('Fig. 16b', 'phase lag at 30 Hz vs emulated: uncompensated / friction / friction+lag / passivity',
-                 'friction like uncompensated; lag compensation tracks; passivity lags',
-                 ' / '.join(f'{_fmt(lag[c])} deg' for c in lag),
-                 'agrees' if (abs(lag['friction'] - lag['uncompensated']) < 0.25 * abs(lag['uncompensated'])
-                              and abs(lag['friction+lag']) < 0.25 * abs(lag['uncompensated'])
-                              and lag['passivity'] > 0.5 * lag['uncompensated']) else 'differs'))
+                 'friction like uncompensated; lag compensation tracks; passivity lags', shown, agree))
     return rows
+
+
+#: The emulated system's natural frequency on the specimen's linear stiffness (Table 1: m = 1 kg,
+#: k = 1 kN/m with k1 = 2.13 kN/m), Hz.
+EMULATED_RESONANCE_HZ = round(math.sqrt(3130.0) / (2.0 * math.pi), 1)
 
 
 def fig13_b0_row(result: dict[str, Any], boundary: float | None) -> tuple[str, str, str, str, str]:
@@ -495,6 +539,12 @@ def sensitivity_sentence(rows: list[SensitivityRow], *, boundary: float | None, 
     diverging = [row for row in variants if row.outcomes['uncompensated'] != 'finished']
     text = (f'- Sensitivity (Fig. 16a table below): of {len(variants)} variants of the rig, one change each, '
             f'{len(diverging)} diverge without compensation (the interlock ends them)')
+    quiet = [row for row in variants if row.outcomes['uncompensated'] == 'finished'
+             and row.amplitudes['uncompensated'] < NO_CYCLE]
+    if quiet:
+        text += (f'; {len(quiet)} have no limit cycle (' + ', '.join(row.label for row in quiet)
+                 + f': under {1e3 * NO_CYCLE:g} mm): the oscillation grows only above a threshold, and their '
+                 'drive reversals do not kick it there')
     if not diverging:
         return text + '.'
     text += ' (' + ', '.join(row.label for row in diverging) + ')'

@@ -217,7 +217,7 @@ def drive_force(targets: Targets, rig: dict[str, Any]) -> float:
 def limit_cycle_config(targets: Targets, rig: dict[str, Any], **nodes: dict[str, Any]) -> dict[str, dict[str, Any]]:
     """The Fig. 16a test on ``rig``: the uncompensated sine at b = 0 (``nodes`` merged on top)."""
     drive = targets.limit_cycle
-    base = {'numerical': {'duration': drive.duration, 'excitation.type': 'sine',
+    base: dict[str, dict[str, Any]] = {'numerical': {'duration': drive.duration, 'excitation.type': 'sine',
                           'excitation.frequency': drive.frequency, 'excitation.amplitude': drive_force(targets, rig)},
             'passivity': {'b': 0.0}, 'transfer': {'compensator': 'none', 'friction_compensation.enabled': False}}
     for node, values in nodes.items():
@@ -356,6 +356,17 @@ def evaluate(targets: Targets, servo: dict[str, float], candidate: Candidate, *,
         result.targets += found
     result.complete = True
     return result
+
+
+def evaluate_rig(targets: Targets, rig: dict[str, Any], *, workers: int = 1) -> Evaluation:
+    """Every target, the describing function's included, measured on a calibrated rig's ``rig_sim`` values
+    (a params file :func:`fit` wrote): its servo and friction law as a candidate of their own."""
+    servo = {key: float(rig[key]) for key in ('actuator.kv', 'actuator.kp', 'actuator.command_gain')}
+    coulomb = float(rig['friction.coulomb'])
+    candidate = Candidate(coulomb, float(rig['friction.static']) / coulomb, float(rig['friction.stribeck_velocity']))
+    evaluation = evaluate(targets, servo, candidate, complete=True)
+    evaluation.targets += describing_targets(targets, evaluation.rig, evaluation.runs, workers=workers)
+    return evaluation
 
 
 def _evaluate_job(job: tuple[Targets, dict[str, float], Candidate]) -> Evaluation:

@@ -122,16 +122,16 @@ def test_the_calibrated_rig_meets_every_target() -> None:
     """Every target of calibration_targets.yaml, measured afresh on the params file's rig (reference loop and
     the describing function), not read from what rtht calibrate printed."""
     targets = load_targets(TARGETS.read_text(), source=str(TARGETS))
-    rig = calibrated_config()['rig_sim']
-    servo = {key: float(rig[key]) for key in ('actuator.kv', 'actuator.kp', 'actuator.command_gain')}
-    candidate = rig_fit.Candidate(float(rig['friction.coulomb']),
-                                  float(rig['friction.static']) / float(rig['friction.coulomb']),
-                                  float(rig['friction.stribeck_velocity']))
-    evaluation = rig_fit.evaluate(targets, servo, candidate, complete=True)
-    evaluation.targets += rig_fit.describing_targets(targets, evaluation.rig, evaluation.runs, workers=2)
+    config = calibrated_config()
+    evaluation = rig_fit.evaluate_rig(targets, config['rig_sim'], workers=2)
     assert len(evaluation.targets) == 1 + 3 + 3 + 7 + 1 + 3
     assert evaluation.met, cal.describe_targets(evaluation.targets)
-    assert calibrated_config()['transfer']['friction_compensation.coulomb'] == candidate.coulomb
+    assert config['transfer']['friction_compensation.coulomb'] == config['rig_sim']['friction.coulomb']
+    # The page that quotes them quotes these.
+    page = (Path(__file__).resolve().parents[3] / 'docs' / 'identification-and-calibration.md').read_text()
+    for target in evaluation.targets:
+        if target.name.startswith(('Fig. 7: lag falls', 'Fig. 15')):
+            assert target.value.replace(' deg', '') in page.replace('°', ''), target
 
 
 @pytest.mark.calibration

@@ -376,7 +376,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     from rtht_bringup.report import write_report
 
     try:
-        write_report(args.out, quick=args.quick)
+        write_report(args.out, quick=args.quick, reanalyse=args.reanalyse)
     except LaunchError as error:
         print(f'rtht report: {error}', file=sys.stderr)
         return EXIT_FAILURE
@@ -454,6 +454,9 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument('--out', type=Path, default=Path('report'), help='output directory (default report/)')
     report.add_argument('--quick', action='store_true',
                         help='a smoke test of the pipeline: 1-2 s composed runs, three gains, coarse grids')
+    report.add_argument('--reanalyse', action='store_true',
+                        help="analyse the runs already in OUT/runs (each run's bag and params.yaml) instead of "
+                             'running them again: the runs are deterministic, the analyses and the text are redone')
     report.set_defaults(func=cmd_report)
     ident = sub.add_parser('identify', help='fit G(s) = b0/(s^2 + a1 s + a0) to a recorded sweep')
     ident.add_argument('bag', type=Path, help='bag of the sweep (e.g. rtht run --params identify_sweep.yaml)')

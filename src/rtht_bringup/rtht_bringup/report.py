@@ -9,6 +9,7 @@ numbers are not comparable with the paper's).
 
 from __future__ import annotations
 
+import json
 import math
 import shutil
 import sys
@@ -36,7 +37,7 @@ from rtht_analysis.report import (
 )
 from rtht_bringup.calibrate import merged, read_sweep, read_targets, sweep_name
 from rtht_bringup.config import load_config, run_values, shared_params
-from rtht_bringup.launcher import run_test
+from rtht_bringup.launcher import LaunchError, run_test
 
 DELAY_RIG = {'actuator.model': 'delay', 'actuator.delay': 0.003}
 #: Gains of the design study of Fig. 13 and 14 (N s/(J m)).
@@ -150,13 +151,7 @@ def calibration_targets(*, quick: bool) -> list[cal.Target]:
     if quick:
         return []
     targets = read_targets(shared_params('calibration_targets.yaml'))
-    rig = calibrated_rig()['rig_sim']
-    servo = {key: float(rig[key]) for key in ('actuator.kv', 'actuator.kp', 'actuator.command_gain')}
-    candidate = rig_fit.Candidate(float(rig['friction.coulomb']),
-                                  float(rig['friction.static']) / float(rig['friction.coulomb']),
-                                  float(rig['friction.stribeck_velocity']))
-    evaluation = rig_fit.evaluate(targets, servo, candidate, complete=True)
-    return evaluation.targets + rig_fit.describing_targets(targets, evaluation.rig, evaluation.runs, workers=2)
+    return rig_fit.evaluate_rig(targets, calibrated_rig()['rig_sim'], workers=2).targets
 
 
 def describing_analyses(*, quick: bool) -> dict[str, Any]:
@@ -194,6 +189,22 @@ def plot_describing_pair(analyses: dict[str, Any], path: Path) -> None:
     plot_describing(combined, path)
 
 
+def _reanalyse(runs: list[Experiment], out: Path) -> None:
+    """Fill each experiment from the run ``_run_all`` left in ``out/runs`` (its bag and summary)."""
+    for experiment in runs:
+        run_dir = out / 'runs' / experiment.name
+        summary = run_dir / 'summary.json'
+        if not summary.exists():
+            raise LaunchError(f'{run_dir}: no run to reanalyse (run rtht report without --reanalyse)')
+        recorded = json.loads(summary.read_text())
+        bag = Path(recorded['bag'])
+        experiment.bag, experiment.wall = str(bag), float(recorded.get('wall_time_s', 0.0))
+        experiment.result, experiment.signals = analyse(bag, run_values(bag))
+        energy = read_test_bag(bag).traces['energy']
+        experiment.energy = {'t': np.arange(energy['delta_e'].size) / experiment.result['rate'],
+                             'delta_e': energy['delta_e']}
+
+
 def _run_all(runs: list[Experiment], out: Path, quick: bool) -> None:
     """Run each experiment through the graph: five processes, or in ``quick`` the composed process
     (the same loop sample for sample, which the graph tests hold; it starts faster)."""
@@ -218,14 +229,18 @@ def _run_all(runs: list[Experiment], out: Path, quick: bool) -> None:
                              'delta_e': energy['delta_e']}
 
 
-def write_report(out: Path, *, quick: bool = False, progress: Any = sys.stdout) -> Path:
-    """Run every experiment and write ``out/REPORT.md`` with its figures; return the path."""
+def write_report(out: Path, *, quick: bool = False, reanalyse: bool = False, progress: Any = sys.stdout) -> Path:
+    """Run every experiment (``reanalyse``: take the runs ``out/runs`` holds) and write ``out/REPORT.md`` with its
+    figures; return the path."""
     from rtht_analysis.margins import margins_table, plot_margins
 
     started = time.monotonic()
     out.mkdir(parents=True, exist_ok=True)
     runs = experiments(quick=quick)
-    _run_all(runs, out, quick)
+    if reanalyse:
+        _reanalyse(runs, out)
+    else:
+        _run_all(runs, out, quick)
     named = by_name(runs)
     figures = out / 'figures'
     figures.mkdir(exist_ok=True)
@@ -290,7 +305,8 @@ def write_report(out: Path, *, quick: bool = False, progress: Any = sys.stdout) 
     analyses = describing_analyses(quick=quick)
     plot_describing_pair(analyses, figures / 'describing.png')
     rows = comparison_rows(named, tables, sweeps=fig7, targets=calibration, gain_match=gains[1], describing=analyses)
-    lines = report_text(runs, rows, tables, quick, time.monotonic() - started,
+    wall = time.monotonic() - started + (sum(run.wall for run in runs) if reanalyse else 0.0)
+    lines = report_text(runs, rows, tables, quick, wall,
                         calibration=cal.describe_targets(calibration) if calibration else '',
                         gains=gains, sensitivity_rows=variants, sensitivity_note=note, describing=analyses)
     path = out / 'REPORT.md'
