@@ -133,6 +133,7 @@ def test_quick_report_runs_every_experiment(tmp_path: Path) -> None:
     assert '| Fig. 8 | 20 kN/m, 3 ms delay, b = 0 | unstable | aborted | agrees |' in report
     assert '## Calibration (Fig. 7, 10, 11, 15 and 16a)' in report and '| calibrated rig |' in report
     assert '| Fig. 13 | step to 10 mm without passivity control (b = 0) |' in report
-    assert '| Fig. 16b | spurious response at 30 Hz, uncompensated' in report
+    assert '| Fig. 16b | phase lag at 30 Hz vs emulated: uncompensated / friction / friction+lag / passivity |' \
+        in report
     assert '| Fig. 16a | limit-cycle reduction at 0.1 Hz, friction+lag |' in report
     assert '| Fig. 16a | describing function along the 0.1 Hz drive, uncompensated |' in report

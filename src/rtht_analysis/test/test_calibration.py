@@ -139,7 +139,9 @@ def test_a_coulomb_rig_fails_the_fig7_target_the_compensator_cancels_it() -> Non
     """The issue's starting point: with the compensator's own Coulomb law the compensated lag
     is the same at every amplitude, so the 'markedly higher at 0.5 mm' target discriminates."""
     config = calibrated_config()
-    config['rig_sim'].update({'friction.model': 'coulomb', 'friction.coulomb': 10.0})
+    level = float(config['rig_sim']['friction.coulomb'])  # the compensator knows it: its own law, exactly
+    config['rig_sim'].update({'friction.model': 'coulomb', 'friction.coulomb': level})
+    assert config['transfer']['friction_compensation.coulomb'] == level
     lags = cal.lag_table([_sweep(config, amplitude, True) for amplitude in (cal.AMPLITUDES[0], cal.AMPLITUDES[-1])])
     assert lags[(True, cal.AMPLITUDES[0])] / lags[(True, cal.AMPLITUDES[-1])] < 1.05
 
@@ -154,8 +156,9 @@ def test_replaying_a_sweep_through_the_rig_core_reproduces_it_exactly() -> None:
 @pytest.mark.calibration
 def test_the_friction_fit_recovers_the_friction_of_the_rig_that_recorded_the_sweeps() -> None:
     config = calibrated_config()
-    shape = resolve_graph({'rig_sim': config['rig_sim']}, LOOP_NODES)['rig_sim']  # F_S = 2 F_C, v_S 10 mm/s
-    truth = {'friction.coulomb': 6.0, 'friction.static': 12.0}
+    shape = resolve_graph({'rig_sim': config['rig_sim']}, LOOP_NODES)['rig_sim']  # its F_S / F_C and v_S
+    ratio = float(shape['friction.static']) / float(shape['friction.coulomb'])
+    truth = {'friction.coulomb': 6.0, 'friction.static': 6.0 * ratio}
     config['rig_sim'].update(truth)
     config['transfer']['friction_compensation.coulomb'] = 6.0
     duration = 20.0  # the same 0.1-50 Hz sweep, faster: the fit uses what lies below 10 Hz
