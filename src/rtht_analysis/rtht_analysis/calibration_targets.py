@@ -32,7 +32,7 @@ from typing import Any
 import yaml
 
 from rtht_common import yaml_text
-from rtht_common.errors import ConfigError
+from rtht_common.errors import ConfigError, yaml_error_text
 
 
 @dataclass(frozen=True)
@@ -182,17 +182,18 @@ def parse_targets(document: Any) -> Targets:
         elif key == 'rig':
             if not isinstance(value, Mapping):
                 raise ConfigError(f'rig must be a mapping of rig_sim parameters, got {value!r}')
-            parsed['rig'] = {**FIXED_RIG, **_flat(value)}
+            parsed['rig'] = {**FIXED_RIG, **flatten(value)}
         else:
             parsed[key] = _section(_SECTIONS[key], value, key)
     return Targets(**parsed)
 
 
-def _flat(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
+def flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
+    """Nested keys as ROS's dotted parameter names (``friction: {coulomb: 5}`` -> ``friction.coulomb``)."""
     out: dict[str, Any] = {}
     for key, value in tree.items():
         if isinstance(value, Mapping):
-            out.update(_flat(value, f'{prefix}{key}.'))
+            out.update(flatten(value, f'{prefix}{key}.'))
         else:
             out[f'{prefix}{key}'] = value
     return out
@@ -203,7 +204,7 @@ def load_targets(text: str, *, source: str) -> Targets:
     try:
         document = yaml_text.load(text)
     except yaml.YAMLError as error:
-        raise ConfigError(f'{source}: not YAML: {" ".join(str(error).split())}') from None
+        raise ConfigError(f'{source}: not YAML: {yaml_error_text(error)}') from None
     try:
         return parse_targets(document)
     except ConfigError as error:

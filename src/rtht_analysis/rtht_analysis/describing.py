@@ -350,9 +350,9 @@ def limit_cycle(model: LoopModel, specimen: Specimen, amplitudes: Sequence[float
     amplitude = cycle_frequency = threshold = None
     rises = np.nonzero((rates[:-1] <= 0.0) & (rates[1:] > 0.0))[0]
     falls = np.nonzero((rates[:-1] > 0.0) & (rates[1:] <= 0.0))[0]
-    if rises.size:
-        below = rises[rises < falls[-1]] if falls.size else rises
-        threshold = _zero(physical, rates, int(below[-1] if falls.size and below.size else rises[0]))
+    if rises.size:  # the rise just below the limit cycle, else the first
+        below = rises[rises < falls[-1]] if falls.size else rises[:0]
+        threshold = _zero(physical, rates, int(below[-1] if below.size else rises[0]))
     if falls.size:
         i = int(falls[-1])
         amplitude = _zero(physical, rates, i)

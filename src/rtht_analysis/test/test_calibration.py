@@ -20,7 +20,7 @@ from scipy import signal
 
 from rtht_analysis import calibration as cal
 from rtht_analysis import rig_fit
-from rtht_analysis.calibration_targets import load_targets
+from rtht_analysis.calibration_targets import flatten, load_targets
 from rtht_analysis.graph import LOOP_NODES, resolve_graph
 from rtht_analysis.reference import run_reference
 from rtht_common.errors import ConfigError
@@ -29,19 +29,9 @@ CALIBRATED = Path(__file__).resolve().parents[2] / 'rtht_bringup' / 'config' / '
 TARGETS = CALIBRATED.with_name('calibration_targets.yaml')
 
 
-def _flatten(tree: dict[str, Any], prefix: str = '') -> dict[str, Any]:
-    flat: dict[str, Any] = {}
-    for key, value in tree.items():
-        if isinstance(value, dict):
-            flat.update(_flatten(value, f'{prefix}{key}.'))
-        else:
-            flat[f'{prefix}{key}'] = value
-    return flat
-
-
 def calibrated_config() -> dict[str, dict[str, Any]]:
     document = yaml.safe_load(CALIBRATED.read_text())
-    return {node.split('/')[-1]: _flatten(section['ros__parameters']) for node, section in document.items()}
+    return {node.split('/')[-1]: flatten(section['ros__parameters']) for node, section in document.items()}
 
 
 def _sweep(config: dict[str, dict[str, Any]], amplitude: float, compensated: bool,

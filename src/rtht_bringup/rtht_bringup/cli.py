@@ -13,12 +13,15 @@ import argparse
 import errno
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from rtht_bringup.config import load_config
 from rtht_common.errors import ConfigError, RthtError
+
+if TYPE_CHECKING:
+    from rtht_analysis.calibration_targets import Targets
 
 EXIT_FINISHED, EXIT_FAILURE, EXIT_CONFIG, EXIT_ABORTED = 0, 1, 2, 3
 
@@ -238,7 +241,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     return EXIT_FINISHED if met else EXIT_ABORTED
 
 
-def _fit_to_targets(args: argparse.Namespace, targets: object) -> int:
+def _fit_to_targets(args: argparse.Namespace, targets: Targets) -> int:
     """``rtht calibrate --targets FILE``: fit the rig; write the params only when every target is met."""
     from rtht_analysis.calibration import describe_targets
     from rtht_analysis.rig_fit import TargetsUnmet
@@ -246,7 +249,7 @@ def _fit_to_targets(args: argparse.Namespace, targets: object) -> int:
     from rtht_bringup.config import write_params_file
 
     try:
-        result = fit_to_targets(targets, workers=args.workers)  # type: ignore[arg-type]
+        result = fit_to_targets(targets, workers=args.workers)
     except TargetsUnmet as error:
         print(describe_targets(error.targets))
         print(f'rtht calibrate: {error}', file=sys.stderr)
