@@ -128,6 +128,22 @@ def limit_cycle_amplitude(response: np.ndarray, frequency: float, rate: float, h
     return float(math.sqrt(2.0) * np.sqrt(np.mean((response - fit) ** 2)))
 
 
+def total_harmonic_distortion(response: np.ndarray, frequency: float, rate: float, harmonics: int = 10) -> float:
+    """THD of ``response`` at the drive ``frequency``: ``sqrt(sum_{n>=2} A_n^2) / A_1``.
+
+    The amplitudes ``A_n`` of the harmonics ``n f`` are a least-squares fit of the offset and the
+    first ``harmonics`` harmonics (those below the Nyquist frequency) over the whole ``response``;
+    give it a steady-state window.
+    """
+    count = max(1, min(harmonics, int((0.5 * rate - 1e-9) // frequency)))
+    basis = _harmonic_basis(response.size, frequency, rate, count)
+    coefficients = np.linalg.lstsq(basis, response, rcond=None)[0]
+    amplitudes = np.hypot(coefficients[1::2], coefficients[2::2])
+    if amplitudes[0] == 0.0:
+        return math.inf
+    return float(math.sqrt(float(np.sum(amplitudes[1:] ** 2))) / amplitudes[0])
+
+
 @dataclass(frozen=True)
 class StepMetrics:
     """2 % settling time (s), overshoot (fraction) and final value (m)."""

@@ -119,7 +119,7 @@ def _record(rows: dict[str, list[tuple[float, ...]]], record: StepRecord, gain: 
         energy, damper_rate = record.energy, record.damper_rate
         rows['passivity_damping'].append((damper_rate,))
         rows['energy'].append((energy.e_physical, energy.e_numerical, energy.delta_e, damper_rate,
-                               sample.damper_force, gain))
+                               sample.damper_force, gain, energy.carried_energy))
 
 
 def summarise(run: ReferenceRun) -> dict[str, Any]:

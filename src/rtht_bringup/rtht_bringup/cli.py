@@ -352,6 +352,75 @@ def _describing_function(args: argparse.Namespace) -> int:
     return _print_analysis(args, analysis, plot_describing)
 
 
+def _numbers(option: str, texts: list[str]) -> list[float]:
+    """The numbers of an option given as text (one line naming the option when one is not a number)."""
+    import math
+
+    numbers = []
+    for text in texts:
+        try:
+            value = float(text)
+        except ValueError:
+            raise ConfigError(f'{option} takes numbers; {text!r} is not one') from None
+        if not math.isfinite(value):
+            raise ConfigError(f'{option} takes finite numbers, got {text!r}')
+        numbers.append(value)
+    return numbers
+
+
+def cmd_tune(args: argparse.Namespace) -> int:
+    import json
+
+    from rtht_analysis import tune
+    from rtht_bringup.config import write_params_file
+
+    def progress(text: str) -> None:
+        print(f'rtht tune: {text}', file=sys.stderr, flush=True)
+
+    try:
+        w_s, w_d = _numbers('--weights', args.weights)
+        low, high = _numbers('--range', args.range)
+        weights = tune.Weights(w_s, w_d)
+        tune.check_range(low, high)
+        if args.workers < 1:
+            raise ConfigError(f'--workers must be >= 1, got {args.workers}')
+        groups: tuple[tune.Group, ...] | list[tune.Group] = tune.DEFAULT_GROUPS
+        if args.no_corners:
+            groups = []
+        elif args.corners is not None:
+            groups = tune.read_groups(args.corners.read_text(), source=str(args.corners))
+        config = load_config(args.params, args.set or [])
+        _check_numerical(config)
+        tuning = tune.tune(config, weights=weights, low=low, high=high, groups=groups, workers=args.workers,
+                           progress=progress)
+    except OSError as error:
+        print(f'rtht tune: {error.filename}: {error.strerror}', file=sys.stderr)
+        return EXIT_CONFIG
+    except RthtError as error:
+        print(f'rtht tune: {error}', file=sys.stderr)
+        return EXIT_CONFIG
+    out = sys.stderr if args.json else sys.stdout
+    print(json.dumps(tuning.as_dict(), indent=2) if args.json else tune.describe(tuning))
+    if args.plot is not None:
+        tune.plot_pareto(tuning, args.plot)
+        print(f'figure: {args.plot}', file=out)
+    if tuning.gain is None:
+        print('rtht tune: no gain of the range finishes the test at every corner', file=sys.stderr)
+        if args.write_params is not None:
+            print(f'rtht tune: {args.write_params} not written', file=sys.stderr)
+        return EXIT_ABORTED
+    if args.write_params is not None:
+        tuned = {node: dict(values) for node, values in config.items()}
+        tuned.setdefault('passivity', {}).update({'b': tuning.gain, 'method': 'paper'})
+        header = (f'Tuned by rtht tune: b = {tuning.gain:.6g} N s/(J m) minimises w_s S + w_d D with '
+                  f'w_s = {weights.stability:g}, w_d = {weights.distortion:g}\nover b in [{low:g}, {high:g}], '
+                  f'worst of {len(tuning.corners)} corners ({tuning.runs} reference runs); the test it was '
+                  'tuned on follows.')
+        write_params_file(args.write_params, tuned, header=header)
+        print(f'params: {args.write_params}', file=out)
+    return EXIT_FINISHED
+
+
 def cmd_benchmark(args: argparse.Namespace) -> int:
     import json
 
@@ -494,6 +563,27 @@ def build_parser() -> argparse.ArgumentParser:
     analyze.add_argument('--json', action='store_true', help='machine-readable summary')
     analyze.add_argument('--plots', type=Path, metavar='DIR', help='write PNG figures to DIR')
     analyze.set_defaults(func=cmd_analyze)
+    tune_parser = sub.add_parser('tune', help='choose the passivity gain b from weights on stability and distortion '
+                                 '(reference runs over the rig\'s uncertainty corners)')
+    tune_parser.add_argument('--params', type=Path, action='append', help='params files of the test (rig, specimen, '
+                             'excitation)')
+    tune_parser.add_argument('--set', action='append', metavar='NODE.PARAM=VALUE')
+    tune_parser.add_argument('--weights', nargs=2, default=['1', '1'], metavar=('W_S', 'W_D'),
+                             help='weights of stability (max delta_e) and distortion (tracking of the emulated '
+                                  'system) (default 1 1)')
+    tune_parser.add_argument('--range', nargs=2, default=['0.1', '10000'], metavar=('LOW', 'HIGH'),
+                             help='gains searched, N s/(J m) (default 0.1 10000)')
+    tune_parser.add_argument('--corners', type=Path, metavar='FILE',
+                             help='uncertainty groups (YAML; default: friction, servo kp and kv, specimen k1 and k3, '
+                                  'each +-10 %%, 8 corners)')
+    tune_parser.add_argument('--no-corners', action='store_true', help='the nominal rig only')
+    tune_parser.add_argument('--workers', type=int, default=2, help='processes running the loop (default 2)')
+    tune_parser.add_argument('--json', action='store_true',
+                             help='the result as JSON on stdout (progress on stderr): b and every candidate')
+    tune_parser.add_argument('--plot', type=Path, metavar='PNG', help='Pareto plot: stability against distortion')
+    tune_parser.add_argument('--write-params', type=Path, metavar='FILE',
+                             help='write the test with the tuned b as a params file for rtht run --params')
+    tune_parser.set_defaults(func=cmd_tune)
     margins = sub.add_parser('margins', help='stability boundary of the sampled loop against physical stiffness')
     margins.add_argument('--params', type=Path, action='append', help='params files (actuator model, numerical)')
     margins.add_argument('--set', action='append', metavar='NODE.PARAM=VALUE')

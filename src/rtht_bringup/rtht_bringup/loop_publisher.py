@@ -116,14 +116,14 @@ class LoopPublisher:
         """Publish one tick's samples (:data:`rtht_common.messages.TICK`) as CDR bytes
         (:mod:`rtht_common.cdr`: no message objects), unpacked in place (no dict, no field objects:
         this runs six publications a step, and at 25 us a tick the unpacking cost as much as they did)."""
-        (closed, has_reading, x, f, has_energy, e_p, e_n, delta_e, c_d, f_d, gain, opened,
+        (closed, has_reading, x, f, has_energy, e_p, e_n, delta_e, c_d, f_d, gain, carried, opened,
          sx, sv, sf, sf_n, sf_d, sc_d, has_command, cx, cff) = TICK.unpack_from(data, offset)
         if closed != NO_STEP and has_reading:
             nanoseconds = stamp_ns(self.epoch_ns, closed, self.rate)
             self._feedback(cdr.feedback(nanoseconds, closed, x, f, closed))
             if has_energy:
                 self._damping(cdr.damping(nanoseconds, closed, c_d))
-                self._energy(cdr.energy(nanoseconds, closed, e_p, e_n, delta_e, c_d, f_d, gain))
+                self._energy(cdr.energy(nanoseconds, closed, e_p, e_n, delta_e, c_d, f_d, gain, carried))
         if opened != NO_STEP:
             nanoseconds = stamp_ns(self.epoch_ns, opened, self.rate)
             if self._dofs is not None:

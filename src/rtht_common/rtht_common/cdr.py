@@ -26,7 +26,7 @@ _HEADER = '<4siII4x'  # encapsulation; sec, nanosec; frame_id: length 1, NUL + 3
 _DEMAND = struct.Struct(_HEADER + 'Q2d')  # step, x, v (also actuator_command: step, x, force_feedforward)
 _FEEDBACK = struct.Struct(_HEADER + 'Q2dQ')  # step, x, f, command_step
 _DAMPING = struct.Struct(_HEADER + 'Qd')  # step, damper_rate
-_ENERGY = struct.Struct(_HEADER + 'Q6d')  # step, e_P, e_N, delta_e, c_D, f_D, gain
+_ENERGY = struct.Struct(_HEADER + 'Q7d')  # step, e_P, e_N, delta_e, c_D, f_D, gain, carried energy
 _STATE = struct.Struct(_HEADER + 'Q6d')  # step, x, v, f, f_N, f_D, c_D; then dof_x, dof_v
 _EMPTY_DOFS = struct.pack('<II', 0, 0)
 _NS = 1_000_000_000
@@ -57,10 +57,10 @@ def damping(nanoseconds: int, step: int, damper_rate: float) -> bytes:
 
 
 def energy(nanoseconds: int, step: int, e_physical: float, e_numerical: float, delta_e: float,
-           damper_rate: float, damper_force: float, gain: float) -> bytes:
+           damper_rate: float, damper_force: float, gain: float, carried_energy: float = 0.0) -> bytes:
     """``rtht_msgs/Energy``."""
     return _ENERGY.pack(_ENCAPSULATION, *_stamp(nanoseconds), 1, step, e_physical, e_numerical, delta_e,
-                        damper_rate, damper_force, gain)
+                        damper_rate, damper_force, gain, carried_energy)
 
 
 def numerical_state(nanoseconds: int, sample: Any, dof_x: Sequence[float] = (),
@@ -155,7 +155,7 @@ _LAYOUTS: dict[str, tuple[type[Received], str, int]] = {
     'PhysicalFeedback': (_received('PhysicalFeedback', ('step', 'x', 'f', 'command_step')), 'QddQ', 0),
     'PassivityDamping': (_received('PassivityDamping', ('step', 'damper_rate')), 'Qd', 0),
     'Energy': (_received('Energy', ('step', 'e_physical', 'e_numerical', 'delta_e', 'damper_rate',
-                                    'damper_force', 'gain')), 'Qdddddd', 0),
+                                    'damper_force', 'gain', 'carried_energy')), 'Qddddddd', 0),
     'NumericalState': (_received('NumericalState', ('step', 'x', 'v', 'excitation', 'interface_force',
                                                     'damper_force', 'damper_rate', 'dof_x', 'dof_v')),
                        'Qdddddd', 2),

@@ -1,6 +1,6 @@
 """A step's samples packed for a pipe: the composed loop's ticks and a linear model's DOFs.
 
-:data:`TICK` packs what one tick of :class:`rtht_common.step.TickedLoop` made into 147 bytes
+:data:`TICK` packs what one tick of :class:`rtht_common.step.TickedLoop` made into 155 bytes
 (``struct``: about a microsecond, no pickling on the clock thread); the composed loop's DDS
 publisher process (:mod:`rtht_bringup.loop_publisher`) unpacks it and publishes the loop
 messages as the separate nodes do, as CDR bytes (:mod:`rtht_common.cdr`), so a reader cannot
@@ -13,10 +13,11 @@ import struct
 from typing import Any
 
 #: One tick: the step it closed (-1: none) with the rig's reading (x, f), the passivity phase's
-#: energies (e_P, e_N, delta_e), c_D, the damper force of its state and the gain in force; then the
+#: energies (e_P, e_N, delta_e), c_D, the damper force of its state, the gain in force and PO/PC's carried
+#: energy; then the
 #: step it opened (-1: none) with its sample (x, v, f, f_N, f_D, c_D applied) and command (x, f_ff),
 #: each part flagged present or not.
-TICK = struct.Struct('<q?2d?6dq6d?2d')
+TICK = struct.Struct('<q?2d?7dq6d?2d')
 #: The step field of a tick's absent part (no step closed, or none opened).
 NO_STEP = -1
 
@@ -32,7 +33,7 @@ def pack_tick(closed: Any, opened: Any, gain: float) -> bytes:
         reading is not None, *((reading.x, reading.f) if reading is not None else (0.0, 0.0)),
         energy is not None,
         *((energy.e_physical, energy.e_numerical, energy.delta_e, closed.damper_rate,
-           closed.sample.damper_force, gain) if energy is not None else (0.0,) * 6),
+           closed.sample.damper_force, gain, energy.carried_energy) if energy is not None else (0.0,) * 7),
         NO_STEP if opened is None else opened.step,
         *((sample.x, sample.v, sample.excitation, sample.interface_force, sample.damper_force, sample.damper_rate)
           if sample is not None else (0.0,) * 6),

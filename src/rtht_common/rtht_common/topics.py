@@ -30,5 +30,5 @@ FIELDS: dict[str, tuple[str, ...]] = {
     PHYSICAL_FEEDBACK: ('x', 'f'),
     NUMERICAL_STATE: ('x', 'v', 'excitation', 'interface_force', 'damper_force', 'damper_rate'),
     PASSIVITY_DAMPING: ('damper_rate',),
-    ENERGY: ('e_physical', 'e_numerical', 'delta_e', 'damper_rate', 'damper_force', 'gain'),
+    ENERGY: ('e_physical', 'e_numerical', 'delta_e', 'damper_rate', 'damper_force', 'gain', 'carried_energy'),
 }

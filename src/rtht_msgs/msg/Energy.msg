@@ -7,4 +7,5 @@ float64 e_numerical   # e_N (J)
 float64 delta_e       # delta_e = e_P - e_N, energy added by the transfer system (J)
 float64 damper_rate   # c_D computed at this sample (N s/m)
 float64 damper_force  # f_D acting on the numerical substructure at this sample (N)
-float64 gain          # b in force at this sample (N s/(J m)); 0 when disabled
+float64 gain          # b in force at this sample (N s/(J m)); 0 when disabled or under passivity.method po_pc
+float64 carried_energy  # po_pc: the part of delta_e its damper clip left undissipated this step (J); 0 under paper

@@ -20,11 +20,15 @@ from rtht_passivity.config import PARAMETERS, build_core
 
 
 class PassivityNode(LoopNode):
-    """Thin node around :class:`rtht_passivity.observer.PassivityController`."""
+    """Thin node around :class:`rtht_passivity.observer.PassivityController` (``method: paper``) or
+    :class:`rtht_passivity.observer.TimeDomainPassivity` (``method: po_pc``)."""
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('passivity', PARAMETERS, PASSIVITY_INPUTS, trigger='state', wait_for=('feedback',), **kwargs)
         self.core = build_core(self.values)
+        if self.values['method'] == 'po_pc':
+            self.get_logger().info(f'method po_pc (time-domain passivity): no gain acts, b = {self.values["b"]:g} '
+                                   'is ignored')
         if not self.intra_process:  # composed: the loop's publisher process publishes them
             self.part = open_part(self, str(self.values['record.part']), (PASSIVITY_DAMPING, ENERGY),
                                   realtime=self.realtime)
@@ -35,7 +39,10 @@ class PassivityNode(LoopNode):
     def on_parameters_changed(self, changed: dict[str, Any]) -> None:
         if 'b' in changed:
             self.core.set_gain(float(changed['b']))
-            self.get_logger().info(f'gain b = {changed["b"]:g} N s/(J m) from the next step')
+            if self.values['method'] == 'po_pc':
+                self.get_logger().info(f'b = {changed["b"]:g} is ignored under method po_pc')
+            else:
+                self.get_logger().info(f'gain b = {changed["b"]:g} N s/(J m) from the next step')
         if 'enabled' in changed:
             self.core.enabled = bool(changed['enabled'])
             self.get_logger().info(f'passivity control {"enabled" if changed["enabled"] else "disabled"}')
@@ -51,7 +58,8 @@ class PassivityNode(LoopNode):
         nanoseconds = from_time_msg(stamp)
         self._damping_publisher.publish(cdr.damping(nanoseconds, step, damper_rate))
         self._energy_publisher.publish(cdr.energy(nanoseconds, step, energy.e_physical, energy.e_numerical,
-                                                  energy.delta_e, damper_rate, damper_force, gain))
+                                                  energy.delta_e, damper_rate, damper_force, gain,
+                                                  energy.carried_energy))
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run rtht_passivity passivity_node``."""

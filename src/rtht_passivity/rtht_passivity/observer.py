@@ -36,7 +36,7 @@ paper's second form of ``e_N``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from rtht_common.errors import ConfigError, NonFiniteError, TestAborted
 
@@ -49,6 +49,9 @@ class EnergySample:
     e_numerical: float
     delta_e: float
     velocity_physical: float
+    #: PO/PC only: the part of ``delta_e`` its clip could not plan to dissipate this step (J), left in
+    #: ``delta_e`` for the next; 0 under the paper's law.
+    carried_energy: float = 0.0
 
 
 class EnergyObserver:
@@ -169,3 +172,84 @@ class PassivityController:
                               f'{self.damper_rate_limit:g} N s/m')
         self.observer.set_damper_rate(rate)
         return sample, rate
+
+
+def po_pc_rate(delta_e: float, v_numerical: float, dt: float, *, dead_band: float,
+               max_rate: float) -> tuple[float, float]:
+    """Passivity controller of the time-domain approach: ``(alpha, carried)`` for one step.
+
+    Hannaford and Ryu (2002) observe the energy into a port, ``E_obs(n) = dT sum f(k) v(k)``, and when
+    it turns negative (the port has produced energy) apply the damper ``alpha(n) = -E_obs(n) / (dT v(n)^2)``,
+    which dissipates the excess over the next period. The port here is the transfer system's, as the
+    paper's observer sees it (section 2.1): the energy it has produced is ``delta_e = e_P - e_N``, so
+    ``E_obs = -delta_e``, and ``e_N`` already books the damper's own work (its ``f_D``), as HR's
+    observer books ``alpha v^2``. Hence (N s/m)::
+
+        alpha = delta_e / (dT v_N^2)   if delta_e > dead_band,   else 0
+
+    clipped at ``max_rate`` (``v_N`` near zero asks for an unbounded damper). What the clip cannot
+    dissipate, ``carried = delta_e - max_rate v_N^2 dT`` (J), stays in ``delta_e`` and is asked for
+    again at the next step.
+    """
+    if not delta_e > dead_band:
+        return 0.0, 0.0
+    demand = delta_e / dt
+    power_per_rate = v_numerical * v_numerical  # W per (N s/m)
+    if power_per_rate * max_rate > demand:
+        return demand / power_per_rate, 0.0
+    return max_rate, delta_e - max_rate * power_per_rate * dt
+
+
+class TimeDomainPassivity:
+    """Time-domain passivity (PO/PC, Hannaford and Ryu 2002) on the paper's observer: no gain to choose.
+
+    The same observer, port and energies as :class:`PassivityController`; the damper rate is
+    :func:`po_pc_rate` instead of ``b delta_e``, applied over the next period as ``c_D`` is. ``b`` is
+    accepted (and validated) but not used; ``enabled`` switches the damper off as it does for the
+    paper's law. The hybrid-test limits are the same: ``max_rate`` must stay below
+    ``damper_rate_limit``, so that the clip acts before the abort would.
+    """
+
+    def __init__(self, *, rate: float, dead_band: float, max_rate: float, gain: float = 0.0,
+                 enabled: bool = True, velocity_cutoff: float = 0.0, delta_e_limit: float = math.inf,
+                 damper_rate_limit: float = math.inf) -> None:
+        if not (math.isfinite(dead_band) and dead_band >= 0.0):
+            raise ConfigError(f'po_pc.dead_band must be finite and >= 0 J, got {dead_band!r}')
+        if not (math.isfinite(max_rate) and max_rate > 0.0):
+            raise ConfigError(f'po_pc.max_rate must be finite and > 0 N s/m, got {max_rate!r}')
+        if max_rate > damper_rate_limit:
+            raise ConfigError(f'po_pc.max_rate {max_rate:g} N s/m exceeds limits.damper_rate '
+                              f'{damper_rate_limit:g} N s/m: the test would abort before the clip acts')
+        self.observer = EnergyObserver(rate=rate, velocity_cutoff=velocity_cutoff)
+        self.dead_band = dead_band
+        self.max_rate = max_rate
+        self.enabled = enabled
+        self.delta_e_limit = delta_e_limit
+        self.damper_rate_limit = damper_rate_limit
+        self.gain = 0.0
+        self.set_gain(gain)
+
+    def set_gain(self, gain: float) -> None:
+        """Validate ``b`` as the paper's law does; PO/PC does not use it."""
+        if not (math.isfinite(gain) and gain >= 0.0):
+            raise ConfigError(f'b must be finite and >= 0 N s/(J m), got {gain!r}')
+        self.gain = gain
+
+    @property
+    def gain_in_force(self) -> float:
+        """No gain acts under PO/PC: 0 (the ``gain`` field of the ``energy`` messages)."""
+        return 0.0
+
+    def update(self, *, x_physical: float, f_physical: float, v_numerical: float,
+               f_damper: float, applied_damper_rate: float | None = None) -> tuple[EnergySample, float]:
+        """One step: the energies (with the clip's ``carried_energy``) and the new ``c_D = alpha``."""
+        sample = self.observer.update(x_physical=x_physical, f_physical=f_physical,
+                                      v_numerical=v_numerical, f_damper=f_damper,
+                                      applied_damper_rate=applied_damper_rate)
+        if sample.delta_e > self.delta_e_limit:
+            raise TestAborted(f'energy limit: delta_e = {sample.delta_e:.6g} J exceeds limits.delta_e '
+                              f'{self.delta_e_limit:g} J')
+        rate, carried = (po_pc_rate(sample.delta_e, v_numerical, self.observer.dt, dead_band=self.dead_band,
+                                    max_rate=self.max_rate) if self.enabled else (0.0, 0.0))
+        self.observer.set_damper_rate(rate)
+        return replace(sample, carried_energy=carried), rate

@@ -1,0 +1,108 @@
+"""The targets of ``rtht tune`` (issue "Passivity control without trial and error"), measured in one run.
+
+On the calibrated rig:
+
+1. the time of one reference run of the 50 s Fig. 11 sweep (b = 1, nominal), the baseline;
+2. ``rtht tune`` on that sweep for the weights (1, 1), (10, 1), (1, 10), each with its wall time
+   against 60 baseline runs and how many runs it made, and the tuned b stable at every corner;
+3. the exhaustive truth: 50 log-spaced gains over 0.1..10000 at every corner (400 runs); each
+   tuned b's cost against the grid's minimum for the same weights (target: within 2 %);
+4. the Fig. 13 step (10 mm, friction compensation): b tuned with the weights (1, 1), and its 2 %
+   settling time against the best settling time of the 50-gain grid (target: within 5 %).
+
+Usage: scripts/env.sh python bench/tune_targets.py [--json OUT]
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+import numpy as np
+
+from rtht_analysis import tune
+from rtht_analysis.metrics import step_metrics
+from rtht_analysis.reference import run_reference
+from rtht_bringup.calibrate import merged
+from rtht_bringup.config import load_config, shared_params
+
+WEIGHTS = ((1.0, 1.0), (10.0, 1.0), (1.0, 10.0))
+GRID = [float(g) for g in np.geomspace(0.1, 10000.0, 50)]
+
+
+def progress(text: str) -> None:
+    print(f'  {text}', file=sys.stderr, flush=True)
+
+
+def sweep_test() -> dict:
+    return load_config([shared_params('rig_calibrated.yaml'), shared_params('stability_sweep.yaml')], [])
+
+
+def step_test() -> dict:
+    rig = load_config([shared_params('rig_calibrated.yaml')], [])
+    force = (1000.0 + 2130.0) * 0.01 + 1.4e6 * 0.01 ** 3  # 10 mm on the emulated system (Fig. 13)
+    return merged(rig, {'numerical': {'excitation.type': 'step', 'excitation.amplitude': force, 'duration': 3.0},
+                        'rig_sim': {'specimen.model': 'cubic'},
+                        'transfer': {'friction_compensation.enabled': True}})
+
+
+def main() -> None:
+    out: dict = {}
+    sweep = sweep_test()
+    started = time.perf_counter()
+    baseline = run_reference(merged(sweep, {'passivity': {'b': 1.0}}))
+    reference_time = time.perf_counter() - started
+    assert baseline.outcome == 'finished', baseline.reason
+    print(f'one reference run of the 50 s sweep: {reference_time:.2f} s; 60 of them: {60 * reference_time:.1f} s')
+    out['reference_run_s'] = reference_time
+    tuned = {}
+    for w_s, w_d in WEIGHTS:
+        weights = tune.Weights(w_s, w_d)
+        tuning = tune.tune(sweep, weights=weights, workers=2, progress=progress)
+        chosen = tuning.chosen()
+        assert chosen is not None
+        tuned[(w_s, w_d)] = tuning
+        print(f'weights {w_s:g} {w_d:g}: b = {tuning.gain:.4g}, cost {chosen.cost(weights):.4f}, stable at all '
+              f'{len(chosen.terms)} corners: {chosen.stable()}; {tuning.runs} runs in {tuning.wall:.1f} s = '
+              f'{tuning.wall / reference_time:.1f} reference runs (target <= 60)')
+        out[f'tune_{w_s:g}_{w_d:g}'] = {'b': tuning.gain, 'cost': chosen.cost(weights), 'runs': tuning.runs,
+                                        'wall_s': tuning.wall, 'reference_runs': tuning.wall / reference_time,
+                                        'stable_every_corner': chosen.stable(),
+                                        'smallest_stable_b': tuning.smallest_stable}
+    started = time.perf_counter()
+    grid = tune.grid_costs(sweep, GRID, workers=2, progress=progress)
+    print(f'50-gain grid at every corner: {len(grid) * 8} runs in {time.perf_counter() - started:.1f} s')
+    for (w_s, w_d), tuning in tuned.items():
+        weights = tune.Weights(w_s, w_d)
+        best = min(grid, key=lambda c: c.cost(weights))
+        cost = tuning.chosen().cost(weights)  # type: ignore[union-attr]
+        excess = cost / best.cost(weights) - 1.0
+        print(f'weights {w_s:g} {w_d:g}: tuned b = {tuning.gain:.4g} cost {cost:.4f}; grid minimum at b = '
+              f'{best.gain:.4g} cost {best.cost(weights):.4f}; tuned is {100 * excess:+.2f} % (target <= 2 %)')
+        out[f'grid_{w_s:g}_{w_d:g}'] = {'b': best.gain, 'cost': best.cost(weights), 'excess': excess}
+    step = step_test()
+    tuning = tune.tune(step, weights=tune.Weights(1.0, 1.0), workers=2, progress=progress)
+    rate = 1000.0
+
+    def settling(gain: float) -> float:
+        run = run_reference(merged(step, {'passivity': {'b': gain}}))
+        if run.outcome != 'finished':
+            return float('inf')
+        return step_metrics(run.traces['physical_feedback']['x'], rate).settling_time
+
+    tuned_settling = settling(float(tuning.gain))  # type: ignore[arg-type]
+    settlings = [(settling(g), g) for g in GRID]
+    best_settling, best_gain = min(settlings)
+    excess = tuned_settling / best_settling - 1.0
+    print(f'Fig. 13 step: tuned b = {tuning.gain:.4g} ({tuning.runs} runs) settles in {tuned_settling:.3f} s; the '
+          f'best of the grid {best_settling:.3f} s at b = {best_gain:.4g}; {100 * excess:+.1f} % (target <= 5 %)')
+    out['step'] = {'b': tuning.gain, 'settling_s': tuned_settling, 'best_settling_s': best_settling,
+                   'best_b': best_gain, 'excess': excess, 'runs': tuning.runs}
+    if '--json' in sys.argv:
+        with open(sys.argv[sys.argv.index('--json') + 1], 'w') as handle:
+            json.dump(out, handle, indent=2)
+
+
+if __name__ == '__main__':
+    main()
