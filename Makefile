@@ -63,7 +63,8 @@ CORES := src/rtht_numerical/rtht_numerical/structure.py src/rtht_numerical/rtht_
 	src/rtht_analysis/rtht_analysis/linear.py src/rtht_analysis/rtht_analysis/emulated.py \
 	src/rtht_analysis/rtht_analysis/graph.py src/rtht_analysis/rtht_analysis/reference.py \
 	src/rtht_analysis/rtht_analysis/calibration.py src/rtht_analysis/rtht_analysis/calibration_targets.py \
-	src/rtht_analysis/rtht_analysis/rig_fit.py src/rtht_rig_sim/rtht_rig_sim/friction.py \
+	src/rtht_analysis/rtht_analysis/rig_fit.py src/rtht_analysis/rtht_analysis/tune.py \
+	src/rtht_analysis/rtht_analysis/compare.py src/rtht_rig_sim/rtht_rig_sim/friction.py \
 	src/rtht_rig_sim/rtht_rig_sim/plant.py src/rtht_transfer/rtht_transfer/controller.py \
 	src/rtht_analysis/rtht_analysis/benchmark.py \
 	src/rtht_view/rtht_view/schema.py src/rtht_view/rtht_view/feed.py src/rtht_view/rtht_view/steering.py \

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import pytest
@@ -20,10 +21,10 @@ from rtht_msgs.msg import Energy, NumericalState, PhysicalFeedback, TestStatus
 from rtht_passivity.node import PassivityNode
 
 
-@pytest.fixture
-def graph() -> Iterator[dict[str, Any]]:
+@contextmanager
+def _graph(*overrides: Parameter) -> Iterator[dict[str, Any]]:
     with isolated_context() as context:
-        node = PassivityNode(context=context, parameter_overrides=[Parameter('b', value=2.0)])
+        node = PassivityNode(context=context, parameter_overrides=[Parameter('b', value=2.0), *overrides])
         import rclpy
 
         peer = rclpy.create_node('peer', context=context)
@@ -39,6 +40,18 @@ def graph() -> Iterator[dict[str, Any]]:
         executor.shutdown()
         node.destroy_node()
         peer.destroy_node()
+
+
+@pytest.fixture
+def graph() -> Iterator[dict[str, Any]]:
+    with _graph() as made:
+        yield made
+
+
+@pytest.fixture
+def po_pc_graph() -> Iterator[dict[str, Any]]:
+    with _graph(Parameter('method', value='po_pc'), Parameter('po_pc.dead_band', value=0.0)) as made:
+        yield made
 
 
 def _set(graph: dict[str, Any], name: str, value: ParameterValue) -> Any:
@@ -198,3 +211,20 @@ def test_a_parameter_for_another_node_is_not_this_nodes_business() -> None:
     argv = ['x', '--ros-args', '-p', 'b:=1.0', '-p', 'transfer:order:=2', '--param', '/rig1/passivity:enabled:=true',
             '--', '-p', 'ignored:=1']
     assert command_line_parameters(Named(), argv) == ['b', 'enabled']  # type: ignore[arg-type]
+
+
+def test_po_pc_ignores_b_and_its_method_cannot_change_mid_test(po_pc_graph: dict[str, Any]) -> None:
+    """``method`` is read-only (a set while the test runs is refused); under po_pc a set of b is accepted
+    and changes nothing: the damper is delta_e / (dT v_N^2), the energy messages carry gain 0."""
+    graph = po_pc_graph
+    refused = _set(graph, 'method', ParameterValue(type=ParameterType.PARAMETER_STRING, string_value='paper'))
+    assert not refused.successful and 'read-only' in refused.reason
+    for step in range(3):
+        _send_step(graph, step, x=0.0, f=0.0, v=0.1)
+    _send_step(graph, 3, x=0.001, f=2.13, v=0.05)
+    assert _set(graph, 'b', _double(25.0)).successful
+    _send_step(graph, 4, x=0.002, f=4.26, v=0.05)
+    energies = graph['energies']
+    for sample in energies[3:5]:
+        assert sample.gain == 0.0 and sample.delta_e > 0.0
+        assert sample.damper_rate == pytest.approx(sample.delta_e / (1e-3 * 0.05 ** 2))

@@ -134,6 +134,22 @@ def _table(rows: list[tuple[float, ...]], stamps: list[int], columns: tuple[str,
     return traces
 
 
+#: Bytes ``rtht_msgs/Energy`` gained with ``carried_energy`` (one float64 at the end, 8-aligned).
+_ENERGY_GROWTH = 8
+
+
+def deserialize(store: Any, raw: bytes, msgtype: str) -> Any:
+    """A sample of ``msgtype`` from its CDR bytes; an ``Energy`` sample of a bag recorded before
+    ``carried_energy`` existed reads with it 0 (the field is the message's last, a float64: the old
+    bytes and eight zero bytes are the new message)."""
+    try:
+        return store.deserialize_cdr(raw, msgtype)
+    except Exception:
+        if msgtype != 'rtht_msgs/msg/Energy':
+            raise
+        return store.deserialize_cdr(bytes(raw) + bytes(_ENERGY_GROWTH), msgtype)
+
+
 def _read(path: Path) -> TestBag:
     store = typestore()
     bag = TestBag(path=path)
@@ -161,7 +177,7 @@ def _read(path: Path) -> TestBag:
         for connection, timestamp, raw in reader.messages():
             topic = _basename(connection.topic)
             where = site(connection.topic)
-            msg = store.deserialize_cdr(raw, connection.msgtype)
+            msg = deserialize(store, raw, connection.msgtype)
             if topic == 'test_status':
                 if not where:
                     bag.statuses.append({'state': int(msg.state), 'step': int(msg.step), 'node': msg.node,

@@ -22,7 +22,9 @@ Robustness: the cost of a gain is its worst over the rig's uncertainty corners (
 8 corners of three groups moved together by +-10 %: both friction levels, the servo's ``kp`` and
 ``kv``, the specimen's ``k1`` and ``k3``); a gain that aborts at any corner evaluated is refused
 (cost infinite). Stability is taken to grow with ``b`` (more damping): the smallest stable gain
-is bisected between the grid's last unstable and first stable gains.
+is bisected between the grid's last unstable and first stable gains, at the corner that is hardest
+to stabilise, then confirmed at every corner. Stable means the run finishes: no interlock (the
+rig's stroke, velocity and force limits, ``limits.delta_e``, ``limits.damper_rate``) ends it.
 
 Search: a coarse log grid over the range at every corner; then the bracket around its best is
 refined by log grids of four interior gains, each at the *active* corners only (those within 5 %
@@ -193,6 +195,7 @@ class Terms:
     nrms: float
     thd_added: float
     distortion: float
+    steps: int = 0  # the steps the run made (fewer than the test's when it aborted)
 
 
 @dataclass(frozen=True)
@@ -267,7 +270,7 @@ def measure(config: GraphConfig) -> Terms:
     max_delta_e = float(np.max(delta_e)) if delta_e.size else 0.0
     stability = max(0.0, max_delta_e) / truth.energy_scale if truth.energy_scale > 0 else math.inf
     return Terms(stable=run.outcome == 'finished', reason=run.reason, max_delta_e=max_delta_e,
-                 stability=stability, nrms=nrms, thd_added=thd_added, distortion=nrms + thd_added)
+                 stability=stability, nrms=nrms, thd_added=thd_added, distortion=nrms + thd_added, steps=run.steps)
 
 
 def _measure_job(job: tuple[GraphConfig, float]) -> Terms:
@@ -466,9 +469,14 @@ def _refine(state: _Search, lo: float, hi: float, active: set[int], weights: Wei
 
 
 def _boundary(state: _Search, grid: list[float], tolerance: float) -> tuple[float | None, tuple[float, float] | None]:
-    """The smallest gain stable at every corner: bisected (log) between the grid's last unstable
-    gain and the first of the stable gains above it, at the corners that aborted there; the result
-    is confirmed at every corner. None if no grid gain is stable; ``grid[0]`` if all are."""
+    """The smallest gain stable at every corner, bisected (log, two gains a level) between the grid's
+    last unstable gain and the first of the stable gains above it.
+
+    A level runs at one corner, the hardest: the one that aborted soonest at the unstable end (the
+    most unstable there, so the last to be stabilised); the result is then run at every corner, and
+    a corner that still aborts becomes the hardest and the bisection goes on above. None if no grid
+    gain is stable; ``grid[0]`` if all are.
+    """
     every = range(state.corners)
     stable = [state.candidates[g].stable(every) for g in grid]
     if not stable[-1]:
@@ -479,21 +487,22 @@ def _boundary(state: _Search, grid: list[float], tolerance: float) -> tuple[floa
     if first == 0:
         return grid[0], None
     lo, hi = grid[first - 1], grid[first]
-    critical = {c for c, t in state.candidates[lo].terms.items() if not t.stable}
+    failing = {c: t for c, t in state.candidates[lo].terms.items() if not t.stable}
+    hardest = min(failing, key=lambda c: (failing[c].steps, c))
     while True:
         while hi / lo > tolerance:
             inner = [float(g) for g in np.geomspace(lo, hi, 4)[1:3]]
-            state.run(inner, critical, f'stability boundary {lo:.4g}..{hi:.4g}')
+            state.run(inner, [hardest], f'stability boundary {lo:.4g}..{hi:.4g}')
             points = [lo, *inner, hi]
             for k in (1, 2, 3):
-                if state.candidates[points[k]].stable(critical):
+                if state.candidates[points[k]].stable([hardest]):
                     lo, hi = points[k - 1], points[k]
                     break
         state.run([hi], every, f'b = {hi:.4g} at every corner')
-        failed = {c for c, t in state.candidates[hi].terms.items() if not t.stable}
+        failed = {c: t for c, t in state.candidates[hi].terms.items() if not t.stable}
         if not failed:
             return hi, (lo, hi)
-        critical |= failed
+        hardest = min(failed, key=lambda c: (failed[c].steps, c))
         lo, hi = hi, grid[first]
 
 

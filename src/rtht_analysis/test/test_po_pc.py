@@ -114,3 +114,32 @@ def test_method_paper_is_unchanged_bit_for_bit(method: str | None) -> None:
                 digest.update(np.ascontiguousarray(run.traces[topic][column], dtype='<f8').tobytes())
         assert digest.hexdigest() == PAPER_FINGERPRINTS[name], name
         assert np.all(run.traces['energy']['carried_energy'] == 0.0)
+
+
+OLD_ENERGY = '''std_msgs/Header header
+uint64 step
+float64 e_physical
+float64 e_numerical
+float64 delta_e
+float64 damper_rate
+float64 damper_force
+float64 gain
+'''
+
+
+@pytest.mark.parametrize('frame_id', ['', 'site_a'])
+def test_an_energy_sample_recorded_before_carried_energy_reads_with_it_zero(frame_id: str) -> None:
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    from rtht_analysis.bag import deserialize
+    from rtht_common.bagfile import typestore
+
+    old = get_typestore(Stores.ROS2_JAZZY)
+    old.register(get_types_from_msg(OLD_ENERGY, 'rtht_msgs/msg/Energy'))
+    energy, header, stamp = (old.types[name] for name in ('rtht_msgs/msg/Energy', 'std_msgs/msg/Header',
+                                                           'builtin_interfaces/msg/Time'))
+    sample = energy(header=header(stamp=stamp(sec=1, nanosec=2), frame_id=frame_id), step=3, e_physical=1.0,
+                    e_numerical=2.0, delta_e=-1.0, damper_rate=4.0, damper_force=5.0, gain=6.0)
+    read = deserialize(typestore(), old.serialize_cdr(sample, 'rtht_msgs/msg/Energy'), 'rtht_msgs/msg/Energy')
+    assert (read.step, read.delta_e, read.gain, read.carried_energy) == (3, -1.0, 6.0, 0.0)
+    assert read.header.frame_id == frame_id

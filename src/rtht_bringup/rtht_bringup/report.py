@@ -36,6 +36,7 @@ from rtht_analysis.report import (
     sensitivity,
 )
 from rtht_bringup.calibrate import merged, read_sweep, read_targets, sweep_name
+from rtht_bringup.compare import plot_comparison, run_comparison, section
 from rtht_bringup.config import load_config, run_values, shared_params
 from rtht_bringup.launcher import LaunchError, run_test
 
@@ -309,6 +310,10 @@ def write_report(out: Path, *, quick: bool = False, reanalyse: bool = False, pro
     lines = report_text(runs, rows, tables, quick, wall,
                         calibration=cal.describe_targets(calibration) if calibration else '',
                         gains=gains, sensitivity_rows=variants, sensitivity_note=note, describing=analyses)
+    print('passivity controllers compared: tuned b and PO/PC (reference loop)', file=progress, flush=True)
+    comparison = run_comparison(quick=quick, progress=progress)
+    plot_comparison(comparison, figures / 'passivity_comparison.png')
+    lines += section(comparison, 'figures/passivity_comparison.png')
     path = out / 'REPORT.md'
     path.write_text('\n'.join(lines) + '\n')
     print(f'report: {path}', file=progress)

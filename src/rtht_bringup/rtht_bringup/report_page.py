@@ -2,7 +2,8 @@
 
 ``rtht report`` writes ``report/REPORT.md`` from the runs it makes (about half an hour); this
 page is its table and discussion, cut out as they are: ``python -m rtht_bringup.report_page
-report/REPORT.md > docs/paper-results.md``. A test fails when the page is not what this prints
+report/REPORT.md > docs/paper-results.md``; ``--comparison`` cuts the comparison of the passivity
+controllers instead (``docs/passivity-comparison.md``). A test fails when the page is not what this prints
 from the report in the repository, so neither is typed by hand.
 """
 
@@ -33,5 +34,30 @@ def results_page(report: str) -> str:
     return HEADER + '\n' + body.replace(FIRST, '## The table', 1) + '\n'
 
 
+COMPARISON_HEADER = """# Passivity control without trial and error: the controllers compared
+
+Generated from [report/REPORT.md](../report/REPORT.md) (`rtht report`) by
+`python -m rtht_bringup.report_page --comparison report/REPORT.md`; a test checks this page is
+current. How to tune b for your own test and how PO/PC works: [passivity-tuning.md](passivity-tuning.md).
+"""
+
+#: The report's comparison section (to the end of the report, or the next section).
+COMPARISON = '## Passivity control without trial and error'
+
+
+def comparison_page(report: str) -> str:
+    """The page: :data:`COMPARISON_HEADER` and the report's comparison section as it is."""
+    start = report.find(COMPARISON)
+    if start < 0:
+        raise ValueError(f'not a report written by rtht report: no "{COMPARISON}" section')
+    end = report.find('\n## ', start + len(COMPARISON))
+    body = report[start:end if end >= 0 else len(report)].rstrip('\n').replace('](figures/', '](../report/figures/')
+    body = body.split('\n', 1)[1].replace('\n### ', '\n## ')
+    return COMPARISON_HEADER + body + '\n'
+
+
 if __name__ == '__main__':
-    sys.stdout.write(results_page(Path(sys.argv[1] if len(sys.argv) > 1 else 'report/REPORT.md').read_text()))
+    arguments = sys.argv[1:]
+    page = comparison_page if arguments[:1] == ['--comparison'] else results_page
+    arguments = arguments[1:] if page is comparison_page else arguments
+    sys.stdout.write(page(Path(arguments[0] if arguments else 'report/REPORT.md').read_text()))
