@@ -83,6 +83,18 @@ def test_the_margins_table_of_the_analysis_page_is_the_models() -> None:
     assert f'at 10 kHz ({fast:.3f} N/mm)' in text
 
 
+def test_the_comparison_page_is_the_reports_comparison() -> None:
+    """docs/passivity-comparison.md is report/REPORT.md's comparison of the controllers, as generated."""
+    from rtht_bringup.report_page import comparison_page
+
+    report = (ROOT / 'report' / 'REPORT.md').read_text()
+    page = (ROOT / 'docs' / 'passivity-comparison.md').read_text()
+    assert page == comparison_page(report)
+    for experiment in ('Fig. 11 sweep', 'Fig. 13 step', 'Fig. 14 impulse', 'Fig. 16a limit cycle', 'benchmark case 4'):
+        assert f'## {experiment}' in page, experiment
+    assert '| PO/PC | finished |' in page and '| b = 25 |' in page and '| tuned b = ' in page
+
+
 def test_the_paper_results_page_is_the_reports_table() -> None:
     """docs/paper-results.md is report/REPORT.md's table and discussion, as generated (not typed)."""
     from rtht_bringup.report_page import results_page

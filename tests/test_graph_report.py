@@ -137,3 +137,8 @@ def test_quick_report_runs_every_experiment(tmp_path: Path) -> None:
         in report
     assert '| Fig. 16a | limit-cycle reduction at 0.1 Hz, friction+lag |' in report
     assert '| Fig. 16a | describing function along the 0.1 Hz drive, uncompensated |' in report
+    assert '## Passivity control without trial and error: tuned b and PO/PC' in report
+    assert (tmp_path / 'report' / 'figures' / 'passivity_comparison.png').stat().st_size > 0
+    for experiment in ('Fig. 11 sweep', 'Fig. 13 step', 'Fig. 14 impulse', 'Fig. 16a limit cycle'):
+        assert f'### {experiment}' in report, experiment
+    assert '| PO/PC |' in report and '| tuned b = ' in report

@@ -26,12 +26,15 @@ is bisected between the grid's last unstable and first stable gains, at the corn
 to stabilise, then confirmed at every corner. Stable means the run finishes: no interlock (the
 rig's stroke, velocity and force limits, ``limits.delta_e``, ``limits.damper_rate``) ends it.
 
-Search: a coarse log grid over the range at every corner; then the bracket around its best is
-refined by log grids of four interior gains, each at the *active* corners only (those within 5 %
-of the worst at the coarse best and its neighbours: the cost there is what the worst corner
-says), until the bracket is narrower than ``tolerance`` or a level gains less than 0.1 %. The
-choice is then evaluated at every corner; if another corner turns out worst it joins the active
-ones and the refinement goes on. The runs of a level go to a process pool (``workers``).
+Search: a coarse log grid over the range (one gain a decade) at the first corner; the grid's
+robust best by branch and bound (a gain's cost at one corner bounds its worst from below: gains
+are run at every corner from the lowest bound up until no other can beat the best); then the
+bracket around it is refined by log grids of four interior gains, each at the *active* corners
+only (those within 2 % of the worst at the best and its neighbours: the cost there is what the
+worst corner says), until the bracket is narrower than ``tolerance`` (1.2 in b) or a level gains
+less than 0.5 %. The choice is then run at every corner; if another corner turns out worst it
+joins the active ones and the refinement goes on. The runs of a level go to a process pool
+(``workers``), and the emulated test of each corner is computed once.
 """
 
 from __future__ import annotations
@@ -52,12 +55,14 @@ from rtht_common.errors import ConfigError
 
 #: The default range of ``b`` (N s/(J m)).
 DEFAULT_RANGE = (0.1, 10000.0)
-#: Relative width at which a bracket is refined no further (b ratio).
-TOLERANCE = 1.05
+#: Relative width at which a bracket is refined no further (b ratio; a 50-gain grid of 0.1..10000 is 1.27 apart).
+TOLERANCE = 1.2
+#: A refinement level that lowers the best cost by less than this fraction is the last.
+LEVEL_GAIN = 5e-3
 #: Ratio to which the smallest stable gain is bisected.
 BOUNDARY_TOLERANCE = 1.02
 #: A corner within this fraction of the worst cost joins the active corners.
-ACTIVE_MARGIN = 0.05
+ACTIVE_MARGIN = 0.02
 
 
 @dataclass(frozen=True)
@@ -240,19 +245,24 @@ def _truth(key: str) -> Truth:
     return Truth(displacement, scale, thd)
 
 
+def truth_key(values: Mapping[str, Mapping[str, Any]]) -> str:
+    """What the emulated test of resolved values depends on, as a key (JSON)."""
+    return json.dumps({'numerical': dict(values['numerical']), 'rig_sim': dict(values['rig_sim'])},
+                      sort_keys=True, default=str)
+
+
 def truth_of(values: Mapping[str, Mapping[str, Any]]) -> Truth:
-    """:class:`Truth` of resolved values (cached on the numerical substructure and the specimen)."""
-    return _truth(json.dumps({'numerical': dict(values['numerical']), 'rig_sim': dict(values['rig_sim'])},
-                             sort_keys=True, default=str))
+    """:class:`Truth` of resolved values (cached on the numerical substructure and the rig's values)."""
+    return _truth(truth_key(values))
 
 
-def measure(config: GraphConfig) -> Terms:
-    """One reference run of ``config`` and its :class:`Terms`."""
+def measure(config: GraphConfig, truth: Truth | None = None) -> Terms:
+    """One reference run of ``config`` and its :class:`Terms` (``truth``: its emulated test, if known)."""
     from rtht_analysis.metrics import total_harmonic_distortion
     from rtht_analysis.reference import run_reference
 
     values = resolve_graph(config, LOOP_NODES)
-    truth = truth_of(values)
+    truth = truth_of(values) if truth is None else truth
     run = run_reference(config)
     x_p = run.traces['physical_feedback']['x']
     delta_e = run.traces['energy']['delta_e']
@@ -273,11 +283,11 @@ def measure(config: GraphConfig) -> Terms:
                  stability=stability, nrms=nrms, thd_added=thd_added, distortion=nrms + thd_added, steps=run.steps)
 
 
-def _measure_job(job: tuple[GraphConfig, float]) -> Terms:
-    config, gain = job
+def _measure_job(job: tuple[GraphConfig, float, Truth | None]) -> Terms:
+    config, gain, truth = job
     passivity = dict(config.get('passivity', {}))
     passivity.update({'b': gain, 'method': 'paper'})
-    return measure({**config, 'passivity': passivity})
+    return measure({**config, 'passivity': passivity}, truth)
 
 
 # -- the search (pure: any evaluator) --------------------------------------------------------------------
@@ -408,15 +418,13 @@ def search(evaluate: Evaluator, *, corners: int, weights: Weights, low: float, h
     every = range(corners)
     count = coarse if coarse is not None else max(3, math.ceil(math.log10(high / low)) + 1)
     grid = [float(g) for g in np.geomspace(low, high, count)]
-    state.run(grid, every, f'coarse grid, {count} gains x {corners} corners')
+    state.run(grid, [0], f'coarse grid, {count} gains at the first corner')
+    best = _bound(state, grid, weights)
     smallest, bracket = _boundary(state, grid, boundary_tolerance)
-    coarse_costs = [state.candidates[g].cost(weights, every) for g in grid]
-    if not any(math.isfinite(c) for c in coarse_costs):
+    if best is None:
         return None, state.sorted(()), smallest, bracket, state.runs
-    best = int(np.argmin(coarse_costs))
     active = _active(state, grid, best, weights)
     lo, hi = grid[max(best - 1, 0)], grid[min(best + 1, count - 1)]
-    chosen = grid[best]
     for _ in range(4):  # verification rounds: a corner found worse joins the active ones
         chosen, lo, hi = _refine(state, lo, hi, active, weights, tolerance)
         state.run([chosen], every, f'b = {chosen:.4g} at every corner')
@@ -424,18 +432,43 @@ def search(evaluate: Evaluator, *, corners: int, weights: Weights, low: float, h
         if worst in active:
             break
         active.add(worst)
-    complete = [c for c in state.sorted(every)]
-    chosen = min(complete, key=lambda c: (c.cost(weights, every), c.gain)).gain
-    if not math.isfinite(state.candidates[chosen].cost(weights, every)):
+    complete = state.sorted(every)
+    final = min(complete, key=lambda c: (c.cost(weights, every), c.gain))
+    if not math.isfinite(final.cost(weights, every)):
         return None, state.sorted(()), smallest, bracket, state.runs
-    return chosen, state.sorted(()), smallest, bracket, state.runs
+    return final.gain, state.sorted(()), smallest, bracket, state.runs
+
+
+def _bound(state: _Search, grid: list[float], weights: Weights) -> int | None:
+    """The grid gain of least worst-corner cost, by branch and bound on the first corner's runs.
+
+    A gain's cost at one corner is a lower bound of its worst over all: the gains are run at every
+    corner from the lowest bound up (the lowest and its neighbours first), until every gain not run
+    at every corner has a bound no lower than the best complete cost -- it cannot be the best.
+    """
+    every = range(state.corners)
+    bound = [state.candidates[g].cost(weights, [0]) for g in grid]
+    if not any(math.isfinite(b) for b in bound):
+        return None
+    first = int(np.argmin(bound))
+    batch = [grid[i] for i in range(max(first - 1, 0), min(first + 2, len(grid))) if math.isfinite(bound[i])]
+    while batch:
+        state.run(batch, every, f'{len(batch)} coarse gains at every corner')
+        complete = [g for g in grid if len(state.candidates[g].terms) == state.corners]
+        best_cost = min(state.candidates[g].cost(weights, every) for g in complete)
+        batch = [g for g, b in zip(grid, bound, strict=True) if g not in complete and b < best_cost]
+    costs = [state.candidates[g].cost(weights, every) if len(state.candidates[g].terms) == state.corners
+             else math.inf for g in grid]
+    return int(np.argmin(costs)) if any(math.isfinite(c) for c in costs) else None
 
 
 def _active(state: _Search, grid: list[float], best: int, weights: Weights) -> set[int]:
-    """Corners within :data:`ACTIVE_MARGIN` of the worst at the coarse best and its neighbours."""
+    """Corners within :data:`ACTIVE_MARGIN` of the worst at the coarse best and its neighbours run at every corner."""
     active: set[int] = set()
     for index in range(max(best - 1, 0), min(best + 2, len(grid))):
         candidate = state.candidates[grid[index]]
+        if len(candidate.terms) < state.corners:
+            continue
         costs = {c: (math.inf if not t.stable else weights.cost(t.stability, t.distortion))
                  for c, t in candidate.terms.items()}
         top = max(costs.values())
@@ -449,7 +482,7 @@ def _active(state: _Search, grid: list[float], best: int, weights: Weights) -> s
 def _refine(state: _Search, lo: float, hi: float, active: set[int], weights: Weights,
             tolerance: float) -> tuple[float, float, float]:
     """Log grids of four interior gains over ``[lo, hi]`` at the ``active`` corners until the bracket
-    is within ``tolerance`` or a level gains less than 0.1 %; the best gain and its bracket."""
+    is within ``tolerance`` or a level gains less than :data:`LEVEL_GAIN`; the best gain and its bracket."""
     previous = math.inf
     best = lo
     for level in range(12):
@@ -462,7 +495,7 @@ def _refine(state: _Search, lo: float, hi: float, active: set[int], weights: Wei
         lo, hi = known[max(index - 1, 0)].gain, known[min(index + 1, len(known) - 1)].gain
         current = costs[index]
         if hi / lo <= tolerance or (level >= 1 and math.isfinite(previous) and previous - current
-                                    <= 1e-3 * abs(previous)):
+                                    <= LEVEL_GAIN * abs(previous)):
             break
         previous = current
     return best, lo, hi
@@ -472,21 +505,32 @@ def _boundary(state: _Search, grid: list[float], tolerance: float) -> tuple[floa
     """The smallest gain stable at every corner, bisected (log, two gains a level) between the grid's
     last unstable gain and the first of the stable gains above it.
 
-    A level runs at one corner, the hardest: the one that aborted soonest at the unstable end (the
-    most unstable there, so the last to be stabilised); the result is then run at every corner, and
-    a corner that still aborts becomes the hardest and the bisection goes on above. None if no grid
-    gain is stable; ``grid[0]`` if all are.
+    The first grid gain above which the first corner finishes everywhere is run at every corner, and
+    the next up while one aborts. A level runs at one corner, the hardest: the one that aborts
+    soonest at the unstable end (run there at every corner); the result is then run at every corner, and a corner that still
+    aborts becomes the hardest and the bisection goes on above. None if no grid gain is stable;
+    ``grid[0]`` if all are.
     """
     every = range(state.corners)
-    stable = [state.candidates[g].stable(every) for g in grid]
+    stable = [state.candidates[g].stable([0]) for g in grid]
     if not stable[-1]:
         return None, None
     first = len(grid) - 1
     while first > 0 and stable[first - 1]:
         first -= 1
+    while True:
+        state.run([grid[first]], every, f'b = {grid[first]:.4g} at every corner')
+        if state.candidates[grid[first]].stable():
+            break
+        if first == len(grid) - 1:
+            return None, None
+        first += 1
     if first == 0:
         return grid[0], None
     lo, hi = grid[first - 1], grid[first]
+    # Which corner to bisect at: the one that aborts soonest at the unstable end (runs that abort a
+    # decade below the boundary are short).
+    state.run([lo], every, f'b = {lo:.4g} at every corner (which is hardest to stabilise)')
     failing = {c: t for c, t in state.candidates[lo].terms.items() if not t.stable}
     hardest = min(failing, key=lambda c: (failing[c].steps, c))
     while True:
@@ -541,10 +585,18 @@ def check_test(config: GraphConfig) -> dict[str, dict[str, Any]]:
 
 def _pool_evaluator(config: GraphConfig, corners: list[Corner], values: Mapping[str, Mapping[str, Any]],
                     executor: Any) -> Evaluator:
+    """Runs on ``executor`` (None: here); the emulated test of each distinct corner is computed once, in
+    parallel, and handed to the runs (an emulated 50 s sweep costs about as much as a run)."""
     configs = [corner_config(config, corner, values) for corner in corners]
+    keys = [truth_key(resolve_graph(c, LOOP_NODES)) for c in configs]
+    truths: dict[str, Truth] = {}
 
     def evaluate(wanted: Sequence[tuple[float, int]]) -> list[Terms]:
-        jobs = [(configs[corner], gain) for gain, corner in wanted]
+        missing = sorted({keys[corner] for _, corner in wanted} - truths.keys())
+        if missing:
+            made = map(_truth, missing) if executor is None else executor.map(_truth, missing)
+            truths.update(zip(missing, made, strict=True))
+        jobs = [(configs[corner], gain, truths[keys[corner]]) for gain, corner in wanted]
         if executor is None:
             return [_measure_job(job) for job in jobs]
         return list(executor.map(_measure_job, jobs))
