@@ -2,7 +2,8 @@
 
 On the calibrated rig:
 
-1. the time of one reference run of the 50 s Fig. 11 sweep (b = 1, nominal), the baseline;
+1. the time of one reference run of the 50 s Fig. 11 sweep (b = 1, nominal), the baseline: the
+   fastest of two runs before the tunings and two after (this host's speed drifts by tens of %);
 2. ``rtht tune`` on that sweep for the weights (1, 1), (10, 1), (1, 10), each with its wall time
    against 60 baseline runs and how many runs it made, and the tuned b stable at every corner;
 3. the exhaustive truth: 50 log-spaced gains over 0.1..10000 at every corner (400 runs); each
@@ -47,15 +48,22 @@ def step_test() -> dict:
                         'transfer': {'friction_compensation.enabled': True}})
 
 
+def baseline(sweep: dict) -> float:
+    """The time of one reference run of the sweep (b = 1, nominal): the faster of two."""
+    times = []
+    for _ in range(2):
+        started = time.perf_counter()
+        run = run_reference(merged(sweep, {'passivity': {'b': 1.0}}))
+        times.append(time.perf_counter() - started)
+        assert run.outcome == 'finished', run.reason
+    return min(times)
+
+
 def main() -> None:
     out: dict = {}
     sweep = sweep_test()
-    started = time.perf_counter()
-    baseline = run_reference(merged(sweep, {'passivity': {'b': 1.0}}))
-    reference_time = time.perf_counter() - started
-    assert baseline.outcome == 'finished', baseline.reason
+    reference_time = baseline(sweep)
     print(f'one reference run of the 50 s sweep: {reference_time:.2f} s; 60 of them: {60 * reference_time:.1f} s')
-    out['reference_run_s'] = reference_time
     tuned = {}
     for w_s, w_d in WEIGHTS:
         weights = tune.Weights(w_s, w_d)
@@ -70,6 +78,15 @@ def main() -> None:
                                         'wall_s': tuning.wall, 'reference_runs': tuning.wall / reference_time,
                                         'stable_every_corner': chosen.stable(),
                                         'smallest_stable_b': tuning.smallest_stable}
+    after = baseline(sweep)
+    print(f'one reference run of the 50 s sweep, timed again after the tunings: {after:.2f} s')
+    if after < reference_time:
+        reference_time = after
+        print('  (the faster of the two is the baseline: the ratios below are against it)')
+    for (w_s, w_d), tuning in tuned.items():
+        print(f'weights {w_s:g} {w_d:g}: {tuning.wall / reference_time:.1f} reference runs')
+        out[f'tune_{w_s:g}_{w_d:g}']['reference_runs'] = tuning.wall / reference_time
+    out['reference_run_s'] = reference_time
     started = time.perf_counter()
     grid = tune.grid_costs(sweep, GRID, workers=2, progress=progress)
     print(f'50-gain grid at every corner: {len(grid) * 8} runs in {time.perf_counter() - started:.1f} s')

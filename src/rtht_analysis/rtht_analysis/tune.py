@@ -30,8 +30,8 @@ Search: a coarse log grid over the range (one gain a decade) at the first corner
 robust best by branch and bound (a gain's cost at one corner bounds its worst from below: gains
 are run at every corner from the lowest bound up until no other can beat the best); then the
 bracket around it is refined by log grids of four interior gains, each at the *active* corners
-only (those within 2 % of the worst at the best and its neighbours: the cost there is what the
-worst corner says), until the bracket is narrower than ``tolerance`` (1.2 in b) or a level gains
+only (those within 2 % of the worst at the best and its neighbours, at most two: the cost there
+is what the worst corner says), until the bracket is narrower than ``tolerance`` (1.2 in b) or a level gains
 less than 0.5 %. The choice is then run at every corner; if another corner turns out worst it
 joins the active ones and the refinement goes on. The runs of a level go to a process pool
 (``workers``), and the emulated test of each corner is computed once.
@@ -63,6 +63,8 @@ LEVEL_GAIN = 5e-3
 BOUNDARY_TOLERANCE = 1.02
 #: A corner within this fraction of the worst cost joins the active corners.
 ACTIVE_MARGIN = 0.02
+#: At most this many active corners (the verification at every corner adds any that turns out worst).
+ACTIVE_MAX = 2
 
 
 @dataclass(frozen=True)
@@ -463,8 +465,9 @@ def _bound(state: _Search, grid: list[float], weights: Weights) -> int | None:
 
 
 def _active(state: _Search, grid: list[float], best: int, weights: Weights) -> set[int]:
-    """Corners within :data:`ACTIVE_MARGIN` of the worst at the coarse best and its neighbours run at every corner."""
-    active: set[int] = set()
+    """The corners to refine at: those within :data:`ACTIVE_MARGIN` of the worst at the coarse best or
+    a neighbour run at every corner, at most :data:`ACTIVE_MAX` of them (the closest to the worst)."""
+    closeness: dict[int, float] = {}
     for index in range(max(best - 1, 0), min(best + 2, len(grid))):
         candidate = state.candidates[grid[index]]
         if len(candidate.terms) < state.corners:
@@ -472,11 +475,14 @@ def _active(state: _Search, grid: list[float], best: int, weights: Weights) -> s
         costs = {c: (math.inf if not t.stable else weights.cost(t.stability, t.distortion))
                  for c, t in candidate.terms.items()}
         top = max(costs.values())
-        if not math.isfinite(top):
-            active.update(c for c, v in costs.items() if not math.isfinite(v))
-            continue
-        active.update(c for c, v in costs.items() if v >= (1.0 - ACTIVE_MARGIN) * top)
-    return active
+        for corner, value in costs.items():
+            ratio = (1.0 if not math.isfinite(value) else 0.0) if not math.isfinite(top) else value / top
+            # the coarse best counts first: a neighbour's close corner only where the best's is not
+            key = ratio + (1.0 if index == best else 0.0)
+            if ratio >= 1.0 - ACTIVE_MARGIN:
+                closeness[corner] = max(closeness.get(corner, -math.inf), key)
+    ranked = sorted(closeness, key=lambda c: (-closeness[c], c))
+    return set(ranked[:ACTIVE_MAX])
 
 
 def _refine(state: _Search, lo: float, hi: float, active: set[int], weights: Weights,

@@ -448,7 +448,12 @@ def cmd_report(args: argparse.Namespace) -> int:
     from rtht_bringup.report import write_report
 
     try:
-        write_report(args.out, quick=args.quick, reanalyse=args.reanalyse)
+        if args.comparison_only:
+            from rtht_bringup.report import rewrite_comparison
+
+            rewrite_comparison(args.out, quick=args.quick)
+        else:
+            write_report(args.out, quick=args.quick, reanalyse=args.reanalyse)
     except LaunchError as error:
         print(f'rtht report: {error}', file=sys.stderr)
         return EXIT_FAILURE
@@ -529,6 +534,9 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument('--reanalyse', action='store_true',
                         help="analyse the runs already in OUT/runs (each run's bag and params.yaml) instead of "
                              'running them again: the runs are deterministic, the analyses and the text are redone')
+    report.add_argument('--comparison-only', action='store_true',
+                        help='redo only the comparison of the passivity controllers (tuned b, PO/PC; reference '
+                             'loop, about 10 minutes) in the OUT/REPORT.md a full run wrote')
     report.set_defaults(func=cmd_report)
     ident = sub.add_parser('identify', help='fit G(s) = b0/(s^2 + a1 s + a0) to a recorded sweep')
     ident.add_argument('bag', type=Path, help='bag of the sweep (e.g. rtht run --params identify_sweep.yaml)')

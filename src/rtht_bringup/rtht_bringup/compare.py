@@ -222,10 +222,16 @@ def reading(comparison: Comparison) -> list[str]:
     out = ['**Where each serves.**', '']
     po_pc = [e for e, found in rows.items() if 'PO/PC' in found and found['PO/PC'].outcome == 'finished']
     total = [e for e, found in rows.items() if 'PO/PC' in found]
-    out.append(f'- PO/PC finishes {len(po_pc)} of the {len(total)} experiments with no gain chosen. It dissipates '
-               'the whole observed excess every period, so delta_e stays at its dead band where the damper can act '
-               'and grows only where v_N is near zero and the clip carries it on; that is also where it distorts: '
-               'its damper is largest at the turning points of the motion.')
+    rig = [e for e in rows if e != 'benchmark case 4']
+    least = [e for e in rig if (winner := compare.best(list(rows[e].values()), 'max_delta_e')) is not None
+             and winner.controller == 'PO/PC']
+    carried = rows.get('Fig. 11 sweep', {}).get('PO/PC')
+    out.append(f'- PO/PC finishes {len(po_pc)} of the {len(total)} experiments with no gain chosen, and adds the '
+               f'least energy on {len(least)} of the {len(rig)} rig experiments. It dissipates, each period, the '
+               'whole excess the observer sees (alpha = delta_e / (dT v_N^2)); so its damper is largest where '
+               'v_N is small, at the turning points of the motion, where the clip holds it and carries the rest'
+               + (f' (on the sweep the carried shortfalls sum to {carried.figures["carried_energy"]:.3g} J over '
+                  'its steps)' if carried is not None and 'carried_energy' in carried.figures else '') + '.')
     sweep = rows.get('Fig. 11 sweep', {})
     low_energy = compare.best(list(sweep.values()), 'max_delta_e')
     accurate = compare.best(list(sweep.values()), 'frf_error')

@@ -310,11 +310,35 @@ def write_report(out: Path, *, quick: bool = False, reanalyse: bool = False, pro
     lines = report_text(runs, rows, tables, quick, wall,
                         calibration=cal.describe_targets(calibration) if calibration else '',
                         gains=gains, sensitivity_rows=variants, sensitivity_note=note, describing=analyses)
+    lines += _comparison_lines(figures, quick=quick, progress=progress)
+    path = out / 'REPORT.md'
+    path.write_text('\n'.join(lines) + '\n')
+    print(f'report: {path}', file=progress)
+    return path
+
+
+def _comparison_lines(figures: Path, *, quick: bool, progress: Any) -> list[str]:
     print('passivity controllers compared: tuned b and PO/PC (reference loop)', file=progress, flush=True)
     comparison = run_comparison(quick=quick, progress=progress)
     plot_comparison(comparison, figures / 'passivity_comparison.png')
-    lines += section(comparison, 'figures/passivity_comparison.png')
+    return section(comparison, 'figures/passivity_comparison.png')
+
+
+def rewrite_comparison(out: Path, *, quick: bool = False, progress: Any = sys.stdout) -> Path:
+    """Redo the comparison section of ``out/REPORT.md`` (the reference loop's runs; the graph's runs of the
+    rest of the report are not repeated): the old section, up to the next ``## `` or the end, is replaced."""
+    from rtht_bringup.report_page import COMPARISON
+
     path = out / 'REPORT.md'
-    path.write_text('\n'.join(lines) + '\n')
+    if not path.exists():
+        raise LaunchError(f'{path}: no report to update (run rtht report without --comparison-only first)')
+    text = path.read_text()
+    start = text.find(COMPARISON)
+    if start >= 0:
+        end = text.find('\n## ', start + len(COMPARISON))
+        text = text[:start] + (text[end + 1:] if end >= 0 else '')
+    (out / 'figures').mkdir(exist_ok=True)
+    lines = _comparison_lines(out / 'figures', quick=quick, progress=progress)
+    path.write_text(text.rstrip('\n') + '\n\n' + '\n'.join(lines) + '\n')
     print(f'report: {path}', file=progress)
     return path
