@@ -11,7 +11,8 @@ On the calibrated rig:
 4. the Fig. 13 step (10 mm, friction compensation): b tuned with the weights (1, 1), and its 2 %
    settling time against the best settling time of the 50-gain grid (target: within 5 %).
 
-Usage: scripts/env.sh python bench/tune_targets.py [--json OUT]
+Usage: scripts/env.sh python bench/tune_targets.py [--json OUT] [--tunes-only]   (about 45 minutes; the
+tunings alone, items 1-2, about 20)
 """
 
 from __future__ import annotations
@@ -87,6 +88,9 @@ def main() -> None:
         print(f'weights {w_s:g} {w_d:g}: {tuning.wall / reference_time:.1f} reference runs')
         out[f'tune_{w_s:g}_{w_d:g}']['reference_runs'] = tuning.wall / reference_time
     out['reference_run_s'] = reference_time
+    if '--tunes-only' in sys.argv:
+        _write(out)
+        return
     started = time.perf_counter()
     grid = tune.grid_costs(sweep, GRID, workers=2, progress=progress)
     print(f'50-gain grid at every corner: {len(grid) * 8} runs in {time.perf_counter() - started:.1f} s')
@@ -116,6 +120,10 @@ def main() -> None:
           f'best of the grid {best_settling:.3f} s at b = {best_gain:.4g}; {100 * excess:+.1f} % (target <= 5 %)')
     out['step'] = {'b': tuning.gain, 'settling_s': tuned_settling, 'best_settling_s': best_settling,
                    'best_b': best_gain, 'excess': excess, 'runs': tuning.runs}
+    _write(out)
+
+
+def _write(out: dict) -> None:
     if '--json' in sys.argv:
         with open(sys.argv[sys.argv.index('--json') + 1], 'w') as handle:
             json.dump(out, handle, indent=2)

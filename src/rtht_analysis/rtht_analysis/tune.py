@@ -31,8 +31,8 @@ robust best by branch and bound (a gain's cost at one corner bounds its worst fr
 are run at every corner from the lowest bound up until no other can beat the best); then the
 bracket around it is refined by log grids of four interior gains, each at the *active* corners
 only (those within 2 % of the worst at the best and its neighbours, at most two: the cost there
-is what the worst corner says), until the bracket is narrower than ``tolerance`` (1.2 in b) or a level gains
-less than 0.5 %. The choice is then run at every corner; if another corner turns out worst it
+is what the worst corner says), until the bracket is narrower than ``tolerance`` (1.2 in b) or a
+level gains less than 0.5 %. The choice is then run at every corner; if another corner turns out worst it
 joins the active ones and the refinement goes on. The runs of a level go to a process pool
 (``workers``), and the emulated test of each corner is computed once.
 """
@@ -513,9 +513,9 @@ def _boundary(state: _Search, grid: list[float], tolerance: float) -> tuple[floa
 
     The first grid gain above which the first corner finishes everywhere is run at every corner, and
     the next up while one aborts. A level runs at one corner, the hardest: the one that aborts
-    soonest at the unstable end (run there at every corner); the result is then run at every corner, and a corner that still
-    aborts becomes the hardest and the bisection goes on above. None if no grid gain is stable;
-    ``grid[0]`` if all are.
+    soonest at the unstable end (run there at every corner); the result is then run at every
+    corner, and a corner that still aborts becomes the hardest and the bisection goes on above.
+    None if no grid gain is stable; ``grid[0]`` if all are.
     """
     every = range(state.corners)
     stable = [state.candidates[g].stable([0]) for g in grid]

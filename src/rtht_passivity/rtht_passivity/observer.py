@@ -118,6 +118,19 @@ class EnergyObserver:
         self._damper_rate_in_force = damper_rate
 
 
+def checked_gain(gain: float) -> float:
+    """``b`` (N s/(J m)) if finite and >= 0, else :class:`ConfigError` saying so."""
+    if not (math.isfinite(gain) and gain >= 0.0):
+        raise ConfigError(f'b must be finite and >= 0 N s/(J m), got {gain!r}')
+    return gain
+
+
+def check_energy(delta_e: float, limit: float) -> None:
+    """The hybrid-test limit on ``delta_e`` (J): :class:`TestAborted` beyond ``limit``."""
+    if delta_e > limit:
+        raise TestAborted(f'energy limit: delta_e = {delta_e:.6g} J exceeds limits.delta_e {limit:g} J')
+
+
 def damper_rate(delta_e: float, gain: float) -> float:
     """Passivity law: ``c_D = b delta_e`` for ``delta_e > 0``, else 0 (N s/m)."""
     return gain * delta_e if delta_e > 0.0 else 0.0
@@ -142,9 +155,7 @@ class PassivityController:
 
     def set_gain(self, gain: float) -> None:
         """Set ``b`` (N s/(J m)); must be finite and >= 0."""
-        if not (math.isfinite(gain) and gain >= 0.0):
-            raise ConfigError(f'b must be finite and >= 0 N s/(J m), got {gain!r}')
-        self.gain = gain
+        self.gain = checked_gain(gain)
 
     @property
     def gain_in_force(self) -> float:
@@ -164,9 +175,7 @@ class PassivityController:
                                       v_numerical=v_numerical, f_damper=f_damper,
                                       applied_damper_rate=applied_damper_rate)
         rate = damper_rate(sample.delta_e, self.gain_in_force)
-        if sample.delta_e > self.delta_e_limit:
-            raise TestAborted(f'energy limit: delta_e = {sample.delta_e:.6g} J exceeds limits.delta_e '
-                              f'{self.delta_e_limit:g} J')
+        check_energy(sample.delta_e, self.delta_e_limit)
         if rate > self.damper_rate_limit:
             raise TestAborted(f'damper limit: c_D = {rate:.6g} N s/m exceeds limits.damper_rate '
                               f'{self.damper_rate_limit:g} N s/m')
@@ -231,9 +240,7 @@ class TimeDomainPassivity:
 
     def set_gain(self, gain: float) -> None:
         """Validate ``b`` as the paper's law does; PO/PC does not use it."""
-        if not (math.isfinite(gain) and gain >= 0.0):
-            raise ConfigError(f'b must be finite and >= 0 N s/(J m), got {gain!r}')
-        self.gain = gain
+        self.gain = checked_gain(gain)
 
     @property
     def gain_in_force(self) -> float:
@@ -246,9 +253,7 @@ class TimeDomainPassivity:
         sample = self.observer.update(x_physical=x_physical, f_physical=f_physical,
                                       v_numerical=v_numerical, f_damper=f_damper,
                                       applied_damper_rate=applied_damper_rate)
-        if sample.delta_e > self.delta_e_limit:
-            raise TestAborted(f'energy limit: delta_e = {sample.delta_e:.6g} J exceeds limits.delta_e '
-                              f'{self.delta_e_limit:g} J')
+        check_energy(sample.delta_e, self.delta_e_limit)
         rate, carried = (po_pc_rate(sample.delta_e, v_numerical, self.observer.dt, dead_band=self.dead_band,
                                     max_rate=self.max_rate) if self.enabled else (0.0, 0.0))
         self.observer.set_damper_rate(rate)
