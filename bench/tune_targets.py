@@ -8,8 +8,10 @@ On the calibrated rig:
    against 60 baseline runs and how many runs it made, and the tuned b stable at every corner;
 3. the exhaustive truth: 50 log-spaced gains over 0.1..10000 at every corner (400 runs); each
    tuned b's cost against the grid's minimum for the same weights (target: within 2 %);
-4. the Fig. 13 step (10 mm, friction compensation): b tuned with the weights (1, 1), and its 2 %
-   settling time against the best settling time of the 50-gain grid (target: within 5 %).
+4. the Fig. 13 step (10 mm, friction compensation): b tuned with the weights (1, 1) and (0, 1), and
+   its 2 % settling time against the best settling time of the 50-gain grid (target: within 5 %).
+
+``--step-only``: item 4 alone; ``--weights W_S W_D``: items 1-3 for those weights only.
 
 Usage: scripts/env.sh python bench/tune_targets.py [--json OUT] [--tunes-only]   (about 45 minutes; the
 tunings alone, items 1-2, about 20)
@@ -60,13 +62,47 @@ def baseline(sweep: dict) -> float:
     return min(times)
 
 
+def step_target(out: dict) -> None:
+    """Item 4: the Fig. 13 step tuned with the weights (1, 1) and (0, 1), each b's 2 % settling time against
+    the best of the 50-gain grid (nominal rig)."""
+    step = step_test()
+    rate = 1000.0
+
+    def settling(gain: float) -> float:
+        run = run_reference(merged(step, {'passivity': {'b': gain}}))
+        if run.outcome != 'finished':
+            return float('inf')
+        return step_metrics(run.traces['physical_feedback']['x'], rate).settling_time
+
+    settlings = [(settling(g), g) for g in GRID]
+    best_settling, best_gain = min(settlings)
+    for w_s, w_d in ((1.0, 1.0), (0.0, 1.0)):
+        tuning = tune.tune(step, weights=tune.Weights(w_s, w_d), workers=2, progress=progress)
+        tuned_settling = settling(float(tuning.gain))  # type: ignore[arg-type]
+        excess = tuned_settling / best_settling - 1.0
+        print(f'Fig. 13 step, weights {w_s:g} {w_d:g}: tuned b = {tuning.gain:.4g} ({tuning.runs} runs) settles in '
+              f'{tuned_settling:.3f} s; the best of the grid {best_settling:.3f} s at b = {best_gain:.4g}; '
+              f'{100 * excess:+.1f} % (target <= 5 %)')
+        out[f'step_{w_s:g}_{w_d:g}'] = {'b': tuning.gain, 'settling_s': tuned_settling,
+                                        'best_settling_s': best_settling, 'best_b': best_gain, 'excess': excess,
+                                        'runs': tuning.runs}
+
+
 def main() -> None:
     out: dict = {}
+    if '--step-only' in sys.argv:
+        step_target(out)
+        _write(out)
+        return
     sweep = sweep_test()
     reference_time = baseline(sweep)
     print(f'one reference run of the 50 s sweep: {reference_time:.2f} s; 60 of them: {60 * reference_time:.1f} s')
     tuned = {}
-    for w_s, w_d in WEIGHTS:
+    chosen_weights = WEIGHTS
+    if '--weights' in sys.argv:
+        at = sys.argv.index('--weights')
+        chosen_weights = ((float(sys.argv[at + 1]), float(sys.argv[at + 2])),)
+    for w_s, w_d in chosen_weights:
         weights = tune.Weights(w_s, w_d)
         tuning = tune.tune(sweep, weights=weights, workers=2, progress=progress)
         chosen = tuning.chosen()
@@ -102,24 +138,7 @@ def main() -> None:
         print(f'weights {w_s:g} {w_d:g}: tuned b = {tuning.gain:.4g} cost {cost:.4f}; grid minimum at b = '
               f'{best.gain:.4g} cost {best.cost(weights):.4f}; tuned is {100 * excess:+.2f} % (target <= 2 %)')
         out[f'grid_{w_s:g}_{w_d:g}'] = {'b': best.gain, 'cost': best.cost(weights), 'excess': excess}
-    step = step_test()
-    tuning = tune.tune(step, weights=tune.Weights(1.0, 1.0), workers=2, progress=progress)
-    rate = 1000.0
-
-    def settling(gain: float) -> float:
-        run = run_reference(merged(step, {'passivity': {'b': gain}}))
-        if run.outcome != 'finished':
-            return float('inf')
-        return step_metrics(run.traces['physical_feedback']['x'], rate).settling_time
-
-    tuned_settling = settling(float(tuning.gain))  # type: ignore[arg-type]
-    settlings = [(settling(g), g) for g in GRID]
-    best_settling, best_gain = min(settlings)
-    excess = tuned_settling / best_settling - 1.0
-    print(f'Fig. 13 step: tuned b = {tuning.gain:.4g} ({tuning.runs} runs) settles in {tuned_settling:.3f} s; the '
-          f'best of the grid {best_settling:.3f} s at b = {best_gain:.4g}; {100 * excess:+.1f} % (target <= 5 %)')
-    out['step'] = {'b': tuning.gain, 'settling_s': tuned_settling, 'best_settling_s': best_settling,
-                   'best_b': best_gain, 'excess': excess, 'runs': tuning.runs}
+    step_target(out)
     _write(out)
 
 

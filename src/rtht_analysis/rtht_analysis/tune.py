@@ -16,7 +16,10 @@ holds in the emulated test (paper section 3.2, a perfect transfer system)::
 ``D`` is the tracking error of ``x_P`` against the emulated system, its normalised RMS
 ``std(x_P - x_e) / std(x_e)`` over the test, plus for a sine drive the harmonic distortion the
 loop adds, ``|THD(x_P) - THD(x_e)|`` at the drive frequency over the second half (the cubic
-spring's own harmonics are the structure's, not distortion).
+spring's own harmonics are the structure's, not distortion), and for a step plus the relative error
+of its 2 % settling time, ``|T_s(x_P) - T_s(x_e)| / T_s(x_e)`` (the RMS error alone is least where
+the friction's offset is smallest, a gain that settles a third slower than the best: measured on
+the Fig. 13 step).
 
 Robustness: the cost of a gain is its worst over the rig's uncertainty corners (by default the
 8 corners of three groups moved together by +-10 %: both friction levels, the servo's ``kp`` and
@@ -203,6 +206,7 @@ class Terms:
     thd_added: float
     distortion: float
     steps: int = 0  # the steps the run made (fewer than the test's when it aborted)
+    settling_error: float = 0.0  # a step: |T_s(x_P) - T_s(x_e)| / T_s(x_e), the 2 % settling times
 
 
 @dataclass(frozen=True)
@@ -212,6 +216,7 @@ class Truth:
     displacement: np.ndarray
     energy_scale: float
     thd: float
+    settling: float = 0.0  # a step's 2 % settling time (s); 0 for other drives
 
 
 def specimen_energy_scale(displacement: np.ndarray, force: Callable[[float], float]) -> float:
@@ -244,7 +249,12 @@ def _truth(key: str) -> Truth:
         from rtht_analysis.metrics import total_harmonic_distortion
 
         thd = total_harmonic_distortion(displacement[steps // 2:], frequency, float(values['numerical']['rate']))
-    return Truth(displacement, scale, thd)
+    settling = 0.0
+    if values['numerical']['excitation.type'] == 'step':
+        from rtht_analysis.metrics import step_metrics
+
+        settling = step_metrics(displacement, float(values['numerical']['rate'])).settling_time
+    return Truth(displacement, scale, thd, settling)
 
 
 def truth_key(values: Mapping[str, Mapping[str, Any]]) -> str:
@@ -279,10 +289,17 @@ def measure(config: GraphConfig, truth: Truth | None = None) -> Terms:
         window = x_p[half:]
         thd_added = (abs(total_harmonic_distortion(window, frequency, run.rate) - truth.thd)
                      if window.size > 10 else math.inf)
+    settling_error = 0.0
+    if values['numerical']['excitation.type'] == 'step' and truth.settling > 0:
+        from rtht_analysis.metrics import step_metrics
+
+        settled = step_metrics(x_p, run.rate).settling_time if run.outcome == 'finished' else math.inf
+        settling_error = abs(settled - truth.settling) / truth.settling
     max_delta_e = float(np.max(delta_e)) if delta_e.size else 0.0
     stability = max(0.0, max_delta_e) / truth.energy_scale if truth.energy_scale > 0 else math.inf
     return Terms(stable=run.outcome == 'finished', reason=run.reason, max_delta_e=max_delta_e,
-                 stability=stability, nrms=nrms, thd_added=thd_added, distortion=nrms + thd_added, steps=run.steps)
+                 stability=stability, nrms=nrms, thd_added=thd_added,
+                 distortion=nrms + thd_added + settling_error, steps=run.steps, settling_error=settling_error)
 
 
 def _measure_job(job: tuple[GraphConfig, float, Truth | None]) -> Terms:

@@ -87,6 +87,15 @@ def test_one_runs_figures_against_the_emulated_system() -> None:
     assert ideal.stable and ideal.nrms < 0.01 and ideal.thd_added < 1e-3 and ideal.stability < 1e-3
     lagging = tune.measure({**sine, 'rig_sim': {'actuator.model': 'delay', 'actuator.delay': 0.01}})
     assert lagging.nrms > 10 * ideal.nrms and lagging.stability > 10 * ideal.stability
+    step = {'numerical': {'excitation.type': 'step', 'excitation.amplitude': 20.0, 'duration': 3.0},
+            'rig_sim': {'actuator.model': 'ideal'}, 'passivity': {'b': 1.0}}
+    settled = tune.measure(step)
+    # the sampled loop's own phase error shows on a lightly damped step: the ideal actuator settles
+    # within a fifth of the emulated system's time
+    assert settled.settling_error < 0.2 and settled.distortion == settled.nrms + settled.settling_error
+    slow = tune.measure({**step, 'passivity': {'b': 1.0}, 'rig_sim': {'actuator.model': 'delay',
+                                                                       'actuator.delay': 0.01}})
+    assert slow.settling_error > 2 * settled.settling_error
 
 
 def test_the_specimen_energy_scale_is_the_spring_energy() -> None:
