@@ -33,10 +33,11 @@ Search: a coarse log grid over the range (one gain a decade) at the first corner
 robust best by branch and bound (a gain's cost at one corner bounds its worst from below: gains
 are run at every corner from the lowest bound up until no other can beat the best); then the
 bracket around it is refined by log grids of four interior gains, each at the *active* corners
-only (those within 2 % of the worst at the best and its neighbours, at most two: the cost there
-is what the worst corner says), until the bracket is narrower than ``tolerance`` (1.2 in b) or a
-level gains less than 0.5 %. The choice is then run at every corner; if another corner turns out worst it
-joins the active ones and the refinement goes on. The runs of a level go to a process pool
+only (those within 2 % of the worst at the best and its neighbours, at most three: the cost there
+is what the worst corner says), until the bracket is narrower than ``tolerance`` (1.5 in b: the
+cost is flat there) or a level gains less than 0.5 %. The choice is then run at every corner; if
+another corner turns out worst it joins the active ones and the refinement starts again from the
+grid's bracket. The runs of a level go to a process pool
 (``workers``), and the emulated test of each corner is computed once.
 """
 
@@ -58,8 +59,8 @@ from rtht_common.errors import ConfigError
 
 #: The default range of ``b`` (N s/(J m)).
 DEFAULT_RANGE = (0.1, 10000.0)
-#: Relative width at which a bracket is refined no further (b ratio; a 50-gain grid of 0.1..10000 is 1.27 apart).
-TOLERANCE = 1.2
+#: Relative width at which a bracket is refined no further (b ratio; the cost is flat within it near a minimum).
+TOLERANCE = 1.5
 #: A refinement level that lowers the best cost by less than this fraction is the last.
 LEVEL_GAIN = 5e-3
 #: Ratio to which the smallest stable gain is bisected.
@@ -67,7 +68,7 @@ BOUNDARY_TOLERANCE = 1.02
 #: A corner within this fraction of the worst cost joins the active corners.
 ACTIVE_MARGIN = 0.02
 #: At most this many active corners (the verification at every corner adds any that turns out worst).
-ACTIVE_MAX = 2
+ACTIVE_MAX = 3
 
 
 @dataclass(frozen=True)
@@ -443,9 +444,10 @@ def search(evaluate: Evaluator, *, corners: int, weights: Weights, low: float, h
     if best is None:
         return None, state.sorted(()), smallest, bracket, state.runs
     active = _active(state, grid, best, weights)
-    lo, hi = grid[max(best - 1, 0)], grid[min(best + 1, count - 1)]
-    for _ in range(4):  # verification rounds: a corner found worse joins the active ones
-        chosen, lo, hi = _refine(state, lo, hi, active, weights, tolerance)
+    around = grid[max(best - 1, 0)], grid[min(best + 1, count - 1)]
+    for _ in range(4):  # verification rounds: a corner found worse joins the active ones, and the refinement
+        # starts again from the grid's bracket (its first level's gains are run already at the others)
+        chosen, _, _ = _refine(state, *around, active, weights, tolerance)
         state.run([chosen], every, f'b = {chosen:.4g} at every corner')
         worst = state.candidates[chosen].worst(weights)
         if worst in active:
@@ -528,11 +530,11 @@ def _boundary(state: _Search, grid: list[float], tolerance: float) -> tuple[floa
     """The smallest gain stable at every corner, bisected (log, two gains a level) between the grid's
     last unstable gain and the first of the stable gains above it.
 
-    The first grid gain above which the first corner finishes everywhere is run at every corner, and
-    the next up while one aborts. A level runs at one corner, the hardest: the one that aborts
-    soonest at the unstable end (run there at every corner); the result is then run at every
-    corner, and a corner that still aborts becomes the hardest and the bisection goes on above.
-    None if no grid gain is stable; ``grid[0]`` if all are.
+    It starts below the first grid gain above which the first corner finishes everywhere. A level
+    runs at one corner, the hardest: the one that aborts soonest at the unstable end (run there at
+    every corner); the result is then run at every corner, and a corner that still aborts becomes
+    the hardest and the bisection goes on above (past the grid gain, if that aborts too). None if no
+    grid gain is stable; ``grid[0]`` if it is stable at every corner.
     """
     every = range(state.corners)
     stable = [state.candidates[g].stable([0]) for g in grid]
@@ -541,15 +543,11 @@ def _boundary(state: _Search, grid: list[float], tolerance: float) -> tuple[floa
     first = len(grid) - 1
     while first > 0 and stable[first - 1]:
         first -= 1
-    while True:
-        state.run([grid[first]], every, f'b = {grid[first]:.4g} at every corner')
-        if state.candidates[grid[first]].stable():
-            break
-        if first == len(grid) - 1:
-            return None, None
-        first += 1
     if first == 0:
-        return grid[0], None
+        state.run([grid[0]], every, f'b = {grid[0]:.4g} at every corner')
+        if state.candidates[grid[0]].stable():
+            return grid[0], None
+        first = 1
     lo, hi = grid[first - 1], grid[first]
     # Which corner to bisect at: the one that aborts soonest at the unstable end (runs that abort a
     # decade below the boundary are short).
@@ -570,6 +568,10 @@ def _boundary(state: _Search, grid: list[float], tolerance: float) -> tuple[floa
         if not failed:
             return hi, (lo, hi)
         hardest = min(failed, key=lambda c: (failed[c].steps, c))
+        if hi == grid[first]:  # the grid gain itself aborts at a corner: the boundary is above it
+            if first == len(grid) - 1:
+                return None, None
+            first += 1
         lo, hi = hi, grid[first]
 
 
