@@ -530,11 +530,11 @@ def _boundary(state: _Search, grid: list[float], tolerance: float) -> tuple[floa
     """The smallest gain stable at every corner, bisected (log, two gains a level) between the grid's
     last unstable gain and the first of the stable gains above it.
 
-    It starts below the first grid gain above which the first corner finishes everywhere. A level
-    runs at one corner, the hardest: the one that aborts soonest at the unstable end (run there at
-    every corner); the result is then run at every corner, and a corner that still aborts becomes
-    the hardest and the bisection goes on above (past the grid gain, if that aborts too). None if no
-    grid gain is stable; ``grid[0]`` if it is stable at every corner.
+    The first grid gain above which the first corner finishes everywhere is run at every corner, and
+    the next up while one aborts. A level runs at one corner, the hardest: the one that aborts
+    soonest at the unstable end (run there at every corner); the result is then run at every
+    corner, and a corner that still aborts becomes the hardest and the bisection goes on above.
+    None if no grid gain is stable; ``grid[0]`` if all are.
     """
     every = range(state.corners)
     stable = [state.candidates[g].stable([0]) for g in grid]
@@ -543,11 +543,15 @@ def _boundary(state: _Search, grid: list[float], tolerance: float) -> tuple[floa
     first = len(grid) - 1
     while first > 0 and stable[first - 1]:
         first -= 1
+    while True:
+        state.run([grid[first]], every, f'b = {grid[first]:.4g} at every corner')
+        if state.candidates[grid[first]].stable():
+            break
+        if first == len(grid) - 1:
+            return None, None
+        first += 1
     if first == 0:
-        state.run([grid[0]], every, f'b = {grid[0]:.4g} at every corner')
-        if state.candidates[grid[0]].stable():
-            return grid[0], None
-        first = 1
+        return grid[0], None
     lo, hi = grid[first - 1], grid[first]
     # Which corner to bisect at: the one that aborts soonest at the unstable end (runs that abort a
     # decade below the boundary are short).
@@ -568,10 +572,6 @@ def _boundary(state: _Search, grid: list[float], tolerance: float) -> tuple[floa
         if not failed:
             return hi, (lo, hi)
         hardest = min(failed, key=lambda c: (failed[c].steps, c))
-        if hi == grid[first]:  # the grid gain itself aborts at a corner: the boundary is above it
-            if first == len(grid) - 1:
-                return None, None
-            first += 1
         lo, hi = hi, grid[first]
 
 
