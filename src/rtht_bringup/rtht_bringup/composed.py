@@ -58,15 +58,27 @@ from rtht_transfer.node import TransferNode
 
 #: Lockstep: most ticks waiting to be sent before the clock waits for the publisher process.
 LOCKSTEP_BACKLOG = 2000
+#: Lockstep: ticks a write to the publisher process carries.
+LOCKSTEP_BATCH = 64
+#: Real time: test time (s) a write to the publisher process carries (10 ticks at 1 kHz, 41 at 4096 Hz).
+REALTIME_BATCH = 0.01
 _F_SETPIPE_SZ = 1031
 
 
 class FrameWriter:
     """Frames to a pipe without blocking the clock: what the pipe does not take now waits here,
-    in order, and is sent by the next call (or by :meth:`flush` with ``block``)."""
+    in order, and is sent by a later call (or by :meth:`flush` with ``block``).
 
-    def __init__(self, fd: int) -> None:
+    ``batch``: frames are written once that many wait (one ``write`` a batch, not a system call a
+    tick: writing each 155-byte tick cost the lockstep clock thread about a tenth of its step);
+    :meth:`flush` writes at once (the control frames, the end).
+    """
+
+    def __init__(self, fd: int, *, batch: int = 1) -> None:
+        if batch < 1:
+            raise ValueError(f'batch must be >= 1 frame, got {batch!r}')
         self.fd = fd
+        self.batch = batch
         os.set_blocking(fd, False)
         try:
             fcntl.fcntl(fd, _F_SETPIPE_SZ, 1 << 20)  # about 7,000 ticks in the pipe itself
@@ -80,8 +92,11 @@ class FrameWriter:
         return len(self._waiting)
 
     def send(self, frame: bytes) -> None:
-        self._waiting.append(frame)
-        self.flush()
+        """Queue ``frame``; write what waits once a batch of frames does."""
+        waiting = self._waiting
+        waiting.append(frame)
+        if len(waiting) >= self.batch:
+            self.flush()
 
     def flush(self, *, block: bool = False, timeout: float = 60.0) -> None:
         """Write what waits, up to 64 KiB a call, until the pipe is full (then, with ``block``, wait)."""
@@ -138,6 +153,7 @@ class ComposedLoop:
         self._boundary_lock = threading.Lock()
         self._made_at: dict[int, float] = {}  # step -> monotonic time its command was made
         self._ticks: TickedLoop | None = None
+        self._dofs = False  # a linear model's DOF frame goes with each tick
         self._running = False
         for node in (transfer, rig, passivity):
             node.defer = self.at_step_boundary
@@ -146,13 +162,16 @@ class ComposedLoop:
                     'part': str(numerical.values['record.part']), 'rate': numerical.rate}
         text = json.dumps(settings).encode()
         writer.send(b'Q' + LENGTH.pack(len(text)) + text)
+        writer.flush()
+        # Lockstep: a write every LOCKSTEP_BATCH ticks; real time: every REALTIME_BATCH of test time, so a reader
+        # outside (the view, ``ros2 topic echo``) sees a sample at most that much later than the clock made it.
+        lockstep = numerical.mode == 'lockstep'
+        writer.batch = LOCKSTEP_BATCH if lockstep else max(1, round(numerical.rate * REALTIME_BATCH))
 
     def _send_tick(self, closed: Any, opened: Any, gain: float) -> None:
         """A tick to the publisher process, its opened sample's DOF frame first (a linear model's every DOF)."""
-        if opened is not None:
-            dofs = pack_dofs(opened.sample)
-            if dofs:
-                self.writer.send(b'D' + dofs)
+        if opened is not None and self._dofs:
+            self.writer.send(b'D' + pack_dofs(opened.sample))
         self.writer.send(b'T' + pack_tick(closed, opened, gain))
 
     # -- executor thread ----------------------------------------------------------
@@ -169,7 +188,9 @@ class ComposedLoop:
         self._ticks = TickedLoop(numerical=numerical.core, transfer=self.transfer.core, rig=self.rig.core,
                                  passivity=self.passivity.core, steps=numerical.total_steps)
         self._running = True
+        self._dofs = bool(numerical.core.sample().dof_x)
         self.writer.send(b'S' + START.pack(numerical._epoch_ns, numerical.rate))  # noqa: SLF001
+        self.writer.flush()
         numerical.clock = numerical.make_clock(self._period, self._record)
         numerical.clock.start()
 
@@ -201,6 +222,7 @@ class ComposedLoop:
                 self._send_tick(None, refused, gain)
             else:
                 self.writer.send(b'T' + pack_tick(refused, None, gain))
+            self.writer.flush()  # the samples before the ABORTED status
             numerical._abort(f'step {refused.step}: {fault.error}', node=fault.node)  # noqa: SLF001
             return self._end_boundary()
         except Exception as error:  # noqa: BLE001 - any bug must end the test, named, not stall it
