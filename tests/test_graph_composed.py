@@ -96,3 +96,47 @@ def test_lockstep_composed_hands_every_sample_to_the_outside_reader(tmp_path: Pa
     result = run_test(config, tmp_path / 'run', progress=None, composed=True)
     assert result.summary['outcome'] == 'finished', result.summary['reason']
     _assert_every_step_recorded(result.bag, 3000)
+
+
+def test_a_second_publisher_of_a_loop_topic_ends_a_composed_test_saying_so(tmp_path: Path) -> None:
+    """The composed loop's publisher process looks for another graph (a second publisher of the numerical
+    node's inputs) and the test ends aborted with the numerical node's own reason, its bag readable."""
+    import json
+    import threading
+
+    import rclpy
+
+    from rtht_bringup.launcher import LaunchError
+    from rtht_msgs.msg import PhysicalFeedback
+
+    config = _realtime({'numerical': {**CUBIC_SINE, 'duration': 60.0}, 'passivity': {'b': 25.0}}, rate=500.0)
+    running = threading.Event()
+    ended: dict[str, str] = {}
+
+    def composed_test() -> None:
+        try:
+            run_test(config, tmp_path / 'run', namespace='/crowded', progress=None, composed=True,
+                     on_running=running.set)
+        except LaunchError as error:
+            ended['error'] = str(error)
+
+    thread = threading.Thread(target=composed_test)
+    thread.start()
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    stranger = rclpy.create_node('stranger', namespace='/crowded', context=context)
+    try:
+        assert running.wait(timeout=120.0), 'the composed test did not start'
+        stranger.create_publisher(PhysicalFeedback, 'physical_feedback', 10)
+        thread.join(timeout=60.0)
+        assert not thread.is_alive(), 'the composed test ran on beside a second publisher of its feedback'
+    finally:
+        stranger.destroy_node()
+        rclpy.try_shutdown(context=context)
+        thread.join(timeout=60.0)
+    summary = json.loads((tmp_path / 'run' / 'summary.json').read_text())
+    assert summary['outcome'] == 'aborted', summary
+    assert summary['reason'].startswith('numerical: 2 publishers on physical_feedback (feedback)') or \
+        '2 publishers on physical_feedback (feedback): a loop topic has exactly one' in summary['reason'], summary
+    assert summary['steps'] < 30_000
+    read_test_bag(tmp_path / 'run' / 'bag')

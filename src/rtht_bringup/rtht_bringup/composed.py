@@ -130,13 +130,32 @@ class FrameWriter:
         os.close(self.fd)
 
 
-def start_loop_publisher(ros_args: list[str]) -> tuple[subprocess.Popen[bytes], int]:
-    """Start the ``loop_publisher`` process with ``ros_args``; return it and the pipe's write end."""
+def start_loop_publisher(ros_args: list[str]) -> tuple[subprocess.Popen[bytes], int, int]:
+    """Start the ``loop_publisher`` process with ``ros_args``; return it, the write end of the frames' pipe and
+    the read end of its report pipe (why the test must end: a second graph's publisher on a loop topic)."""
     read_fd, write_fd = os.pipe()
+    report_read, report_write = os.pipe()
     process = subprocess.Popen([sys.executable, '-m', 'rtht_bringup.loop_publisher', '--fd', str(read_fd),
-                                *ros_args], pass_fds=(read_fd,))
+                                '--report-fd', str(report_write), *ros_args], pass_fds=(read_fd, report_write))
     os.close(read_fd)
-    return process, write_fd
+    os.close(report_write)
+    return process, write_fd, report_read
+
+
+def hear_reports(fd: int, numerical: Callable[[], NumericalNode | None]) -> threading.Thread:
+    """A thread that reads the publisher process's reports from ``fd`` (blocked in ``read``, the GIL
+    released: it costs the clock nothing) and hands each to the numerical node, whose executor ends the test
+    with it (``crowded_reason``)."""
+    def hear() -> None:
+        with os.fdopen(fd, 'rb') as reports:
+            for line in reports:
+                node = numerical()
+                if node is not None and not node.crowded_reason:
+                    node.crowded_reason = line.decode(errors='replace').strip()
+
+    thread = threading.Thread(target=hear, name='loop publisher reports', daemon=True)
+    thread.start()
+    return thread
 
 
 class ComposedLoop:
@@ -258,9 +277,9 @@ class ComposedLoop:
         return False
 
 
-def _composed_nodes(writer: FrameWriter) -> list[Callable[[], Any]]:
-    """The four nodes, intra-process, and the loop that drives them (made when the last is)."""
-    made: dict[str, Any] = {}
+def _composed_nodes(writer: FrameWriter, made: dict[str, Any]) -> list[Callable[[], Any]]:
+    """The four nodes, intra-process (into ``made``, by name), and the loop that drives them (made when the
+    last is)."""
 
     def factory(name: str, cls: type) -> Callable[[], Any]:
         def build() -> Any:
@@ -280,10 +299,12 @@ def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run rtht_bringup composed_node``."""
     argv = list(sys.argv if args is None else args)
     ros_args = argv[argv.index('--ros-args'):] if '--ros-args' in argv else []
-    publisher, write_fd = start_loop_publisher(ros_args)
+    publisher, write_fd, report_fd = start_loop_publisher(ros_args)
     writer = FrameWriter(write_fd)
+    made: dict[str, Any] = {}
+    hear_reports(report_fd, lambda: made.get('numerical'))
     try:
-        return run_nodes(_composed_nodes(writer), argv)
+        return run_nodes(_composed_nodes(writer, made), argv)
     finally:
         writer.close()  # the publisher process publishes the rest, waits for its readers, exits
         try:

@@ -33,6 +33,7 @@ import os
 import signal
 import struct
 import sys
+from collections.abc import Callable
 from typing import Any
 
 from rtht_common import cdr
@@ -41,6 +42,8 @@ from rtht_common.stamps import stamp_ns
 
 #: Seconds to wait at the end for the readers to acknowledge every sample.
 ACK_TIMEOUT = 30.0
+#: Seconds between two looks for a second publisher of the numerical node's input topics while the test runs.
+CHECK_INTERVAL = 0.5
 START = struct.Struct('<qd')
 LENGTH = struct.Struct('<I')
 
@@ -48,8 +51,10 @@ LENGTH = struct.Struct('<I')
 class LoopPublisher:
     """The six loop-topic publishers of the composed graph, fed by frames."""
 
-    def __init__(self, node: Any) -> None:
+    def __init__(self, node: Any, report: Callable[[str], None] | None = None) -> None:
         self.node = node
+        self.report = report  # tells the composed process why its test must end (a second graph's publisher)
+        self._next_check: float | None = None  # the test runs: when to look for a second publisher next
         self.publishers: dict[str, Any] = {}
         self.part: Any = None  # the composed loop's part of the bag (the numerical node's record.part)
         self.epoch_ns = 0
@@ -107,6 +112,23 @@ class LoopPublisher:
 
     def start(self, epoch_ns: int, rate: float) -> None:
         self.epoch_ns, self.rate = epoch_ns, rate
+        self._next_check = 0.0
+
+    def watch(self, now: float) -> None:
+        """Every :data:`CHECK_INTERVAL` s of the test, look for a second publisher of the numerical node's
+        inputs (another graph in this namespace) and report the reason to end the test, once. Done here and
+        not by the composed numerical node: each look is two graph queries that hold the GIL for 40-150 us,
+        and in the composed process that GIL is the clock thread's."""
+        if self.report is None or self._next_check is None or now < self._next_check:
+            return
+        from rtht_common.loop_node import crowded_input
+        from rtht_common.step import NUMERICAL_INPUTS
+
+        self._next_check = now + CHECK_INTERVAL
+        reason = crowded_input(self.node, NUMERICAL_INPUTS)
+        if reason:
+            self.report(reason)
+            self._next_check = None
 
     def dofs(self, dof_x: tuple[float, ...], dof_v: tuple[float, ...]) -> None:
         """The DOF frame of the next tick's opened sample (a linear model)."""
@@ -143,7 +165,9 @@ class LoopPublisher:
 
 
 def serve(fd: int, publisher: LoopPublisher) -> None:
-    """Read frames from ``fd`` until its end, publishing each."""
+    """Read frames from ``fd`` until its end, publishing each (and watching for another graph)."""
+    import time
+
     buffer = bytearray()
     while True:
         chunk = os.read(fd, 1 << 16)
@@ -152,6 +176,7 @@ def serve(fd: int, publisher: LoopPublisher) -> None:
         buffer += chunk
         offset = _frames(memoryview(buffer), publisher)
         del buffer[:offset]
+        publisher.watch(time.monotonic())
 
 
 def _frames(view: memoryview, publisher: LoopPublisher) -> int:
@@ -198,12 +223,17 @@ def main(args: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if args is None else args)
     parser = argparse.ArgumentParser(prog='loop_publisher')
     parser.add_argument('--fd', type=int, required=True)
+    parser.add_argument('--report-fd', type=int, help='where to write the reason the test must end (one line)')
     own, ros_args = parser.parse_known_args(argv)
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, signal.SIG_IGN)  # the composed process ends us by closing the pipe
     rclpy.init(args=['loop_publisher', *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('loop_publisher')
-    publisher = LoopPublisher(node)
+    report = None
+    if own.report_fd is not None:
+        def report(reason: str) -> None:
+            os.write(own.report_fd, reason.encode() + b'\n')
+    publisher = LoopPublisher(node, report)
     try:
         serve(own.fd, publisher)
         from rtht_common.scheduler import make_normal

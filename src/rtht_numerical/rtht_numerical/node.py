@@ -59,8 +59,6 @@ from rtht_common.topics import (
 from rtht_msgs.msg import TestStatus, Timing
 from rtht_numerical.config import PARAMETERS, build_core, total_steps
 
-#: Composed: seconds between two looks for a second publisher of the numerical node's input topics.
-COMPOSED_CHECK_INTERVAL = 0.5
 _SOURCES = {'feedback': f'{PHYSICAL_FEEDBACK} (from rig_sim)',
             'damping': f'{PASSIVITY_DAMPING} (from passivity)'}
 
@@ -112,7 +110,10 @@ class NumericalNode(ParameterNode):
         self._epoch_ns = 0
         self._created = time.monotonic()
         self._last_progress = self._created
-        self._next_crowded_check = 0.0  # composed: when to look for a second publisher of an input next
+        # Composed: a second publisher of a loop topic, as the loop's publisher process found it (it looks, in its
+        # own process: each look is two graph queries that hold the GIL for 40-150 us, which at 4096 Hz showed as
+        # overruns every half second when this node looked itself); set from the thread that hears that process.
+        self.crowded_reason = ''
         self._timer = self.create_timer(0.05, self._tick)
         model = getattr(self.core, 'model', None)
         if model is not None:  # a linear model (or a ground motion): its modes, and the record
@@ -176,8 +177,8 @@ class NumericalNode(ParameterNode):
             elif now - self._created > float(self.values['start.timeout']):
                 self._abort(f'graph incomplete after {self.values["start.timeout"]:g} s: missing '
                             + ', '.join(missing))
-        elif self.state == self.RUNNING and self._crowded_check_due(now) and (
-                crowded := crowded_input(self, NUMERICAL_INPUTS)):
+        elif self.state == self.RUNNING and (crowded := self.crowded_reason if self.intra_process
+                                             else crowded_input(self, NUMERICAL_INPUTS)):
             self._abort(crowded)
         elif self.state == self.RUNNING and self.clock is not None and self.clock.error is not None:
             self._abort(unexpected(self.core.step_index, self.clock.error))
@@ -199,17 +200,6 @@ class NumericalNode(ParameterNode):
             if now - self._last_progress > timeout:
                 waiting = ', '.join(_SOURCES[name] for name in self.join.waiting_for())
                 self._abort(f'stalled at step {self.join.next_step}: no {waiting} for {timeout:g} s')
-
-    def _crowded_check_due(self, now: float) -> bool:
-        """Whether to look for a second publisher of an input now: every tick, but composed every
-        :data:`COMPOSED_CHECK_INTERVAL` s -- two graph queries holding the GIL that the clock thread waits for
-        (at 4096 Hz, 20 a second showed in the overruns), for topics whose samples the loop does not read."""
-        if not self.intra_process:
-            return True
-        if now < self._next_crowded_check:
-            return False
-        self._next_crowded_check = now + COMPOSED_CHECK_INTERVAL
-        return True
 
     def _start(self) -> None:
         self._epoch_ns = self.get_clock().now().nanoseconds
