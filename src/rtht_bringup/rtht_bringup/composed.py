@@ -78,13 +78,14 @@ class FrameWriter:
         if batch < 1:
             raise ValueError(f'batch must be >= 1 frame, got {batch!r}')
         self.fd = fd
-        self.batch = batch
+        self.batch = batch  # set again by the loop once its rate and mode are known
         os.set_blocking(fd, False)
         try:
             fcntl.fcntl(fd, _F_SETPIPE_SZ, 1 << 20)  # about 7,000 ticks in the pipe itself
         except OSError:
             pass
         self._waiting: deque[bytes] = deque()
+        self._next_try = batch  # frames waiting at which send() writes next
 
     @property
     def backlog(self) -> int:
@@ -92,11 +93,13 @@ class FrameWriter:
         return len(self._waiting)
 
     def send(self, frame: bytes) -> None:
-        """Queue ``frame``; write what waits once a batch of frames does."""
+        """Queue ``frame``; write what waits once a batch of frames does (after the pipe was found full, once a
+        batch more does: each try joins up to 400 frames for nothing while the publisher process is behind)."""
         waiting = self._waiting
         waiting.append(frame)
-        if len(waiting) >= self.batch:
+        if len(waiting) >= self._next_try:
             self.flush()
+            self._next_try = len(waiting) + self.batch
 
     def flush(self, *, block: bool = False, timeout: float = 60.0) -> None:
         """Write what waits, up to 64 KiB a call, until the pipe is full (then, with ``block``, wait)."""
