@@ -254,6 +254,24 @@ def reference_steps_per_second(steps: int, runs: int = 3) -> float:
     return best
 
 
+def lockstep_composed(*, rounds: int, duration: float, steps: int) -> tuple[float, float, float]:
+    """Lockstep composed steps/s against the reference loop's: ``rounds`` composed runs of ``duration`` s,
+    each between two reference timings. Returns the medians of the references, of the composed runs, and of
+    each round's composed / (mean of its two references)."""
+    import statistics
+
+    references, composed, ratios = [], [], []
+    before = reference_steps_per_second(steps)
+    for _ in range(rounds):
+        rate = graph_run(timing='lockstep', composed=True, duration=duration)['steps_per_second']
+        after = reference_steps_per_second(steps)
+        references.append(0.5 * (before + after))
+        composed.append(rate)
+        ratios.append(rate / references[-1])
+        before = after
+    return statistics.median(references), statistics.median(composed), statistics.median(ratios)
+
+
 def graph_run(*, timing: str, composed: bool, duration: float, rate: float = 1000.0, priority: int = 0,
               link_delay: float | None = None, react_priority: int = 0, link_loss: float = 0.0) -> dict:
     """The timing block of one run of the bench's test (``link_delay``: through the link node, that
@@ -410,14 +428,16 @@ def main() -> None:
     alone = delivery_cost(0)
     rows.append(f'one publication with no reader matched: {alone:.1f} us of the writer\'s CPU (baseline); with '
                 + ', '.join(f'{n} reader process{"es" if n > 1 else ""}: {delivery_cost(n):.1f} us' for n in (1, 2, 3)))
-    reference = reference_steps_per_second(loops)
-    # Long enough that the pipe and the backlog (about 9,000 steps) fill: the steady state, where the
-    # loop_publisher process paces the composed clock.
-    composed = graph_run(timing='lockstep', composed=True, duration=max(duration, 30.0))['steps_per_second']
+    # Long enough that the pipe and the backlog (about 9,000 steps) fill: the steady state. This host's speed
+    # drifts by tens of % within minutes, so each composed run is timed between two reference runs and the
+    # figure is the median over the rounds of composed / the mean of its two references.
+    reference, composed, ratio = lockstep_composed(rounds=1 if args.quick else 3, duration=max(duration, 30.0),
+                                                   steps=loops)
     separate = graph_run(timing='lockstep', composed=False, duration=duration)['steps_per_second']
-    rows.append(f'lockstep, reference loop (pure Python, no DDS): {reference:8.0f} steps/s')
+    rows.append(f'lockstep, reference loop (pure Python, no DDS): {reference:8.0f} steps/s (median of the rounds)')
     rows.append(f'lockstep, composed (one process):               {composed:8.0f} steps/s '
-                f'({composed / ceiling_process:.2f}x its ceiling, {composed / reference:.2f}x the pure step)')
+                f'({composed / ceiling_process:.2f}x its ceiling, {ratio:.2f}x the pure step: the median of '
+                f'{1 if args.quick else 3} rounds, each against the reference loop run just before and after)')
     rows.append(f'lockstep, separate processes:                   {separate:8.0f} steps/s '
                 f'({separate / ceiling_separate:.2f}x its ceiling)')
 

@@ -64,6 +64,21 @@ def test_the_parts_are_one_bag_in_time_order_that_rosbags_reads(tmp_path: Path) 
     bag = read_test_bag(tmp_path / 'bag')
     assert bag.traces['displacement_demand']['step'].tolist() == list(range(500))
     assert bag.traces['physical_feedback']['f'].tolist() == [2.0 * step for step in range(500)]
+    # a part is written without rosbag2's timestamp index (a third of each insert); the merged bag has it
+    assert _indexes(parts[0]) == set() and _indexes(tmp_path / 'bag') == {'timestamp_idx'}
+    with Reader(parts[0]) as reader:  # a part read alone is still in time order
+        stamps = [timestamp for _, timestamp, _ in reader.messages()]
+    assert stamps == sorted(stamps) and len(stamps) == 500
+
+
+def _indexes(bag: Path) -> set[str]:
+    import sqlite3
+
+    from rtht_common.bagfile import database_of
+
+    with sqlite3.connect(f'file:{database_of(bag)}?mode=ro', uri=True) as connection:
+        return {name for (name,) in connection.execute(
+            "SELECT name FROM sqlite_master WHERE type = 'index' AND sql IS NOT NULL").fetchall()}
 
 
 def test_an_mcap_bag_is_converted_from_the_merged_parts(tmp_path: Path) -> None:

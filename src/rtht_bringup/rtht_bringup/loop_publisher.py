@@ -6,8 +6,8 @@ not appear to release the GIL (a pure-Python thread beside a publishing loop ran
 its solo rate), six a step: a publisher *thread* beside the
 clock thread would hold the GIL for about half of every 1 ms period, and whenever the OS
 preempted it there, the clock thread would wait a time slice. So the samples leave the
-clock's process through a pipe (one ``os.write`` of 148 bytes a step, non-blocking, the
-GIL released) and this process -- node ``loop_publisher``, started by the composed process
+clock's process through a pipe (one non-blocking ``os.write`` a batch of ticks -- 64 in lockstep, 10 ms of
+them in real time -- the GIL released) and this process -- node ``loop_publisher``, started by the composed process
 with the same ROS arguments, so in the same namespace and domain -- publishes them, with
 the content and stamps the separate nodes publish, as the same CDR bytes
 (:mod:`rtht_common.cdr`: no message objects, about a quarter of the cost), for the

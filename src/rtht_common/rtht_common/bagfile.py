@@ -37,6 +37,8 @@ from rtht_common.stamps import serialized_stamp_ns
 
 MSG_NAMES = ('DisplacementDemand', 'ActuatorCommand', 'PhysicalFeedback', 'NumericalState',
              'PassivityDamping', 'Energy', 'TestStatus', 'Timing', 'LinkEvent')
+#: The rosbag2 sqlite3 index of the messages by time: not in a part, made once in the merged bag.
+TIMESTAMP_INDEX = 'timestamp_idx'
 #: ``custom_data`` key of a part: the node (or process) that wrote it.
 PART_KEY = 'rtht.part'
 #: ``custom_data`` key of the merged bag: each part's name, what it held, and whether it was recovered (JSON).
@@ -100,6 +102,9 @@ class BagPart:
         self._ids = {topic: creator.add_connection(topic, msgtype, typestore=store).id
                      for topic, msgtype in topics.items()}
         storage: Any = creator.storage
+        # No timestamp index while the loop writes: it cost a third of each insert. The merged bag gets it
+        # (merge), and a part read alone is read in time order all the same, only sorted at read.
+        storage.conn.execute(f'DROP INDEX IF EXISTS {TIMESTAMP_INDEX}')
         storage.conn.commit()
         storage.conn.close()
         self.produced = {topic: 0 for topic in topics}
@@ -252,6 +257,8 @@ def merge(parts: Sequence[Path], out: Path, *, storage: str = 'sqlite3',
             connection.commit()
             connection.execute('DETACH DATABASE part')
             held[name] = {'counts': counts, 'recovered': recovered, 'produced': produced}
+        if not first:
+            connection.execute(f'CREATE INDEX IF NOT EXISTS {TIMESTAMP_INDEX} ON messages (timestamp ASC)')
     if first:
         raise ValueError(f'no part of {out} holds a readable bag database ({", ".join(str(p) for p in parts)})')
     merged_custom = {**(custom or {}), PARTS_KEY: json.dumps(held, sort_keys=True)}

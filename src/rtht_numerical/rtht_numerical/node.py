@@ -110,9 +110,9 @@ class NumericalNode(ParameterNode):
         self._epoch_ns = 0
         self._created = time.monotonic()
         self._last_progress = self._created
-        # Composed: a second publisher of a loop topic, as the loop's publisher process found it (it looks, in its
-        # own process: each look is two graph queries that hold the GIL for 40-150 us, which at 4096 Hz showed as
-        # overruns every half second when this node looked itself); set from the thread that hears that process.
+        # Composed: a second publisher of an input topic, as the loop's publisher process found it. It looks in its
+        # own process: each look is two graph queries that hold the GIL for 40-150 us here, and in this process
+        # the GIL is the clock thread's. Set from the thread that hears that process.
         self.crowded_reason = ''
         self._timer = self.create_timer(0.05, self._tick)
         model = getattr(self.core, 'model', None)
