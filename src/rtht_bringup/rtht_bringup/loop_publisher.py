@@ -56,6 +56,7 @@ class LoopPublisher:
         self.report = report  # tells the composed process why its test must end (a second graph's publisher)
         self._next_check: float | None = None  # the test runs: when to look for a second publisher next
         self.publishers: dict[str, Any] = {}
+        self.outputs: list[Any] = []  # the loop topics' outputs (rtht_common.loop_node.LoopOutput)
         self.part: Any = None  # the composed loop's part of the bag (the numerical node's record.part)
         self.epoch_ns = 0
         self.rate = 1.0
@@ -89,10 +90,14 @@ class LoopPublisher:
         self.part = open_part(self.node, settings.get('part', ''), tuple(LOOP_TOPICS), realtime=not lockstep)
         # Every reader of these topics is outside the process (the loop runs in the composed one): each sample
         # goes into the part, and on DDS only while a reader is matched.
-        outputs = {topic: LoopOutput(self.node, topic, qos, self.part, on_demand=True) for topic in LOOP_TOPICS}
+        # Whether a reader is matched is asked once a read of the pipe (a batch of ticks), not six times a tick.
+        outputs = {topic: LoopOutput(self.node, topic, qos, self.part, on_demand=True, polled=True)
+                   for topic in LOOP_TOPICS}
+        self.outputs = list(outputs.values())
         self.publishers = {topic: output.publisher for topic, output in outputs.items()}
         publish = {topic: output.publish for topic, output in outputs.items()}
-        self._await_readers(list(outputs.values()))
+        self._await_readers(self.outputs)
+        self.poll_readers()
         self._feedback, self._damping, self._energy = (publish[PHYSICAL_FEEDBACK], publish[PASSIVITY_DAMPING],
                                                        publish[ENERGY])
         self._state, self._demand, self._command = (publish[NUMERICAL_STATE], publish[DISPLACEMENT_DEMAND],
@@ -109,6 +114,11 @@ class LoopPublisher:
             if time.monotonic() - started >= settle and not any(output.unmatched(self.node) for output in outputs):
                 return
             time.sleep(0.02)
+
+    def poll_readers(self) -> None:
+        """Whether each loop topic has a reader now: its samples go on DDS until the next poll if so."""
+        for output in self.outputs:
+            output.poll()
 
     def start(self, epoch_ns: int, rate: float) -> None:
         self.epoch_ns, self.rate = epoch_ns, rate
@@ -176,6 +186,7 @@ def serve(fd: int, publisher: LoopPublisher) -> None:
         buffer += chunk
         offset = _frames(memoryview(buffer), publisher)
         del buffer[:offset]
+        publisher.poll_readers()
         publisher.watch(time.monotonic())
 
 
@@ -215,6 +226,17 @@ def _frames(view: memoryview, publisher: LoopPublisher) -> int:
     return offset
 
 
+def _reporter(fd: int) -> Callable[[str], None]:
+    """A line of text to the composed process on ``fd`` (gone already: it has ended its test anyway)."""
+    def report(reason: str) -> None:
+        try:
+            os.write(fd, reason.encode() + b'\n')
+        except OSError:
+            pass
+
+    return report
+
+
 def main(args: list[str] | None = None) -> int:
     """``python -m rtht_bringup.loop_publisher --fd N [--ros-args ...]`` (started by the composed node)."""
     import rclpy
@@ -229,11 +251,7 @@ def main(args: list[str] | None = None) -> int:
         signal.signal(signum, signal.SIG_IGN)  # the composed process ends us by closing the pipe
     rclpy.init(args=['loop_publisher', *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('loop_publisher')
-    report = None
-    if own.report_fd is not None:
-        def report(reason: str) -> None:
-            os.write(own.report_fd, reason.encode() + b'\n')
-    publisher = LoopPublisher(node, report)
+    publisher = LoopPublisher(node, None if own.report_fd is None else _reporter(own.report_fd))
     try:
         serve(own.fd, publisher)
         from rtht_common.scheduler import make_normal

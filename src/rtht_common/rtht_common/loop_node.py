@@ -466,8 +466,12 @@ class LoopOutput:
     (:class:`rtht_common.local.LocalBus`), and on DDS it is on demand unless a loop node outside reads it.
     """
 
-    def __init__(self, node: Any, topic: str, qos: Any, part: Any, *, on_demand: bool = False) -> None:
+    def __init__(self, node: Any, topic: str, qos: Any, part: Any, *, on_demand: bool = False,
+                 polled: bool = False) -> None:
         self.topic = topic
+        #: ``polled``: whether a reader was matched at the last :meth:`poll` (an on-demand output then asks the
+        #: writer only when its owner polls, not at every sample: the composed loop's publisher, six a tick).
+        self.matched = False
         bus = getattr(node, 'bus', None)
         local = bus is not None and bus.carries(topic)
         if local:  # its loop reader is in this process (a site): DDS only for the readers outside, if no loop node
@@ -478,7 +482,7 @@ class LoopOutput:
             node.outputs.append(self)
         record = part.writer(node.resolve_topic_name(topic)) if part is not None else None
         publish = self.publisher.publish
-        readers = self.publisher.get_subscription_count
+        readers: Callable[[], Any] = (lambda: self.matched) if polled else self.publisher.get_subscription_count
         self.publish: Callable[[bytes], None]
         if record is None and not on_demand:
             self.publish = publish
@@ -509,6 +513,10 @@ class LoopOutput:
                 deliver(topic, raw)
 
             self.publish = publish_and_deliver
+
+    def poll(self) -> None:
+        """Ask the writer whether a reader is matched (what a ``polled`` on-demand output publishes by)."""
+        self.matched = self.publisher.get_subscription_count() > 0
 
     def unmatched(self, node: Any) -> bool:
         """Whether the graph (as ``node`` sees it) shows a reader of this topic that the writer has not
