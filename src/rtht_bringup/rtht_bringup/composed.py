@@ -101,6 +101,11 @@ class FrameWriter:
             self.flush()
             self._next_try = len(waiting) + self.batch
 
+    def send_now(self, frame: bytes) -> None:
+        """Queue ``frame`` and write what waits at once (a control frame: the publisher acts on it before a tick)."""
+        self._waiting.append(frame)
+        self.flush()
+
     def flush(self, *, block: bool = False, timeout: float = 60.0) -> None:
         """Write what waits, up to 64 KiB a call, until the pipe is full (then, with ``block``, wait)."""
         deadline = time.monotonic() + timeout
@@ -183,8 +188,7 @@ class ComposedLoop:
         settings = {'mode': numerical.mode, 'reliability': str(numerical.values['qos.reliability']),
                     'part': str(numerical.values['record.part']), 'rate': numerical.rate}
         text = json.dumps(settings).encode()
-        writer.send(b'Q' + LENGTH.pack(len(text)) + text)
-        writer.flush()
+        writer.send_now(b'Q' + LENGTH.pack(len(text)) + text)
         # Lockstep: a write every LOCKSTEP_BATCH ticks; real time: every REALTIME_BATCH of test time, so a reader
         # outside (the view, ``ros2 topic echo``) sees a sample at most that much later than the clock made it.
         lockstep = numerical.mode == 'lockstep'
@@ -211,8 +215,7 @@ class ComposedLoop:
                                  passivity=self.passivity.core, steps=numerical.total_steps)
         self._running = True
         self._dofs = bool(numerical.core.sample().dof_x)
-        self.writer.send(b'S' + START.pack(numerical._epoch_ns, numerical.rate))  # noqa: SLF001
-        self.writer.flush()
+        self.writer.send_now(b'S' + START.pack(numerical._epoch_ns, numerical.rate))  # noqa: SLF001
         numerical.clock = numerical.make_clock(self._period, self._record)
         numerical.clock.start()
 

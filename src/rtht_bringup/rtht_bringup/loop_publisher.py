@@ -33,6 +33,7 @@ import os
 import signal
 import struct
 import sys
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -107,8 +108,6 @@ class LoopPublisher:
         """Before the first tick: wait (``settle`` s at least, ``limit`` at most) until each writer has matched
         every reader the graph shows, so that a reader outside that was there before the start gets the first
         step (the ticks wait in the pipe meanwhile: none is lost, the clock waits for none)."""
-        import time
-
         started = time.monotonic()
         while time.monotonic() - started < limit:
             if time.monotonic() - started >= settle and not any(output.unmatched(self.node) for output in outputs):
@@ -176,8 +175,6 @@ class LoopPublisher:
 
 def serve(fd: int, publisher: LoopPublisher) -> None:
     """Read frames from ``fd`` until its end, publishing each (and watching for another graph)."""
-    import time
-
     buffer = bytearray()
     while True:
         chunk = os.read(fd, 1 << 16)
