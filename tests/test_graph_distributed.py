@@ -141,7 +141,10 @@ def test_sites_as_processes_in_real_time_over_a_lossy_link_keep_every_sample_eac
             assert summary['counts'][topic.removeprefix('/site_a/')] == count, topic
     demand = summary['produced']['numerical']['/site_a/displacement_demand']
     commands = summary['produced']['transfer']['/site_b/actuator_command']
-    assert demand == steps and commands < steps - 0.02 * steps  # what the link lost never reached site B
+    # The numerical node made every step's demand. The bag's steps (its energy samples) can be one fewer: in real
+    # time the test may end before the last step's feedback is back over the link (seen once in a fresh clone).
+    assert demand == summary['total_steps'] and steps in (demand - 1, demand), (demand, steps)
+    assert commands < demand - 0.02 * demand  # what the link lost never reached site B
     assert set(summary['timing']['nodes']) == {'numerical', 'transfer', 'rig_sim', 'passivity', 'link'}
     assert summary['link'][DISPLACEMENT_DEMAND]['dropped'] > 0
 
