@@ -44,7 +44,7 @@ from rtht_analysis.calibration_targets import Targets
 from rtht_analysis.graph import LOOP_NODES, resolve_graph
 from rtht_analysis.identify import SecondOrderModel, identify
 from rtht_analysis.metrics import _harmonic_basis
-from rtht_analysis.reference import run_reference
+from rtht_analysis.reference import ReferenceRun, run_reference
 from rtht_common.errors import ConfigError
 
 #: The sweep of Fig. 11 (s, Hz).
@@ -138,25 +138,39 @@ def candidates(targets: Targets) -> list[Candidate]:
     return [Candidate(c, r, v) for c in search.coulomb for r in search.static_ratio for v in search.stribeck_velocity]
 
 
-def sweeps(targets: Targets, rig: dict[str, Any]) -> list[cal.Sweep]:
-    """The eight Fig. 7 sweeps of ``rig`` through the reference loop (the compensator knows F_C)."""
+def sweep_configs(targets: Targets, rig: dict[str, Any]) -> list[dict[str, dict[str, Any]]]:
+    """The eight Fig. 7 sweeps of ``rig`` as test configurations (the compensator knows F_C)."""
     out = []
     for compensated in (False, True):
         for amplitude in cal.AMPLITUDES:
             nodes = cal.sweep_config(amplitude, compensated=compensated)
             nodes['transfer']['friction_compensation.coulomb'] = float(rig['friction.coulomb'])
-            run = run_reference(graph(targets, rig, **nodes))
-            if run.outcome != 'finished':
-                raise ConfigError(f'the {1e3 * amplitude:g} mm sweep of the rig aborted: {run.reason}')
-            traces = run.traces
-            out.append(cal.Sweep(amplitude, compensated, targets.rate, traces['actuator_command']['x'],
-                                 traces['actuator_command']['force_feedforward'], traces['physical_feedback']['x']))
+            out.append(graph(targets, rig, **nodes))
     return out
 
 
-def actuator_targets(targets: Targets, rig: dict[str, Any]) -> tuple[list[cal.Target], SecondOrderModel]:
+def sweeps(targets: Targets, rig: dict[str, Any], runs: Sequence[ReferenceRun] | None = None) -> list[cal.Sweep]:
+    """The eight Fig. 7 sweeps of ``rig`` through the reference loop (``runs``: those of
+    :func:`sweep_configs`, already run)."""
+    configs = sweep_configs(targets, rig)
+    if runs is None:
+        runs = [run_reference(config) for config in configs]
+    out = []
+    for config, run in zip(configs, runs, strict=True):
+        amplitude = float(config['numerical']['excitation.amplitude'])
+        if run.outcome != 'finished':
+            raise ConfigError(f'the {1e3 * amplitude:g} mm sweep of the rig aborted: {run.reason}')
+        traces = run.traces
+        out.append(cal.Sweep(amplitude, bool(config['transfer']['friction_compensation.enabled']), targets.rate,
+                             traces['actuator_command']['x'], traces['actuator_command']['force_feedforward'],
+                             traces['physical_feedback']['x']))
+    return out
+
+
+def actuator_targets(targets: Targets, rig: dict[str, Any], runs: Sequence[ReferenceRun] | None = None
+                     ) -> tuple[list[cal.Target], SecondOrderModel]:
     """Fig. 7 on the eight sweeps and Fig. 15 on the identified one; the identified G(s)."""
-    recorded = sweeps(targets, rig)
+    recorded = sweeps(targets, rig, runs)
     ident = targets.identification
     chosen = [s for s in recorded if s.compensated == ident.compensated and s.amplitude == ident.amplitude]
     if not chosen:
@@ -178,26 +192,33 @@ def emulated_resonance(targets: Targets, rig: dict[str, Any]) -> float:
                      / float(numerical['mass'])) / (2.0 * math.pi)
 
 
-def sweep_targets(targets: Targets, rig: dict[str, Any]) -> list[cal.Target]:
-    """Fig. 11: at b = 0 the sweep aborts on a limit after the resonance; it finishes at each finishing gain."""
+def fig11_configs(targets: Targets, rig: dict[str, Any]) -> list[dict[str, dict[str, Any]]]:
+    """The Fig. 11 sweep at b = 0, then at each finishing gain, as test configurations."""
     excitation = {'duration': SWEEP_DURATION, 'excitation.type': 'sweep',
                   'excitation.amplitude': targets.sweep.amplitude,
                   'excitation.f_start': SWEEP_START, 'excitation.f_end': SWEEP_END,
                   'excitation.sweep_duration': SWEEP_DURATION}
+    return [graph(targets, rig, numerical=excitation, passivity={'b': gain})
+            for gain in (0.0, *targets.sweep.finishing_gains)]
+
+
+def sweep_targets(targets: Targets, rig: dict[str, Any], runs: Sequence[ReferenceRun] | None = None
+                  ) -> list[cal.Target]:
+    """Fig. 11: at b = 0 the sweep aborts on a limit after the resonance; it finishes at each finishing gain
+    (``runs``: those of :func:`fig11_configs`, already run)."""
+    if runs is None:
+        runs = [run_reference(config) for config in fig11_configs(targets, rig)]
     resonance = emulated_resonance(targets, rig)
-    found = []
-    run = run_reference(graph(targets, rig, numerical=excitation, passivity={'b': 0.0}))
+    run, *finishing = runs
     steps = run.traces['physical_feedback']['x'].size
     frequency = SWEEP_START + (SWEEP_END - SWEEP_START) * steps / (targets.rate * SWEEP_DURATION)
     on_limit = run.outcome == 'aborted' and 'limit' in (run.reason or '') and 'rig_sim' in (run.reason or '')
     value = (f'aborted at {frequency:.1f} Hz: {run.reason}' if run.outcome == 'aborted'
              else f'{run.outcome} ({run.reason or "no limit reached"})')
-    found.append(cal.Target('Fig. 11: the b = 0 sweep loses stability after the resonance', value,
-                            f'ends on a rig limit above the emulated resonance, {resonance:.1f} Hz',
-                            on_limit and frequency > resonance,
-                            (frequency / resonance - 1.0) if on_limit else -1.0))
-    for gain in targets.sweep.finishing_gains:
-        run = run_reference(graph(targets, rig, numerical=excitation, passivity={'b': gain}))
+    found = [cal.Target('Fig. 11: the b = 0 sweep loses stability after the resonance', value,
+                        f'ends on a rig limit above the emulated resonance, {resonance:.1f} Hz',
+                        on_limit and frequency > resonance, (frequency / resonance - 1.0) if on_limit else -1.0)]
+    for gain, run in zip(targets.sweep.finishing_gains, finishing, strict=True):
         found.append(cal.Target(f'Fig. 11: the sweep finishes at b = {gain:g}', run.outcome + (
             f': {run.reason}' if run.reason else ''), 'finished', run.outcome == 'finished',
             1.0 if run.outcome == 'finished' else -1.0))
@@ -243,11 +264,17 @@ class LimitCycleRun:
     smallest_peak: float
 
 
-def limit_cycle_run(targets: Targets, rig: dict[str, Any], scale: float) -> LimitCycleRun:
-    """The Fig. 16a drive on ``rig`` with its friction levels times ``scale``."""
-    scaled = {**rig, 'friction.coulomb': scale * float(rig['friction.coulomb']),
-              'friction.static': scale * float(rig['friction.static'])}
-    run = run_reference(limit_cycle_config(targets, scaled))
+def _scaled(rig: dict[str, Any], scale: float) -> dict[str, Any]:
+    """``rig`` with its friction levels times ``scale``."""
+    return {**rig, 'friction.coulomb': scale * float(rig['friction.coulomb']),
+            'friction.static': scale * float(rig['friction.static'])}
+
+
+def limit_cycle_run(targets: Targets, rig: dict[str, Any], scale: float, run: ReferenceRun | None = None
+                    ) -> LimitCycleRun:
+    """The Fig. 16a drive on ``rig`` with its friction levels times ``scale`` (``run``: that test, already run)."""
+    if run is None:
+        run = run_reference(limit_cycle_config(targets, _scaled(rig, scale)))
     if run.outcome != 'finished':
         return LimitCycleRun(scale, run.outcome, math.nan, 0.0)
     left = spurious(run.traces['physical_feedback']['x'], targets.limit_cycle.frequency, targets.rate)
@@ -285,9 +312,7 @@ def describing_targets(targets: Targets, rig: dict[str, Any], runs: Sequence[Lim
     drive = Drive(amplitude=targets.limit_cycle.displacement, frequency=targets.limit_cycle.frequency)
     found = []
     for run in runs:
-        scaled = {**rig, 'friction.coulomb': run.scale * float(rig['friction.coulomb']),
-                  'friction.static': run.scale * float(rig['friction.static'])}
-        values = resolve_graph(limit_cycle_config(targets, scaled), LOOP_NODES)
+        values = resolve_graph(limit_cycle_config(targets, _scaled(rig, run.scale)), LOOP_NODES)
         cycle = limit_cycle(loop_model(values), rig_config.build_specimen(values['rig_sim']), DESCRIBING_AMPLITUDES,
                             drive=drive, drive_points=4, workers=workers)
         predicted = cycle.amplitude if cycle.verdict == 'limit cycle' else None
@@ -332,23 +357,27 @@ class Evaluation:
         return min((t.slack for t in self.targets), default=-math.inf)
 
 
-def evaluate(targets: Targets, servo: dict[str, float], candidate: Candidate, *, complete: bool = False) -> Evaluation:
+def evaluate(targets: Targets, servo: dict[str, float], candidate: Candidate, *, complete: bool = False,
+             workers: int = 1) -> Evaluation:
     """Every target but the describing function's on one candidate, cheapest first; unless ``complete``,
-    stop at the first check that misses."""
+    stop at the first check that misses. A complete evaluation runs its 14 reference runs on ``workers``
+    processes (they are independent); one that stops at a miss runs them in turn."""
     rig = {**targets.rig, **servo, **candidate.values()}
     result = Evaluation(candidate=candidate, rig=rig)
     boundary = frictionless_boundary(targets, rig)
     result.targets.append(cal.boundary_target(boundary, targets.boundary.critical_stiffness,
                                               targets.boundary.tolerance))
+    if complete:
+        return _evaluate_all(targets, result, workers)
     result.runs = [limit_cycle_run(targets, rig, 1.0)]
     result.targets += limit_cycle_targets(targets, result.runs)
-    if not result.met and not complete:
+    if not result.met:
         return result
     result.runs = [limit_cycle_run(targets, rig, scale) if scale != 1.0 else result.runs[0]
                    for scale in limit_cycle_scales(targets)]
     result.targets = result.targets[:1] + limit_cycle_targets(targets, result.runs)
     for check in (sweep_targets, actuator_targets):
-        if not result.met and not complete:
+        if not result.met:
             return result
         found = check(targets, rig)
         if isinstance(found, tuple):
@@ -358,13 +387,46 @@ def evaluate(targets: Targets, servo: dict[str, float], candidate: Candidate, *,
     return result
 
 
+def _evaluate_all(targets: Targets, result: Evaluation, workers: int) -> Evaluation:
+    """The rest of :func:`evaluate` on every target: all the reference runs first (the longest first, so
+    that the workers end together), then each check on its runs."""
+    rig, scales = result.rig, limit_cycle_scales(targets)
+    groups = [[limit_cycle_config(targets, _scaled(rig, scale)) for scale in scales],
+              fig11_configs(targets, rig), sweep_configs(targets, rig)]
+    runs = iter(run_all([config for group in groups for config in group], workers=workers))
+    limit, fig11, fig7 = ([next(runs) for _ in group] for group in groups)
+    result.runs = [limit_cycle_run(targets, rig, scale, run) for scale, run in zip(scales, limit, strict=True)]
+    result.targets += limit_cycle_targets(targets, result.runs)
+    result.targets += sweep_targets(targets, rig, fig11)
+    found, result.identified = actuator_targets(targets, rig, fig7)
+    result.targets += found
+    result.complete = True
+    return result
+
+
+def run_all(configs: Sequence[dict[str, dict[str, Any]]], *, workers: int = 1) -> list[ReferenceRun]:
+    """:func:`run_reference` on each of ``configs``, on ``workers`` processes; the runs in the order given."""
+    if workers <= 1 or len(configs) <= 1:
+        return [run_reference(config) for config in configs]
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=min(workers, len(configs))) as executor:
+        return list(executor.map(run_reference, configs))
+
+
+def calibrated_candidate(rig: dict[str, Any]) -> tuple[dict[str, float], Candidate]:
+    """The servo and the friction candidate of a calibrated rig's ``rig_sim`` values (a params file :func:`fit`
+    wrote), as :func:`evaluate` takes them."""
+    servo = {key: float(rig[key]) for key in ('actuator.kv', 'actuator.kp', 'actuator.command_gain')}
+    coulomb = float(rig['friction.coulomb'])
+    return servo, Candidate(coulomb, float(rig['friction.static']) / coulomb, float(rig['friction.stribeck_velocity']))
+
+
 def evaluate_rig(targets: Targets, rig: dict[str, Any], *, workers: int = 1) -> Evaluation:
     """Every target, the describing function's included, measured on a calibrated rig's ``rig_sim`` values
     (a params file :func:`fit` wrote): its servo and friction law as a candidate of their own."""
-    servo = {key: float(rig[key]) for key in ('actuator.kv', 'actuator.kp', 'actuator.command_gain')}
-    coulomb = float(rig['friction.coulomb'])
-    candidate = Candidate(coulomb, float(rig['friction.static']) / coulomb, float(rig['friction.stribeck_velocity']))
-    evaluation = evaluate(targets, servo, candidate, complete=True)
+    servo, candidate = calibrated_candidate(rig)
+    evaluation = evaluate(targets, servo, candidate, complete=True, workers=workers)
     evaluation.targets += describing_targets(targets, evaluation.rig, evaluation.runs, workers=workers)
     return evaluation
 
@@ -423,7 +485,7 @@ def fit(targets: Targets, *, workers: int = 1, progress: Callable[[str], None] |
         return Fit(chosen=chosen, evaluations=evaluations, servo=servo)
     closest = max(evaluations, key=lambda e: (sum(t.met for t in e.targets), e.score))
     if not closest.complete:
-        closest = evaluate(targets, servo, closest.candidate, complete=True)
+        closest = evaluate(targets, servo, closest.candidate, complete=True, workers=workers)
     misses = [t for t in closest.targets if not t.met]
     raise TargetsUnmet(f'no candidate of the {len(pool)} meets every target; the closest, '
                        f'{closest.candidate.describe()}, misses ' + '; '.join(

@@ -108,13 +108,14 @@ def test_a_boundary_no_servo_reaches_is_refused_with_the_reach() -> None:
 
 
 @pytest.mark.calibration
-def test_the_calibrated_rig_meets_every_target() -> None:
-    """Every target of calibration_targets.yaml, measured afresh on the params file's rig (reference loop and
-    the describing function), not read from what rtht calibrate printed."""
+def test_the_calibrated_rig_meets_every_target_of_the_reference_loop() -> None:
+    """Every target of calibration_targets.yaml but the describing function's, measured afresh on the params
+    file's rig through the reference loop, not read from what rtht calibrate printed."""
     targets = load_targets(TARGETS.read_text(), source=str(TARGETS))
     config = calibrated_config()
-    evaluation = rig_fit.evaluate_rig(targets, config['rig_sim'], workers=2)
-    assert len(evaluation.targets) == 1 + 3 + 3 + 7 + 1 + 3
+    servo, candidate = rig_fit.calibrated_candidate(config['rig_sim'])
+    evaluation = rig_fit.evaluate(targets, servo, candidate, complete=True, workers=2)
+    assert len(evaluation.targets) == 1 + 3 + 3 + 7 + 1
     assert evaluation.met, cal.describe_targets(evaluation.targets)
     assert config['transfer']['friction_compensation.coulomb'] == config['rig_sim']['friction.coulomb']
     # The page that quotes them quotes these.
@@ -122,6 +123,19 @@ def test_the_calibrated_rig_meets_every_target() -> None:
     for target in evaluation.targets:
         if target.name.startswith(('Fig. 7: lag falls', 'Fig. 15')):
             assert target.value.replace(' deg', '') in page.replace('°', ''), target
+
+
+@pytest.mark.calibration
+@pytest.mark.parametrize('scale', rig_fit.limit_cycle_scales(load_targets(TARGETS.read_text(), source=str(TARGETS))))
+def test_the_describing_function_predicts_the_calibrated_rigs_limit_cycle(scale: float) -> None:
+    """The last three targets, one friction level each (a test of its own: each is about 40 s of rig runs on
+    two processes): the describing function's Fig. 16a limit cycle against the reference loop's run."""
+    targets = load_targets(TARGETS.read_text(), source=str(TARGETS))
+    servo, candidate = rig_fit.calibrated_candidate(calibrated_config()['rig_sim'])
+    rig = {**targets.rig, **servo, **candidate.values()}
+    run = rig_fit.limit_cycle_run(targets, rig, scale)
+    [target] = rig_fit.describing_targets(targets, rig, [run], workers=2)
+    assert target.met, cal.describe_targets([target])
 
 
 @pytest.mark.calibration

@@ -219,6 +219,57 @@ class ServoActuator:
         self.x += v_new * h
         return self.x
 
+    def advance(self, command: float, force_feedforward: float, h: float, substeps: int, specimen: Specimen) -> float:
+        """``substeps`` internal steps of ``h`` with the command held: the same numbers as :meth:`step` called
+        ``substeps`` times. With the LuGre law (the calibrated rig's) on a :class:`Specimen`, the loop is
+        written out with the state in locals, the same operations in the same order, so equal to the last bit
+        and about 0.6 of the cost (20 substeps a period, measured); otherwise it calls :meth:`step`."""
+        friction = self.friction
+        if not isinstance(friction, LuGre) or type(specimen) is not Specimen:
+            x = self.x
+            for _ in range(substeps):
+                x = self.step(command, force_feedforward, h, specimen)
+            return x
+        gains = self.gains
+        kp, ki, kv = gains.kp, gains.ki, gains.kv
+        target = self.command_gain * command
+        speed_limit, force_limit, mass = self.speed_limit, self.force_limit, self.mass
+        coulomb, static, stribeck_velocity = friction.coulomb, friction.static, friction.stribeck_velocity
+        sigma0, sigma1, viscous = friction.sigma0, friction.sigma1, friction.viscous
+        copysign, exp, magnitude = math.copysign, math.exp, abs
+        linear, k1, k3 = specimen.model == 'linear', specimen.stiffness, specimen.cubic_stiffness
+        drop = static - coulomb
+        x, v, integral, z = self.x, self.v, self._integral, friction.z
+        drive = self.drive_force
+        for _ in range(substeps):
+            error = target - x  # step: the servo
+            v_demand = kp * error + ki * integral
+            clamped = magnitude(v_demand) > speed_limit
+            if clamped:
+                v_demand = copysign(speed_limit, v_demand)
+            drive = kv * (v_demand - v) + force_feedforward
+            saturated = magnitude(drive) > force_limit
+            if saturated:
+                drive = copysign(force_limit, drive)
+            if not (saturated or clamped):
+                integral += error * h
+            net = drive - (k1 * x if linear else (k3 * x * x + k1) * x)  # Specimen.force
+            z0 = z  # LuGre.step: the bristles
+            if v != 0.0:
+                rate = sigma0 * magnitude(v) / (coulomb + drop * exp(-(v / stribeck_velocity) ** 2))  # g(v)
+                steady = v / rate
+                z = steady + (z0 - steady) * exp(-rate * h)
+            acceleration = (net - (sigma0 * z + sigma1 * (z - z0) / h + viscous * v)) / mass
+            v_new = v + acceleration * h  # _step_friction: the armature
+            if magnitude(v_new) > speed_limit:
+                v_new = copysign(speed_limit, v_new)
+            v = v_new
+            x += v_new * h
+        self.x, self.v, self._integral, friction.z = x, v, integral, z
+        self.drive_force = drive
+        self.stuck = False
+        return x
+
     def _step_friction(self, net: float, h: float) -> float:
         """The armature under the Stribeck or LuGre law (``net``: drive minus specimen force, N)."""
         friction, v = self.friction, self.v

@@ -29,7 +29,7 @@ import re
 from dataclasses import dataclass
 
 from rtht_common.errors import ConfigError, TestAborted
-from rtht_rig_sim.actuator import Actuator
+from rtht_rig_sim.actuator import Actuator, ServoActuator
 from rtht_rig_sim.plant import ForceSensing
 from rtht_rig_sim.specimen import Specimen
 
@@ -113,9 +113,12 @@ class Rig:
                 f'non-finite actuator command at step {step} (x={command!r}, '
                 f'force_feedforward={force_feedforward!r}); refused, actuator held')
         actuator, specimen, h = self.actuator, self.specimen, self.h
-        x = actuator.x
-        for _ in range(self.substeps):
-            x = actuator.step(command, force_feedforward, h, specimen)
+        if isinstance(actuator, ServoActuator):
+            x = actuator.advance(command, force_feedforward, h, self.substeps, specimen)
+        else:
+            x = actuator.x
+            for _ in range(self.substeps):
+                x = actuator.step(command, force_feedforward, h, specimen)
         magnitude = abs(x)
         if magnitude > self.peak_displacement:
             self.peak_displacement = magnitude

@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
 from rtht_common.errors import ConfigError
@@ -104,3 +106,38 @@ def test_bad_friction_settings_are_refused() -> None:
         Stribeck(coulomb=5.0, static=4.0, stribeck_velocity=0.01, viscous=0.0)
     with pytest.raises(ConfigError, match='lugre needs friction.coulomb > 0'):
         build_core(resolve(PARAMETERS, {'actuator.model': 'servo', 'friction.model': 'lugre'}))
+
+
+def _servo(friction: LuGre | Stribeck | None, *, ki: float, force_limit: float, speed_limit: float) -> ServoActuator:
+    return ServoActuator(mass=2.0, gains=ServoGains(kp=255.0, ki=ki, kv=572.0), coulomb=5.0,
+                         force_limit=force_limit, speed_limit=speed_limit, friction=friction, command_gain=1.07)
+
+
+@settings(max_examples=60, deadline=None)
+@given(commands=st.lists(st.tuples(st.floats(-0.02, 0.02), st.floats(-50.0, 50.0)), min_size=1, max_size=40),
+       substeps=st.integers(1, 25), ki=st.sampled_from([0.0, 11000.0]), force_limit=st.sampled_from([40.0, 625.0]),
+       speed_limit=st.sampled_from([0.05, 4.7]), law=st.sampled_from(['lugre', 'stribeck', 'coulomb']),
+       cubic=st.booleans())
+def test_advance_equals_step_called_once_a_substep_bit_for_bit(
+        commands: list[tuple[float, float]], substeps: int, ki: float, force_limit: float, speed_limit: float,
+        law: str, cubic: bool) -> None:
+    """:meth:`ServoActuator.advance` (the rig's loop over a held command, written out for LuGre) gives the
+    same position, velocity, integral, bristle state and drive force as :meth:`step`, to the last bit, with
+    the speed clamp, the force limit and the integral's anti-windup in play."""
+    def law_of() -> LuGre | Stribeck | None:
+        if law == 'lugre':
+            return LuGre(**{**LUGRE, 'bristle_stiffness': 1e6, 'bristle_damping': 1414.2})
+        return Stribeck(coulomb=5.0, static=8.0, stribeck_velocity=0.005, viscous=0.0) if law == 'stribeck' else None
+
+    specimen = Specimen(model='cubic') if cubic else Specimen(model='linear', stiffness=2130.0)
+    stepped, advanced = (_servo(law_of(), ki=ki, force_limit=force_limit, speed_limit=speed_limit)
+                         for _ in range(2))
+    h = 1e-3 / substeps
+    for command, feedforward in commands:
+        for _ in range(substeps):
+            x = stepped.step(command, feedforward, h, specimen)
+        assert advanced.advance(command, feedforward, h, substeps, specimen) == x
+        state = (stepped.x, stepped.v, stepped._integral, stepped.drive_force, stepped.stuck)
+        assert (advanced.x, advanced.v, advanced._integral, advanced.drive_force, advanced.stuck) == state
+        if isinstance(stepped.friction, LuGre):
+            assert isinstance(advanced.friction, LuGre) and advanced.friction.z == stepped.friction.z
