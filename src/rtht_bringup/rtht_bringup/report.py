@@ -206,10 +206,20 @@ def _reanalyse(runs: list[Experiment], out: Path) -> None:
                              'delta_e': energy['delta_e']}
 
 
+#: Experiments the report runs at once, each in a ROS namespace of its own. Every run is lockstep, so running
+#: two at a time changes no number; a run spends most of its few seconds starting its processes, which a
+#: second run overlaps on the other core.
+LANES = 2
+
+
 def _run_all(runs: list[Experiment], out: Path, quick: bool) -> None:
     """Run each experiment through the graph: five processes, or in ``quick`` the composed process
-    (the same loop sample for sample, which the graph tests hold; it starts faster)."""
+    (the same loop sample for sample, which the graph tests hold; it starts faster); :data:`LANES` at a time."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
     runs_dir = out / 'runs'
+    jobs = []
     for index, experiment in enumerate(runs, 1):
         config = {node: dict(values) for node, values in experiment.config.items()}
         duration = experiment.quick if quick else experiment.duration
@@ -219,15 +229,26 @@ def _run_all(runs: list[Experiment], out: Path, quick: bool) -> None:
         run_dir = runs_dir / experiment.name
         if run_dir.exists():
             shutil.rmtree(run_dir)
-        print(f'[{index}/{len(runs)}] {experiment.figure} {experiment.name} ({duration:g} s)', flush=True)
-        started = time.monotonic()
-        result = run_test(config, run_dir, progress=None, composed=quick)
-        experiment.bag = str(result.bag)
-        experiment.wall = time.monotonic() - started
-        experiment.result, experiment.signals = analyse(result.bag, run_values(result.bag))
-        energy = read_test_bag(result.bag).traces['energy']
-        experiment.energy = {'t': np.arange(energy['delta_e'].size) / experiment.result['rate'],
-                             'delta_e': energy['delta_e']}
+        jobs.append((config, run_dir, quick, f'/report_{index}'))
+    # fork, before this process starts ROS (it has no context, no thread): each worker's run_test starts its own.
+    with ProcessPoolExecutor(max_workers=LANES, mp_context=multiprocessing.get_context('fork')) as executor:
+        for index, (experiment, (bag, wall)) in enumerate(zip(runs, executor.map(_run_one, jobs), strict=True), 1):
+            duration = experiment.quick if quick else experiment.duration
+            print(f'[{index}/{len(runs)}] {experiment.figure} {experiment.name} ({duration:g} s): '
+                  f'{wall:.1f} s', flush=True)
+            experiment.bag, experiment.wall = bag, wall
+            experiment.result, experiment.signals = analyse(Path(bag), run_values(Path(bag)))
+            energy = read_test_bag(Path(bag)).traces['energy']
+            experiment.energy = {'t': np.arange(energy['delta_e'].size) / experiment.result['rate'],
+                                 'delta_e': energy['delta_e']}
+
+
+def _run_one(job: tuple[dict[str, dict[str, Any]], Path, bool, str]) -> tuple[str, float]:
+    """One experiment of :func:`_run_all` (in a worker process): its bag and wall time (s)."""
+    config, run_dir, quick, namespace = job
+    started = time.monotonic()
+    result = run_test(config, run_dir, progress=None, composed=quick, namespace=namespace)
+    return str(result.bag), time.monotonic() - started
 
 
 def write_report(out: Path, *, quick: bool = False, reanalyse: bool = False, progress: Any = sys.stdout) -> Path:
