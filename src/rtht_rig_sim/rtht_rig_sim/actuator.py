@@ -221,11 +221,13 @@ class ServoActuator:
 
     def advance(self, command: float, force_feedforward: float, h: float, substeps: int, specimen: Specimen) -> float:
         """``substeps`` internal steps of ``h`` with the command held: the same numbers as :meth:`step` called
-        ``substeps`` times. With the LuGre law (the calibrated rig's) on a :class:`Specimen`, the loop is
-        written out with the state in locals, the same operations in the same order, so equal to the last bit
-        and about 0.6 of the cost (20 substeps a period, measured); otherwise it calls :meth:`step`."""
+        ``substeps`` times. With the Coulomb law (the default rig's) or LuGre (the calibrated rig's) on a
+        :class:`Specimen`, the loop is written out with the state in locals, the same operations in the same
+        order, so equal to the last bit and about 0.6 of the cost (20 substeps a period, measured); with
+        Stribeck's law it calls :meth:`step`."""
         friction = self.friction
-        if not isinstance(friction, LuGre) or type(specimen) is not Specimen:
+        lugre = isinstance(friction, LuGre)
+        if not (lugre or friction is None) or type(specimen) is not Specimen:
             x = self.x
             for _ in range(substeps):
                 x = self.step(command, force_feedforward, h, specimen)
@@ -234,12 +236,16 @@ class ServoActuator:
         kp, ki, kv = gains.kp, gains.ki, gains.kv
         target = self.command_gain * command
         speed_limit, force_limit, mass = self.speed_limit, self.force_limit, self.mass
-        coulomb, static, stribeck_velocity = friction.coulomb, friction.static, friction.stribeck_velocity
-        sigma0, sigma1, viscous = friction.sigma0, friction.sigma1, friction.viscous
         copysign, exp, magnitude = math.copysign, math.exp, abs
         linear, k1, k3 = specimen.model == 'linear', specimen.stiffness, specimen.cubic_stiffness
-        drop = static - coulomb
-        x, v, integral, z = self.x, self.v, self._integral, friction.z
+        if isinstance(friction, LuGre):  # its constants; the Coulomb law's below
+            coulomb, static, stribeck_velocity = friction.coulomb, friction.static, friction.stribeck_velocity
+            sigma0, sigma1, viscous, z = friction.sigma0, friction.sigma1, friction.viscous, friction.z
+            drop = static - coulomb
+        else:
+            coulomb = self.coulomb
+            sticky, band = coulomb > 0.0, coulomb * h / mass  # the stick test of step
+        x, v, integral, stuck = self.x, self.v, self._integral, self.stuck
         drive = self.drive_force
         for _ in range(substeps):
             error = target - x  # step: the servo
@@ -254,20 +260,36 @@ class ServoActuator:
             if not (saturated or clamped):
                 integral += error * h
             net = drive - (k1 * x if linear else (k3 * x * x + k1) * x)  # Specimen.force
-            z0 = z  # LuGre.step: the bristles
-            if v != 0.0:
-                rate = sigma0 * magnitude(v) / (coulomb + drop * exp(-(v / stribeck_velocity) ** 2))  # g(v)
-                steady = v / rate
-                z = steady + (z0 - steady) * exp(-rate * h)
-            acceleration = (net - (sigma0 * z + sigma1 * (z - z0) / h + viscous * v)) / mass
-            v_new = v + acceleration * h  # _step_friction: the armature
+            if lugre:  # LuGre.step: the bristles, then _step_friction: the armature
+                z0 = z
+                if v != 0.0:
+                    rate = sigma0 * magnitude(v) / (coulomb + drop * exp(-(v / stribeck_velocity) ** 2))  # g(v)
+                    steady = v / rate
+                    z = steady + (z0 - steady) * exp(-rate * h)
+                v_new = v + (net - (sigma0 * z + sigma1 * (z - z0) / h + viscous * v)) / mass * h
+            else:  # step's Coulomb law with its stick phase
+                resting = sticky and magnitude(v) <= band
+                if resting:
+                    if magnitude(net) <= coulomb:
+                        stuck, v = True, 0.0
+                        continue
+                    acceleration = (net - copysign(coulomb, net)) / mass
+                elif sticky:
+                    acceleration = (net - copysign(coulomb, v)) / mass
+                else:
+                    acceleration = net / mass
+                v_new = v + acceleration * h
+                if sticky and not resting and (v_new > 0.0) != (v > 0.0):
+                    v_new = 0.0
+            stuck = False
             if magnitude(v_new) > speed_limit:
                 v_new = copysign(speed_limit, v_new)
             v = v_new
             x += v_new * h
-        self.x, self.v, self._integral, friction.z = x, v, integral, z
+        self.x, self.v, self._integral, self.stuck = x, v, integral, stuck
         self.drive_force = drive
-        self.stuck = False
+        if isinstance(friction, LuGre):
+            friction.z = z
         return x
 
     def _step_friction(self, net: float, h: float) -> float:
