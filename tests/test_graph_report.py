@@ -116,9 +116,9 @@ def test_margins_describing_function_command(tmp_path: Path) -> None:
     assert refused.returncode == 2 and 'displacement' in refused.stderr
 
 
-# 39 short runs of the composed graph (two at a time) and the analyses: about 4 minutes on this 2-core host (measured), so
-# over the default 300 s; the limit leaves room for a host several times slower. A timeout kills rtht; its
-# nodes then end with it.
+# 39 short runs of the composed graph (two at a time) and the analyses: about 4 minutes on this 2-core host
+# (measured), so over the default 300 s; the limit leaves room for a host several times slower. A timeout
+# kills rtht; its nodes then end with it.
 @pytest.mark.timeout(2000)
 def test_quick_report_runs_every_experiment(tmp_path: Path) -> None:
     completed = subprocess.run(['rtht', 'report', '--quick', '--out', str(tmp_path / 'report')],

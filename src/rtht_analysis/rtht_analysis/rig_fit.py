@@ -32,7 +32,7 @@ with the closest one's shortfalls.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -406,12 +406,19 @@ def _evaluate_all(targets: Targets, result: Evaluation, workers: int) -> Evaluat
 
 def run_all(configs: Sequence[dict[str, dict[str, Any]]], *, workers: int = 1) -> list[ReferenceRun]:
     """:func:`run_reference` on each of ``configs``, on ``workers`` processes; the runs in the order given."""
-    if workers <= 1 or len(configs) <= 1:
-        return [run_reference(config) for config in configs]
+    return list(_pool_map(run_reference, configs, workers))
+
+
+def _pool_map(function: Callable[[Any], Any], items: Sequence[Any], workers: int) -> Iterator[Any]:
+    """``function`` of each item, in order, on ``workers`` processes (in this one for one worker or one item);
+    each result as it comes, so a caller can tell its progress."""
+    if workers <= 1 or len(items) <= 1:
+        yield from map(function, items)
+        return
     from concurrent.futures import ProcessPoolExecutor
 
-    with ProcessPoolExecutor(max_workers=min(workers, len(configs))) as executor:
-        return list(executor.map(run_reference, configs))
+    with ProcessPoolExecutor(max_workers=min(workers, len(items))) as executor:
+        yield from executor.map(function, items)
 
 
 def calibrated_candidate(rig: dict[str, Any]) -> tuple[dict[str, float], Candidate]:
@@ -462,17 +469,9 @@ def fit(targets: Targets, *, workers: int = 1, progress: Callable[[str], None] |
     pool = candidates(targets)
     jobs = [(targets, servo, candidate) for candidate in pool]
     evaluations: list[Evaluation] = []
-    if workers > 1 and len(jobs) > 1:
-        from concurrent.futures import ProcessPoolExecutor
-
-        with ProcessPoolExecutor(max_workers=workers) as executor:
-            for index, evaluation in enumerate(executor.map(_evaluate_job, jobs), 1):
-                evaluations.append(evaluation)
-                tell(_progress_line(index, len(jobs), evaluation))
-    else:
-        for index, job in enumerate(jobs, 1):
-            evaluations.append(_evaluate_job(job))
-            tell(_progress_line(index, len(jobs), evaluations[-1]))
+    for index, evaluation in enumerate(_pool_map(_evaluate_job, jobs, workers), 1):
+        evaluations.append(evaluation)
+        tell(_progress_line(index, len(jobs), evaluation))
     passing = [e for e in evaluations if e.met]
     for evaluation in passing:
         tell(f'describing function on {evaluation.candidate.describe()}')

@@ -220,9 +220,9 @@ def _run_all(runs: list[Experiment], out: Path, quick: bool) -> None:
 
     runs_dir = out / 'runs'
     jobs = []
-    for index, experiment in enumerate(runs, 1):
+    durations = [experiment.quick if quick else experiment.duration for experiment in runs]
+    for index, (experiment, duration) in enumerate(zip(runs, durations, strict=True), 1):
         config = {node: dict(values) for node, values in experiment.config.items()}
-        duration = experiment.quick if quick else experiment.duration
         config['numerical']['duration'] = duration
         if config['numerical'].get('excitation.type') == 'sweep':
             config['numerical']['excitation.sweep_duration'] = duration
@@ -232,8 +232,8 @@ def _run_all(runs: list[Experiment], out: Path, quick: bool) -> None:
         jobs.append((config, run_dir, quick, f'/report_{index}'))
     # fork, before this process starts ROS (it has no context, no thread): each worker's run_test starts its own.
     with ProcessPoolExecutor(max_workers=LANES, mp_context=multiprocessing.get_context('fork')) as executor:
-        for index, (experiment, (bag, wall)) in enumerate(zip(runs, executor.map(_run_one, jobs), strict=True), 1):
-            duration = experiment.quick if quick else experiment.duration
+        done = zip(runs, durations, executor.map(_run_one, jobs), strict=True)
+        for index, (experiment, duration, (bag, wall)) in enumerate(done, 1):
             print(f'[{index}/{len(runs)}] {experiment.figure} {experiment.name} ({duration:g} s): '
                   f'{wall:.1f} s', flush=True)
             experiment.bag, experiment.wall = bag, wall
