@@ -310,11 +310,12 @@ def graph_run(*, timing: str, composed: bool, duration: float, rate: float = 100
 
 
 def bare_clock_thread(rate: float, seconds: float, priority: int = 0, numerical: dict | None = None,
-                      rig: dict | None = None) -> dict:
+                      rig: dict | None = None, config: dict | None = None) -> dict:
     """The baseline: a bare :class:`~rtht_common.scheduler.ClockThread` running this project's own
     step (:class:`rtht_common.step.TickedLoop` over the cores: servo rig, cubic specimen, sine
     excitation) on absolute deadlines, no ROS at all -- what Python itself holds on this machine.
-    ``numerical``, ``rig``: overrides of the two nodes' parameters (``bench/mdof_step.py``: a model file)."""
+    ``numerical``, ``rig``: overrides of the two nodes' parameters (``bench/mdof_step.py``: a model file);
+    ``config``: a whole test's configuration instead (the benchmark's), run at its own rate and duration."""
     from rtht_analysis.graph import LOOP_NODES, resolve_graph
     from rtht_common.scheduler import ClockThread, Privileges
     from rtht_common.step import TickedLoop
@@ -324,12 +325,14 @@ def bare_clock_thread(rate: float, seconds: float, priority: int = 0, numerical:
     from rtht_rig_sim import config as rig_config
     from rtht_transfer import config as transfer_config
 
-    config = {'numerical': {**(SINE if numerical is None else numerical), 'duration': seconds, 'rate': rate},
-              'passivity': {'b': 25.0, 'rate': rate},
-              'rig_sim': {'specimen.model': 'cubic', **(rig or {}), 'rate': rate,
-                          'internal_rate': max(20000.0, rate)},
-              'transfer': {'rate': rate}}
+    if config is None:
+        config = {'numerical': {**(SINE if numerical is None else numerical), 'duration': seconds, 'rate': rate},
+                  'passivity': {'b': 25.0, 'rate': rate},
+                  'rig_sim': {'specimen.model': 'cubic', **(rig or {}), 'rate': rate,
+                              'internal_rate': max(20000.0, rate)},
+                  'transfer': {'rate': rate}}
     values = resolve_graph(config, LOOP_NODES)
+    rate = float(values['numerical']['rate'])
     steps = numerical_config.total_steps(values['numerical'])
     loop = TickedLoop(numerical=numerical_config.build_core(values['numerical']),
                       transfer=transfer_config.build_core(values['transfer']),
@@ -351,6 +354,36 @@ def bare_clock_thread(rate: float, seconds: float, priority: int = 0, numerical:
     work.sort()
     return {'overrun_fraction': report.overrun_fraction, 'period_jitter_p99_ms': report.period_jitter_p99_ms,
             'step_p50_ms': 1e3 * work[len(work) // 2]}
+
+
+def benchmark_rows(seconds: float, priority: int) -> list[str]:
+    """The moonshot: ``rtht benchmark --case 1 --timing realtime --composed`` at its 4096 Hz, beside the bare
+    clock thread running the benchmark's own step (the same configuration) at the same priority just before,
+    and its J2-J9 against the lockstep run's (points apart). ``seconds``: of the record (at least 6: El
+    Centro starts at 5 s; at most the whole record)."""
+    from rtht_analysis.benchmark import NAMES
+    from rtht_bringup.benchmark import DURATION, benchmark_config, run_benchmark, write_model
+    from rtht_rig_sim.plant import BenchmarkPlantParameters
+
+    duration = max(6.0, min(DURATION, seconds))
+    plant = BenchmarkPlantParameters()
+    sets = [f'numerical.timing.priority={priority}', '*.timing.max_overrun_fraction=1.0']
+    with tempfile.TemporaryDirectory() as directory:
+        out = Path(directory)
+        config = benchmark_config(1, write_model(out / 'model.yaml', 1, plant), plant, duration=duration)
+        base = bare_clock_thread(0.0, duration, priority, config=config)
+        timed = run_benchmark(1, out / 'realtime', timing='realtime', composed=True, duration=duration, sets=sets,
+                              progress=None).runs[0]
+        lockstep = run_benchmark(1, out / 'lockstep', graph=False, duration=duration, progress=None).runs[0]
+    timing = timed['timing']
+    over = timing['overrun_fraction']
+    apart = max(abs(timed['J'][name] - lockstep['J'][name]) for name in NAMES[1:])
+    return [f'BASELINE bare clock thread, the RTHS benchmark\'s step (case 1), 4096 Hz, priority {priority}: overruns '
+            f'{100 * base["overrun_fraction"]:.3f} %, jitter p99 {base["period_jitter_p99_ms"]:.3f} ms, step p50 '
+            f'{base["step_p50_ms"]:.3f} ms of {1e3 / 4096:.3f}',
+            f'  rtht benchmark --case 1 --timing realtime --composed, {duration:g} s, priority {priority}: overruns '
+            f'{100 * over:.3f} % ({100 * (over - base["overrun_fraction"]):+.3f} points; target <= +0.1), '
+            f'J2-J9 at most {apart:.3f} points from lockstep (target <= 0.5)']
 
 
 def realtime_row(timing: dict, base: dict, *, rate: float, priority: int, label: str) -> str:
@@ -402,6 +435,8 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument('--quick', action='store_true', help='shorter runs (a smoke test of the bench)')
     parser.add_argument('--ladder', action='store_true', help='also the highest rate under 0.1 % overruns')
+    parser.add_argument('--benchmark-only', action='store_true',
+                        help='only the RTHS benchmark in real time beside its bare step (the moonshot rows)')
     parser.add_argument('--seconds', type=float, default=60.0, help='length of each timed run (s)')
     parser.add_argument('--reader', type=float, help=argparse.SUPPRESS)  # a reader process of delivery_cost
     args = parser.parse_args()
@@ -411,6 +446,10 @@ def main() -> None:
     loops = 2000 if args.quick else 5000
     duration = 2.0 if args.quick else args.seconds
     rows: list[str] = Rows()
+    if args.benchmark_only:
+        for row in benchmark_rows(duration, 50):
+            rows.append(row)
+        return
 
     ceiling_separate = ring('events', 4, loops)
     ceiling_best_effort = ring('events', 4, loops, qos='best_effort')
@@ -478,6 +517,8 @@ def main() -> None:
                 rows.append(f'    loop latency p99 {timing["loop_latency_p99_ms"]:.2f} ms against 2 x the delay + 1 '
                             f'period + 0.2 ms = {bound:.2f} ms; every sample each process made in the bag: '
                             f'{"yes" if timing["produced_in_bag"] else "no"}')
+    for row in benchmark_rows(duration, 50):
+        rows.append(row)
     if not args.ladder:
         return
     ladder = (250.0, 500.0, 1000.0, 2000.0, 4000.0)

@@ -26,7 +26,9 @@ from __future__ import annotations
 
 import math
 import re
+from bisect import bisect_right
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -61,11 +63,26 @@ class GroundRecord:
         """Whether any record step is shorter than a millisecond loop would resolve (see the module docstring)."""
         return bool(np.min(np.diff(self.times)) < 1e-3) if self.times.size > 1 else False
 
+    @cached_property
+    def _points(self) -> tuple[list[float], list[float]]:
+        return self.times.tolist(), self.acceleration.tolist()
+
     def at(self, t: float) -> float:
-        """``a_g(t)`` (m/s^2): linear between points, zero after the record (and before it starts)."""
-        if t > float(self.times[-1]) or t < float(self.times[0]):
+        """``a_g(t)`` (m/s^2): linear between points, zero after the record (and before it starts).
+
+        The arithmetic of ``numpy.interp`` on one point (the interval by bisection, a record point
+        itself where ``t`` falls on one, else ``slope (t - t_j) + a_j``), in Python floats: the same
+        value to the last bit (a test checks it) at a tenth of the cost of the call, which the loop
+        makes twice a step. It relies on what :func:`load_record` checks: times that increase and
+        finite values."""
+        times, values = self._points
+        if t > times[-1] or t < times[0]:
             return 0.0
-        return float(np.interp(t, self.times, self.acceleration))
+        j = bisect_right(times, t) - 1
+        if j == len(times) - 1 or times[j] == t:
+            return values[j]
+        slope = (values[j + 1] - values[j]) / (times[j + 1] - times[j])
+        return slope * (t - times[j]) + values[j]
 
     def sampled(self, rate: float, steps: int) -> np.ndarray:
         """``a_g(j / rate)`` for ``j = 0 .. steps - 1``."""

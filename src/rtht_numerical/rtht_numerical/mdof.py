@@ -73,6 +73,7 @@ class LinearSubstructure:
         m_n, c_n, k_n = model.numerical()
         self._inputs = np.column_stack([model.load, -np.eye(n)[model.interface], -(model.mass @ model.influence)])
         self._z = np.zeros(2 * n)
+        self._state: list[float] = self._z.tolist()  # the same state as Python floats, for the sample and checks
         self._f_physical = 0.0
         self._damper_rate = 0.0
         self._scalar: SecondOrderZOH | None = None
@@ -127,11 +128,12 @@ class LinearSubstructure:
 
     def sample(self) -> NumericalSample:
         """The interface DOF's state at the current step, with ``f_D = c_D x_I'`` and ``f_N = f_P + f_D``."""
-        damper_force = self._damper_rate * self.v
-        return NumericalSample(step=self.step_index, x=self.x, v=self.v, excitation=self.external(self.time()),
+        n, state = self.size, self._state
+        x, v = state[self.interface], state[n + self.interface]
+        damper_force = self._damper_rate * v
+        return NumericalSample(step=self.step_index, x=x, v=v, excitation=self.external(self.time()),
                                interface_force=self._f_physical + damper_force, damper_force=damper_force,
-                               damper_rate=self._damper_rate, dof_x=tuple(self._z[:self.size].tolist()),
-                               dof_v=tuple(self._z[self.size:].tolist()))
+                               damper_rate=self._damper_rate, dof_x=tuple(state[:n]), dof_v=tuple(state[n:]))
 
     # -- stepping ----------------------------------------------------------------------------------------
     def _discretise(self, damper_rate: float) -> tuple[np.ndarray, np.ndarray]:
@@ -175,17 +177,19 @@ class LinearSubstructure:
         else:
             phi, gamma = self._matrices(damper_rate)
             z_new = phi @ self._z + gamma @ np.array([force, f_physical, ground])
-        if not np.all(np.isfinite(z_new)):
+        state = z_new.tolist()  # the checks below on Python floats: a fraction of numpy's cost on 2n values
+        if not all(map(math.isfinite, state)):
             raise NonFiniteError(f'numerical state is not finite at step {self.step_index + 1}')
-        v_interface = float(z_new[self.size + self.interface])
+        v_interface = state[self.size + self.interface]
         require_finite('damper force f_D', damper_rate * v_interface)
         require_finite('interface force f_N', f_physical + damper_rate * v_interface)
-        peak = int(np.argmax(np.abs(z_new[:self.size])))
-        if abs(z_new[peak]) > self.displacement_limit:
+        displacements = list(map(abs, state[:self.size]))
+        if max(displacements) > self.displacement_limit:
+            peak = displacements.index(max(displacements))
             name = self.model.dof_names[peak] if self.model.dof_names else f'DOF {peak}'
-            raise TestAborted(f'numerical substructure limit: |x| of {name} = {abs(z_new[peak]):.6g} m exceeds '
+            raise TestAborted(f'numerical substructure limit: |x| of {name} = {displacements[peak]:.6g} m exceeds '
                               f'limits.displacement {self.displacement_limit:g} m at step {self.step_index + 1}')
-        self._z = z_new
+        self._z, self._state = z_new, state
         if self._pending:
             self._pending.popleft()
             self._pending.append(measured)

@@ -13,12 +13,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy import integrate, io, signal
 
-from rtht_common.errors import ConfigError
+from rtht_common.errors import ConfigError, NonFiniteError, TestAborted
 from rtht_numerical import config as numerical_config
 from rtht_numerical.excitation import Excitation
-from rtht_numerical.ground import G, RecordError, load_record
+from rtht_numerical.ground import G, GroundRecord, RecordError, load_record
 from rtht_numerical.mdof import LinearSubstructure
 from rtht_numerical.structure import ModelError, build_model, load_model, modes_of
 from rtht_numerical.substructure import NumericalSubstructure
@@ -75,6 +77,24 @@ def test_the_step_against_an_ode_solve_with_held_inputs() -> None:
         core.advance(f_p, c_d)
     np.testing.assert_allclose(core.displacements, z[:3], rtol=1e-8, atol=1e-14)
     np.testing.assert_allclose(core.velocities, z[3:], rtol=1e-8, atol=1e-12)
+
+
+def test_the_displacement_limit_names_the_floor_that_passed_it_and_a_bad_state_is_refused() -> None:
+    """A force on the top floor of the frame: the first floor to pass ``limits.displacement`` is named (by its
+    ``dof_names``), with its |x| and the step; the state is left as it was. A non-finite force is refused."""
+    model = build_model(frame(dof_names=['first', 'second', 'roof'], load=[0.0, 0.0, 1.0]))
+    core = LinearSubstructure(model=model, rate=RATE, excitation=Excitation(kind='step', amplitude=2.0e4),
+                              displacement_limit=0.01)
+    with pytest.raises(TestAborted, match=r'\|x\| of roof = 0\.010\d* m exceeds limits\.displacement 0\.01 m '
+                                          r'at step \d+$') as aborted:
+        for _ in range(2000):
+            core.advance(0.0, 0.0)
+    kept = core.displacements
+    assert np.max(np.abs(kept)) <= 0.01 and f'at step {core.step_index + 1}' in str(aborted.value)
+    assert core.sample().dof_x == tuple(kept.tolist()) and core.sample().x == kept[0]
+    with pytest.raises(NonFiniteError, match='physical feedback force f_P is not finite'):
+        core.advance(math.inf, 0.0)
+    assert np.array_equal(core.displacements, kept)
 
 
 def _sdof_run(core, steps: int = 3000) -> list[tuple[float, float]]:
@@ -230,6 +250,23 @@ def test_a_peer_record_is_read_in_g_scaled_and_sampled_linearly(tmp_path: Path) 
     text = tmp_path / 'r.csv'
     text.write_text('# time, acceleration (m/s^2)\n0, 0\n0.5, 1.5\n1.0, 0\n')
     assert load_record(text, units='m/s^2').at(0.25) == pytest.approx(0.75)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(-50.0, 50.0, allow_nan=False), min_size=2, max_size=40),
+       st.lists(st.floats(1e-4, 0.5), min_size=2, max_size=40), st.integers(0, 2 ** 31))
+def test_a_records_value_is_numpys_interpolation_to_the_last_bit(values, steps, seed) -> None:
+    """``GroundRecord.at`` (Python floats, bisection) against ``numpy.interp``, with ``==``: at random
+    times, on the record's points, at both ends and outside it."""
+    size = min(len(values), len(steps))
+    times = np.cumsum(np.array(steps[:size])) - steps[0]
+    record = GroundRecord(times=times, acceleration=np.array(values[:size]))
+    rng = np.random.default_rng(seed)
+    probes = [*rng.uniform(times[0] - 0.1, times[-1] + 0.1, 30).tolist(), *times.tolist(),
+              float(np.nextafter(times[-1], -np.inf)), float(np.nextafter(times[0], np.inf))]
+    for t in probes:
+        inside = times[0] <= t <= times[-1]
+        assert record.at(t) == (float(np.interp(t, times, record.acceleration)) if inside else 0.0), t
 
 
 def test_the_benchmark_mat_layout_is_read(tmp_path: Path) -> None:

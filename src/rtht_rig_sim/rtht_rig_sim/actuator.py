@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 from rtht_common.errors import ConfigError
 from rtht_common.second_order import SecondOrderZOH
@@ -48,6 +48,17 @@ class Actuator(Protocol):
 
     def step(self, command: float, force_feedforward: float, h: float, specimen: Specimen) -> float:
         """Advance by ``h`` with the command held; return the new position (m)."""
+        ...
+
+
+@runtime_checkable
+class Advancing(Protocol):
+    """An actuator model that advances a whole loop period at once (:meth:`ServoActuator.advance`,
+    :meth:`rtht_rig_sim.plant.LinearPlant.advance`): the rig calls it in place of ``substeps`` calls of
+    ``step``."""
+
+    def advance(self, command: float, force_feedforward: float, h: float, substeps: int, specimen: Specimen) -> float:
+        """``substeps`` internal steps of ``h`` with the command held; return the new position (m)."""
         ...
 
 

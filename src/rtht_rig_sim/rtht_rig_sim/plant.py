@@ -95,6 +95,25 @@ class LinearPlant:
         self.z, self.x = z, x
         return x
 
+    def advance(self, command: float, force_feedforward: float, h: float, substeps: int, specimen: Specimen) -> float:
+        """``substeps`` internal steps of ``h`` with ``command`` held, as one exact ZOH step of ``substeps h``.
+
+        The ZOH is exact for a held input, so one step over the loop period is the state ``substeps`` steps
+        of ``h`` reach, to rounding (the product of ``substeps`` transitions against one exponential: about
+        1.5e-12 of each state's range for the benchmark's stiff plant, measured by a test), at a fifth of the
+        cost with the rig's five substeps at 4096 Hz; it is also how the benchmark's own model discretises
+        its plant (one ZOH a major step). ``v`` is then the mean velocity over the period, not over its last
+        substep."""
+        period = h * substeps
+        if period != self._h:
+            self._phi, gamma = zoh(self.a, self.b, period)
+            self._gamma, self._h = gamma[:, 0], period
+        z = self._phi @ self.z + self._gamma * command
+        x = float(self.c @ z)
+        self.v = (x - self.x) / period
+        self.z, self.x = z, x
+        return x
+
     def frequency_response(self, frequencies: np.ndarray) -> np.ndarray:
         """``x_P/u`` at ``frequencies`` (Hz), from the state space: ``C (j w I - A)^-1 B``."""
         eye = np.eye(self.a.shape[0])

@@ -29,7 +29,7 @@ import re
 from dataclasses import dataclass
 
 from rtht_common.errors import ConfigError, TestAborted
-from rtht_rig_sim.actuator import Actuator, ServoActuator
+from rtht_rig_sim.actuator import Actuator, Advancing
 from rtht_rig_sim.plant import ForceSensing
 from rtht_rig_sim.specimen import Specimen
 
@@ -82,6 +82,7 @@ class Rig:
         self.h = self.dt / self.substeps
         self.actuator = actuator
         self._force_sensor: ForceSensing | None = actuator if isinstance(actuator, ForceSensing) else None
+        self._advancing: Advancing | None = actuator if isinstance(actuator, Advancing) else None
         self.specimen = specimen
         self.displacement_limit = displacement_limit
         self.encoder_resolution = encoder_resolution
@@ -113,8 +114,9 @@ class Rig:
                 f'non-finite actuator command at step {step} (x={command!r}, '
                 f'force_feedforward={force_feedforward!r}); refused, actuator held')
         actuator, specimen, h = self.actuator, self.specimen, self.h
-        if isinstance(actuator, ServoActuator):
-            x = actuator.advance(command, force_feedforward, h, self.substeps, specimen)
+        advancing = self._advancing
+        if advancing is not None:
+            x = advancing.advance(command, force_feedforward, h, self.substeps, specimen)
         else:
             x = actuator.x
             for _ in range(self.substeps):

@@ -57,6 +57,28 @@ def test_the_benchmark_plant_answers_its_5th_order_transfer_function(frequency: 
     assert abs(measured / expected - 1.0) < 1e-6, (measured, expected)
 
 
+@pytest.mark.parametrize('substeps', [1, 5, 17])
+def test_advancing_a_period_at_once_is_its_substeps_to_rounding(substeps: int) -> None:
+    """``advance`` (one ZOH of the loop period, what the rig calls) against ``substeps`` calls of ``step``
+    (the ZOH of each substep) on a random held command: each state agrees to 1e-11 of its range over the
+    run (measured: 1.5e-12; the states span x ~ 1e-3 m to q' ~ 1e6), bit for bit with one substep."""
+    rng = np.random.default_rng(substeps)
+    whole, parts = BenchmarkPlant(BenchmarkPlantParameters()), BenchmarkPlant(BenchmarkPlantParameters())
+    h, specimen = 1.0 / RATE / substeps, Specimen(model='linear', stiffness=0.0)
+    error, scale, readings = np.zeros(5), np.zeros(5), []
+    for command in 1e-3 * rng.standard_normal(2000):
+        x = whole.advance(float(command), 0.0, h, substeps, specimen)
+        for _ in range(substeps):
+            y = parts.step(float(command), 0.0, h, specimen)
+        error, scale = np.maximum(error, np.abs(whole.z - parts.z)), np.maximum(scale, np.abs(parts.z))
+        readings.append((x, y))
+    assert np.all(error <= 1e-11 * scale), error / scale
+    if substeps == 1:
+        assert np.all(error == 0.0)
+    x, y = np.array(readings).T
+    assert np.max(np.abs(x - y)) <= 1e-11 * np.max(np.abs(y))
+
+
 def test_the_benchmark_plant_has_the_papers_static_gain_and_table_2_damping() -> None:
     p = BenchmarkPlantParameters()
     b0, denominator = p.polynomial()
