@@ -46,6 +46,24 @@ def _loop(directory: Path, steps: int) -> list[Path]:
     return [directory / 'numerical', directory / 'rig_sim']
 
 
+def test_our_typestore_defines_every_type_as_jazzys_whole_store_does() -> None:
+    """``bagfile.typestore`` (the rtht_msgs types on rosbags' empty store, the Header written out) against
+    Jazzy's whole store with the same .msg files registered: the same fields, message definitions and type
+    hashes for every type a bag holds, so the bags are the same bytes and read the same anywhere."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    from rtht_common.bagfile import MSG_NAMES, _msg_dir, typestore
+
+    jazzy = get_typestore(Stores.ROS2_JAZZY)
+    for name in MSG_NAMES:
+        jazzy.register(get_types_from_msg((_msg_dir() / f'{name}.msg').read_text(), f'rtht_msgs/msg/{name}'))
+    ours = typestore()
+    for name in (*(f'rtht_msgs/msg/{n}' for n in MSG_NAMES), 'std_msgs/msg/Header', 'builtin_interfaces/msg/Time'):
+        assert ours.fielddefs[name] == jazzy.fielddefs[name], name
+        assert ours.generate_msgdef(name) == jazzy.generate_msgdef(name), name
+        assert ours.hash_rihs01(name) == jazzy.hash_rihs01(name), name
+
+
 def test_the_parts_are_one_bag_in_time_order_that_rosbags_reads(tmp_path: Path) -> None:
     parts = _loop(tmp_path / 'parts', 500)
     held = merge(parts, tmp_path / 'bag', custom={'rtht.namespace': '/'})

@@ -14,7 +14,6 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from rtht_numerical.config import build_excitation, build_model
 from rtht_numerical.ground import record_of
@@ -37,6 +36,10 @@ def emulated_structure(values: Mapping[str, Mapping[str, Any]], steps: int) -> n
     structure's ``-M i a_g``). Integrated with ``solve_ivp`` (DOP853, rtol 1e-10) with steps no longer
     than the record's (its kinks) or, for an impulse, a quarter sample.
     """
+    # Imported here, not at the top: ``rtht run`` prints its timing line from rtht_analysis.analyze, which
+    # imports this module, and scipy.integrate costs every run half a second.
+    from scipy.integrate import solve_ivp
+
     numerical, rig = values['numerical'], values['rig_sim']
     rate = float(numerical['rate'])
     times = np.arange(steps) / rate
@@ -78,6 +81,8 @@ def emulated_displacement(values: Mapping[str, Mapping[str, Any]], steps: int) -
         return np.array([excitation.value(t) for t in times])
     if is_structure(numerical):
         return emulated_structure(values, steps)[:, build_model(numerical).interface]
+    from scipy.integrate import solve_ivp
+
     mass, damping, stiffness = float(numerical['mass']), float(numerical['damping']), float(numerical['stiffness'])
     specimen = build_specimen(rig)
 

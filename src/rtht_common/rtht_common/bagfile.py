@@ -51,13 +51,20 @@ def _msg_dir() -> Path:
     return Path(get_package_share_directory('rtht_msgs')) / 'msg'
 
 
+#: The one type of another package the rtht_msgs types hold (their ``header``), as Jazzy's std_msgs defines it.
+HEADER_MSG = 'builtin_interfaces/Time stamp\nstring frame_id\n'
+
+
 @lru_cache(maxsize=1)
 def typestore() -> Any:
-    """The Jazzy typestore with the ``rtht_msgs`` types registered from their .msg files."""
+    """A typestore of the ``rtht_msgs`` types, registered from their .msg files, and what they hold
+    (``std_msgs/msg/Header``, ``builtin_interfaces/msg/Time``): the same definitions, and so the same
+    CDR bytes, message definitions and type hashes, as Jazzy's whole store (a test checks them), which
+    costs each process that reads or writes a bag 0.4 s to build and is not needed."""
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-    store = get_typestore(Stores.ROS2_JAZZY)
-    types: dict[str, Any] = {}
+    store = get_typestore(Stores.EMPTY)  # builtin_interfaces' Time and Duration
+    types: dict[str, Any] = dict(get_types_from_msg(HEADER_MSG, 'std_msgs/msg/Header'))
     directory = _msg_dir()
     for name in MSG_NAMES:
         types.update(get_types_from_msg((directory / f'{name}.msg').read_text(), f'rtht_msgs/msg/{name}'))

@@ -50,6 +50,34 @@ BENCHMARK_FEEDBACK = ((2.0, 95.0), (1.0, 0.0))
 BENCHMARK_PREFILTER = ((50.83163360273612, 8570.397339444286), (1.0, 8570.397339444286))
 
 
+def tustin(numerator: np.ndarray, denominator: np.ndarray, rate: float) -> tuple[np.ndarray, np.ndarray,
+                                                                                 np.ndarray, float]:
+    """``(A, B, C, D)`` of ``N(s)/D(s)`` (proper, ``len(D) >= 2``, highest power first) discretised by
+    Tustin's method at ``rate``: the controllable canonical form of ``scipy.signal.tf2ss`` and the
+    bilinear transform of ``scipy.signal.cont2discrete(..., method='bilinear')``, written out with
+    NumPy (a test checks them against scipy's), so that the transfer node does not import
+    ``scipy.signal``: over a second of every graph's start-up.
+
+    With ``T = 1/rate``, ``M = I - A T/2``: ``A_d = M^-1 (I + A T/2)``, ``B_d = M^-1 B T``,
+    ``C_d = C M^-1``, ``D_d = D + C B_d / 2``.
+    """
+    num = np.trim_zeros(numerator, 'f') if np.any(numerator) else np.zeros(1)
+    num, den = num / denominator[0], denominator / denominator[0]
+    order = den.size - 1
+    padded = np.concatenate([np.zeros(den.size - num.size), num])
+    a = np.vstack([-den[1:].reshape(1, -1), np.eye(order - 1, order)])
+    b = np.eye(order, 1)
+    c = padded[1:].reshape(1, -1) - padded[0] * den[1:].reshape(1, -1)
+    d = padded[0]
+    dt = 1.0 / rate
+    m = np.eye(order) - 0.5 * dt * a
+    a_d = np.linalg.solve(m, np.eye(order) + 0.5 * dt * a)
+    b_d = np.linalg.solve(m, dt * b)
+    c_d = np.linalg.solve(m.T, c.T).T
+    d_d = d + 0.5 * float((c @ b_d)[0, 0])
+    return a_d, b_d[:, 0], c_d[0], float(d_d)
+
+
 class DiscreteFilter:
     """A continuous transfer function ``N(s)/D(s)`` discretised by Tustin at ``rate``, as a state
     space ``w[j+1] = A w[j] + B e[j]``, ``y[j] = C w[j] + D e[j]`` (direct feed-through: the output
@@ -57,8 +85,6 @@ class DiscreteFilter:
 
     def __init__(self, *, numerator: Sequence[float], denominator: Sequence[float], rate: float,
                  name: str = 'controller') -> None:
-        from scipy import signal
-
         num = np.atleast_1d(np.asarray(numerator, dtype=float))
         den = np.atleast_1d(np.asarray(denominator, dtype=float))
         if den.size < 1 or den[0] == 0.0 or not (np.all(np.isfinite(num)) and np.all(np.isfinite(den))):
@@ -77,15 +103,21 @@ class DiscreteFilter:
             self.a, self.b = np.zeros((0, 0)), np.zeros(0)
             self.c, self.d = np.zeros(0), float(num[-1] / den[0])
         else:
-            a, b, c, d = signal.tf2ss(num, den)
-            ad, bd, cd, dd, _ = signal.cont2discrete((a, b, c, d), 1.0 / rate, method='bilinear')
-            self.a, self.b, self.c, self.d = ad, bd[:, 0], cd[0], float(dd[0, 0])
+            self.a, self.b, self.c, self.d = tustin(num, den, rate)
         self.w = np.zeros(self.a.shape[0])
+        # A first-order block (the benchmark's lead and PI both are) in Python floats: one product each,
+        # so the same numbers as the matrix products, at a fraction of numpy's cost on 1-element arrays.
+        self._scalar = (float(self.a[0, 0]), float(self.b[0]), float(self.c[0])) if self.a.shape == (1, 1) else None
 
     def step(self, value: float) -> float:
         """One sample: the output for input ``value``, then the state update."""
         if not self.a.size:
             return self.d * value
+        if self._scalar is not None:
+            a, b, c = self._scalar
+            w = float(self.w[0])
+            self.w[0] = a * w + b * value
+            return c * w + self.d * value
         output = float(self.c @ self.w) + self.d * value
         self.w = self.a @ self.w + self.b * value
         return output

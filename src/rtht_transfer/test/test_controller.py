@@ -7,7 +7,7 @@ import pytest
 from scipy import signal
 
 from rtht_common.errors import ConfigError
-from rtht_transfer.controller import BENCHMARK_PREFILTER, DiscreteFilter, FeedbackController
+from rtht_transfer.controller import BENCHMARK_PREFILTER, DiscreteFilter, FeedbackController, tustin
 
 RATE = 4096.0
 
@@ -31,6 +31,29 @@ def test_the_phase_lead_matches_scipys_bilinear_transform() -> None:
     inputs = np.random.default_rng(5).standard_normal(800)
     expected = signal.lfilter(b, a, inputs)
     np.testing.assert_allclose([lead.step(float(u)) for u in inputs], expected, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize('order', [1, 2, 3, 4])
+def test_our_tustin_is_scipys_tf2ss_and_bilinear_cont2discrete(order: int) -> None:
+    """``tustin`` (NumPy, so that the transfer node never imports scipy.signal) against scipy's own
+    ``tf2ss`` + ``cont2discrete(method='bilinear')`` on random stable, proper (biproper and strictly
+    proper) transfer functions; and a filter of order > 1 against ``bilinear`` + ``lfilter``."""
+    rng = np.random.default_rng(order)
+    for strictly in (False, True):
+        poles = -rng.uniform(5.0, 900.0, order)
+        denominator = 2.5 * np.poly(poles)
+        numerator = rng.uniform(0.5, 3.0, order if strictly else order + 1) * 10.0 ** rng.uniform(0, 3)
+        a, b, c, d = signal.tf2ss(numerator, denominator)
+        expected = signal.cont2discrete((a, b, c, d), 1.0 / RATE, method='bilinear')
+        ours = tustin(numerator, denominator, RATE)
+        for mine, theirs in zip(ours, (expected[0], expected[1][:, 0], expected[2][0], expected[3][0, 0]), strict=True):
+            np.testing.assert_allclose(mine, theirs, rtol=1e-12, atol=1e-15 * np.max(np.abs(theirs)))
+        block = DiscreteFilter(numerator=numerator.tolist(), denominator=denominator.tolist(), rate=RATE)
+        z_b, z_a = signal.bilinear(numerator, denominator, fs=RATE)
+        inputs = rng.standard_normal(400)
+        outputs = [block.step(float(u)) for u in inputs]
+        np.testing.assert_allclose(outputs, signal.lfilter(z_b, z_a, inputs), rtol=1e-7,
+                                   atol=1e-9 * np.max(np.abs(outputs)))
 
 
 def test_a_pure_gain_is_a_gain() -> None:
