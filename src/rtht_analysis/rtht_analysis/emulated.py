@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from rtht_numerical.config import build_excitation, build_model
-from rtht_numerical.ground import record_of
+from rtht_numerical.ground import GroundRecord, record_of
 from rtht_rig_sim.config import build_specimen
 
 
@@ -26,14 +26,16 @@ def is_structure(numerical: Mapping[str, Any]) -> bool:
                                               or numerical['excitation.type'] == 'ground_motion')
 
 
-def emulated_structure(values: Mapping[str, Mapping[str, Any]], steps: int) -> np.ndarray:
+def emulated_structure(values: Mapping[str, Mapping[str, Any]], steps: int, *, exact: bool = True) -> np.ndarray:
     """Every DOF's ``x`` of the monolithic structure at ``t_j = j / rate``, ``j < steps`` (rows by step, m).
 
     The whole structure with the physical substructure's model in it: the model file's ``M`` and ``C``
     (the numerical substructure with the file's ``m_P`` and ``c_P`` at the interface DOF), ``K_N``, and
     the restoring force of ``rig_sim``'s specimen law there (linear or cubic); the same excitation
     force (continuous in time) and ground motion (the record, linear between its points, the whole
-    structure's ``-M i a_g``). Integrated with ``solve_ivp`` (DOP853, rtol 1e-10) with steps no longer
+    structure's ``-M i a_g``). A linear specimen under a ground motion (or none) is a linear system
+    driven by a piecewise linear input, integrated exactly (:func:`piecewise_linear_response`); the rest,
+    and every case with ``exact`` False, with ``solve_ivp`` (DOP853, rtol 1e-10) with steps no longer
     than the record's (its kinks) or, for an impulse, a quarter sample.
     """
     # Imported here, not at the top: ``rtht run`` prints its timing line from rtht_analysis.analyze, which
@@ -51,6 +53,12 @@ def emulated_structure(values: Mapping[str, Mapping[str, Any]], steps: int) -> n
     c_n, k_n = model.damping, model.numerical()[2]
     inverse = np.linalg.inv(model.mass)
     inertia = model.mass @ model.influence
+    if exact and specimen.model == 'linear' and excitation.kind in ('none', 'ground_motion'):
+        stiffness = k_n.copy()
+        stiffness[i, i] += specimen.stiffness
+        a = np.block([[np.zeros((n, n)), np.eye(n)], [-inverse @ stiffness, -inverse @ c_n]])
+        b = np.concatenate([np.zeros(n), -inverse @ inertia])
+        return piecewise_linear_response(a, b, ground, times)[:, :n]
 
     def rhs(t: float, state: np.ndarray) -> np.ndarray:
         x, v = state[:n], state[n:]
@@ -68,6 +76,73 @@ def emulated_structure(values: Mapping[str, Mapping[str, Any]], steps: int) -> n
     solution = solve_ivp(rhs, (0.0, end), np.zeros(2 * n), method='DOP853', t_eval=times, rtol=1e-10, atol=1e-13,
                          max_step=max_step)
     return np.asarray(solution.y[:n]).T
+
+
+def piecewise_linear_response(a: np.ndarray, b: np.ndarray, ground: GroundRecord | None,
+                              times: np.ndarray) -> np.ndarray:
+    """The state of ``z' = A z + b a_g(t)`` from rest at ``times`` (rows), exact to rounding for the record's
+    piecewise linear ``a_g`` (zero before and after it, as :meth:`GroundRecord.at`).
+
+    The times and the record's points cut the test into intervals over which ``a_g`` is linear,
+    ``a_g = u + s (t - t_a)``; across one of length ``tau`` the state moves by the exponential of the
+    system with the input and its slope as states (Van Loan): ``expm([[A, b, 0], [0, 0, 1], [0, 0, 0]] tau)``
+    gives ``z_b = Phi z_a + Gamma u + Lambda s``. Whole loop periods share one exponential (what the input
+    adds over each is computed for all periods at once); a period that record points cut is carried piece
+    by piece, each piece's exponential its own. A linear structure with a linear specimen under a ground
+    motion is so integrated in a second for the benchmark's 168,673 samples, where ``solve_ivp`` (kept for
+    the nonlinear specimens and the force excitations) takes ten or more; a test checks the two agree.
+    """
+    from scipy.linalg import expm
+
+    size = a.shape[0]
+    augmented = np.zeros((size + 2, size + 2))
+    augmented[:size, :size] = a
+    augmented[:size, size] = b
+    augmented[size, size + 1] = 1.0
+    cache: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+    def transition(tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        if tau not in cache:
+            exponential = expm(augmented * tau)
+            cache[tau] = (exponential[:size, :size], exponential[:size, size], exponential[:size, size + 1])
+        return cache[tau]
+
+    points = ground.times if ground is not None else np.zeros(0)
+    values = ground.acceleration if ground is not None else np.zeros(0)
+    slopes = np.diff(values) / np.diff(points) if points.size > 1 else np.zeros(0)
+    period = float(times[1] - times[0]) if times.size > 1 else 0.0  # a whole period: one exponential for all
+    phi, gamma, lam = transition(period)
+    # What the input adds over each period from a zero state (the state's own motion is phi z): for a
+    # period inside one record segment, gamma u + lam s, for all at once ...
+    starts = times[:-1]
+    segment = np.searchsorted(points, starts, side='right') - 1  # [T_k, T_k+1) holds t_j; -1 before the record
+    inside = (segment >= 0) & (segment < points.size - 1)
+    k = np.where(inside, segment, 0)
+    slope = np.where(inside, slopes[k] if slopes.size else 0.0, 0.0)
+    value = np.where(inside, values[k] + slope * (starts - points[k]) if points.size else 0.0, 0.0)
+    added = np.outer(value, gamma) + np.outer(slope, lam)
+    # ... and for a period that record points cut, piece by piece.
+    first = np.searchsorted(points, starts, side='right')
+    for j in np.nonzero(first < np.searchsorted(points, times[1:], side='left'))[0].tolist():
+        cuts = [float(starts[j]), *points[first[j]:np.searchsorted(points, times[j + 1], side='left')].tolist(),
+                float(times[j + 1])]
+        w = np.zeros(size)
+        for piece, (a_start, a_end) in enumerate(zip(cuts, cuts[1:], strict=False)):
+            k_piece = int(first[j]) - 1 + piece
+            phi_piece, gamma_piece, lam_piece = transition(a_end - a_start)
+            if 0 <= k_piece < points.size - 1:
+                s_piece = float(slopes[k_piece])
+                u_piece = float(values[k_piece]) + s_piece * (a_start - float(points[k_piece]))
+                w = phi_piece @ w + gamma_piece * u_piece + lam_piece * s_piece
+            else:
+                w = phi_piece @ w
+        added[j] = w
+    states = np.zeros((times.size, size))
+    z = np.zeros(size)
+    for j in range(1, times.size):
+        z = phi @ z + added[j - 1]
+        states[j] = z
+    return states
 
 
 def emulated_displacement(values: Mapping[str, Mapping[str, Any]], steps: int) -> np.ndarray:

@@ -55,6 +55,24 @@ def test_the_monolithic_structure_against_lsim_of_the_whole_structure() -> None:
     assert np.array_equal(emulated_displacement(values, steps), ours[:, model.interface])
 
 
+def test_the_exact_piecewise_linear_path_is_solve_ivps_with_kinks_between_samples_and_a_jump_at_the_end(
+        tmp_path: Path) -> None:
+    """A record with its points between the loop's samples (every 13.7 ms) and a last value that is not zero
+    (so the acceleration drops to zero inside a period), trailing zeros after it: the exact path of the
+    monolithic structure against ``solve_ivp`` of the same equations (DOP853, steps no longer than the
+    record's), to 1e-7 of the peak, over the shaking and the free vibration."""
+    rng = np.random.default_rng(11)
+    record = tmp_path / 'kinks.txt'
+    times, accelerations = (0.0137 * np.arange(60)).tolist(), rng.uniform(-2.0, 2.0, 60).tolist()
+    record.write_text(''.join(f'{t!r} {a!r}\n' for t, a in zip(times, accelerations, strict=True)))
+    values = frame_values(**{'excitation.record': str(record), 'excitation.record_units': 'm/s^2',
+                             'excitation.trailing_zeros': 1.5, 'duration': 2.0})
+    exact, integrated = emulated_structure(values, 2000), emulated_structure(values, 2000, exact=False)
+    scale = float(np.max(np.abs(integrated)))
+    assert scale > 1e-5
+    np.testing.assert_allclose(exact, integrated, rtol=0, atol=1e-7 * scale)
+
+
 def test_a_one_dof_model_file_has_the_single_dof_loops_boundary(tmp_path: Path) -> None:
     path = tmp_path / 'one.yaml'
     path.write_text(yaml.safe_dump({'mass': [[1.0]], 'stiffness': [[3130.0]], 'damping': [[10.0]],
