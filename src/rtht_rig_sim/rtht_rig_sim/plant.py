@@ -86,14 +86,7 @@ class LinearPlant:
 
     def step(self, command: float, force_feedforward: float, h: float, specimen: Specimen) -> float:
         """Advance by ``h`` with ``command`` held (a force feed-forward has no input here: ignored)."""
-        if h != self._h:
-            self._phi, gamma = zoh(self.a, self.b, h)
-            self._gamma, self._h = gamma[:, 0], h
-        z = self._phi @ self.z + self._gamma * command
-        x = float(self.c @ z)
-        self.v = (x - self.x) / h
-        self.z, self.x = z, x
-        return x
+        return self.advance(command, force_feedforward, h, 1, specimen)
 
     def advance(self, command: float, force_feedforward: float, h: float, substeps: int, specimen: Specimen) -> float:
         """``substeps`` internal steps of ``h`` with ``command`` held, as one exact ZOH step of ``substeps h``.
