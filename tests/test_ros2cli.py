@@ -39,9 +39,29 @@ NODES = {
 
 
 def ros2(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
-    """One ``ros2`` command as a user types it (no daemon: each call discovers the graph itself)."""
-    return subprocess.run(['ros2', *args], capture_output=True, text=True, timeout=timeout,
-                          stdin=subprocess.DEVNULL)
+    """One ``ros2`` command as a user types it (no daemon: each call discovers the graph itself).
+
+    A call answers in 1.5-4 s on this 2-core host, loaded or not. One that has not answered in
+    ``timeout`` is hung, not slow: it fails the test with what it was doing (the Python stack of each
+    of its threads, which faulthandler prints on SIGABRT) and what the host was running beside it.
+    """
+    process = subprocess.Popen(['ros2', *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               stdin=subprocess.DEVNULL, env={**os.environ, 'PYTHONFAULTHANDLER': '1'})
+    try:
+        stdout, stderr = process.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        host = subprocess.run(['ps', '-eo', 'pid,cls,rtprio,pcpu,etimes,args', '--sort=-pcpu'],
+                              capture_output=True, text=True).stdout.splitlines()[:15]
+        host = [line[:160] for line in host]
+        process.send_signal(signal.SIGABRT)
+        try:
+            stdout, stderr = process.communicate(timeout=10.0)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            stdout, stderr = process.communicate()
+        raise AssertionError(f'ros2 {" ".join(args)} did not answer in {timeout:.0f} s (load {os.getloadavg()});'
+                             f'\nits threads:\n{stderr[-6000:]}\nthe busiest processes:\n' + '\n'.join(host)) from None
+    return subprocess.CompletedProcess(process.args, process.returncode, stdout, stderr)
 
 
 class Graph:
