@@ -14,6 +14,7 @@ import shutil
 import signal
 import subprocess
 import time
+import warnings
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -38,30 +39,73 @@ NODES = {
 }
 
 
-def ros2(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess[str]:
+#: How long a ``ros2`` call may take before it counts as hung: one answers in 1.5-4 s on this 2-core host,
+#: loaded or not.
+HUNG_AFTER = 30.0
+
+
+def ros2(*args: str, timeout: float = HUNG_AFTER) -> subprocess.CompletedProcess[str]:
     """One ``ros2`` command as a user types it (no daemon: each call discovers the graph itself).
 
-    A call answers in 1.5-4 s on this 2-core host, loaded or not. One that has not answered in
-    ``timeout`` is hung, not slow: it fails the test with what it was doing (the Python stack of each
-    of its threads, which faulthandler prints on SIGABRT) and what the host was running beside it.
+    A call that has not answered in ``timeout`` is hung, not slow: its Python stacks are taken
+    (faulthandler prints every thread's on SIGABRT). One hung in rclpy's ``destroy_node`` is the
+    middleware's teardown livelock (:func:`hung_in_teardown`): what a user does then, it is run again,
+    once, with a warning in the test's report. Any other hang, or a second one, fails the test with the
+    stacks and what the host was running beside it.
     """
-    process = subprocess.Popen(['ros2', *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                               stdin=subprocess.DEVNULL, env={**os.environ, 'PYTHONFAULTHANDLER': '1'})
-    try:
-        stdout, stderr = process.communicate(timeout=timeout)
-    except subprocess.TimeoutExpired:
-        host = subprocess.run(['ps', '-eo', 'pid,cls,rtprio,pcpu,etimes,args', '--sort=-pcpu'],
-                              capture_output=True, text=True).stdout.splitlines()[:15]
-        host = [line[:160] for line in host]
-        process.send_signal(signal.SIGABRT)
+    for attempt in (1, 2):
+        process = subprocess.Popen(['ros2', *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                   stdin=subprocess.DEVNULL, env={**os.environ, 'PYTHONFAULTHANDLER': '1'})
         try:
-            stdout, stderr = process.communicate(timeout=10.0)
+            stdout, stderr = process.communicate(timeout=timeout)
         except subprocess.TimeoutExpired:
-            process.kill()
-            stdout, stderr = process.communicate()
-        raise AssertionError(f'ros2 {" ".join(args)} did not answer in {timeout:.0f} s (load {os.getloadavg()});'
-                             f'\nits threads:\n{stderr[-6000:]}\nthe busiest processes:\n' + '\n'.join(host)) from None
-    return subprocess.CompletedProcess(process.args, process.returncode, stdout, stderr)
+            host = subprocess.run(['ps', '-eo', 'pid,cls,rtprio,pcpu,etimes,args', '--sort=-pcpu'],
+                                  capture_output=True, text=True).stdout.splitlines()[:15]
+            process.send_signal(signal.SIGABRT)
+            try:
+                stdout, stderr = process.communicate(timeout=10.0)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                stdout, stderr = process.communicate()
+            if attempt == 1 and hung_in_teardown(stderr):
+                warnings.warn(f'ros2 {" ".join(args)} hung in destroy_node (Fast DDS teardown livelock, '
+                              'docs/troubleshooting.md); run again', RuntimeWarning, stacklevel=2)
+                continue
+            raise AssertionError(f'ros2 {" ".join(args)} did not answer in {timeout:.0f} s (load {os.getloadavg()});'
+                                 f'\nits threads:\n{stderr[-6000:]}\nthe busiest processes:\n'
+                                 + '\n'.join(line[:160] for line in host)) from None
+        return subprocess.CompletedProcess(process.args, process.returncode, stdout, stderr)
+    raise AssertionError('unreachable')  # the second attempt returns or raises
+
+
+def hung_in_teardown(stacks: str) -> bool:
+    """Whether faulthandler's ``stacks`` show the main thread inside rclpy's ``Node.destroy_node``.
+
+    That is where Fast DDS 2.14.5 (the ROS wheels') livelocks, seen here once in about 1,000 participants
+    destroyed while others joined or left (gdb: the destroying thread spins in
+    ``DomainParticipant::set_listener`` waiting for a discovery callback to end, and the callback waits
+    for the mutex that loop keeps taking). The call's answer is printed only after the teardown, so it is
+    lost with it.
+    """
+    current = stacks.split('Current thread', 1)
+    if len(current) < 2:
+        return False
+    frames = [line for line in current[1].splitlines()[1:] if line.strip().startswith('File ')]
+    return bool(frames) and frames[0].rstrip().endswith('in destroy_node') and '/rclpy/node.py' in frames[0]
+
+
+def test_only_a_hang_in_rclpys_destroy_node_is_taken_for_the_teardown_livelock() -> None:
+    """The two stacks faulthandler printed here: a livelocked teardown, and a call spinning for discovery."""
+    teardown = ('Fatal Python error: Aborted\n\nCurrent thread 0x00007f7a90fc04c0 (most recent call first):\n'
+                '  File "/v/lib/python3.11/site-packages/rclpy/node.py", line 1965 in destroy_node\n'
+                '  File "/v/lib/python3.11/site-packages/ros2cli/node/direct.py", line 95 in __exit__\n')
+    spinning = ('Fatal Python error: Aborted\n\nCurrent thread 0x00007f6afa9fb4c0 (most recent call first):\n'
+                '  File "/v/lib/python3.11/site-packages/rclpy/executors.py", line 697 in _wait_for_ready_callbacks\n'
+                '  File "/v/lib/python3.11/site-packages/ros2cli/node/direct.py", line 60 in __init__\n')
+    assert hung_in_teardown(teardown)
+    assert not hung_in_teardown(spinning)
+    assert not hung_in_teardown('')  # killed before faulthandler wrote anything
+    assert not hung_in_teardown(teardown.replace('rclpy/node.py', 'mypackage/node.py'))
 
 
 class Graph:
