@@ -81,7 +81,7 @@ def ros2(*args: str, timeout: float = HUNG_AFTER) -> subprocess.CompletedProcess
 def hung_in_teardown(stacks: str) -> bool:
     """Whether faulthandler's ``stacks`` show the main thread inside rclpy's ``Node.destroy_node``.
 
-    That is where Fast DDS 2.14.5 (the ROS wheels') livelocks, seen here once in about 1,000 participants
+    That is where Fast DDS 2.14.5 (the ROS wheels') livelocks, seen here twice in about 1,100 participants
     destroyed while others joined or left (gdb: the destroying thread spins in
     ``DomainParticipant::set_listener`` waiting for a discovery callback to end, and the callback waits
     for the mutex that loop keeps taking). The call's answer is printed only after the teardown, so it is
