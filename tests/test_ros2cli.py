@@ -39,9 +39,9 @@ NODES = {
 }
 
 
-#: How long a ``ros2`` call may take before it counts as hung: one answers in 1.5-4 s on this 2-core host,
-#: loaded or not.
-HUNG_AFTER = 30.0
+#: How long a ``ros2`` call may take before it counts as hung: a query answers in 1.5-4 s on this 2-core
+#: host, loaded or not; ``topic echo --once`` waits for the first sample, which a slow host's start delays.
+HUNG_AFTER = 60.0
 
 
 def ros2(*args: str, timeout: float = HUNG_AFTER) -> subprocess.CompletedProcess[str]:
