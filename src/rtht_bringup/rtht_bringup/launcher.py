@@ -345,14 +345,15 @@ def _supervise(watch: TestWatch, processes: dict[str, NodeProcess], *, started: 
                        if (code := process.poll()) is not None), None)
         if exited is not None:
             name, code = exited
-            if name == 'recorder' and code == 0:
-                # The recorder exits cleanly only after it saw the end of the test
-                # (it can beat this process to the final status under load).
-                return None
             if code == 0 and watch.interrupted():
                 # A node stops with 0 on SIGINT: a Ctrl-C reached the whole process group, this
-                # process too, and the run is interrupted, not aborted by a dying node.
+                # process too, and the run is interrupted, not aborted by a dying node. Asked first:
+                # the recorder, too, exits 0 on SIGINT (it closes its bag), and may be the first seen.
                 raise ExternalShutdownException()
+            if name == 'recorder' and code == 0:
+                # Not interrupted: the recorder exits cleanly only after it saw the end of the test
+                # (it can beat this process to the final status under load).
+                return None
             fault = (name, f'node {name} {exit_text(code)} before the test ended')
         if timeout is not None and time.monotonic() - started > timeout:
             raise LaunchError(f'the test did not end within {timeout:g} s')
