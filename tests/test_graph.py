@@ -165,9 +165,18 @@ def test_the_readme_first_own_test_runs_and_analyses_from_its_run_folder(tmp_pat
     assert "stability of this run's loop (b = 0): servo, lockstep 1000 Hz: unstable above k_P" in analysed.stdout
 
 
-def _start(command: list[str]) -> subprocess.Popen[str]:
-    """A command in a process group of its own (a terminal's Ctrl-C reaches the group), stdout and stderr piped."""
-    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+def _start(command: list[str], *, background: bool = False) -> subprocess.Popen[str]:
+    """A command in a process group of its own (a terminal's Ctrl-C reaches the group), stdout and stderr piped.
+
+    ``background``: SIGINT ignored from the start, as a shell script's ``cmd &`` (no job control) starts it.
+    """
+    import signal
+
+    def ignore_sigint() -> None:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=ignore_sigint if background else None)
 
 
 def _read_until(stream: object, pattern: str, timeout: float) -> str:
@@ -222,12 +231,14 @@ def json_of(path: Path) -> dict:
 def test_a_users_session_tunes_a_running_test_with_rtht_param_then_interrupts_it(tmp_path: Path) -> None:
     """The README's first own test, as typed: ``rtht param`` on the running test (a set taken, refused,
     misspelled: exit 0, 1, 2), then Ctrl-C: the nodes stop, the recorder closes the bag, and
-    ``summary.json`` and ``rtht analyze`` tell the interrupted run one way."""
+    ``summary.json`` and ``rtht analyze`` tell the interrupted run one way. Started as a script's background
+    job (SIGINT ignored from the start: a CI-like harness did so, and the launcher then took its nodes' clean
+    exit for a fault, while they stopped on the SIGINT all the same)."""
     import signal
 
     process = _start(['rtht', 'run', '--set', 'numerical.duration=120.0', '--set', 'numerical.excitation.type=sine',
                       '--set', 'numerical.excitation.amplitude=5.0', '--set', 'numerical.status_interval=100',
-                      '--out', str(tmp_path / 'run')])
+                      '--out', str(tmp_path / 'run')], background=True)
     assert re.search(r'step [1-9]', _read_until(process.stderr, r'step [1-9]', 120))  # the test is running
 
     def param(*args: str) -> subprocess.CompletedProcess[str]:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import errno
+import signal
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -663,6 +664,11 @@ def main(argv: list[str] | None = None) -> int:
     if unknown is not None:
         unknown[0].error(unknown[1])  # usage and the message on stderr, exit 2
     args = parser.parse_args(argv)
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        # Started as a shell script's background job (``cmd &`` without job control ignores SIGINT): the
+        # nodes handle SIGINT all the same (``rtht_common.process.run_nodes``), so this process must too, or
+        # a SIGINT to the group stops them while it takes their exit for a fault (seen in a CI-like run).
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     for key, value in vars(args).items():  # every path printed (and in summary.json) is absolute
         if isinstance(value, Path):
             setattr(args, key, value.absolute())
