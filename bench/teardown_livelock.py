@@ -18,10 +18,11 @@ from __future__ import annotations
 import argparse
 import collections
 import os
-import signal
 import subprocess
 import sys
 import time
+
+from rtht_common.stacks import abort_for_stacks, innermost_frame
 
 CHILD = '''
 import rclpy
@@ -33,13 +34,6 @@ while __import__('time').monotonic() < end:
 node.destroy_node()
 rclpy.try_shutdown()
 '''
-
-
-def innermost_frame(stacks: str) -> str:
-    """The first frame faulthandler printed for the current (main) thread, or what it said instead."""
-    current = stacks.split('Current thread', 1)
-    frames = [line.strip() for line in current[-1].splitlines() if line.strip().startswith('File ')]
-    return frames[0] if frames else 'no stack printed'
 
 
 def main() -> None:
@@ -66,14 +60,9 @@ def main() -> None:
             try:
                 child.communicate(timeout=max(0.1, args.hung_after - (time.monotonic() - began)))
             except subprocess.TimeoutExpired:
-                child.send_signal(signal.SIGABRT)
-                try:
-                    _, stacks = child.communicate(timeout=10.0)
-                except subprocess.TimeoutExpired:
-                    child.kill()
-                    _, stacks = child.communicate()
-                hangs[innermost_frame(stacks)] += 1
-                print(f'round {round_index}: hung in {innermost_frame(stacks)}', flush=True)
+                frame = innermost_frame(abort_for_stacks(child)[1]) or 'no stack printed'
+                hangs[frame] += 1
+                print(f'round {round_index}: hung in {frame}', flush=True)
     print(f'{args.rounds * args.processes} participants destroyed, {sum(hangs.values())} hung')
     for frame, count in hangs.most_common():
         print(f'  {count} in {frame}')

@@ -23,6 +23,7 @@ import pytest
 from recording import committed
 
 from rtht_analysis.bag import read_test_bag
+from rtht_common.stacks import abort_for_stacks, innermost_frame
 
 pytestmark = [pytest.mark.graph, pytest.mark.ros2cli,
               pytest.mark.skipif(shutil.which('ros2') is None,
@@ -61,12 +62,7 @@ def ros2(*args: str, timeout: float = HUNG_AFTER) -> subprocess.CompletedProcess
         except subprocess.TimeoutExpired:
             host = subprocess.run(['ps', '-eo', 'pid,cls,rtprio,pcpu,etimes,args', '--sort=-pcpu'],
                                   capture_output=True, text=True).stdout.splitlines()[:15]
-            process.send_signal(signal.SIGABRT)
-            try:
-                stdout, stderr = process.communicate(timeout=10.0)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                stdout, stderr = process.communicate()
+            stdout, stderr = abort_for_stacks(process)
             if attempt == 1 and hung_in_teardown(stderr):
                 warnings.warn(f'ros2 {" ".join(args)} hung in destroy_node (Fast DDS teardown livelock, '
                               'docs/troubleshooting.md); run again', RuntimeWarning, stacklevel=2)
@@ -87,11 +83,8 @@ def hung_in_teardown(stacks: str) -> bool:
     for the mutex that loop keeps taking). The call's answer is printed only after the teardown, so it is
     lost with it.
     """
-    current = stacks.split('Current thread', 1)
-    if len(current) < 2:
-        return False
-    frames = [line for line in current[1].splitlines()[1:] if line.strip().startswith('File ')]
-    return bool(frames) and frames[0].rstrip().endswith('in destroy_node') and '/rclpy/node.py' in frames[0]
+    frame = innermost_frame(stacks)
+    return frame is not None and frame.endswith('in destroy_node') and '/rclpy/node.py' in frame
 
 
 def test_only_a_hang_in_rclpys_destroy_node_is_taken_for_the_teardown_livelock() -> None:
