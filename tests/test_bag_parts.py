@@ -138,6 +138,54 @@ def test_a_killed_processs_part_is_read_up_to_its_last_commit_and_named(tmp_path
     assert summary['bag_complete'] is False
 
 
+KILLED_MID_TRANSACTION = """
+import os, signal, sys, time
+from pathlib import Path
+from rtht_common import cdr
+from rtht_common.bagfile import BagPart
+from rtht_common.topics import LOOP_TOPICS
+
+part = BagPart(Path(sys.argv[1]), {'/physical_feedback': LOOP_TOPICS['physical_feedback']}, name='rig_sim',
+               flush_interval=0.05, batch_interval=0.01)
+feedback = part.writer('/physical_feedback')
+def wait_written():
+    while part._pending:
+        time.sleep(0.01)
+    time.sleep(0.2)
+for step in range(200):
+    feedback(cdr.feedback(1_800_000_000_000_000_000 + step, step, 0.0, 0.0, step))
+wait_written()  # committed
+part._flush_interval = 1e9  # then a transaction that outgrows sqlite's page cache, never committed
+for step in range(200, 60_200):
+    feedback(cdr.feedback(1_800_000_000_000_000_000 + step, step, 0.0, 0.0, step))
+wait_written()
+os.kill(os.getpid(), signal.SIGKILL)
+"""
+
+
+def test_a_part_killed_mid_transaction_with_pages_in_its_file_is_rolled_back_to_its_last_commit(
+        tmp_path: Path) -> None:
+    """CI's kill -9 of a node in real time: the uncommitted inserts had spilled into the database file
+    (a hot journal beside it), and the merge's read-only attach failed, so the aborted run had no bag."""
+    import subprocess
+    import sys
+
+    dying = tmp_path / 'parts' / 'rig_sim'
+    killed = subprocess.run([sys.executable, '-c', KILLED_MID_TRANSACTION, str(dying)], timeout=120.0,
+                            check=False)
+    assert killed.returncode == -9
+    journals = list(dying.glob('*-journal'))
+    assert journals and journals[0].stat().st_size > 0  # the hot journal a kill leaves
+    whole = _part(tmp_path / 'parts' / 'numerical', 'numerical', ('displacement_demand',))
+    demand = whole.writer('/displacement_demand')
+    for step in range(300):
+        demand(cdr.demand(_stamp(step), step, 0.0, 0.0))
+    whole.close()
+    held = merge([tmp_path / 'parts' / 'numerical', dying], tmp_path / 'bag')
+    assert held['rig_sim'] == {'counts': {'/physical_feedback': 200}, 'recovered': True, 'produced': None}
+    assert read_test_bag(tmp_path / 'bag').traces['physical_feedback']['step'].tolist() == list(range(200))
+
+
 def test_a_merge_refuses_to_overwrite(tmp_path: Path) -> None:
     parts = _loop(tmp_path / 'parts', 5)
     (tmp_path / 'bag').mkdir()

@@ -81,6 +81,7 @@ def test_kill_9_of_a_node_ends_the_test_aborted_with_a_summary_and_a_readable_ba
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['outcome'] == 'aborted'
     assert f'node {victim} was killed by SIGKILL' in summary['reason']
+    assert 'bag_error' not in summary, summary['bag_error']
     assert 0 < summary['steps'] < 30000
     bag = read_test_bag(out / 'bag')
     assert bag.final_status() is not None and bag.final_status()['state'] == 3

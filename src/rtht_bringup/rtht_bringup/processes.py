@@ -8,6 +8,7 @@ of the bag still grow; :func:`wait_while_recording` waits for a recorder that wr
 
 from __future__ import annotations
 
+import functools
 import os
 import select
 import shutil
@@ -20,15 +21,37 @@ from typing import IO, Any
 
 
 def orphan_guard() -> list[str]:
-    """Command prefix that ends a node with SIGINT when ``rtht run`` dies (``kill -9``, a test
-    harness's timeout), so no orphan goes on publishing into the next test.
+    """Command prefix that starts a node with SIGINT at its default and ends the node with SIGINT
+    when ``rtht run`` dies (``kill -9``, a test harness's timeout), so no orphan goes on publishing
+    into the next test.
 
-    ``setpriv --pdeathsig`` (util-linux) sets the parent-death signal and execs the node;
-    SIGINT is the clean path (the recorder closes its bag, the rig holds safe). Where
-    ``setpriv`` is missing the nodes start without it, as before.
+    ``env --default-signal=INT`` (GNU coreutils 8.31+): an ignored SIGINT is inherited through
+    ``exec``, and ``rtht run`` started as a script's background job (or by a harness that ignores
+    SIGINT) would start nodes deaf to the SIGINT that stops them until their own handler is in
+    place, so a test stopped early waited out the launcher's grace periods. ``setpriv --pdeathsig``
+    (util-linux) sets the parent-death signal and execs the node; SIGINT is the clean path (the
+    recorder closes its bag, the rig holds safe). Where either tool is missing the nodes start
+    without it, as before.
     """
+    return [*_default_sigint(), *_pdeathsig()]
+
+
+@functools.cache
+def _default_sigint() -> tuple[str, ...]:
+    tool = shutil.which('env')
+    if tool is None:
+        return ()
+    try:
+        works = subprocess.run([tool, '--default-signal=INT', 'true'], capture_output=True, timeout=10.0,
+                               check=False).returncode == 0
+    except (OSError, subprocess.SubprocessError):
+        works = False
+    return (tool, '--default-signal=INT') if works else ()
+
+
+def _pdeathsig() -> tuple[str, ...]:
     setpriv = shutil.which('setpriv')
-    return [setpriv, '--pdeathsig', 'INT'] if setpriv else []
+    return (setpriv, '--pdeathsig', 'INT') if setpriv else ()
 
 
 def tail(path: Path, lines: int = 15) -> str:

@@ -193,6 +193,7 @@ def write_metadata(path: Path, *, custom: Mapping[str, str] | None = None) -> No
 
     path = Path(path)
     database = database_of(path)
+    roll_back_to_last_commit(database)
     with sqlite3.connect(f'file:{database}?mode=ro', uri=True) as connection:
         topics = connection.execute('SELECT id, name, type, serialization_format, type_description_hash, '
                                     'offered_qos_profiles FROM topics ORDER BY id').fetchall()
@@ -254,15 +255,21 @@ def merge(parts: Sequence[Path], out: Path, *, storage: str = 'sqlite3',
             name = own.get(PART_KEY, part.name)
             # What the part's process says it made (a closed part: BagPart's count; None for the recorder's)
             produced = json.loads(own['rtht.produced']) if 'rtht.produced' in own else None
-            connection.execute('ATTACH DATABASE ? AS part', (f'file:{database_of(part)}?mode=ro',))
+            if recovered:
+                roll_back_to_last_commit(database_of(part))
             try:
-                counts = _take_part(connection, topic_ids, schema=first)
-                first = False
-            except sqlite3.DatabaseError:  # killed before its tables were written, or not a database: nothing
-                connection.rollback()
+                connection.execute('ATTACH DATABASE ? AS part', (f'file:{database_of(part)}?mode=ro',))
+            except sqlite3.DatabaseError:  # not a database sqlite can open: nothing to take
                 counts, recovered = {}, True
-            connection.commit()
-            connection.execute('DETACH DATABASE part')
+            else:
+                try:
+                    counts = _take_part(connection, topic_ids, schema=first)
+                    first = False
+                except sqlite3.DatabaseError:  # killed before its tables were written, or not a database
+                    connection.rollback()
+                    counts, recovered = {}, True
+                connection.commit()
+                connection.execute('DETACH DATABASE part')
             held[name] = {'counts': counts, 'recovered': recovered, 'produced': produced}
         if not first:
             connection.execute(f'CREATE INDEX IF NOT EXISTS {TIMESTAMP_INDEX} ON messages (timestamp ASC)')
@@ -276,6 +283,29 @@ def merge(parts: Sequence[Path], out: Path, *, storage: str = 'sqlite3',
 
         shutil.rmtree(target)
     return held
+
+
+def roll_back_to_last_commit(database: Path) -> None:
+    """Roll back the transaction a killed writer left open in ``database`` (its hot journal), so that
+    the database reads as of its last commit.
+
+    A part's process inserts between commits (every ``flush_interval``); once those inserts outgrow
+    sqlite's page cache, sqlite writes pages into the database file itself, the originals kept in
+    ``<database>-journal``. After ``kill -9`` that journal is hot: the file is not consistent until a
+    connection that may write rolls it back, and a read-only one (as :func:`merge` attaches a part)
+    fails with "attempt to write a readonly database". Any read on a read-write connection rolls it
+    back; a file that is no database is left for the caller to find so.
+    """
+    database = Path(database)
+    if not database.with_name(f'{database.name}-journal').exists():
+        return
+    connection = sqlite3.connect(database)
+    try:
+        connection.execute('SELECT COUNT(*) FROM sqlite_master').fetchone()
+    except sqlite3.DatabaseError:
+        pass
+    finally:
+        connection.close()
 
 
 def _take_part(connection: sqlite3.Connection, topic_ids: dict[str, int], *, schema: bool) -> dict[str, int]:
