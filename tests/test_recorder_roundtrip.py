@@ -75,3 +75,39 @@ def test_recorded_messages_read_back_equal(tmp_path: Path, storage: str) -> None
     bag = read_test_bag(tmp_path / 'bag')
     assert bag.final_status() == {'state': 2, 'step': 100, 'node': 'numerical', 'reason': '', 'total_steps': 100,
                                   'timing_mode': '', 'stamp': 1000 * 10**9 + 100_000_000}
+
+
+def test_the_bag_closes_once_every_node_sent_its_last_timing_report_not_after_the_drain_timeout(
+        tmp_path: Path) -> None:
+    """Each node reports its timing once it sees the end; the recorder closes once every node that publishes
+    ``timing`` has reported since the end, not ``drain_timeout`` (here 10 minutes) of quiet later. A report
+    from before the end is not the last one."""
+    from rtht_common.topics import LOOP_TOPICS
+
+    with isolated_context() as context:
+        recorder = RecorderNode(context=context, parameter_overrides=[
+            Parameter('output', value=str(tmp_path / 'bag')), Parameter('drain_timeout', value=600.0),
+            Parameter('skip', value=[f'/{topic}' for topic in LOOP_TOPICS])])  # parts hold the loop topics
+        nodes = {name: rclpy.create_node(name, context=context) for name in ('numerical', 'rig_sim')}
+        timing = {name: node.create_publisher(msg.Timing, 'timing', status_qos()) for name, node in nodes.items()}
+        status = nodes['numerical'].create_publisher(msg.TestStatus, 'test_status', status_qos())
+        executor = SingleThreadedExecutor(context=context)
+        for node in (recorder, *nodes.values()):
+            executor.add_node(node)
+        try:
+            assert spin_until(executor, lambda: all(p.get_subscription_count() > 0 for p in timing.values()))
+            timing['rig_sim'].publish(msg.Timing(node='rig_sim', periods=500))  # a periodic report
+            assert spin_until(executor, lambda: recorder.counts['timing'] == 1)
+            status.publish(msg.TestStatus(step=1000, total_steps=1000, state=msg.TestStatus.STATE_FINISHED,
+                                          node='numerical'))
+            timing['numerical'].publish(msg.Timing(node='numerical', periods=1000))
+            assert spin_until(executor, lambda: recorder.counts['timing'] == 2)
+            assert not spin_until(executor, lambda: recorder.closed, timeout=1.0)  # rig_sim's last is not in
+            timing['rig_sim'].publish(msg.Timing(node='rig_sim', periods=1000))
+            assert spin_until(executor, lambda: recorder.closed, timeout=60.0)
+        finally:
+            executor.shutdown()
+            for node in (recorder, *nodes.values()):
+                node.destroy_node()
+    bag = read_test_bag(tmp_path / 'bag')
+    assert bag.counts['timing'] == 3 and bag.final_status()['state'] == 2

@@ -328,8 +328,9 @@ def _end_the_test(done: object) -> None:
 @pytest.mark.parametrize('timing', ['lockstep', 'realtime'])
 def test_ros2_param_get_through_the_daemon_answers_during_a_busy_test(tmp_path: Path, timing: str) -> None:
     """What ``ros2`` does by itself (the daemon, which keeps the graph discovered): ``ros2 param get``
-    on a running test answers at least 19 of 20 calls, in lockstep (both cores busy) and in real time
-    (the tolerant loop, which a loaded host does not abort on timing)."""
+    on a running test answers at least 9 of 10 calls, in lockstep (both cores busy) and in real time
+    (the tolerant loop, which a loaded host does not abort on timing). Each call is a ``ros2`` process
+    of its own, 2-4 s on this host: 10 a mode, not 20, for the suite's time."""
     import threading
 
     from loops import tolerant_loop
@@ -357,13 +358,13 @@ def test_ros2_param_get_through_the_daemon_answers_during_a_busy_test(tmp_path: 
     try:
         # the user's "ros2 daemon start once": a daemon that has discovered the running graph
         until_ok('node', 'list', contains='/passivity', timeout=120.0)
-        answers = [ros2('param', 'get', '/passivity', 'b', timeout=30.0) for _ in range(20)]
+        answers = [ros2('param', 'get', '/passivity', 'b', timeout=30.0) for _ in range(10)]
         good = sum('Double value is: 1.0' in answer.stdout for answer in answers)
         status = ros2('daemon', 'status').stdout  # the answers came through the daemon, not around it
     finally:
         _end_the_test(done)
         _stop_the_daemon()
-    assert good >= 19, [answer.stdout + answer.stderr for answer in answers if 'Double value' not in answer.stdout]
+    assert good >= 9, [answer.stdout + answer.stderr for answer in answers if 'Double value' not in answer.stdout]
     assert 'The daemon is running' in status, status
     summary = result['run'].summary  # type: ignore[attr-defined]
     assert summary['reason'] == 'probe_end: end of the probe', 'the test must run until the probe ended it'

@@ -268,6 +268,8 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
             watch.close()  # this run's node leaves the graph however the run ended
         rclpy.try_shutdown(context=context)
     wall = time.monotonic() - started
+    if has_recorder:  # it closed its bag; the others were stopped while it exited
+        _check_recorder(processes['recorder'], logs['recorder'])
     if not has_recorder:
         _merge(bag, storage=storage, site_only=True)  # this site's own parts (site B)
         return site_result(out, watch.final, wall, logs)
@@ -395,11 +397,17 @@ def _end_on_fault(fault: tuple[str | None, str], out: Path, bag: Path, processes
 def _await_recorder(recorder: NodeProcess, recorder_bag: Path, log: Path, *, progress: IO[str] | None,
                     label: str) -> None:
     """The test ended: wait while the recorder writes its backlog and closes its bag; a LaunchError if it
-    stops writing without closing it, or exits with an error."""
+    stops writing without closing it, or exits with an error (:func:`_check_recorder`)."""
     if not wait_while_recording(recorder, recorder_bag, quiet=RECORDER_QUIET, progress=progress, label=label):
         raise LaunchError(f'the recorder did not close the bag and wrote nothing to it for '
                           f'{RECORDER_QUIET:g} s; its log:\n{tail(log)}')
-    if recorder.returncode != 0:
+    _check_recorder(recorder, log)
+
+
+def _check_recorder(recorder: NodeProcess, log: Path) -> None:
+    """A LaunchError if the recorder exited with an error code of its own. Killed by a signal once its bag
+    was closed (the launcher's, a process that hung on its way out) it lost nothing."""
+    if recorder.returncode is not None and recorder.returncode > 0:
         raise LaunchError(f'the recorder exited with code {recorder.returncode}; its log:\n{tail(log)}')
 
 

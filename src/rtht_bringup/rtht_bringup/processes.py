@@ -262,19 +262,23 @@ RECORDER_QUIET = 60.0
 
 def wait_while_recording(recorder: subprocess.Popen[bytes], bag: Path, *, quiet: float,
                           progress: IO[str] | None = None, label: str = '', every: float = 5.0) -> bool:
-    """Wait for the recorder to exit once the test ended; False if it wrote nothing to ``bag`` for
-    ``quiet`` s meanwhile (it hangs). It may have a backlog to write: at 10 kHz composed the loop
-    publisher sends the last of 60 s of samples minutes after the end (``bench/realtime.py``), and
-    the bag grows at each of the recorder's commits (``flush_interval``) until it closes. A wait
-    longer than ``every`` s is told on ``progress`` every ``every`` s, with the bag's size."""
+    """Wait, once the test ended, until the recorder has closed ``bag`` (its ``metadata.yaml`` is
+    written: the other processes may then be stopped while it exits) or has exited; False if it
+    wrote nothing to ``bag`` for ``quiet`` s meanwhile (it hangs). It may have a backlog to write:
+    at 10 kHz composed the loop publisher sends the last of 60 s of samples minutes after the end
+    (``bench/realtime.py``), and the bag grows at each of the recorder's commits (``flush_interval``)
+    until it closes. A wait longer than ``every`` s is told on ``progress`` every ``every`` s, with
+    the bag's size."""
     size, since = _bag_bytes_under(bag), time.monotonic()
     started, told = since, since
     while True:
         try:
-            recorder.wait(timeout=1.0)
+            recorder.wait(timeout=0.05)
             return True
         except subprocess.TimeoutExpired:
             pass
+        if (bag / 'metadata.yaml').is_file():
+            return True
         grown = _bag_bytes_under(bag)
         now = time.monotonic()
         if grown != size:

@@ -9,22 +9,20 @@ their own namespaces, and the link's ``link_events``: the bag holds what each si
 what the link did. The bag's metadata names the recorder's namespace (custom data
 ``rtht.namespace``): the analysis reads the loop from that site's point of view.
 
-Messages are stored as the serialized CDR they arrived in (raw readers: no
-deserialisation on the hot path), timestamped with their header stamp. The loop topics'
-readers are taken every ``poll_interval`` with no callback per sample
-(:mod:`rtht_common.polled`): at 4096 Hz a callback per sample kept the recorder so far behind
-that its readers' history overflowed and a 60 s bag lost up to 8,196 of 245,760 steps. The bag
-is closed -- ``metadata.yaml`` written, readable by ``ros2 bag info`` -- when the
-test ends (a FINISHED or ABORTED ``test_status``, then ``drain_timeout`` without a
-new message) and on shutdown (Ctrl-C, SIGTERM), so an aborted test leaves a
-readable bag. With ``stop_on_end`` the node then exits. It announces READY on
-``test_status`` once it has matched a publisher of every loop topic it records (the start
-handshake, :mod:`rtht_common.handshake`): the test does not start before the bag can hold
-all of it. With sqlite3 storage what was recorded is committed every ``flush_interval``
-(1 s), so a recorder killed mid-test (``kill -9``, power loss) loses at most that much:
-:func:`rtht_common.bagfile.write_metadata` writes the missing ``metadata.yaml`` from the
-database (``rtht run`` does it for you).
-"""
+Messages are stored as the serialized CDR they arrived in (raw readers: no deserialisation on the
+hot path), timestamped with their header stamp. The loop topics' readers are taken every
+``poll_interval`` with no callback per sample (:mod:`rtht_common.polled`): at 4096 Hz a callback per
+sample kept the recorder so far behind that its readers' history overflowed and a 60 s bag lost up
+to 8,196 of 245,760 steps. The bag is closed -- ``metadata.yaml`` written, readable by ``ros2 bag
+info`` -- when the test ends (a FINISHED or ABORTED ``test_status``, then ``drain_timeout`` without
+a new message, or less once every node that publishes ``timing`` has sent its last report) and on
+shutdown (Ctrl-C, SIGTERM), so an aborted test leaves a readable bag. With ``stop_on_end`` the node
+then exits. It announces READY on ``test_status`` once it has matched a publisher of every loop
+topic it records (the start handshake, :mod:`rtht_common.handshake`): the test does not start before
+the bag can hold all of it. With sqlite3 storage what was recorded is committed every
+``flush_interval`` (1 s), so a recorder killed mid-test (``kill -9``, power loss) loses at most that
+much: :func:`rtht_common.bagfile.write_metadata` writes the missing ``metadata.yaml`` from the
+database (``rtht run`` does it for you)."""
 
 from __future__ import annotations
 
@@ -60,6 +58,9 @@ from rtht_msgs import msg as rtht_msg
 #: The numerical node's topics: one message a step in both timing modes (the loop clock's own).
 CLOCK_TOPICS = (DISPLACEMENT_DEMAND, NUMERICAL_STATE)
 
+#: After the end, once every node's last timing report is in: how long the bag waits for a straggler (s).
+REPORTED_QUIET = 0.05
+
 #: The loop topics of site B (transfer, rig_sim) in a distributed test.
 FAR_SITE_TOPICS = (DISPLACEMENT_DEMAND, ACTUATOR_COMMAND, PHYSICAL_FEEDBACK)
 _STORAGE = {'sqlite3': StoragePlugin.SQLITE3, 'mcap': StoragePlugin.MCAP}
@@ -86,6 +87,8 @@ class RecorderNode(ParameterNode):
         self._ended_at: float | None = None
         self._final_step = 0
         self._finished = False
+        self._reporters: set[str] = set()  # the timing publishers when the test ended
+        self._reported: set[str] = set()  # the nodes whose timing report came since
         self._last_message = time.monotonic()
         self.closed = False
         reliability = str(self.values['qos.reliability'])
@@ -94,6 +97,7 @@ class RecorderNode(ParameterNode):
         topics[TEST_STATUS] = STATUS_TYPE
         topics[TIMING] = TIMING_TYPE
         far = [namespace.rstrip('/') for namespace in self.values['far_namespaces'] if namespace]
+        self._far = bool(far)
         if far:
             # Site A carries no actuator_command; each far site (B) its own demand, command and feedback.
             del topics[ACTUATOR_COMMAND]
@@ -148,6 +152,8 @@ class RecorderNode(ParameterNode):
     def _make_callback(self, topic: str) -> Any:
         is_status = topic == TEST_STATUS
 
+        is_timing = topic == TIMING
+
         def callback(raw: bytes) -> None:
             if self._writer is None:
                 return
@@ -160,7 +166,22 @@ class RecorderNode(ParameterNode):
                     self._final_step = int(status.step)
                     self._realtime = status.timing_mode == 'realtime'
                     self._finished = status.state == rtht_msg.TestStatus.STATE_FINISHED
+                    # A distributed test's far nodes report through the link, which publishes them as its
+                    # own: there the bag closes on drain_timeout alone.
+                    self._reporters = self._timing_publishers() if not self._far else set()
+            elif is_timing and self._ended_at is not None:
+                self._reported.add(str(deserialize_message(raw, rtht_msg.Timing).node))
         return callback
+
+    def _timing_publishers(self) -> set[str]:
+        """The nodes that publish ``timing`` here now (each sends its last report once the test ends)."""
+        return {info.node_name for info in self.get_publishers_info_by_topic(self.resolve_topic_name(TIMING))}
+
+    def reported(self) -> bool:
+        """Whether every node that published ``timing`` when the test ended has sent a report since (its
+        last: a node reports once it sees the end). A report that came before this recorder saw the end
+        does not count, nor does a node that never reports: the bag then closes on ``drain_timeout``."""
+        return bool(self._reporters) and self._reporters <= self._reported
 
     def missing(self) -> dict[str, int]:
         """Loop topics with fewer messages than the steps the test completed, and how many short.
@@ -183,7 +204,8 @@ class RecorderNode(ParameterNode):
             return
         self.take_samples()  # what arrived since the last take counts before the bag is judged complete
         now = time.monotonic()
-        quiet = now - self._last_message > float(self.values['drain_timeout'])
+        # Quiet for drain_timeout; or, every node's last timing report in, quiet for a tick of this timer.
+        quiet = now - self._last_message > (REPORTED_QUIET if self.reported() else float(self.values['drain_timeout']))
         # Late-matched readers get the samples they missed (transient-local history), so wait
         # for every loop topic to be complete; give up after complete_timeout and say so.
         if quiet and not self.missing():
