@@ -234,9 +234,8 @@ class ServoActuator:
         """``substeps`` internal steps of ``h`` with the command held: the same numbers as :meth:`step` called
         ``substeps`` times. With the Coulomb law (the default rig's) or LuGre (the calibrated rig's) on a
         :class:`Specimen`, the loop is written out with the state in locals, the same operations in the same
-        order, so equal to the last bit and about 0.6 of the cost (20 substeps a period, measured); a
-        limit is tested by two comparisons, not ``abs`` (the same answer for every float, NaN included,
-        without a call); with Stribeck's law it calls :meth:`step`."""
+        order, so equal to the last bit and about 0.6 of the cost (20 substeps a period, measured); with
+        Stribeck's law it calls :meth:`step`."""
         friction = self.friction
         lugre = isinstance(friction, LuGre)
         if not (lugre or friction is None) or type(specimen) is not Specimen:
@@ -262,11 +261,11 @@ class ServoActuator:
         for _ in range(substeps):
             error = target - x  # step: the servo
             v_demand = kp * error + ki * integral
-            clamped = v_demand > speed_limit or v_demand < -speed_limit  # abs(v_demand) > speed_limit
+            clamped = magnitude(v_demand) > speed_limit
             if clamped:
                 v_demand = copysign(speed_limit, v_demand)
             drive = kv * (v_demand - v) + force_feedforward
-            saturated = drive > force_limit or drive < -force_limit
+            saturated = magnitude(drive) > force_limit
             if saturated:
                 drive = copysign(force_limit, drive)
             if not (saturated or clamped):
@@ -280,9 +279,9 @@ class ServoActuator:
                     z = steady + (z0 - steady) * exp(-rate * h)
                 v_new = v + (net - (sigma0 * z + sigma1 * (z - z0) / h + viscous * v)) / mass * h
             else:  # step's Coulomb law with its stick phase
-                resting = sticky and -band <= v <= band
+                resting = sticky and magnitude(v) <= band
                 if resting:
-                    if -coulomb <= net <= coulomb:
+                    if magnitude(net) <= coulomb:
                         stuck, v = True, 0.0
                         continue
                     acceleration = (net - copysign(coulomb, net)) / mass
@@ -294,7 +293,7 @@ class ServoActuator:
                 if sticky and not resting and (v_new > 0.0) != (v > 0.0):
                     v_new = 0.0
             stuck = False
-            if v_new > speed_limit or v_new < -speed_limit:
+            if magnitude(v_new) > speed_limit:
                 v_new = copysign(speed_limit, v_new)
             v = v_new
             x += v_new * h
