@@ -92,10 +92,15 @@ def band_response(command: np.ndarray, output: np.ndarray, rate: float, band: tu
     return np.array(centres), np.array(values)
 
 
+#: A fit whose cost (half the sum of the squared residuals, each over the record's standard deviation)
+#: is below this a sample reproduces the record to round-off: the remaining starts are not tried.
+EXACT_FIT = 1e-20
+
+
 def _initial_guesses(command: np.ndarray, measured: np.ndarray) -> list[np.ndarray]:
     gain = float(np.dot(measured, command) / max(np.dot(command, command), 1e-30))
     guesses = []
-    for natural_hz in (5.0, 15.0, 40.0, 100.0):
+    for natural_hz in (15.0, 40.0, 5.0, 100.0):  # a servo's usual bandwidth first (exact fits stop early)
         for zeta in (0.3, 0.8):
             omega = 2 * math.pi * natural_hz
             guesses.append(np.array([math.log(gain * omega * omega), math.log(2 * zeta * omega),
@@ -128,6 +133,8 @@ def identify(command: np.ndarray, measured: np.ndarray, rate: float, *, with_del
                                         xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=400)
         if best is None or result.cost < best.cost:
             best = result
+        if best.cost <= EXACT_FIT * command.size:  # the record reproduced to round-off: no start does better
+            break
     assert best is not None
     model = unpack(best.x)
     fitted_output = simulate(model, command, rate)
