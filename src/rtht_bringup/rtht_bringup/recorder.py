@@ -150,9 +150,7 @@ class RecorderNode(ParameterNode):
         self.counts[topic] += 1
 
     def _make_callback(self, topic: str) -> Any:
-        is_status = topic == TEST_STATUS
-
-        is_timing = topic == TIMING
+        is_status, is_timing = topic == TEST_STATUS, topic == TIMING
 
         def callback(raw: bytes) -> None:
             if self._writer is None:
