@@ -184,6 +184,7 @@ class ComposedLoop:
         self._running = False
         for node in (transfer, rig, passivity):
             node.defer = self.at_step_boundary
+            numerical.status_listeners.append(node.on_status)
         numerical.driver = self
         settings = {'mode': numerical.mode, 'reliability': str(numerical.values['qos.reliability']),
                     'part': str(numerical.values['record.part']), 'rate': numerical.rate}

@@ -86,8 +86,9 @@ class LoopNode(ParameterNode):
         self._epoch_ns: int | None = None
         self._status_publisher = self.create_publisher(TestStatus, TEST_STATUS, status_qos())
         self._timing_publisher = self.create_publisher(Timing, TIMING, status_qos())
-        self.create_subscription(TestStatus, TEST_STATUS,
-                                 self._on_status if bus is None else bus.guarded(self._on_status), status_qos())
+        if not intra_process:  # intra-process the numerical node hands on what it hears (``on_status``)
+            self.create_subscription(TestStatus, TEST_STATUS,
+                                     self._on_status if bus is None else bus.guarded(self._on_status), status_qos())
         local = bus is not None and any(bus.carries(each.topic) for each in inputs.values())
         subscriptions = {} if intra_process else subscribe_inputs(self, inputs, self.qos, self._offer, bus)
         self.ready: Any = None
@@ -95,7 +96,8 @@ class LoopNode(ParameterNode):
         # every input in this process, its inputs are direct: it is ready at once.
         if subscriptions or intra_process or local:
             self.announce_ready(subscriptions)
-        self.create_timer(float(self.values['timing.report_interval']), self._report_while_running)
+        if not intra_process:  # intra-process it measures nothing of its own (``_report_while_running``)
+            self.create_timer(float(self.values['timing.report_interval']), self._report_while_running)
         from rtht_common.guard import InputGuard
         from rtht_common.topics import FIELDS
 
@@ -245,11 +247,11 @@ class LoopNode(ParameterNode):
 
     def _report_while_running(self) -> None:
         """The periodic report: none once the test has ended (its last report went out at the end, and
-        the recorder closes the bag once the graph is quiet), and none intra-process, where the composed
-        loop runs this node's core on the numerical node's clock and this node measures nothing of its own
-        (a report is a Python callback holding the GIL that the clock thread waits for: at 4096 Hz the three
-        of them showed as overruns twice a second)."""
-        if not self.stopped and not self.intra_process:
+        the recorder closes the bag once the graph is quiet). Intra-process there is no timer for it: the
+        composed loop runs this node's core on the numerical node's clock, this node measures nothing of its
+        own, and a timer wakes the executor thread, which then holds the GIL that the clock thread waits for
+        (at 4096 Hz the three nodes' reports showed as overruns twice a second)."""
+        if not self.stopped:
             self.publish_timing()
 
     def publish_timing(self) -> None:
@@ -301,6 +303,11 @@ class LoopNode(ParameterNode):
         if silent > limit:
             self.fault(f'watchdog: no input ({", ".join(self.inputs)}) for {silent:.3g} s '
                        f'(watchdog.periods {self.watchdog_periods} at {self.rate:g} Hz = {limit:.3g} s)')
+
+    def on_status(self, msg: Any) -> None:
+        """A ``test_status`` message heard (by this node's subscription, or intra-process by the numerical
+        node's, which hands each on: one subscription a process, one take of each status, not four)."""
+        self._on_status(msg)
 
     def _on_status(self, msg: Any) -> None:
         if msg.state == self._test_status_type.STATE_RUNNING and not self.stopped:

@@ -21,6 +21,7 @@ finite, or the graph is incomplete at start-up. Step 0 is sent once the nodes of
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import Any
 
 from rtht_common import cdr
@@ -61,6 +62,14 @@ from rtht_numerical.config import PARAMETERS, build_core, total_steps
 
 _SOURCES = {'feedback': f'{PHYSICAL_FEEDBACK} (from rig_sim)',
             'damping': f'{PASSIVITY_DAMPING} (from passivity)'}
+#: How often (s) the node's executor looks at the test: the start gate, a stall, the clock thread's error.
+LOOK = 0.05
+#: How often (s) it looks while a composed real-time test runs: its progress status, a second graph, the clock
+#: thread's error. There every look wakes the executor thread, which then holds the GIL the clock thread needs
+#: at its next deadline: at 4096 Hz (priority 50) the looks every 50 ms showed as bursts of late periods
+#: every 50 ms (``bench/realtime.py``; :data:`LOOK` and the idle report timers: 2.5-4.3 % overruns, a look
+#: every 0.5 s: 0.6 %).
+COMPOSED_LOOK = 0.5
 
 
 class NumericalNode(ParameterNode):
@@ -114,7 +123,11 @@ class NumericalNode(ParameterNode):
         # own process: each look is two graph queries that hold the GIL for 40-150 us here, and in this process
         # the GIL is the clock thread's. Set from the thread that hears that process.
         self.crowded_reason = ''
-        self._timer = self.create_timer(0.05, self._tick)
+        #: Composed: the other nodes of this process, each handed every ``test_status`` this node hears (they
+        #: subscribe to none: each subscription of the process took each status, on the executor thread, holding
+        #: the GIL that the clock thread waits for).
+        self.status_listeners: list[Callable[[TestStatus], None]] = []
+        self._timer = self.create_timer(LOOK, self._tick)
         model = getattr(self.core, 'model', None)
         if model is not None:  # a linear model (or a ground motion): its modes, and the record
             for line in model.describe().splitlines():
@@ -208,6 +221,10 @@ class NumericalNode(ParameterNode):
         self.get_logger().info('graph complete: test running')
         self._publish_status(TestStatus.STATE_RUNNING, 0)
         if self.driver is not None:
+            if self.realtime:  # composed: the executor thread looks less often (nothing waits on its looks)
+                self._timer.cancel()
+                self.destroy_timer(self._timer)
+                self._timer = self.create_timer(COMPOSED_LOOK, self._tick)
             self.driver.start(self)
         elif self.realtime:
             self._last_feedback = time.monotonic()
@@ -376,6 +393,8 @@ class NumericalNode(ParameterNode):
         self._publish_timing()
 
     def _on_status(self, msg: TestStatus) -> None:
+        for listener in self.status_listeners:
+            listener(msg)
         if msg.state == TestStatus.STATE_READY:
             self._ready.add(msg.node)
         if msg.node != self.get_name() and msg.state == TestStatus.STATE_ABORTED \
