@@ -162,3 +162,33 @@ def test_bytes_the_reader_does_not_read_are_refused_or_handed_to_rclpy() -> None
     assert isinstance(taken, msg.PhysicalFeedback)
     assert (taken.header.stamp.sec, taken.step, taken.x, taken.f, taken.command_step) == (5, 5, 0.25, -3.0, 4)
     assert isinstance(sample_reader(msg.PhysicalFeedback)(raw), cdr.Received)
+
+
+TEXTS = st.text(st.characters(exclude_characters='\x00'), max_size=40)  # a C string ends at a NUL
+INT64S = st.lists(st.integers(min_value=-2**63, max_value=2**63 - 1), max_size=6)
+
+
+@settings(max_examples=60, deadline=None)
+@given(NANOSECONDS, STEPS, STEPS, st.integers(min_value=0, max_value=255), TEXTS, TEXTS, TEXTS)
+def test_test_status(nanoseconds: int, step: int, total_steps: int, state: int, node: str, reason: str,
+                     timing_mode: str) -> None:
+    _same(cdr.test_status(nanoseconds, step=step, total_steps=total_steps, state=state, node=node, reason=reason,
+                          timing_mode=timing_mode),
+          msg.TestStatus(header=_header(nanoseconds), step=step, total_steps=total_steps, state=state, node=node,
+                         reason=reason, timing_mode=timing_mode))
+
+
+@settings(max_examples=40, deadline=None)
+@given(NANOSECONDS, TEXTS, TEXTS, st.lists(REALS, min_size=len(cdr.TIMING_CODES), max_size=len(cdr.TIMING_CODES)),
+       st.lists(STEPS, min_size=len(cdr.TIMING_CODES), max_size=len(cdr.TIMING_CODES)), INT64S, INT64S)
+def test_timing(nanoseconds: int, node: str, mode: str, reals: list[float], counts: list[int],
+                overrun_steps: list[int], late_steps: list[int]) -> None:
+    from rtht_common.timing import TIMING_FIELDS
+
+    assert ('mode', *(name for name, _ in cdr.TIMING_CODES)) == TIMING_FIELDS  # every field, in the .msg's order
+    values = [real if code == 'd' else count for (_, code), real, count in zip(cdr.TIMING_CODES, reals, counts, strict=True)]
+    expected = msg.Timing(header=_header(nanoseconds), node=node, mode=mode,
+                          **{name: value for (name, _), value in zip(cdr.TIMING_CODES, values, strict=True)})
+    expected.overrun_steps, expected.late_steps = overrun_steps, late_steps
+    _same(cdr.timing(nanoseconds, node=node, mode=mode, values=values, overrun_steps=overrun_steps,
+                     late_steps=late_steps), expected)

@@ -62,6 +62,7 @@ class LoopPublisher:
         self.epoch_ns = 0
         self.rate = 1.0
         self._dofs: tuple[tuple[float, ...], tuple[float, ...]] | None = None  # the next tick's DOF frame
+        self._idle_once_started = False  # real time: SCHED_IDLE from the start frame on
 
     def configure(self, settings: dict[str, str]) -> None:
         from rtht_common.loop_node import LoopOutput, open_part
@@ -82,12 +83,7 @@ class LoopPublisher:
         # In real time a quarter of a second, as every loop writer.
         lockstep = settings['mode'] != 'realtime'
         qos = loop_qos(settings['mode'], settings['reliability'], rate=None if lockstep else float(settings['rate']))
-        if not lockstep:
-            # Beside the real-time clock thread this whole process is slack work (a part, and DDS for the readers
-            # outside): under SCHED_IDLE, it never holds the core the clock thread wakes up on.
-            from rtht_common.scheduler import make_idle
-
-            make_idle(process=True)
+        self._idle_once_started = not lockstep
         self.part = open_part(self.node, settings.get('part', ''), tuple(LOOP_TOPICS), realtime=not lockstep)
         # Every reader of these topics is outside the process (the loop runs in the composed one): each sample
         # goes into the part, and on DDS only while a reader is matched.
@@ -122,6 +118,15 @@ class LoopPublisher:
     def start(self, epoch_ns: int, rate: float) -> None:
         self.epoch_ns, self.rate = epoch_ns, rate
         self._next_check = 0.0
+        if self._idle_once_started:
+            # Beside the real-time clock thread this whole process is slack work (a part, and DDS for the readers
+            # outside): under SCHED_IDLE, it never holds the core the clock thread wakes up on. Only from the
+            # start: idle while it made its writers, it got no core at all on a busy host, and the test never
+            # started ("graph incomplete after 30 s: missing a publisher of displacement_demand (loop_publisher)",
+            # with two CPU-bound processes beside the test).
+            from rtht_common.scheduler import make_idle
+
+            make_idle(process=True)
 
     def watch(self, now: float) -> None:
         """Every :data:`CHECK_INTERVAL` s of the test, look for a second publisher of the numerical node's

@@ -104,6 +104,85 @@ def _sequences(offset: int, *sequences: Sequence[float]) -> bytes:
 # one. A loop node therefore subscribes raw and reads its inputs with :func:`reader`.
 
 
+class _Writer:
+    """Fields in CDR, each at its own alignment counted from after the encapsulation (the general encoder,
+    for the messages with strings and ``int64[]``: ``test_status`` and ``timing``)."""
+
+    def __init__(self, nanoseconds: int) -> None:
+        self.parts = [_ENCAPSULATION, struct.pack('<iI', *_stamp(nanoseconds))]
+        self.offset = 8
+        self.string('')  # frame_id
+
+    def _align(self, width: int) -> None:
+        pad = -self.offset % width
+        if pad:
+            self.parts.append(b'\0' * pad)
+            self.offset += pad
+
+    def fixed(self, codes: str, *values: Any) -> None:
+        """Fields of one ``struct`` code each (``B``, ``Q``, ``d``, ...), the first aligned to its width; each
+        field after it must be aligned where it falls (packed with no padding: a run of 8-byte fields, or
+        narrower ones last)."""
+        self._append(struct.calcsize(codes[0]), struct.pack('<' + codes, *values))
+
+    def _append(self, width: int, data: bytes) -> None:
+        self._align(width)
+        self.parts.append(data)
+        self.offset += len(data)
+
+    def string(self, text: str) -> None:
+        data = text.encode() + b'\0'
+        self.fixed('I', len(data))
+        self.parts.append(data)
+        self.offset += len(data)
+
+    def int64s(self, values: Sequence[int]) -> None:
+        self.fixed('I', len(values))
+        if values:
+            self._append(8, struct.pack(f'<{len(values)}q', *values))
+
+    def data(self) -> bytes:
+        return b''.join(self.parts)
+
+
+def test_status(nanoseconds: int, *, step: int, total_steps: int, state: int, node: str, reason: str = '',
+                timing_mode: str = '') -> bytes:
+    """``rtht_msgs/TestStatus``: a status is published on the executor thread, and in the composed process that
+    thread shares the GIL with the clock thread; a message object's checking setters and conversion held it
+    for about ten times as long as these bytes take."""
+    out = _Writer(nanoseconds)
+    out.fixed('QQB', step, total_steps, state)
+    for text in (node, reason, timing_mode):
+        out.string(text)
+    return out.data()
+
+
+#: The fields of ``rtht_msgs/Timing`` after ``node`` and ``mode``, in the order of its ``.msg`` file, with
+#: their struct codes (then ``overrun_steps`` and ``late_steps``, ``int64[]``).
+TIMING_CODES = (('rate', 'd'), ('periods', 'Q'), ('overruns', 'Q'), ('period_jitter_mean_ms', 'd'),
+                ('period_jitter_p99_ms', 'd'), ('period_jitter_max_ms', 'd'), ('late_samples', 'Q'),
+                ('input_age_mean_ms', 'd'), ('input_age_max_ms', 'd'), ('loop_latency_p50_ms', 'd'),
+                ('loop_latency_p99_ms', 'd'), ('loop_latency_max_ms', 'd'), ('test_wall_time_s', 'd'),
+                ('steps_per_second', 'd'), ('link_samples', 'Q'), ('link_dropped', 'Q'), ('link_retransmitted', 'Q'),
+                ('link_delay_p50_ms', 'd'), ('link_delay_p99_ms', 'd'), ('link_delay_max_ms', 'd'),
+                ('rejected_samples', 'Q'), ('clamped_commands', 'Q'))
+_TIMING_FIXED = ''.join(code for _, code in TIMING_CODES)
+
+
+def timing(nanoseconds: int, *, node: str, mode: str, values: Sequence[Any], overrun_steps: Sequence[int] = (),
+           late_steps: Sequence[int] = ()) -> bytes:
+    """``rtht_msgs/Timing``: ``values`` are the fields of :data:`TIMING_CODES`, in its order (every one 8 bytes
+    wide, so they follow each other with no padding)."""
+    out = _Writer(nanoseconds)
+    out.string(node)
+    out.string(mode)
+    out.fixed(_TIMING_FIXED, *(float(value) if code == 'd' else int(value)
+                               for value, (_, code) in zip(values, TIMING_CODES, strict=True)))
+    out.int64s(overrun_steps)
+    out.int64s(late_steps)
+    return out.data()
+
+
 class Unsupported(ValueError):
     """Bytes this reader does not parse (not little-endian plain CDR): the caller falls back to rclpy."""
 

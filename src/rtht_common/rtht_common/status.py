@@ -2,22 +2,16 @@
 
 from __future__ import annotations
 
-from typing import Any
-
-from rtht_common.stamps import to_time_msg
-from rtht_common.timing import TIMING_FIELDS, TimingReport
+from rtht_common import cdr
+from rtht_common.timing import TimingReport
 
 
 def status_message(*, node: str, state: int, step: int, stamp_nanoseconds: int | None, total_steps: int = 0,
-                   reason: str = '', timing_mode: str = '') -> Any:
-    """A ``rtht_msgs/TestStatus`` message (stamp in ns; None leaves it zero)."""
-    from rtht_msgs.msg import TestStatus
-
-    status = TestStatus(step=step, total_steps=total_steps, state=state, node=node, reason=reason,
-                        timing_mode=timing_mode)
-    if stamp_nanoseconds is not None:
-        status.header.stamp = to_time_msg(stamp_nanoseconds)
-    return status
+                   reason: str = '', timing_mode: str = '') -> bytes:
+    """A ``rtht_msgs/TestStatus`` message as its CDR bytes, which a ``TestStatus`` publisher publishes as they
+    are (stamp in ns; None leaves it zero)."""
+    return cdr.test_status(stamp_nanoseconds or 0, step=step, total_steps=total_steps, state=state, node=node,
+                           reason=reason, timing_mode=timing_mode)
 
 
 def unexpected(step: int, error: BaseException) -> str:
@@ -26,15 +20,10 @@ def unexpected(step: int, error: BaseException) -> str:
 
 
 def timing_message(node: str, report: TimingReport, stamp_nanoseconds: int | None,
-                   steps: tuple[list[int], list[int]] = ([], [])) -> Any:
-    """A ``rtht_msgs/Timing`` message of a node's :class:`~rtht_common.timing.TimingReport`, with
-    ``steps``: the steps that overran and that were late since the previous report
+                   steps: tuple[list[int], list[int]] = ([], [])) -> bytes:
+    """A ``rtht_msgs/Timing`` message of a node's :class:`~rtht_common.timing.TimingReport` as its CDR bytes,
+    with ``steps``: the steps that overran and that were late since the previous report
     (:meth:`~rtht_common.timing.TimingMonitor.take_steps`)."""
-    from rtht_msgs.msg import Timing
-
-    fields = {name: getattr(report, name) for name in TIMING_FIELDS}
-    message = Timing(node=node, **fields)
-    message.overrun_steps, message.late_steps = list(steps[0]), list(steps[1])
-    if stamp_nanoseconds is not None:
-        message.header.stamp = to_time_msg(stamp_nanoseconds)
-    return message
+    return cdr.timing(stamp_nanoseconds or 0, node=node, mode=report.mode,
+                      values=[getattr(report, name) for name, _ in cdr.TIMING_CODES],
+                      overrun_steps=steps[0], late_steps=steps[1])

@@ -56,13 +56,18 @@ class Histogram:
 
     def quantile(self, fraction: float) -> float:
         """Nearest-rank quantile, to the upper edge of its bin (the maximum if that is lower)."""
+        return self.quantiles(fraction)[0]
+
+    def quantiles(self, *fractions: float) -> tuple[float, ...]:
+        """:meth:`quantile` of each of ``fractions``, over one cumulative sum of the bins."""
         if not self.count:
-            return 0.0
-        rank = max(1, math.ceil(fraction * self.count))
+            return (0.0,) * len(fractions)
+        ranks = [max(1, math.ceil(fraction * self.count)) for fraction in fractions]
         # numpy, not itertools: a report is read beside a running clock thread, and a C loop over the
         # 10,001 bins that holds the GIL for milliseconds would delay its period.
-        index = int(np.searchsorted(np.cumsum(np.frombuffer(self.counts, dtype=np.int64)), rank))
-        return min(self.maximum, (index + 1) * self.BIN) if index < self.BINS else self.maximum
+        indices = np.searchsorted(np.cumsum(np.frombuffer(self.counts, dtype=np.int64)), ranks).tolist()
+        return tuple(min(self.maximum, (index + 1) * self.BIN) if index < self.BINS else self.maximum
+                     for index in indices)
 
 
 @dataclass(frozen=True)
@@ -198,6 +203,8 @@ class TimingMonitor:
     def report(self) -> TimingReport:
         """The figures so far."""
         to_ms = 1e3
+        latency_p50, latency_p99 = self._latency.quantiles(0.5, 0.99)
+        link_p50, link_p99 = self._link_delay.quantiles(0.5, 0.99)
         wall = (self._last - self._first) if self._first is not None and self._last is not None else 0.0
         steps = max(self.periods - 1, 0)
         return TimingReport(
@@ -208,16 +215,16 @@ class TimingMonitor:
             late_samples=self.late_samples,
             input_age_mean_ms=to_ms * self.period_s * (self._age_sum / self._ages) if self._ages else 0.0,
             input_age_max_ms=to_ms * self.period_s * self._age_max,
-            loop_latency_p50_ms=to_ms * self._latency.quantile(0.5),
-            loop_latency_p99_ms=to_ms * self._latency.quantile(0.99),
+            loop_latency_p50_ms=to_ms * latency_p50,
+            loop_latency_p99_ms=to_ms * latency_p99,
             loop_latency_max_ms=to_ms * self._latency.maximum,
             test_wall_time_s=wall,
             steps_per_second=steps / wall if wall > 0.0 else 0.0,
             link_samples=self._link_delay.count + self.link_dropped,
             link_dropped=self.link_dropped,
             link_retransmitted=self.link_retransmitted,
-            link_delay_p50_ms=to_ms * self._link_delay.quantile(0.5),
-            link_delay_p99_ms=to_ms * self._link_delay.quantile(0.99),
+            link_delay_p50_ms=to_ms * link_p50,
+            link_delay_p99_ms=to_ms * link_p99,
             link_delay_max_ms=to_ms * self._link_delay.maximum,
             rejected_samples=self.rejected_samples,
             clamped_commands=self.clamped_commands,
