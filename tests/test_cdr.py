@@ -186,7 +186,8 @@ def test_timing(nanoseconds: int, node: str, mode: str, reals: list[float], coun
     from rtht_common.timing import TIMING_FIELDS
 
     assert ('mode', *(name for name, _ in cdr.TIMING_CODES)) == TIMING_FIELDS  # every field, in the .msg's order
-    values = [real if code == 'd' else count for (_, code), real, count in zip(cdr.TIMING_CODES, reals, counts, strict=True)]
+    values = [real if code == 'd' else count
+              for (_, code), real, count in zip(cdr.TIMING_CODES, reals, counts, strict=True)]
     expected = msg.Timing(header=_header(nanoseconds), node=node, mode=mode,
                           **{name: value for (name, _), value in zip(cdr.TIMING_CODES, values, strict=True)})
     expected.overrun_steps, expected.late_steps = overrun_steps, late_steps
