@@ -93,22 +93,24 @@ def test_the_bag_holds_every_step_of_a_4096_hz_composed_run(tmp_path: Path) -> N
 
 
 def test_a_realtime_composed_test_starts_and_records_every_step_while_every_core_is_busy(tmp_path: Path) -> None:
-    """Two CPU-bound processes beside the test: the loop's publisher process, slack work under ``SCHED_IDLE``
-    once the clock runs, made its writers before at the normal policy (idle from its own start, it got no core
-    and the test never started: "graph incomplete after 30 s: missing a publisher of displacement_demand")."""
+    """A CPU-bound process a core beside the test: the loop's publisher process, slack work under
+    ``SCHED_IDLE`` while the clock runs, made its writers before at the normal policy (idle from its own start,
+    it got no core and the test never started: "graph incomplete after 30 s: missing a publisher of
+    displacement_demand"), and is made normal by the composed process once the clock has stopped (it could not
+    make itself normal without a core, and the launcher took its part with a third of the steps)."""
     import subprocess
     import sys
 
     hogs = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(os.cpu_count() or 2)]
     try:
-        config = _realtime({'numerical': {**CUBIC_SINE, 'duration': 1.0}, 'passivity': {'b': 25.0}}, rate=250.0)
+        config = _realtime({'numerical': {**CUBIC_SINE, 'duration': 1.0}, 'passivity': {'b': 25.0}}, rate=4096.0)
         result = run_test(config, tmp_path / 'run', progress=None, composed=True)
     finally:
         for hog in hogs:
             hog.kill()
             hog.wait()
     assert result.summary['outcome'] == 'finished', result.summary['reason']
-    _assert_every_step_recorded(result.bag, 250)
+    _assert_every_step_recorded(result.bag, 4096)
 
 
 def test_lockstep_composed_hands_every_sample_to_the_outside_reader(tmp_path: Path) -> None:

@@ -86,6 +86,9 @@ class FrameWriter:
             pass
         self._waiting: deque[bytes] = deque()
         self._next_try = batch  # frames waiting at which send() writes next
+        #: The process that reads the pipe, if known: the first blocking flush makes it normal (a real-time
+        #: loop's publisher process is slack work under SCHED_IDLE; once this writer waits for it, it is not).
+        self.reader_pid: int | None = None
 
     @property
     def backlog(self) -> int:
@@ -107,8 +110,17 @@ class FrameWriter:
         self.flush()
 
     def flush(self, *, block: bool = False, timeout: float = 60.0) -> None:
-        """Write what waits, up to 64 KiB a call, until the pipe is full (then, with ``block``, wait)."""
+        """Write what waits, up to 64 KiB a call, until the pipe is full (then, with ``block``, wait).
+
+        A blocking flush first puts the reader process back to the normal policy: idle beside two busy cores
+        it got no core at all, not even to make itself normal, and the test's end waited for it until the
+        launcher took its part as it was (a third of a 4096 Hz benchmark run's steps)."""
         deadline = time.monotonic() + timeout
+        if block and self.reader_pid is not None:
+            from rtht_common.scheduler import make_normal
+
+            make_normal(process=self.reader_pid)
+            self.reader_pid = None
         while self._waiting:
             count = min(len(self._waiting), 400)  # 400 ticks: about 59 KiB
             data = self._waiting[0] if count == 1 else b''.join(islice(self._waiting, count))
@@ -308,6 +320,7 @@ def main(args: list[str] | None = None) -> int:
     ros_args = argv[argv.index('--ros-args'):] if '--ros-args' in argv else []
     publisher, write_fd, report_fd = start_loop_publisher(ros_args)
     writer = FrameWriter(write_fd)
+    writer.reader_pid = publisher.pid
     made: dict[str, Any] = {}
     hear_reports(report_fd, lambda: made.get('numerical'))
     try:

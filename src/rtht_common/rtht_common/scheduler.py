@@ -101,20 +101,24 @@ def apply_privileges(privileges: Privileges, warn: Callable[[str], None], *,
     return granted
 
 
-def _own_threads() -> list[int]:
-    """The native ids of this process's threads now."""
-    return [int(tid) for tid in os.listdir('/proc/self/task')]
+def _own_threads(process: int | str = 'self') -> list[int]:
+    """The native ids of the threads of ``process`` (a pid; default this process) now ([] once it has ended)."""
+    try:
+        return [int(tid) for tid in os.listdir(f'/proc/{process}/task')]
+    except OSError:
+        return []
 
 
-def make_normal(*, threads: list[int] | None = None) -> None:
+def make_normal(*, threads: list[int] | None = None, process: int | None = None) -> None:
     """Back to the normal policy (``SCHED_OTHER``): the threads ``threads`` (native ids; None: every thread
-    of this process) that are idle. For work made idle beside a loop that has now ended: on a busy machine an
-    idle thread may get no core at all, and what it still has to write must not wait for one (or be killed
-    unwritten)."""
+    of ``process``, a pid, default this process) that are idle. For work made idle beside a loop that has
+    now ended: on a busy machine an idle thread may get no core at all, and what it still has to write must
+    not wait for one (or be killed unwritten) -- nor for a core to run this call itself: another process
+    (the composed one, for its publisher process) can make it normal."""
     idle = getattr(os, 'SCHED_IDLE', None)
     if idle is None:
         return
-    for tid in threads if threads is not None else _own_threads():
+    for tid in threads if threads is not None else _own_threads('self' if process is None else process):
         try:
             if os.sched_getscheduler(tid) == idle:
                 os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))

@@ -149,3 +149,29 @@ def test_make_normal_gives_an_idle_thread_its_normal_policy_back() -> None:
     release.set()
     thread.join()
     assert seen['policy'] == os.SCHED_OTHER
+
+
+@pytest.mark.skipif(not hasattr(os, 'SCHED_IDLE'), reason='SCHED_IDLE is Linux only')
+def test_make_normal_of_another_process_gives_each_of_its_idle_threads_the_normal_policy() -> None:
+    """The composed process makes its idle publisher process normal: a process with no core cannot do it."""
+    import subprocess
+    import sys
+
+    from rtht_common.scheduler import make_normal
+
+    script = ('import sys, threading\n'
+              'from rtht_common.scheduler import make_idle\n'
+              'threading.Thread(target=threading.Event().wait, daemon=True).start()\n'
+              'assert make_idle(process=True)\n'
+              'print("idle", flush=True)\n'
+              'sys.stdin.read()\n')
+    child = subprocess.Popen([sys.executable, '-c', script], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert child.stdout is not None and child.stdout.readline().strip() == 'idle'
+        threads = [int(tid) for tid in os.listdir(f'/proc/{child.pid}/task')]
+        assert len(threads) >= 2 and {os.sched_getscheduler(tid) for tid in threads} == {os.SCHED_IDLE}
+        make_normal(process=child.pid)
+        assert {os.sched_getscheduler(tid) for tid in threads} == {os.SCHED_OTHER}
+    finally:
+        child.communicate('', timeout=60)
+    make_normal(process=child.pid)  # it has ended: nothing to do, no error
