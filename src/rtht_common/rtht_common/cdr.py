@@ -1,4 +1,4 @@
-"""The loop messages as serialized CDR bytes, packed with ``struct`` (pure, no rclpy).
+"""The loop messages, ``test_status`` and ``timing`` as serialized CDR bytes, packed with ``struct`` (pure, no rclpy).
 
 A publisher handed a message object converts it to C, field by field, then serializes it;
 handed bytes, rclpy publishes them as they are (``Publisher.publish(bytes)``, a
@@ -147,9 +147,9 @@ class _Writer:
 
 def test_status(nanoseconds: int, *, step: int, total_steps: int, state: int, node: str, reason: str = '',
                 timing_mode: str = '') -> bytes:
-    """``rtht_msgs/TestStatus``: a status is published on the executor thread, and in the composed process that
-    thread shares the GIL with the clock thread; a message object's checking setters and conversion held it
-    for about ten times as long as these bytes take."""
+    """``rtht_msgs/TestStatus``. A status (and a timing report) is published on the executor thread, which in the
+    composed process shares the GIL with the clock thread: a ``Timing`` message object took 264 us to build here
+    and 84 us to publish, its bytes 33 us and 6 us."""
     out = _Writer(nanoseconds)
     out.fixed('QQB', step, total_steps, state)
     for text in (node, reason, timing_mode):

@@ -101,7 +101,7 @@ def apply_privileges(privileges: Privileges, warn: Callable[[str], None], *,
     return granted
 
 
-def _own_threads(process: int | str = 'self') -> list[int]:
+def _threads_of(process: int | str = 'self') -> list[int]:
     """The native ids of the threads of ``process`` (a pid; default this process) now ([] once it has ended)."""
     try:
         return [int(tid) for tid in os.listdir(f'/proc/{process}/task')]
@@ -118,7 +118,7 @@ def make_normal(*, threads: list[int] | None = None, process: int | None = None)
     idle = getattr(os, 'SCHED_IDLE', None)
     if idle is None:
         return
-    for tid in threads if threads is not None else _own_threads('self' if process is None else process):
+    for tid in threads if threads is not None else _threads_of('self' if process is None else process):
         try:
             if os.sched_getscheduler(tid) == idle:
                 os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
@@ -140,7 +140,7 @@ def make_idle(*, process: bool = False) -> bool:
     idle = getattr(os, 'SCHED_IDLE', None)
     if idle is None:
         return False
-    for tid in _own_threads() if process else [0]:
+    for tid in _threads_of() if process else [0]:
         try:
             os.sched_setscheduler(tid, idle, os.sched_param(0))
         except ProcessLookupError:
