@@ -83,21 +83,13 @@ def test_b_set_through_the_parameter_service_mid_run_changes_at_one_step_boundar
     assert np.array_equal(energy['delta_e'], reference.traces['energy']['delta_e'])
 
 
-def test_the_bag_holds_every_step_of_a_4096_hz_composed_run(tmp_path: Path) -> None:
-    config = _realtime({'numerical': {**CUBIC_SINE, 'duration': 2.0}, 'passivity': {'b': 25.0}}, rate=4096.0)
-    result = run_test(config, tmp_path / 'run', progress=None, composed=True)
-    assert result.summary['outcome'] == 'finished', result.summary['reason']
-    _assert_every_step_recorded(result.bag, 8192)
-    # The recorder waited for the publisher process's last samples, and closed once they were in.
-    assert 'closing an incomplete bag' not in result.logs['recorder'].read_text()
-
-
-def test_a_realtime_composed_test_starts_and_records_every_step_while_every_core_is_busy(tmp_path: Path) -> None:
-    """A CPU-bound process a core beside the test: the loop's publisher process, slack work under
-    ``SCHED_IDLE`` while the clock runs, made its writers before at the normal policy (idle from its own start,
-    it got no core and the test never started: "graph incomplete after 30 s: missing a publisher of
-    displacement_demand"), and is made normal by the composed process once the clock has stopped (it could not
-    make itself normal without a core, and the launcher took its part with a third of the steps)."""
+def test_a_4096_hz_composed_test_starts_and_records_every_step_while_every_core_is_busy(tmp_path: Path) -> None:
+    """The bag holds every step of a 4096 Hz composed run, with a CPU-bound process a core beside the test.
+    The loop's publisher process, slack work under ``SCHED_IDLE`` while the clock runs, made its writers before
+    at the normal policy (idle from its own start, it got no core and the test never started: "graph incomplete
+    after 30 s: missing a publisher of displacement_demand"), and is made normal by the composed process once
+    the clock has stopped (it could not make itself normal without a core, and the launcher took its part with
+    a third of the steps)."""
     import subprocess
     import sys
 
@@ -111,6 +103,8 @@ def test_a_realtime_composed_test_starts_and_records_every_step_while_every_core
             hog.wait()
     assert result.summary['outcome'] == 'finished', result.summary['reason']
     _assert_every_step_recorded(result.bag, 4096)
+    # The recorder waited for the publisher process's last samples, and closed once they were in.
+    assert 'closing an incomplete bag' not in result.logs['recorder'].read_text()
 
 
 def test_lockstep_composed_hands_every_sample_to_the_outside_reader(tmp_path: Path) -> None:
