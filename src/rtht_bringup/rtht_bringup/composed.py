@@ -74,7 +74,7 @@ class FrameWriter:
     :meth:`flush` writes at once (the control frames, the end).
     """
 
-    def __init__(self, fd: int, *, batch: int = 1) -> None:
+    def __init__(self, fd: int, *, batch: int = 1, reader_pid: int | None = None) -> None:
         if batch < 1:
             raise ValueError(f'batch must be >= 1 frame, got {batch!r}')
         self.fd = fd
@@ -88,7 +88,7 @@ class FrameWriter:
         self._next_try = batch  # frames waiting at which send() writes next
         #: The process that reads the pipe, if known: the first blocking flush makes it normal (a real-time
         #: loop's publisher process is slack work under SCHED_IDLE; once this writer waits for it, it is not).
-        self.reader_pid: int | None = None
+        self.reader_pid = reader_pid
 
     @property
     def backlog(self) -> int:
@@ -319,8 +319,7 @@ def main(args: list[str] | None = None) -> int:
     argv = list(sys.argv if args is None else args)
     ros_args = argv[argv.index('--ros-args'):] if '--ros-args' in argv else []
     publisher, write_fd, report_fd = start_loop_publisher(ros_args)
-    writer = FrameWriter(write_fd)
-    writer.reader_pid = publisher.pid
+    writer = FrameWriter(write_fd, reader_pid=publisher.pid)
     made: dict[str, Any] = {}
     hear_reports(report_fd, lambda: made.get('numerical'))
     try:

@@ -133,8 +133,7 @@ class _Writer:
     def string(self, text: str) -> None:
         data = text.encode() + b'\0'
         self.fixed('I', len(data))
-        self.parts.append(data)
-        self.offset += len(data)
+        self._append(1, data)
 
     def int64s(self, values: Sequence[int]) -> None:
         self.fixed('I', len(values))

@@ -67,8 +67,8 @@ LOOK = 0.05
 #: How often (s) it looks while a composed real-time test runs: its progress status, a second graph, the clock
 #: thread's error. There every look wakes the executor thread, which then holds the GIL the clock thread needs
 #: at its next deadline: at 4096 Hz (priority 50) the looks every 50 ms showed as bursts of late periods
-#: every 50 ms (``bench/realtime.py``; :data:`LOOK` and the idle report timers: 2.5-4.3 % overruns, a look
-#: every 0.5 s: 0.6 %).
+#: every 50 ms (20 s runs beside the bare clock thread, alternately: +5.97, +6.08, +2.13 points of overruns
+#: with :data:`LOOK` and the idle nodes' timers and subscriptions, +1.57, +1.18, +6.03 without; docs/real-time.md).
 COMPOSED_LOOK = 0.5
 
 
