@@ -29,7 +29,7 @@ setup(
         'console_scripts': [
             'recorder_node = rtht_bringup.recorder:main',
             'recorder_view_node = rtht_bringup.recorder:main_with_view',
-            'composed_node = rtht_bringup.composed:main',
+            'composed_node = rtht_bringup.composed_node:main',
             'site_a_node = rtht_bringup.site:main_a',
             'site_b_node = rtht_bringup.site:main_b',
             'rtht = rtht_bringup.cli:main',

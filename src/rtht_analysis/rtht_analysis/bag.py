@@ -9,7 +9,9 @@ the ``test_status`` messages.
 from __future__ import annotations
 
 import json
+import operator
 import sqlite3
+import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,6 +20,7 @@ import numpy as np
 from rosbags.rosbag2 import Reader
 
 from rtht_analysis.metrics import peak_figures
+from rtht_common import cdr
 from rtht_common.bagfile import (
     PARTS_KEY,
     custom_data,
@@ -150,6 +153,33 @@ def deserialize(store: Any, raw: bytes, msgtype: str) -> Any:
         return store.deserialize_cdr(bytes(raw) + bytes(_ENERGY_GROWTH), msgtype)
 
 
+def _row_decoder(store: Any, msgtype: str, columns: tuple[str, ...]) -> Any:
+    """A function from a loop sample's CDR bytes to its row: ``step`` and ``columns`` (floats), then its
+    ``dof_x`` and ``dof_v`` for a ``NumericalState``. :func:`rtht_common.cdr.values_reader` reads them,
+    about 15x faster than rosbags' decoder (what a 1 s test's summary spent most of its time on); bytes it
+    does not read (another encoding, an ``Energy`` of before ``carried_energy``) go to :func:`deserialize`."""
+    name = msgtype.rsplit('/', 1)[-1]
+    names = ('step', *columns, *(('dof_x', 'dof_v') if name == 'NumericalState' else ()))
+
+    def slow(raw: bytes) -> tuple[Any, ...]:
+        msg = deserialize(store, raw, msgtype)
+        return tuple(getattr(msg, field, ()) for field in names)
+
+    if not msgtype.startswith('rtht_msgs/') or not cdr.reads(name):
+        return slow
+    fast = cdr.values_reader(name)
+    order = cdr.field_names(name)
+    pick = operator.itemgetter(*(order.index(field) for field in names))
+
+    def decode(raw: bytes) -> tuple[Any, ...]:
+        try:
+            return pick(fast(raw))
+        except (cdr.Unsupported, struct.error, ValueError):
+            return slow(raw)
+
+    return decode
+
+
 def _read(path: Path) -> TestBag:
     store = typestore()
     bag = TestBag(path=path)
@@ -170,13 +200,31 @@ def _read(path: Path) -> TestBag:
             namespace = topic.rsplit('/', 1)[0]
             return '' if namespace == home else namespace
 
+        # connection id -> its topic's name, its site, and for a loop topic its row decoder, rows and stamps
+        plan: dict[int, tuple[str, str, Any, list[Any], list[int]]] = {}
         for connection in reader.connections:
-            name = _basename(connection.topic)
-            key = name if not site(connection.topic) else f'{site(connection.topic)}/{name}'
+            name, where = _basename(connection.topic), site(connection.topic)
+            key = name if not where else f'{where}/{name}'
             bag.counts[key] = bag.counts.get(key, 0) + connection.msgcount
+            if name in FIELDS:
+                plan[connection.id] = (name, where, _row_decoder(store, connection.msgtype, FIELDS[name]),
+                                       rows.setdefault(where, {}).setdefault(name, []),
+                                       stamps.setdefault(where, {}).setdefault(name, []))
+            else:
+                plan[connection.id] = (name, where, None, [], [])
+        dof_width = len(FIELDS['numerical_state']) + 1
         for connection, timestamp, raw in reader.messages():
-            topic = _basename(connection.topic)
-            where = site(connection.topic)
+            topic, where, decode, topic_rows, topic_stamps = plan[connection.id]
+            if decode is not None:
+                row = decode(raw)
+                if topic == 'numerical_state':
+                    if not where and len(row[dof_width]):
+                        dof_rows.append((int(row[0]), np.asarray(row[dof_width], dtype=float),
+                                         np.asarray(row[dof_width + 1], dtype=float)))
+                    row = row[:dof_width]
+                topic_rows.append(row)  # floats in _table
+                topic_stamps.append(timestamp)
+                continue
             msg = deserialize(store, raw, connection.msgtype)
             if topic == 'test_status':
                 if not where:
@@ -190,13 +238,8 @@ def _read(path: Path) -> TestBag:
                     bag.late_steps.setdefault(msg.node, []).extend(int(k) for k in msg.late_steps)
             elif topic == 'link_events':
                 events.append((msg.topic, int(msg.step), int(msg.fate), float(msg.delay)))
-            elif topic in FIELDS:
-                rows.setdefault(where, {}).setdefault(topic, []).append(
-                    (float(msg.step),) + tuple(float(getattr(msg, name)) for name in FIELDS[topic]))
-                stamps.setdefault(where, {}).setdefault(topic, []).append(timestamp)
-                if topic == 'numerical_state' and not where and len(getattr(msg, 'dof_x', ())):
-                    dof_rows.append((int(msg.step), np.asarray(msg.dof_x, dtype=float),
-                                     np.asarray(msg.dof_v, dtype=float)))
+    rows = {where: {topic: held for topic, held in of.items() if held} for where, of in rows.items()}
+    rows = {where: of for where, of in rows.items() if of}  # a topic of no sample is not a site's
     for where in rows:
         traces = {topic: _table(rows[where][topic], stamps[where][topic], FIELDS[topic]) for topic in rows[where]}
         if where:

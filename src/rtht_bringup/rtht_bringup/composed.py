@@ -37,15 +37,15 @@ import json
 import os
 import select
 import subprocess
-import sys
 import threading
 import time
 from collections import deque
 from collections.abc import Callable
 from itertools import islice
-from typing import Any
+from typing import Any, NoReturn
 
 from rtht_bringup.loop_publisher import LENGTH, START
+from rtht_common.exiting import exit_process
 from rtht_common.messages import pack_dofs, pack_tick
 from rtht_common.process import run_nodes
 from rtht_common.status import unexpected
@@ -148,18 +148,6 @@ class FrameWriter:
     def close(self) -> None:
         self.flush(block=True)
         os.close(self.fd)
-
-
-def start_loop_publisher(ros_args: list[str]) -> tuple[subprocess.Popen[bytes], int, int]:
-    """Start the ``loop_publisher`` process with ``ros_args``; return it, the write end of the frames' pipe and
-    the read end of its report pipe (why the test must end: a second graph's publisher on a loop topic)."""
-    read_fd, write_fd = os.pipe()
-    report_read, report_write = os.pipe()
-    process = subprocess.Popen([sys.executable, '-m', 'rtht_bringup.loop_publisher', '--fd', str(read_fd),
-                                '--report-fd', str(report_write), *ros_args], pass_fds=(read_fd, report_write))
-    os.close(read_fd)
-    os.close(report_write)
-    return process, write_fd, report_read
 
 
 def hear_reports(fd: int, numerical: Callable[[], NumericalNode | None]) -> threading.Thread:
@@ -314,19 +302,19 @@ def _composed_nodes(writer: FrameWriter, made: dict[str, Any]) -> list[Callable[
             factory('numerical', NumericalNode)]
 
 
-def main(args: list[str] | None = None) -> int:
-    """Entry point of ``ros2 run rtht_bringup composed_node``."""
-    argv = list(sys.argv if args is None else args)
-    ros_args = argv[argv.index('--ros-args'):] if '--ros-args' in argv else []
-    publisher, write_fd, report_fd = start_loop_publisher(ros_args)
+def run(argv: list[str], publisher: subprocess.Popen[bytes], write_fd: int, report_fd: int) -> NoReturn:
+    """The composed node's process, its ``loop_publisher`` already started (:mod:`rtht_bringup.composed_node`):
+    the four nodes until shutdown, then the publisher's end (it publishes the rest, waits for its readers,
+    exits), then this process's (:func:`rtht_common.exiting.exit_process`)."""
     writer = FrameWriter(write_fd, reader_pid=publisher.pid)
     made: dict[str, Any] = {}
     hear_reports(report_fd, lambda: made.get('numerical'))
     try:
-        return run_nodes(_composed_nodes(writer, made), argv)
+        code = run_nodes(_composed_nodes(writer, made), argv, leave=False)
     finally:
-        writer.close()  # the publisher process publishes the rest, waits for its readers, exits
+        writer.close()
         try:
             publisher.wait(timeout=120.0)
         except subprocess.TimeoutExpired:
             publisher.kill()
+    exit_process(code)

@@ -271,4 +271,6 @@ def main(args: list[str] | None = None) -> int:
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    from rtht_common.exiting import exit_process
+
+    exit_process(main())

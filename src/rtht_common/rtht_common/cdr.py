@@ -269,6 +269,32 @@ def reader(message: str) -> Any:
     return read
 
 
+def values_reader(message: str) -> Any:
+    """A function from the CDR bytes of ``rtht_msgs/<message>`` to the values of its fields after the header,
+    in the ``.msg`` file's order (:func:`field_names`): what :func:`reader` reads, without making a sample
+    of them (a bag's reader decodes every sample of a test; the sample objects were a third of its time).
+    It refuses what :func:`reader` refuses, the same way."""
+    kind, codes, sequences = _LAYOUTS[message]
+    fast = struct.Struct(_HEADER + codes)
+    size = fast.size
+
+    def read(raw: bytes) -> tuple[Any, ...]:
+        if raw[:4] == _ENCAPSULATION and raw[12:17] == b'\x01\x00\x00\x00\x00':
+            fields = fast.unpack_from(raw)[4:]
+            if not sequences:
+                return fields
+            return fields + tuple(_read_sequences(raw, size - len(_ENCAPSULATION), sequences)[0])
+        sample = _read_general(raw, message, kind, codes, sequences)
+        return tuple(getattr(sample, name) for name in kind.FIELDS)
+
+    return read
+
+
+def field_names(message: str) -> tuple[str, ...]:
+    """The fields of ``rtht_msgs/<message>`` after its header, in its ``.msg`` file's order."""
+    return _LAYOUTS[message][0].FIELDS
+
+
 def _read_general(raw: bytes, message: str, kind: type[Received], codes: str, sequences: int) -> Received:
     """Any ``frame_id``: each field at its own alignment, counted from after the encapsulation."""
     if raw[:2] != b'\x00\x01' or len(raw) < 16:

@@ -15,6 +15,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from rtht_common.errors import ConfigError
+from rtht_common.exiting import exit_process
 
 
 def make_executor(context: Any = None) -> Any:
@@ -79,16 +80,19 @@ def raise_calling_thread(node: Node, privileges: Any, *, thread: str) -> None:
 
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
-    """Standard Jazzy ``main`` of one node: init, build, spin, destroy, shutdown."""
+    """Standard Jazzy ``main`` of one node: init, build, spin, destroy, shutdown, exit."""
     return run_nodes([factory], args)
 
 
 def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = None, *,
-              lead: bool = False) -> int:
+              lead: bool = False, leave: bool = True) -> int:
     """Jazzy ``main`` of one or more nodes in one process, on one executor (``rtht run --composed``).
 
     A node whose start-up parameters are rejected prints the reason and the process exits 2.
     With one node (or ``lead``: the first of them), its ``is_done()`` (if any) ends the spin.
+    ``leave``: once the nodes are closed and the context shut down, the process ends
+    (:func:`rtht_common.exiting.exit_process`); else the code is returned, for a caller that has more
+    to do (the composed node waits for its publisher process).
     """
     from rclpy.signals import SignalHandlerOptions
 
@@ -134,4 +138,6 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: list[str] | None = 
                 close()
             node.destroy_node()
         rclpy.try_shutdown()
+    if leave:
+        exit_process(code)
     return code
