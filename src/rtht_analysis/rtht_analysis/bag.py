@@ -25,6 +25,7 @@ from rtht_common.bagfile import (
     PARTS_KEY,
     custom_data,
     database_of,
+    load_metadata,
     parts_directory,
     typestore,
 )
@@ -99,23 +100,23 @@ def read_test_bag(path: Path) -> TestBag:
     if not (path / 'metadata.yaml').is_file():
         what = 'does not exist' if not path.exists() else 'has no metadata.yaml (not a closed rosbag2 bag)'
         raise BagError(f'bag {path} {what}')
-    _check_metadata(path)
+    document = _check_metadata(path)
     try:
-        return _read(path)
+        return _read(path, custom_data(path, document))
     except Exception as error:  # noqa: BLE001 - rosbags, sqlite3 and CDR errors alike: one clear line
         text = ' '.join(str(error).split())
         raise BagError(f'bag {path} cannot be read: {type(error).__name__}: {text}') from error
 
 
-def _check_metadata(path: Path) -> None:
-    """:class:`BagError` naming the file and line when ``metadata.yaml`` is not YAML, or not rosbag2's
-    (a mapping under ``rosbag2_bagfile_information``): rosbags would fail on it with a bare
+def _check_metadata(path: Path) -> Any:
+    """The document of ``metadata.yaml``; :class:`BagError` naming the file and line when it is not YAML, or not
+    rosbag2's (a mapping under ``rosbag2_bagfile_information``): rosbags would fail on it with a bare
     ``AttributeError``."""
     import yaml
 
     metadata = path / 'metadata.yaml'
     try:
-        content = yaml.safe_load(metadata.read_text())
+        content = load_metadata(metadata.read_text())
     except (OSError, UnicodeDecodeError) as error:
         raise BagError(f'bag {path} cannot be read: {metadata}: {error}') from error
     except yaml.YAMLError as error:
@@ -124,6 +125,7 @@ def _check_metadata(path: Path) -> None:
     if not isinstance(information, dict):
         raise BagError(f'bag {path} cannot be read: {metadata} is not rosbag2 metadata (it needs a mapping '
                        'rosbag2_bagfile_information: with the bag\'s version, storage and files)')
+    return content
 
 
 def _table(rows: list[tuple[float, ...]], stamps: list[int], columns: tuple[str, ...]) -> dict[str, np.ndarray]:
@@ -180,7 +182,7 @@ def _row_decoder(store: Any, msgtype: str, columns: tuple[str, ...]) -> Any:
     return decode
 
 
-def _read(path: Path) -> TestBag:
+def _read(path: Path, custom: dict[str, str]) -> TestBag:
     store = typestore()
     bag = TestBag(path=path)
     Rows = dict[str, list[tuple[float, ...]]]
@@ -188,7 +190,6 @@ def _read(path: Path) -> TestBag:
     stamps: dict[str, dict[str, list[int]]] = {}
     events: list[tuple[str, int, int, float]] = []
     dof_rows: list[tuple[int, np.ndarray, np.ndarray]] = []
-    custom = custom_data(path)
     bag.custom = custom
     with Reader(path) as reader:
         home = (custom.get('rtht.namespace') or '').rstrip('/')

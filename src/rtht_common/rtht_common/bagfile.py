@@ -214,15 +214,25 @@ def write_metadata(path: Path, *, custom: Mapping[str, str] | None = None) -> No
                                 'offered_qos_profiles': qos or [], 'type_description_hash': type_hash}}
             for topic_id, name, msgtype, serialization, type_hash, qos in topics],
     }
-    (path / 'metadata.yaml').write_text(yaml.safe_dump({'rosbag2_bagfile_information': information}))
+    (path / 'metadata.yaml').write_text(yaml.dump({'rosbag2_bagfile_information': information},
+                                                  Dumper=getattr(yaml, 'CSafeDumper', yaml.SafeDumper)))
 
 
-def custom_data(path: Path) -> dict[str, str]:
-    """The ``custom_data`` of a bag's ``metadata.yaml`` ({} when it has none)."""
+def load_metadata(text: str) -> Any:
+    """The document of a ``metadata.yaml``'s ``text`` (``yaml.YAMLError`` as :func:`yaml.safe_load` raises it),
+    with libyaml's safe loader where PyYAML has it: the pure-Python one took about 0.07 s a bag's metadata,
+    and every run's summary reads it."""
     import yaml
 
-    document = yaml.safe_load((Path(path) / 'metadata.yaml').read_text()) or {}
-    return dict(document.get('rosbag2_bagfile_information', {}).get('custom_data') or {})
+    return yaml.load(text, Loader=getattr(yaml, 'CSafeLoader', yaml.SafeLoader))  # noqa: S506 - a safe loader
+
+
+def custom_data(path: Path, document: Any = None) -> dict[str, str]:
+    """The ``custom_data`` of a bag's ``metadata.yaml`` ({} when it has none); ``document``: the file's
+    content, when the caller has read it already."""
+    if document is None:
+        document = load_metadata((Path(path) / 'metadata.yaml').read_text())
+    return dict((document or {}).get('rosbag2_bagfile_information', {}).get('custom_data') or {})
 
 
 def merge(parts: Sequence[Path], out: Path, *, storage: str = 'sqlite3',
