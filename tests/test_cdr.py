@@ -102,6 +102,9 @@ def _read_equals(raw: bytes, expected: Any) -> None:
             ((name, getattr(got, name)) for name in type(got).FIELDS)}
     theirs = {name: tuple(value) if name.startswith('dof_') else value for name, value in _fields(rclpy_reads).items()}
     assert ours == theirs
+    # the bag's reader takes the values alone, in the .msg order
+    assert cdr.values_reader(type(expected).__name__)(raw) == tuple(getattr(got, name) for name in type(got).FIELDS)
+    assert cdr.field_names(type(expected).__name__) == type(got).FIELDS
 
 
 @st.composite
@@ -158,6 +161,10 @@ def test_bytes_the_reader_does_not_read_are_refused_or_handed_to_rclpy() -> None
         cdr.reader('PhysicalFeedback')(big_endian)
     with pytest.raises(struct.error):
         cdr.reader('PhysicalFeedback')(raw[:30])
+    with pytest.raises(cdr.Unsupported, match='little-endian'):
+        cdr.values_reader('PhysicalFeedback')(big_endian)
+    with pytest.raises(struct.error):
+        cdr.values_reader('PhysicalFeedback')(raw[:30])
     taken = sample_reader(msg.PhysicalFeedback)(big_endian)
     assert isinstance(taken, msg.PhysicalFeedback)
     assert (taken.header.stamp.sec, taken.step, taken.x, taken.f, taken.command_step) == (5, 5, 0.25, -3.0, 4)
