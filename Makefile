@@ -42,6 +42,7 @@ bench: build
 	scripts/env.sh python bench/executors.py
 	scripts/env.sh python bench/core_step.py
 	scripts/env.sh python bench/step_cost.py
+	scripts/env.sh python bench/run_cost.py
 	scripts/env.sh python bench/friction.py
 	scripts/env.sh python bench/lossy_link.py
 	scripts/env.sh python bench/mdof_step.py
