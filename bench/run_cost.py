@@ -31,13 +31,20 @@ MODES = {'composed': ['--composed'], 'a process a node': []}
 
 
 def built(tree: Path) -> Path:
-    """``tree`` with its workspace built (colcon, once), on this tree's ``.venv``."""
+    """``tree`` with its workspace built (colcon, once), on this tree's ``.venv``. The build writes the ``rtht``
+    wrapper of the venv it uses (``.venv/bin/rtht``, scripts/build.sh): this tree's is put back after it."""
     if tree != ROOT and not (tree / 'install' / '.built').is_file():
         venv = tree / '.venv'
         if not venv.exists():
             venv.symlink_to(ROOT / '.venv')
+        wrapper = ROOT / '.venv' / 'bin' / 'rtht'
+        own = wrapper.read_bytes() if wrapper.is_file() else None
         print(f'building {tree} (once)', flush=True)
-        subprocess.run(['make', '-C', str(tree), 'build'], check=True, capture_output=True)
+        try:
+            subprocess.run(['make', '-C', str(tree), 'build'], check=True, capture_output=True)
+        finally:
+            if own is not None:
+                wrapper.write_bytes(own)
     return tree
 
 
@@ -45,7 +52,10 @@ def run_seconds(tree: Path, options: list[str]) -> float:
     """Wall seconds of one ``rtht run`` of ``tree``'s workspace (its whole life, through its exit)."""
     with tempfile.TemporaryDirectory(prefix='rtht-run-cost-') as out:
         started = time.monotonic()
-        done = subprocess.run([str(tree / 'scripts' / 'env.sh'), 'rtht', 'run', *TEST, *options, '--out',
+        # The tree's own ``rtht`` by its path: inside an environment already sourced, ``rtht`` on the PATH is the
+        # venv's wrapper, which runs one tree's whatever tree sourced it.
+        rtht = tree / 'install' / 'rtht_bringup' / 'bin' / 'rtht'
+        done = subprocess.run([str(tree / 'scripts' / 'env.sh'), str(rtht), 'run', *TEST, *options, '--out',
                                str(Path(out) / 'run')], capture_output=True, text=True, check=False)
         seconds = time.monotonic() - started
     if done.returncode != 0:

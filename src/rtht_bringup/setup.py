@@ -32,7 +32,7 @@ setup(
             'composed_node = rtht_bringup.composed_node:main',
             'site_a_node = rtht_bringup.site:main_a',
             'site_b_node = rtht_bringup.site:main_b',
-            'rtht = rtht_bringup.cli:main',
+            'rtht = rtht_bringup.cli:run',
         ],
     },
 )

@@ -14,7 +14,7 @@ import errno
 import signal
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
 
@@ -677,5 +677,13 @@ def main(argv: list[str] | None = None) -> int:
     return int(args.func(args))
 
 
+def run() -> NoReturn:
+    """``rtht`` as a process (``<prefix>/bin/rtht``, ``ros2 run rtht_bringup rtht``): :func:`main`, then the
+    process ends at once (:func:`rtht_common.exiting.exit_process`: not the middleware's teardown)."""
+    from rtht_common.exiting import exit_process
+
+    exit_process(main())
+
+
 if __name__ == '__main__':
-    raise SystemExit(main())
+    run()
