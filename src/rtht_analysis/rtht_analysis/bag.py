@@ -156,7 +156,7 @@ def deserialize(store: Any, raw: bytes, msgtype: str) -> Any:
 
 
 def _row_decoder(store: Any, msgtype: str, columns: tuple[str, ...]) -> Any:
-    """A function from a loop sample's CDR bytes to its row: ``step`` and ``columns`` (floats), then its
+    """A function from a loop sample's CDR bytes to its row: ``step`` and ``columns`` (numbers), then its
     ``dof_x`` and ``dof_v`` for a ``NumericalState``. :func:`rtht_common.cdr.values_reader` reads them,
     about 15x faster than rosbags' decoder (what a 1 s test's summary spent most of its time on); bytes it
     does not read (another encoding, an ``Energy`` of before ``carried_energy``) go to :func:`deserialize`."""
