@@ -93,6 +93,42 @@ def test_kill_9_of_a_node_ends_the_test_aborted_with_a_summary_and_a_readable_ba
     assert set(summary['parts']) == {'numerical', 'transfer', 'rig_sim', 'passivity', 'recorder'}
 
 
+def test_kill_9_of_the_composed_loops_publisher_process_ends_the_test_saying_so(tmp_path: Path) -> None:
+    """The composed loop's publisher process writes the loop's part of the bag, publishes the loop topics and,
+    while the clock runs, the numerical node's status and timing. Killed, it is no node of the launcher's: the
+    composed process finds its pipe broken, ends the test ABORTED from its own publishers (nothing else would
+    tell the graph), and the loop's part is taken up to its last commit, named short."""
+    config = tolerant_loop(realtime=True, duration=30.0)
+    out = tmp_path / 'run'
+    params = (out / 'params.yaml').resolve()
+    killed: list[float] = []
+
+    def kill_soon() -> None:
+        deadline = time.monotonic() + 60.0
+        while committed(out / 'bag', 'energy') == 0 and time.monotonic() < deadline:
+            time.sleep(0.1)
+        pid = _pid_of('rtht_bringup.loop_publisher', params)
+        assert pid is not None
+        os.kill(pid, signal.SIGKILL)
+        killed.append(time.monotonic())
+
+    with pytest.raises(LaunchError, match='incomplete'):
+        run_test(config, out, progress=None, composed=True,
+                 on_running=lambda: threading.Thread(target=kill_soon, daemon=True).start())
+    assert killed, 'the test ended before the kill'
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['outcome'] == 'aborted'
+    assert "the composed loop's publisher process is gone" in summary['reason'], summary['reason']
+    assert 0 < summary['steps'] < 6000  # 30 s at 200 Hz
+    assert not summary['bag_complete']
+    (short, part), = summary['short_parts'].items()
+    assert part['recovered'] is True, summary['short_parts']
+    bag = read_test_bag(out / 'bag')
+    assert bag.final_status() is not None and bag.final_status()['state'] == 3
+    energy = bag.traces['energy']['step']
+    assert energy.size > 0 and energy.tolist() == list(range(energy.size))  # a gapless prefix of the test
+
+
 def test_kill_9_of_the_recorder_leaves_what_it_committed_readable(tmp_path: Path) -> None:
     """The recorder commits every flush_interval (1 s): killed at ~2.5 s, the bag reads back up to ~1.5 s."""
     config = {'numerical': dict(SINE), 'rig_sim': {'actuator.model': 'delay', 'specimen.model': 'linear'}}

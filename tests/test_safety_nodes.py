@@ -82,7 +82,10 @@ def test_rig_watchdog_holds_safe_by_itself_when_the_commands_stop(context: Any) 
 def test_rig_leaves_the_safe_state_only_on_an_explicit_reset(context: Any) -> None:
     from std_srvs.srv import Trigger
 
-    rig = RigSimNode(context=context, parameter_overrides=[Parameter('watchdog.periods', value=100)])
+    # A feed-forward ramp longer than the test: the reset comes while the safe state's hold still runs, and the
+    # re-armed rig must leave it for good (the hold's timer once went on holding the new core safe).
+    rig = RigSimNode(context=context, parameter_overrides=[Parameter('watchdog.periods', value=100),
+                                                           Parameter('safety.ramp_time', value=5.0)])
     peer = Peer(context, rig)
     client = peer.peer.create_client(Trigger, '/rig_sim/reset')
     assert client.wait_for_service(timeout_sec=5.0)
@@ -98,6 +101,7 @@ def test_rig_leaves_the_safe_state_only_on_an_explicit_reset(context: Any) -> No
     assert spin_until(peer.executor, future.done)
     assert future.result().success
     assert not rig.stopped and not rig.core.safe_state and rig.last_step == -1
+    assert not spin_until(peer.executor, lambda: rig.core.safe_state, timeout=0.3)
     peer.close()
 
 

@@ -44,7 +44,8 @@ from collections.abc import Callable
 from itertools import islice
 from typing import Any, NoReturn
 
-from rtht_bringup.loop_publisher import LENGTH, START
+from rtht_bringup.loop_publisher import LENGTH, RELAY, RELAYED, START
+from rtht_bringup.loop_publisher import NODE_NAME as LOOP_PUBLISHER
 from rtht_common.exiting import exit_process
 from rtht_common.messages import pack_dofs, pack_tick
 from rtht_common.process import run_nodes
@@ -85,6 +86,8 @@ class FrameWriter:
         except OSError:
             pass
         self._waiting: deque[bytes] = deque()
+        #: The reader is gone (a write found the pipe broken): nothing sent from now on reaches it.
+        self.broken = False
         self._next_try = batch  # frames waiting at which send() writes next
         #: The process that reads the pipe, if known: the first blocking flush makes it normal (a real-time
         #: loop's publisher process is slack work under SCHED_IDLE; once this writer waits for it, it is not).
@@ -130,6 +133,7 @@ class FrameWriter:
                 written = 0
             except BrokenPipeError:
                 self._waiting.clear()  # the publisher process is gone: nothing can take them
+                self.broken = True
                 return
             remaining = written
             while remaining:
@@ -178,6 +182,7 @@ class ComposedLoop:
         self.writer = writer
         self._boundary: deque[Callable[[], None]] = deque()  # changes for the next step boundary
         self._boundary_lock = threading.Lock()
+        self._relayed: deque[tuple[str, bytes]] = deque()  # the numerical node's messages for the next tick's frames
         self._made_at: dict[int, float] = {}  # step -> monotonic time its command was made
         self._ticks: TickedLoop | None = None
         self._dofs = False  # a linear model's DOF frame goes with each tick
@@ -186,6 +191,7 @@ class ComposedLoop:
             node.defer = self.at_step_boundary
             numerical.status_listeners.append(node.on_status)
         numerical.driver = self
+        numerical.relay = self.relay
         settings = {'mode': numerical.mode, 'reliability': str(numerical.values['qos.reliability']),
                     'part': str(numerical.values['record.part']), 'rate': numerical.rate}
         text = json.dumps(settings).encode()
@@ -210,6 +216,25 @@ class ComposedLoop:
                 return
         change()
 
+    def relay(self, topic: str, data: bytes) -> bool:
+        """Take the numerical node's ``test_status`` or ``timing`` message ``data`` (CDR bytes) for the publisher
+        process, which publishes it after the samples before it; False (publish it yourself) while the clock is
+        not running or once that process is gone.
+
+        While the clock runs, no DDS publication of this process's holds its GIL: each took 0.5-1 ms of the
+        executor thread (a status every 0.5 s, a timing report every 1 s), and at 4096 Hz most bursts of late
+        periods began within 10 ms of one. Either thread may call this; the clock thread writes the frames
+        (:meth:`_period`, :meth:`_end_boundary`), so the writer keeps one user and the pipe its order."""
+        with self._boundary_lock:
+            if not self._running or self.writer.broken:
+                return False
+            self._relayed.append((topic, data))
+        return True
+
+    def _send_relayed(self, relayed: Any) -> None:
+        for topic, data in relayed:
+            self.writer.send(b'M' + RELAY.pack(RELAYED.index(topic), len(data)) + data)
+
     def start(self, numerical: NumericalNode) -> None:
         """The start gate opened (the numerical node's ``_start``): start the clock."""
         self._ticks = TickedLoop(numerical=numerical.core, transfer=self.transfer.core, rig=self.rig.core,
@@ -229,12 +254,24 @@ class ComposedLoop:
 
     # -- clock thread -------------------------------------------------------------
     def _period(self, index: int) -> bool:
+        try:
+            return self._run_tick(index)
+        except BaseException:
+            self._end_boundary()  # the clock thread ends here: nothing may wait for it any more
+            raise
+
+    def _run_tick(self, index: int) -> bool:
         numerical = self.numerical
         ticks = self._ticks
         if numerical.state != numerical.RUNNING or ticks is None:
             return self._end_boundary()
         while self._boundary:
             self._boundary.popleft()()
+        if self._relayed:
+            with self._boundary_lock:
+                relayed = list(self._relayed)
+                self._relayed.clear()
+            self._send_relayed(relayed)
         if not numerical.realtime and self.writer.backlog > LOCKSTEP_BACKLOG:
             self.writer.flush(block=True)
         try:
@@ -255,6 +292,10 @@ class ComposedLoop:
             numerical._abort(unexpected(index, error))  # noqa: SLF001
             return self._end_boundary()
         self._send_tick(tick.closed, tick.opened, self.passivity.core.gain_in_force)
+        if self.writer.broken:  # no part, no DDS: a test nobody records must end (its statuses go out from here)
+            numerical._abort(f'step {index}: the composed loop\'s publisher process is gone (its pipe broke): '  # noqa: SLF001
+                             'the loop\'s part of the bag ends here', node=LOOP_PUBLISHER)
+            return self._end_boundary()
         now = time.monotonic()
         if tick.closed is not None:
             made = self._made_at.pop(tick.closed.step, None)
@@ -263,24 +304,37 @@ class ComposedLoop:
         if tick.opened is not None:
             self._made_at[tick.opened.step] = now
             return True
-        self.writer.flush(block=True)  # the test is over: hand the backlog over before FINISHED
-        numerical.state = numerical.FINISHED
+        numerical.state = numerical.FINISHED  # FINISHED after every sample: relayed, and the backlog handed over
         numerical._publish_status(TestStatus.STATE_FINISHED, numerical.core.step_index)  # noqa: SLF001
         numerical._publish_timing()  # noqa: SLF001
         numerical.get_logger().info(f'test finished after {numerical.core.step_index} steps')
         return self._end_boundary()
 
     def _record(self, index: int, nominal: float | None, started: float, finished: float) -> None:
-        self.numerical._record_period(index, nominal, started, finished)  # noqa: SLF001 - the node's own figures
+        try:
+            self.numerical._record_period(index, nominal, started, finished)  # noqa: SLF001 - the node's own figures
+        except BaseException:
+            self._end_boundary()
+            raise
 
     def _end_boundary(self) -> bool:
-        """The clock stops: changes queued from now on apply at once; those pending apply now."""
+        """The clock stops: changes queued from now on apply at once; those pending apply now; the messages it
+        was to relay go to the publisher process with the rest of the samples (the backlog handed over: the
+        end's status comes after them), or, that process gone, out of the numerical node's own publishers."""
         with self._boundary_lock:
             self._running = False
             pending = list(self._boundary)
             self._boundary.clear()
+            relayed = list(self._relayed)
+            self._relayed.clear()
         for change in pending:
             change()
+        if relayed:
+            self._send_relayed(relayed)
+            self.writer.flush(block=True)
+            if self.writer.broken:
+                for topic, data in relayed:
+                    self.numerical.publish_here(topic, data)
         return False
 
 

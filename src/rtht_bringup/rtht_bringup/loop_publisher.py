@@ -19,7 +19,10 @@ each loop topic of the composed graph.
 Frames on the pipe: ``Q`` + JSON (timing mode and reliability: the publishers are made),
 ``S`` + start (epoch ns, rate), ``T`` + :data:`rtht_common.messages.TICK`, ``D`` + a linear
 model's every DOF (:func:`rtht_common.messages.pack_dofs`) before the tick whose sample it
-belongs to. At the end of the
+belongs to, ``M`` + :data:`RELAY` (a topic of :data:`RELAYED` and a length) + that many CDR bytes: a
+``test_status`` or ``timing`` message of the numerical node's, published here as it is, after the samples
+before it (while the clock runs, the composed process publishes neither itself: a DDS publication holds its
+GIL for 0.5-1 ms, and at 4096 Hz the clock thread's bursts of overruns began beside them). At the end of the
 pipe (the composed process closed it, or died) it publishes what it has, waits for every
 reader to acknowledge (reliable QoS, up to ``ACK_TIMEOUT``) and exits. It ignores SIGINT and
 SIGTERM: the composed process ends it by closing the pipe, after its last sample.
@@ -40,6 +43,7 @@ from typing import Any
 from rtht_common import cdr
 from rtht_common.messages import NO_STEP, TICK, unpack_dofs
 from rtht_common.stamps import stamp_ns
+from rtht_common.topics import TEST_STATUS, TIMING
 
 #: Seconds to wait at the end for the readers to acknowledge every sample.
 ACK_TIMEOUT = 30.0
@@ -47,6 +51,12 @@ ACK_TIMEOUT = 30.0
 CHECK_INTERVAL = 0.5
 START = struct.Struct('<qd')
 LENGTH = struct.Struct('<I')
+#: An ``M`` frame's head: the index of its topic in :data:`RELAYED`, and the length of its CDR bytes.
+RELAY = struct.Struct('<BI')
+#: The topics whose messages the composed process hands over to be published here (``M`` frames).
+RELAYED = (TEST_STATUS, TIMING)
+#: This process's node name (the recorder knows it publishes the numerical node's timing reports, not its own).
+NODE_NAME = 'loop_publisher'
 
 
 class LoopPublisher:
@@ -57,6 +67,7 @@ class LoopPublisher:
         self.report = report  # tells the composed process why its test must end (a second graph's publisher)
         self._next_check: float | None = None  # the test runs: when to look for a second publisher next
         self.publishers: dict[str, Any] = {}
+        self.relayed: list[Any] = []  # the publishers of RELAYED, in its order
         self.outputs: list[Any] = []  # the loop topics' outputs (rtht_common.loop_node.LoopOutput)
         self.part: Any = None  # the composed loop's part of the bag (the numerical node's record.part)
         self.epoch_ns = 0
@@ -93,6 +104,11 @@ class LoopPublisher:
         self.outputs = list(outputs.values())
         self.publishers = {topic: output.publisher for topic, output in outputs.items()}
         publish = {topic: output.publish for topic, output in outputs.items()}
+        from rtht_common.qos import status_qos
+        from rtht_msgs.msg import TestStatus, Timing
+
+        self.relayed = [self.node.create_publisher(kind, topic, status_qos())
+                        for kind, topic in zip((TestStatus, Timing), RELAYED, strict=True)]
         self._await_readers(self.outputs)
         self.poll_readers()
         self._feedback, self._damping, self._energy = (publish[PHYSICAL_FEEDBACK], publish[PASSIVITY_DAMPING],
@@ -171,10 +187,14 @@ class LoopPublisher:
             if has_command:
                 self._command(cdr.command(nanoseconds, opened, cx, cff))
 
+    def relay(self, index: int, data: bytes) -> None:
+        """Publish the numerical node's message ``data`` (CDR bytes) on topic ``RELAYED[index]``."""
+        self.relayed[index].publish(data)
+
     def wait_for_readers(self, timeout: float) -> None:
         from rclpy.duration import Duration
 
-        for publisher in self.publishers.values():
+        for publisher in [*self.publishers.values(), *self.relayed]:
             publisher.wait_for_all_acked(Duration(seconds=timeout))
 
 
@@ -209,6 +229,15 @@ def _frames(view: memoryview, publisher: LoopPublisher) -> int:
                 break
             publisher.dofs(dofs[0], dofs[1])
             offset += 1 + dofs[2]
+        elif kind == b'M':
+            if offset + 1 + RELAY.size > size:
+                break
+            index, length = RELAY.unpack_from(view, offset + 1)
+            end = offset + 1 + RELAY.size + length
+            if end > size:
+                break
+            publisher.relay(index, view[offset + 1 + RELAY.size:end].tobytes())
+            offset = end
         elif kind == b'S':
             if offset + 1 + START.size > size:
                 break
@@ -252,7 +281,7 @@ def main(args: list[str] | None = None) -> int:
     for signum in (signal.SIGINT, signal.SIGTERM):
         signal.signal(signum, signal.SIG_IGN)  # the composed process ends us by closing the pipe
     rclpy.init(args=['loop_publisher', *ros_args], signal_handler_options=SignalHandlerOptions.NO)
-    node = rclpy.create_node('loop_publisher')
+    node = rclpy.create_node(NODE_NAME)
     publisher = LoopPublisher(node, None if own.report_fd is None else _reporter(own.report_fd))
     try:
         serve(own.fd, publisher)

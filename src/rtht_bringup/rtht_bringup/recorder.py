@@ -33,6 +33,7 @@ from typing import Any
 from rclpy.serialization import deserialize_message
 from rosbags.rosbag2 import StoragePlugin, Writer
 
+from rtht_bringup.loop_publisher import NODE_NAME as LOOP_PUBLISHER
 from rtht_bringup.recorder_params import PARAMETERS
 from rtht_common.bagfile import typestore
 from rtht_common.parameters import ParameterNode, declare_parameters
@@ -172,8 +173,10 @@ class RecorderNode(ParameterNode):
         return callback
 
     def _timing_publishers(self) -> set[str]:
-        """The nodes that publish ``timing`` here now (each sends its last report once the test ends)."""
-        return {info.node_name for info in self.get_publishers_info_by_topic(self.resolve_topic_name(TIMING))}
+        """The nodes that publish ``timing`` here now (each sends its last report once the test ends), but the
+        composed loop's publisher process: it publishes the numerical node's reports, which name that node."""
+        return {info.node_name for info in self.get_publishers_info_by_topic(self.resolve_topic_name(TIMING))
+                if info.node_name != LOOP_PUBLISHER}
 
     def reported(self) -> bool:
         """Whether every node that published ``timing`` when the test ended has sent a report since (its

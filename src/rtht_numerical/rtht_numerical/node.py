@@ -108,6 +108,10 @@ class NumericalNode(ParameterNode):
         self._status_step = 0  # composed: the last step a RUNNING status was published for
         self._status_publisher = self.create_publisher(TestStatus, TEST_STATUS, status_qos())
         self._timing_publisher = self.create_publisher(Timing, TIMING, status_qos())
+        #: Composed: ``relay(topic, data)`` takes this node's ``test_status`` and ``timing`` messages (CDR bytes)
+        #: to be published by the loop's publisher process, and returns False when it cannot (the clock is not
+        #: running, or that process is gone): this node's own publisher then publishes them.
+        self.relay: Callable[[str, bytes], bool] | None = None
         self._latest: dict[str, Any] = {}  # realtime: newest sample of each input
         self._sent: dict[int, float] = {}  # demand step -> monotonic time it was published
         self._answered = -1  # newest demand step a feedback has answered
@@ -373,14 +377,23 @@ class NumericalNode(ParameterNode):
 
     def _publish_timing(self) -> None:
         stamp = stamp_ns(self._epoch_ns, self.core.step_index, self.rate) if self._epoch_ns else None
-        self._timing_publisher.publish(timing_message(self.get_name(), self.timing.report(), stamp,
-                                                          self.timing.take_steps()))
+        self._send(TIMING, timing_message(self.get_name(), self.timing.report(), stamp, self.timing.take_steps()))
 
     def _publish_status(self, state: int, step: int, reason: str = '', *, node: str | None = None) -> None:
         stamp = stamp_ns(self._epoch_ns, step, self.rate) if self._epoch_ns else self.get_clock().now().nanoseconds
-        self._status_publisher.publish(status_message(node=node or self.get_name(), state=state, step=step,
-                                                      stamp_nanoseconds=stamp, total_steps=self.total_steps,
-                                                      reason=reason, timing_mode=self.mode))
+        self._send(TEST_STATUS, status_message(node=node or self.get_name(), state=state, step=step,
+                                               stamp_nanoseconds=stamp, total_steps=self.total_steps,
+                                               reason=reason, timing_mode=self.mode))
+
+    def _send(self, topic: str, data: bytes) -> None:
+        """``data`` (CDR bytes) on ``topic`` (``test_status`` or ``timing``): through :attr:`relay` while it takes
+        them, else from this node's own publisher."""
+        if self.relay is None or not self.relay(topic, data):
+            self.publish_here(topic, data)
+
+    def publish_here(self, topic: str, data: bytes) -> None:
+        """``data`` from this node's own publisher of ``topic`` (``test_status`` or ``timing``)."""
+        (self._status_publisher if topic == TEST_STATUS else self._timing_publisher).publish(data)
 
     def _abort(self, reason: str, *, node: str | None = None) -> None:
         """End the test as ABORTED with ``reason``, reported as ``node``'s (default: this node's)."""

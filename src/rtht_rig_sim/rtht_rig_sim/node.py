@@ -119,6 +119,10 @@ class RigSimNode(LoopNode):
             response.success = False
             response.message = 'the test is running: nothing to reset'
             return response
+        if self._hold_timer is not None:  # the ended test's feed-forward ramp: it would hold the new core safe
+            self._hold_timer.cancel()
+            self.destroy_timer(self._hold_timer)
+            self._hold_timer = None
         self.core = build_core(self.values)
         self._reset_loop()
         self._schedule = None
