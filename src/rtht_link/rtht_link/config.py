@@ -22,6 +22,10 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     rate_spec(),
     *timing_specs(),
     *reaction_specs(),  # the executor thread's; the sender thread asks for the same
+    ParamSpec('timing.spin', 0.00005, 'Realtime: the sender thread sleeps until this long before each sample is '
+              'due, then spins to it (a sleep overshoots by 50-100 us; a spin holds a core and the GIL, twice a '
+              'period: the default 0.2 ms of the clock thread took 40 % of a core at 1 kHz and delayed the '
+              'samples the executor thread was taking)', 's', minimum=0.0, maximum=0.001),
     ParamSpec('delay', 0.0, 'One-way network delay of each relayed sample (lockstep: a whole number of samples)',
               's', minimum=0.0, maximum=10.0),
     ParamSpec('jitter', 0.0, 'Delay spread: uniform in [delay - jitter, delay + jitter], never below 0 '

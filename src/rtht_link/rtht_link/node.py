@@ -32,7 +32,6 @@ from typing import Any
 from rtht_common.errors import RthtError
 from rtht_common.loop_node import LoopNode, message_type
 from rtht_common.process import raise_calling_thread, run_node
-from rtht_common.scheduler import SPIN
 from rtht_common.topics import LINK_EVENTS, TEST_STATUS, TIMING
 from rtht_link.channel import DROPPED, RETRANSMITTED, LinkChannel, Transit
 from rtht_link.config import CHANNELS, PARAMETERS, build_channels, build_relays, check, far_namespace
@@ -157,18 +156,19 @@ class LinkNode(LoopNode):
 
     def _send_due(self) -> None:
         """Sender thread: publish each queued sample at its arrival time, on deadlines like the clock
-        thread (:mod:`rtht_common.scheduler`): it waits until ``SPIN`` before the arrival, then spins to
-        it, so the link adds the configured delay and not a wake-up's 50-100 us on top. It asks for
+        thread (:mod:`rtht_common.scheduler`): it waits until ``timing.spin`` before the arrival, then spins
+        to it, so the link adds the configured delay and not a whole wake-up's 50-100 us on top. It asks for
         the node's ``timing.priority`` (SCHED_FIFO) as the executor thread does."""
         privileges = self.executor_privileges()
         if privileges is not None:
             raise_calling_thread(self, privileges, thread='the link sender thread')
+        spin = float(self.values['timing.spin'])
         while True:
             with self._wake:
                 while True:
                     if self.stopped:
                         return
-                    wait = self._queue[0][0] - time.monotonic() - SPIN if self._queue else 0.05
+                    wait = self._queue[0][0] - time.monotonic() - spin if self._queue else 0.05
                     if wait <= 0.0:
                         break
                     self._wake.wait(timeout=min(wait, 0.05))
