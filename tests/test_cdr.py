@@ -200,3 +200,10 @@ def test_timing(nanoseconds: int, node: str, mode: str, reals: list[float], coun
     expected.overrun_steps, expected.late_steps = overrun_steps, late_steps
     _same(cdr.timing(nanoseconds, node=node, mode=mode, values=values, overrun_steps=overrun_steps,
                      late_steps=late_steps), expected)
+
+
+@settings(max_examples=60, deadline=None)
+@given(NANOSECONDS, TEXTS, STEPS, st.integers(min_value=0, max_value=255), REALS)
+def test_link_event(nanoseconds: int, topic: str, step: int, fate: int, delay: float) -> None:
+    _same(cdr.link_event(nanoseconds, topic=topic, step=step, fate=fate, delay=delay),
+          msg.LinkEvent(header=_header(nanoseconds), topic=topic, step=step, fate=fate, delay=delay))

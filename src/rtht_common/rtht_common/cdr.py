@@ -182,6 +182,17 @@ def timing(nanoseconds: int, *, node: str, mode: str, values: Sequence[Any], ove
     return out.data()
 
 
+def link_event(nanoseconds: int, *, topic: str, step: int, fate: int, delay: float) -> bytes:
+    """``rtht_msgs/LinkEvent``: the link publishes one for each sample it relays (two a period), on the thread
+    that relays the samples."""
+    out = _Writer(nanoseconds)
+    out.string(topic)
+    out.fixed('Q', step)
+    out.fixed('B', fate)
+    out.fixed('d', delay)
+    return out.data()
+
+
 class Unsupported(ValueError):
     """Bytes this reader does not parse (not little-endian plain CDR): the caller falls back to rclpy."""
 

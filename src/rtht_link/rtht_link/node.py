@@ -17,7 +17,10 @@ fate and delay), and the link's ``timing`` report carries the measured one-way d
   samples; held after a loss; at rest before the first): deterministic, and the loop never
   waits for the network (:class:`~rtht_link.channel.LockstepRelay`).
 * **realtime**: each sample is published unchanged when its wall-clock delay has passed,
-  from a sender thread; a lost one is not published, so the far side holds the previous.
+  from a sender thread; a lost one is not published, so the far side holds the previous. The
+  samples stay CDR bytes from the subscription to the far side's publisher (the link reads only
+  their step and stamp), and each ``link_events`` message is CDR bytes too: two of each a period,
+  and as message objects they took a third of a core here.
 """
 
 from __future__ import annotations
@@ -29,9 +32,11 @@ import threading
 import time
 from typing import Any
 
+from rtht_common import cdr
 from rtht_common.errors import RthtError
-from rtht_common.loop_node import LoopNode, message_type
+from rtht_common.loop_node import LoopNode, message_type, sample_reader
 from rtht_common.process import raise_calling_thread, run_node
+from rtht_common.stamps import from_time_msg
 from rtht_common.topics import LINK_EVENTS, TEST_STATUS, TIMING
 from rtht_link.channel import DROPPED, RETRANSMITTED, LinkChannel, Transit
 from rtht_link.config import CHANNELS, PARAMETERS, build_channels, build_relays, check, far_namespace
@@ -56,7 +61,6 @@ class LinkNode(LoopNode):
         super().__init__('link', PARAMETERS, {}, **kwargs)
         from rtht_msgs.msg import LinkEvent, TestStatus, Timing
 
-        self._event_type = LinkEvent
         self.far = far_namespace(self.get_namespace(), str(self.values['far_namespace']))
         if self.far == self.get_namespace():
             raise RthtError(f'link: far_namespace resolves to this node\'s own namespace {self.far}: '
@@ -72,8 +76,14 @@ class LinkNode(LoopNode):
             msg_type = message_type(topic)
             source, target = (topic, self._far(topic)) if direction == 'out' else (self._far(topic), topic)
             self._outputs[topic] = self.create_publisher(msg_type, target, self.writer_qos)
-            sources[source] = self.create_subscription(msg_type, source,
-                                                       lambda msg, topic=topic: self._relay(topic, msg), self.qos)
+            if self.realtime:  # bytes in, the same bytes out
+                take = sample_reader(msg_type)
+                sources[source] = self.create_subscription(
+                    msg_type, source, lambda raw, topic=topic, take=take: self._schedule(topic, raw, take(raw)),
+                    self.qos, raw=True)
+            else:
+                sources[source] = self.create_subscription(
+                    msg_type, source, lambda msg, topic=topic: self._relay(topic, msg), self.qos)
         # Control plane, relayed at once: status both ways (our own relays come back on the
         # topic we published them to and are not sent back), the far site's timing reports here.
         from rtht_common.qos import status_qos
@@ -84,7 +94,7 @@ class LinkNode(LoopNode):
         self.create_subscription(TestStatus, self._far(TEST_STATUS), lambda msg: self._relay_status('far', msg),
                                  status_qos())
         self.create_subscription(Timing, self._far(TIMING), self._timing_publisher.publish, status_qos())
-        self._queue: list[tuple[float, int, str, Any, float, Transit]] = []
+        self._queue: list[tuple[float, int, str, bytes, Any, float, Transit]] = []
         self._order = itertools.count()
         self._wake = threading.Condition()
         self._sender: threading.Thread | None = None
@@ -104,16 +114,19 @@ class LinkNode(LoopNode):
         return check(values)
 
     # -- loop topics ----------------------------------------------------------------
+    def _fresh(self, topic: str, step: int) -> bool:
+        """Whether sample ``step`` of ``topic`` is to be relayed: not after the end, nor a repeat of one already
+        relayed (transient-local history on re-match)."""
+        if self.stopped or step < self._expected.get(topic, 0):
+            return False
+        self._expected[topic] = step + 1
+        return True
+
     def _relay(self, topic: str, msg: Any) -> None:
-        if self.stopped:
-            return
+        """Lockstep: the sample the far side gets at this step (:class:`~rtht_link.channel.LockstepRelay`)."""
         step = int(msg.step)
         expected = self._expected.get(topic, 0)
-        if step < expected:
-            return  # a repeat of a sample already relayed (transient-local history on re-match)
-        self._expected[topic] = step + 1
-        if self.realtime:
-            self._schedule(topic, msg)
+        if not self._fresh(topic, step):
             return
         try:
             if step != expected:
@@ -128,30 +141,32 @@ class LinkNode(LoopNode):
         out.step = step
         self._outputs[topic].publish(out)
         rate = self.rate
-        self._record(topic, msg, transit, None if transit.delay is None else transit.delay / rate)
+        self._record(topic, step, from_time_msg(msg.header.stamp), transit,
+                     None if transit.delay is None else transit.delay / rate)
         if CHANNELS[topic] == 'out':
             self.last_step = max(self.last_step, step)
             self.timing.step_done(time.monotonic())
 
-    def _record(self, topic: str, msg: Any, transit: Transit, delay: float | None) -> None:
-        """A ``link_events`` message and the timing figures for one sample."""
-        event = self._event_type(topic=topic, step=int(msg.step), fate=transit.fate,
-                                 delay=float('nan') if delay is None else delay)
-        event.header.stamp = msg.header.stamp
-        self._event_publisher.publish(event)
+    def _record(self, topic: str, step: int, stamp: int, transit: Transit, delay: float | None) -> None:
+        """A ``link_events`` message (stamped ``stamp``, ns: the sample's own) and the timing figures for one
+        sample."""
+        self._event_publisher.publish(cdr.link_event(stamp, topic=topic, step=step, fate=transit.fate,
+                                                     delay=float('nan') if delay is None else delay))
         with self._lock:
             self.timing.link_sample(delay=None if transit.fate == DROPPED else delay,
                                     retransmitted=transit.fate == RETRANSMITTED)
 
-    def _schedule(self, topic: str, msg: Any) -> None:
-        """Realtime: queue ``msg`` for its arrival time, or count it dropped."""
+    def _schedule(self, topic: str, raw: bytes, sample: Any) -> None:
+        """Realtime: queue the bytes ``raw`` of ``sample`` for their arrival time, or count them dropped."""
         now = time.monotonic()
+        if not self._fresh(topic, int(sample.step)):
+            return
         transit = self._channels[topic].send(now)
         if transit.arrival is None:
-            self._record(topic, msg, transit, None)
+            self._record(topic, int(sample.step), from_time_msg(sample.header.stamp), transit, None)
             return
         with self._wake:
-            heapq.heappush(self._queue, (transit.arrival, next(self._order), topic, msg, now, transit))
+            heapq.heappush(self._queue, (transit.arrival, next(self._order), topic, raw, sample, now, transit))
             self._wake.notify()
 
     def _send_due(self) -> None:
@@ -176,14 +191,15 @@ class LinkNode(LoopNode):
             while time.monotonic() < arrival:
                 pass
             with self._wake:
-                _, _, topic, msg, received, transit = heapq.heappop(self._queue)
+                _, _, topic, raw, sample, received, transit = heapq.heappop(self._queue)
             if self.stopped:
                 return
-            self._outputs[topic].publish(msg)
-            self._record(topic, msg, transit, time.monotonic() - received)
+            self._outputs[topic].publish(raw)
+            step = int(sample.step)
+            self._record(topic, step, from_time_msg(sample.header.stamp), transit, time.monotonic() - received)
             if CHANNELS[topic] == 'out':
                 with self._lock:
-                    self.last_step = max(self.last_step, int(msg.step))
+                    self.last_step = max(self.last_step, step)
                     self.timing.step_done(time.monotonic())
 
     # -- control plane ----------------------------------------------------------------
