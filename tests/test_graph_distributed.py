@@ -124,8 +124,8 @@ def test_a_lossy_jittery_link_in_lockstep_is_deterministic_and_counted(tmp_path:
 def test_sites_as_processes_in_real_time_over_a_lossy_link_keep_every_sample_each_process_made(tmp_path: Path) -> None:
     """Real time, a process a site, 5 % of the samples lost each way: site B makes a command and a feedback for
     each demand that reached it (fewer than the steps), and the bag holds every sample each process made
-    (each part's count of its topics equals what its process counted it made) -- the loss is the link's, not
-    the record's. The timing block has each node's report."""
+    (each part's count of its topics equals what its process counted it made, the link's link_events too) --
+    the loss is the link's, not the record's. The timing block has each node's report."""
     config = tolerant_loop(duration=3.0)
     config['link'] = {**LENIENT, 'rate': REALTIME_RATE, 'delay': 0.001, 'loss': 0.05, 'seed': 2}
     config['passivity']['b'] = 25.0
@@ -134,7 +134,7 @@ def test_sites_as_processes_in_real_time_over_a_lossy_link_keep_every_sample_eac
     assert summary['outcome'] == 'finished', summary['reason']
     assert summary['short_parts'] == {} and summary['bag_complete']
     steps = summary['steps']
-    for name in ('numerical', 'passivity', 'transfer', 'rig_sim'):
+    for name in ('numerical', 'passivity', 'transfer', 'rig_sim', 'link'):  # the link: its link_events
         made = summary['produced'][name]
         assert made and summary['parts'][name] == made, name
         for topic, count in made.items():  # the bag's count (site A's topics as the recorder there names them)
@@ -147,6 +147,8 @@ def test_sites_as_processes_in_real_time_over_a_lossy_link_keep_every_sample_eac
     assert commands < demand - 0.02 * demand  # what the link lost never reached site B
     assert set(summary['timing']['nodes']) == {'numerical', 'transfer', 'rig_sim', 'passivity', 'link'}
     assert summary['link'][DISPLACEMENT_DEMAND]['dropped'] > 0
+    # what the parts hold crossed no DDS for the record: the recorder's own part has the status and timing only
+    assert set(summary['parts']['recorder']) <= {'/site_a/test_status', '/site_a/timing'}, summary['parts']
 
 
 @pytest.mark.distributed

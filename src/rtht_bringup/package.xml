@@ -16,6 +16,7 @@
   <exec_depend>rtht_rig_sim</exec_depend>
   <exec_depend>rtht_passivity</exec_depend>
   <exec_depend>rtht_view</exec_depend>
+  <exec_depend>rtht_link</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

@@ -3,7 +3,7 @@
 ``rtht run`` gives each loop process a part of its own (``record.part``) under ``<out>/bag.parts/``
 and the recorder the rest (``recorder.skip``: the topics the parts hold), then merges them into
 ``<out>/bag`` once every process has ended (:func:`rtht_analysis.bag.merge_parts`): the recorder's part
-first (``test_status``, ``timing``, ``link_events``, what no part holds), then the others. A part
+first (``test_status``, ``timing``, what no part holds), then the others. A part
 whose process was killed is taken up to its last commit, and the summary names it
 (:func:`rtht_analysis.bag.short_parts`).
 """
@@ -18,12 +18,15 @@ from rtht_common.topics import (
     ACTUATOR_COMMAND,
     DISPLACEMENT_DEMAND,
     ENERGY,
+    LINK_EVENTS,
     NUMERICAL_STATE,
     PASSIVITY_DAMPING,
     PHYSICAL_FEEDBACK,
 )
 
-#: The loop topics each process publishes, and so writes into its part (``composed``: the loop publisher's).
+#: The loop topics each process publishes, and so writes into its part (``composed``: the loop publisher's), and
+#: the link's ``link_events`` (the link also writes the samples it relays, as the far side gets them:
+#: :data:`rtht_link.config.CHANNELS`).
 PRODUCED: dict[str, tuple[str, ...]] = {
     'numerical': (DISPLACEMENT_DEMAND, NUMERICAL_STATE),
     'transfer': (ACTUATOR_COMMAND,),
@@ -31,23 +34,31 @@ PRODUCED: dict[str, tuple[str, ...]] = {
     'passivity': (PASSIVITY_DAMPING, ENERGY),
 }
 PRODUCED['composed'] = tuple(topic for topics in PRODUCED.values() for topic in topics)
+PRODUCED['link'] = (LINK_EVENTS,)
 
 
-def plan_parts(bag: Path, nodes: Mapping[str, str], *, composed: bool) -> tuple[dict[str, Path], list[str]]:
+def plan_parts(bag: Path, nodes: Mapping[str, str], *, composed: bool,
+               far: str | None = None) -> tuple[dict[str, Path], list[str]]:
     """The part of each process that writes one, and the topics (fully qualified) they hold.
 
-    ``nodes``: node name -> its namespace, for the nodes this run starts that publish loop topics
-    (a third-party rig driver or the link is left out: the recorder records what they publish).
-    Composed, the numerical node's part is the whole loop's (its publisher process writes it)."""
+    ``nodes``: node name -> its namespace, for the nodes this run starts that publish loop topics, and the link
+    (a third-party rig driver is left out: the recorder records what it publishes).
+    Composed, the numerical node's part is the whole loop's (its publisher process writes it). ``far``: the far
+    site's namespace (with a link), where the link publishes the demand it relays."""
     directory = parts_directory(bag)
     parts: dict[str, Path] = {}
     held: list[str] = []
     for node, namespace in nodes.items():
-        if composed and node != 'numerical':
+        if composed and node not in ('numerical', 'link'):
             continue
         kind = 'composed' if composed else node
         if kind not in PRODUCED:
             continue
         parts[node] = directory / kind
         held += [f'{namespace.rstrip("/")}/{topic}' for topic in PRODUCED[kind]]
+        if kind == 'link':
+            from rtht_link.config import CHANNELS
+
+            held += [f'{(namespace if direction == "in" else far or "").rstrip("/")}/{topic}'
+                     for topic, direction in CHANNELS.items()]
     return parts, held

@@ -32,7 +32,7 @@ from typing import IO, Any
 from rtht_analysis.bag import RECORDER as RECORDER_PART
 from rtht_analysis.bag import merge_parts
 from rtht_analysis.graph import with_link_defaults
-from rtht_bringup.bag_parts import plan_parts
+from rtht_bringup.bag_parts import PRODUCED, plan_parts
 from rtht_bringup.config import GraphConfig, write_params_file
 from rtht_bringup.processes import (
     RECORDER_QUIET,
@@ -210,8 +210,8 @@ def _plan(config: GraphConfig, out: Path, *, namespace: str, composed: bool, lin
     loop_nodes = {node: site_of.get(name, 'a') for name, _, _ in processes_to_start
                   for node in PROCESS_NODES.get(name, (name,))}
     producers = {name: spaces[node_site] for name, node_site in loop_nodes.items()
-                 if name in ('numerical', 'transfer', 'rig_sim', 'passivity') and (rig is None or name != rig[0])}
-    parts, held = plan_parts(bag, producers, composed=composed and not link)
+                 if name in PRODUCED and (rig is None or name != rig[0])}
+    parts, held = plan_parts(bag, producers, composed=composed and not link, far=spaces.get('b') if link else None)
     for name, part in parts.items():
         full.setdefault(name, {})['record.part'] = str(part.resolve())
     if held:

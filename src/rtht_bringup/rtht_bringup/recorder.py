@@ -127,7 +127,8 @@ class RecorderNode(ParameterNode):
         # (rtht_common.polled); test_status and timing (a few a second) through ordinary callbacks.
         self._readers = PolledReaders(self, polled, lambda topic: qos)
         self._loop_topics = [topic for topic, msgtype in topics.items() if msgtype in LOOP_TOPICS.values()]
-        self.create_timer(float(self.values['poll_interval']), self.take_samples)
+        if polled:  # a site whose parts hold every loop topic and the link's events: nothing to take, no wake-ups
+            self.create_timer(float(self.values['poll_interval']), self.take_samples)
         self.create_timer(0.1, self._tick)
         self.create_timer(float(self.values['flush_interval']), self.flush)
         # The test starts only once this recorder has matched a publisher of every loop topic it records,

@@ -15,7 +15,7 @@ from rtht_common.stamps import from_time_msg, stamp_ns
 from rtht_common.status import status_message, timing_message, unexpected
 from rtht_common.step import Input, offsets
 from rtht_common.timing import TimingMonitor
-from rtht_common.topics import LOOP_TOPICS
+from rtht_common.topics import RECORDED_TOPICS
 
 
 class LoopNode(ParameterNode):
@@ -436,19 +436,21 @@ def sample_reader(msg_type: Any) -> Callable[[bytes], Any]:
 
 
 def message_type(topic: str) -> Any:
-    """The ``rtht_msgs`` message class of a loop topic (``LOOP_TOPICS`` names it)."""
+    """The ``rtht_msgs`` message class of a loop topic, or of ``link_events`` (``RECORDED_TOPICS`` names it)."""
     from rtht_msgs import msg
 
-    return getattr(msg, LOOP_TOPICS[topic].rsplit('/', 1)[-1])
+    return getattr(msg, RECORDED_TOPICS[topic].rsplit('/', 1)[-1])
 
 
 #: How long a node's READY waits for its on-demand writers to match the readers its graph shows.
 OUTSIDE_READER_WAIT = 2.0
 
 
-def open_part(node: Any, part: str, topics: Sequence[str], *, realtime: bool) -> Any:
+def open_part(node: Any, part: str, topics: Sequence[str], *, realtime: bool,
+              kinds: Mapping[str, str] | None = None) -> Any:
     """This node's part of the test's bag (``record.part``; :class:`rtht_common.bagfile.BagPart`) for the
-    loop ``topics`` it publishes, by their fully qualified names; None when ``part`` is empty. In
+    ``topics`` it publishes (of ``RECORDED_TOPICS``, or named otherwise with their topic of it in ``kinds``: the
+    link's far-side names), by their fully qualified names; None when ``part`` is empty. In
     ``realtime`` its inserts run under ``SCHED_IDLE`` (never on the clock's core when it wants it)."""
     if not part:
         return None
@@ -456,7 +458,9 @@ def open_part(node: Any, part: str, topics: Sequence[str], *, realtime: bool) ->
 
     from rtht_common.bagfile import BagPart
 
-    return BagPart(Path(part), {node.resolve_topic_name(topic): LOOP_TOPICS[topic] for topic in topics},
+    kinds = kinds or {}
+    return BagPart(Path(part), {node.resolve_topic_name(topic): RECORDED_TOPICS[kinds.get(topic, topic)]
+                                for topic in topics},
                    name=node.get_name(), idle=realtime)
 
 
@@ -474,7 +478,9 @@ class LoopOutput:
     """
 
     def __init__(self, node: Any, topic: str, qos: Any, part: Any, *, on_demand: bool = False,
-                 polled: bool = False) -> None:
+                 polled: bool = False, kind: str | None = None) -> None:
+        """``kind``: the topic of ``RECORDED_TOPICS`` whose message ``topic`` carries, when ``topic`` is not one
+        (the link's far-side names)."""
         self.topic = topic
         #: ``polled``: whether a reader was matched at the last :meth:`poll` (an on-demand output then asks the
         #: writer only when its owner polls, not at every sample: the composed loop's publisher, six a tick).
@@ -484,7 +490,7 @@ class LoopOutput:
         if local:  # its loop reader is in this process (a site): DDS only for the readers outside, if no loop node
             on_demand = on_demand or bus.on_demand(topic)
         self.on_demand = on_demand
-        self.publisher = node.create_publisher(message_type(topic), topic, qos)
+        self.publisher = node.create_publisher(message_type(kind or topic), topic, qos)
         if hasattr(node, 'outputs'):
             node.outputs.append(self)
         record = part.writer(node.resolve_topic_name(topic)) if part is not None else None

@@ -22,6 +22,9 @@ LOOP_TOPICS: dict[str, str] = {
 STATUS_TYPE = 'rtht_msgs/msg/TestStatus'
 TIMING_TYPE = 'rtht_msgs/msg/Timing'
 LINK_EVENT_TYPE = 'rtht_msgs/msg/LinkEvent'
+#: Every topic a process may write into its part of the test's bag, with its message type name: the loop topics
+#: and the link's ``link_events`` (two a period, made by the link: recorded where they are made too).
+RECORDED_TOPICS: dict[str, str] = {**LOOP_TOPICS, LINK_EVENTS: LINK_EVENT_TYPE}
 
 #: Fields of each loop topic's message that the loop computes (SI units), in record order.
 FIELDS: dict[str, tuple[str, ...]] = {

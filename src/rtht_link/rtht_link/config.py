@@ -11,7 +11,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from rtht_common.errors import ConfigError
-from rtht_common.params import ParamSpec, rate_spec, reaction_specs, timing_specs
+from rtht_common.params import ParamSpec, rate_spec, reaction_specs, record_spec, timing_specs
 from rtht_common.topics import DISPLACEMENT_DEMAND, PHYSICAL_FEEDBACK
 from rtht_link.channel import LOSS_POLICIES, LinkChannel, LockstepRelay
 
@@ -22,6 +22,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     rate_spec(),
     *timing_specs(),
     *reaction_specs(),  # the executor thread's; the sender thread asks for the same
+    record_spec(),  # its link_events
     ParamSpec('timing.spin', 0.00005, 'Realtime: the sender thread sleeps until this long before each sample is '
               'due, then spins to it (a sleep overshoots by 50-100 us; a spin holds a core and the GIL, twice a '
               'period: the default 0.2 ms of the clock thread took 40 % of a core at 1 kHz and delayed the '

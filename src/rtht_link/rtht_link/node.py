@@ -10,7 +10,9 @@ each through a :class:`~rtht_link.channel.LinkChannel` (``delay``, ``jitter``, `
 ``loss_policy``, ``seed``). ``test_status`` is relayed both ways and the far site's
 ``timing`` to this site, unchanged and at once (the control plane is not emulated: an
 abort must reach every node). Each relayed sample gives a ``link_events`` message (its
-fate and delay), and the link's ``timing`` report carries the measured one-way delays.
+fate and delay), written into the link's part of the test's bag (``record.part``) and on DDS
+only while a reader is matched (``ros2 topic echo``; the recorder, for a link with no part), and
+the link's ``timing`` report carries the measured one-way delays.
 
 * **lockstep**: the far side receives, at step ``j`` and stamped as step ``j``, the newest
   sample that has arrived by step ``j`` (the sample of step ``j - d`` for a delay of ``d``
@@ -32,9 +34,11 @@ import threading
 import time
 from typing import Any
 
+from rclpy.serialization import serialize_message
+
 from rtht_common import cdr
 from rtht_common.errors import RthtError
-from rtht_common.loop_node import LoopNode, message_type, sample_reader
+from rtht_common.loop_node import LoopNode, LoopOutput, message_type, open_part, sample_reader
 from rtht_common.process import raise_calling_thread, run_node
 from rtht_common.stamps import from_time_msg
 from rtht_common.topics import LINK_EVENTS, TEST_STATUS, TIMING
@@ -59,13 +63,17 @@ class LinkNode(LoopNode):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__('link', PARAMETERS, {}, **kwargs)
-        from rtht_msgs.msg import LinkEvent, TestStatus, Timing
+        from rtht_msgs.msg import TestStatus, Timing
 
         self.far = far_namespace(self.get_namespace(), str(self.values['far_namespace']))
         if self.far == self.get_namespace():
             raise RthtError(f'link: far_namespace resolves to this node\'s own namespace {self.far}: '
                             'the two sites need namespaces of their own')
-        self._event_publisher = self.create_publisher(LinkEvent, LINK_EVENTS, self.writer_qos)
+        # Its part holds what it publishes: each relayed sample as the far side gets it, and the link_events.
+        targets = {topic: self._far(topic) if direction == 'out' else topic for topic, direction in CHANNELS.items()}
+        self.part = open_part(self, str(self.values['record.part']), (LINK_EVENTS, *targets.values()),
+                              realtime=self.realtime, kinds={target: topic for topic, target in targets.items()})
+        self._events = LoopOutput(self, LINK_EVENTS, self.writer_qos, self.part, on_demand=True)
         self._lock = threading.Lock()  # the timing monitor, shared with the realtime sender thread
         self._expected: dict[str, int] = {}
         self._relays = build_relays(self.values) if not self.realtime else {}
@@ -74,8 +82,8 @@ class LinkNode(LoopNode):
         sources: dict[str, Any] = {}
         for topic, direction in CHANNELS.items():
             msg_type = message_type(topic)
-            source, target = (topic, self._far(topic)) if direction == 'out' else (self._far(topic), topic)
-            self._outputs[topic] = self.create_publisher(msg_type, target, self.writer_qos)
+            source = topic if direction == 'out' else self._far(topic)
+            self._outputs[topic] = LoopOutput(self, targets[topic], self.writer_qos, self.part, kind=topic)
             if self.realtime:  # bytes in, the same bytes out
                 take = sample_reader(msg_type)
                 sources[source] = self.create_subscription(
@@ -139,7 +147,7 @@ class LinkNode(LoopNode):
         out = msg_type() if delivered is None else _copy(delivered, msg_type)
         out.header.stamp = msg.header.stamp
         out.step = step
-        self._outputs[topic].publish(out)
+        self._outputs[topic].publish(serialize_message(out))
         rate = self.rate
         self._record(topic, step, from_time_msg(msg.header.stamp), transit,
                      None if transit.delay is None else transit.delay / rate)
@@ -150,9 +158,10 @@ class LinkNode(LoopNode):
     def _record(self, topic: str, step: int, stamp: int, transit: Transit, delay: float | None) -> None:
         """A ``link_events`` message (stamped ``stamp``, ns: the sample's own) and the timing figures for one
         sample."""
-        self._event_publisher.publish(cdr.link_event(stamp, topic=topic, step=step, fate=transit.fate,
-                                                     delay=float('nan') if delay is None else delay))
-        with self._lock:
+        event = cdr.link_event(stamp, topic=topic, step=step, fate=transit.fate,
+                               delay=float('nan') if delay is None else delay)
+        with self._lock:  # the executor thread records a lost sample, the sender thread one it delivered
+            self._events.publish(event)
             self.timing.link_sample(delay=None if transit.fate == DROPPED else delay,
                                     retransmitted=transit.fate == RETRANSMITTED)
 
