@@ -5,8 +5,9 @@ The loop nodes write what they publish into parts of the test's bag themselves
 recorder then neither subscribes to nor writes. What it writes is its own part: ``rtht run`` merges it with the others.
 
 In a distributed test (``far_namespaces``) it records the other sites' loop topics too, in
-their own namespaces, and the link's ``link_events``: the bag holds what each side saw and
-what the link did. The bag's metadata names the recorder's namespace (custom data
+their own namespaces, and the link's ``link_events``, those no part holds (``rtht run`` gives the
+link a part: the samples it relays and its events): the bag holds what each side saw and what
+the link did. The bag's metadata names the recorder's namespace (custom data
 ``rtht.namespace``): the analysis reads the loop from that site's point of view.
 
 Messages are stored as the serialized CDR they arrived in (raw readers: no deserialisation on the

@@ -14,7 +14,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               minimum=0.0, exclusive_minimum=True),
     ParamSpec('stop_on_end', True, 'Exit once the bag is closed after the end of the test'),
     ParamSpec('far_namespaces', [''], 'Namespaces of the other sites of a distributed test (e.g. /site_b): their '
-              'loop topics are recorded too, and the link\'s link_events (empty: one site)'),
+              'loop topics are recorded too, and the link\'s link_events, when no part holds them (empty: one site)'),
     ParamSpec('flush_interval', 1.0, 'sqlite3 storage: commit what was recorded this often, so a recorder killed '
               'mid-test loses at most this much (rtht run recovers the rest; mcap is written at close only)', 's',
               minimum=0.0, exclusive_minimum=True),

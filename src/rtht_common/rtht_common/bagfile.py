@@ -5,8 +5,9 @@ A sample is recorded in the process that makes it (:class:`BagPart`): the numeri
 ``physical_feedback``, the passivity node ``energy`` and ``passivity_damping`` (the composed loop's
 publisher process all six), each into its own part -- the same topics, CDR bytes and header
 stamps the recorder wrote when it read them over DDS, which then carried every sample a second
-time for the recorder alone. What no part holds (``test_status``, ``timing``, ``link_events``, a
-third-party rig driver's feedback, the link's relayed copies) the recorder still records.
+time for the recorder alone; the link writes the samples it relays (as the far side gets them) and its
+``link_events``. What no part holds (``test_status``, ``timing``, a third-party rig driver's feedback,
+what a node started without a part publishes) the recorder still records.
 
 A part is a rosbag2 sqlite3 bag of its own: the loop's thread only appends ``(topic, stamp, bytes)``
 to a list; a thread of the part inserts the list every ``batch_interval`` (one ``executemany``,
