@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 import pytest
-from loops import tolerant_loop
+from loops import LENIENT, REALTIME_RATE, tolerant_loop
 from recording import committed
 
 from rtht_analysis.bag import read_test_bag
@@ -91,6 +91,48 @@ def test_kill_9_of_a_node_ends_the_test_aborted_with_a_summary_and_a_readable_ba
     assert list(summary['short_parts']) == [victim] and summary['short_parts'][victim]['recovered'] is True
     assert not summary['bag_complete']
     assert set(summary['parts']) == {'numerical', 'transfer', 'rig_sim', 'passivity', 'recorder'}
+
+
+@pytest.mark.parametrize(('victim', 'executable', 'link', 'short'), [
+    ('graph', 'composed_node', False, set()),  # the loop's part is its publisher process's: written to the end
+    ('site_a', 'site_a_node', True, {'numerical', 'passivity'}),
+    ('site_b', 'site_b_node', True, {'transfer', 'rig_sim'}),
+    ('link', 'link_node', True, {'link'})])
+def test_kill_9_of_a_composed_or_a_site_process_ends_the_test_aborted_with_a_readable_bag(
+        tmp_path: Path, victim: str, executable: str, link: bool, short: set[str]) -> None:
+    """The composed loop's process, either site's process and the link, each killed mid-test in real time: the test
+    ends aborted naming it, the parts its threads wrote are taken up to their last commit and named short, the
+    others are whole, and the bag reads back with the abort and a gapless prefix of the loop."""
+    config = tolerant_loop(realtime=True, duration=30.0)
+    if link:
+        config['link'] = {**LENIENT, 'rate': REALTIME_RATE, 'delay': 0.001}
+    out = tmp_path / 'run'
+    params = (out / 'params.yaml').resolve()
+    killed: list[float] = []
+
+    def kill_soon() -> None:
+        deadline = time.monotonic() + 60.0
+        while committed(out / 'bag', 'energy') == 0 and time.monotonic() < deadline:
+            time.sleep(0.1)
+        pid = _pid_of(executable, params)
+        assert pid is not None
+        os.kill(pid, signal.SIGKILL)
+        killed.append(time.monotonic())
+
+    with pytest.raises(LaunchError, match=rf'node {victim} was killed by SIGKILL before the test ended'):
+        run_test(config, out, progress=None, composed=True, link=link,
+                 on_running=lambda: threading.Thread(target=kill_soon, daemon=True).start())
+    assert killed, 'the test ended before the kill'
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['outcome'] == 'aborted' and f'node {victim} was killed by SIGKILL' in summary['reason']
+    assert 'bag_error' not in summary, summary['bag_error']
+    assert 0 < summary['steps'] < 6000  # 30 s at 200 Hz
+    assert set(summary['short_parts']) == short, summary['short_parts']
+    assert all(part['recovered'] for part in summary['short_parts'].values()), summary['short_parts']
+    bag = read_test_bag(out / 'bag')
+    assert bag.final_status() is not None and bag.final_status()['state'] == 3
+    energy = bag.traces['energy']['step']
+    assert energy.size > 0 and energy.tolist() == list(range(energy.size))  # a gapless prefix of the test
 
 
 def test_kill_9_of_the_composed_loops_publisher_process_ends_the_test_saying_so(tmp_path: Path) -> None:
