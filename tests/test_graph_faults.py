@@ -13,6 +13,7 @@ import os
 import signal
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -41,6 +42,33 @@ def _pid_of(executable: str, params: Path) -> int | None:
     return None
 
 
+def _killer(out: Path, executable: str, killed: list[float], *, settle: float = 0.0) -> Callable[[], None]:
+    """An ``on_running`` callback: ``settle`` s into the test, and once its bag has committed some energy, ``kill
+    -9`` of the process that runs ``executable`` with this run's params file (its time into ``killed``)."""
+    params = (out / 'params.yaml').resolve()
+
+    def kill_soon() -> None:
+        time.sleep(settle)
+        # The recorder can match a publisher seconds late on a loaded host (its first samples then come
+        # late); the bag up to the fault must hold something of the loop before the kill.
+        deadline = time.monotonic() + 60.0
+        while committed(out / 'bag', 'energy') == 0 and time.monotonic() < deadline:
+            time.sleep(0.1)
+        pid = _pid_of(executable, params)
+        assert pid is not None
+        os.kill(pid, signal.SIGKILL)
+        killed.append(time.monotonic())
+
+    return lambda: threading.Thread(target=kill_soon, daemon=True).start()
+
+
+def _assert_aborted_with_a_gapless_prefix(path: Path) -> None:
+    bag = read_test_bag(path)
+    assert bag.final_status() is not None and bag.final_status()['state'] == 3
+    energy = bag.traces['energy']['step']
+    assert energy.size > 0 and energy.tolist() == list(range(energy.size))  # a gapless prefix of the test
+
+
 @pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
 @pytest.mark.parametrize(('victim', 'executable'), [('rig_sim', 'rig_sim_node'), ('transfer', 'transfer_node'),
                                                     ('passivity', 'passivity_node'),
@@ -54,27 +82,10 @@ def test_kill_9_of_a_node_ends_the_test_aborted_with_a_summary_and_a_readable_ba
         for node in ('transfer', 'rig_sim', 'passivity'):  # a run of late samples is not the fault here
             config[node]['bad_input.max_consecutive'] = 1_000_000
     out = tmp_path / 'run'
-    params = (out / 'params.yaml').resolve()
     killed: list[float] = []
-
-    def kill_soon() -> None:
-        time.sleep(1.5)
-        # The recorder can match a publisher seconds late on a loaded host (its first samples then come
-        # late); the bag up to the fault must hold something of the loop before the kill.
-        deadline = time.monotonic() + 60.0
-        while committed(out / 'bag', 'energy') == 0 and time.monotonic() < deadline:
-            time.sleep(0.1)
-        pid = _pid_of(executable, params)
-        assert pid is not None
-        os.kill(pid, signal.SIGKILL)
-        killed.append(time.monotonic())
-
-    def on_running() -> None:
-        threading.Thread(target=kill_soon, daemon=True).start()
-
     with pytest.raises(LaunchError, match=rf'node {victim} was killed by SIGKILL before the test ended'):
         try:
-            run_test(config, out, progress=None, on_running=on_running)
+            run_test(config, out, progress=None, on_running=_killer(out, executable, killed, settle=1.5))
         finally:
             if not killed and (out / 'summary.json').exists():  # it ended before the kill: say why
                 print('ended before the kill:', json.loads((out / 'summary.json').read_text())['reason'])
@@ -107,21 +118,9 @@ def test_kill_9_of_a_composed_or_a_site_process_ends_the_test_aborted_with_a_rea
     if link:
         config['link'] = {**LENIENT, 'rate': REALTIME_RATE, 'delay': 0.001}
     out = tmp_path / 'run'
-    params = (out / 'params.yaml').resolve()
     killed: list[float] = []
-
-    def kill_soon() -> None:
-        deadline = time.monotonic() + 60.0
-        while committed(out / 'bag', 'energy') == 0 and time.monotonic() < deadline:
-            time.sleep(0.1)
-        pid = _pid_of(executable, params)
-        assert pid is not None
-        os.kill(pid, signal.SIGKILL)
-        killed.append(time.monotonic())
-
     with pytest.raises(LaunchError, match=rf'node {victim} was killed by SIGKILL before the test ended'):
-        run_test(config, out, progress=None, composed=True, link=link,
-                 on_running=lambda: threading.Thread(target=kill_soon, daemon=True).start())
+        run_test(config, out, progress=None, composed=True, link=link, on_running=_killer(out, executable, killed))
     assert killed, 'the test ended before the kill'
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['outcome'] == 'aborted' and f'node {victim} was killed by SIGKILL' in summary['reason']
@@ -129,10 +128,7 @@ def test_kill_9_of_a_composed_or_a_site_process_ends_the_test_aborted_with_a_rea
     assert 0 < summary['steps'] < 6000  # 30 s at 200 Hz
     assert set(summary['short_parts']) == short, summary['short_parts']
     assert all(part['recovered'] for part in summary['short_parts'].values()), summary['short_parts']
-    bag = read_test_bag(out / 'bag')
-    assert bag.final_status() is not None and bag.final_status()['state'] == 3
-    energy = bag.traces['energy']['step']
-    assert energy.size > 0 and energy.tolist() == list(range(energy.size))  # a gapless prefix of the test
+    _assert_aborted_with_a_gapless_prefix(out / 'bag')
 
 
 def test_kill_9_of_the_composed_loops_publisher_process_ends_the_test_saying_so(tmp_path: Path) -> None:
@@ -142,21 +138,10 @@ def test_kill_9_of_the_composed_loops_publisher_process_ends_the_test_saying_so(
     tell the graph), and the loop's part is taken up to its last commit, named short."""
     config = tolerant_loop(realtime=True, duration=30.0)
     out = tmp_path / 'run'
-    params = (out / 'params.yaml').resolve()
     killed: list[float] = []
-
-    def kill_soon() -> None:
-        deadline = time.monotonic() + 60.0
-        while committed(out / 'bag', 'energy') == 0 and time.monotonic() < deadline:
-            time.sleep(0.1)
-        pid = _pid_of('rtht_bringup.loop_publisher', params)
-        assert pid is not None
-        os.kill(pid, signal.SIGKILL)
-        killed.append(time.monotonic())
-
     with pytest.raises(LaunchError, match='incomplete'):
         run_test(config, out, progress=None, composed=True,
-                 on_running=lambda: threading.Thread(target=kill_soon, daemon=True).start())
+                 on_running=_killer(out, 'rtht_bringup.loop_publisher', killed))
     assert killed, 'the test ended before the kill'
     summary = json.loads((out / 'summary.json').read_text())
     assert summary['outcome'] == 'aborted'
@@ -165,10 +150,7 @@ def test_kill_9_of_the_composed_loops_publisher_process_ends_the_test_saying_so(
     assert not summary['bag_complete']
     (short, part), = summary['short_parts'].items()
     assert part['recovered'] is True, summary['short_parts']
-    bag = read_test_bag(out / 'bag')
-    assert bag.final_status() is not None and bag.final_status()['state'] == 3
-    energy = bag.traces['energy']['step']
-    assert energy.size > 0 and energy.tolist() == list(range(energy.size))  # a gapless prefix of the test
+    _assert_aborted_with_a_gapless_prefix(out / 'bag')
 
 
 def test_kill_9_of_the_recorder_leaves_what_it_committed_readable(tmp_path: Path) -> None:
