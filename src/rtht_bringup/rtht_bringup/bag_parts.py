@@ -13,6 +13,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from pathlib import Path
 
+from rtht_link.config import CHANNELS
+
 from rtht_common.bagfile import parts_directory
 from rtht_common.topics import (
     ACTUATOR_COMMAND,
@@ -24,9 +26,8 @@ from rtht_common.topics import (
     PHYSICAL_FEEDBACK,
 )
 
-#: The loop topics each process publishes, and so writes into its part (``composed``: the loop publisher's), and
-#: the link's ``link_events`` (the link also writes the samples it relays, as the far side gets them:
-#: :data:`rtht_link.config.CHANNELS`).
+#: The topics each process publishes in its own namespace, and so writes into its part: the loop topics
+#: (``composed``: the loop publisher's), and the link's ``link_events`` and the feedback it relays to its site.
 PRODUCED: dict[str, tuple[str, ...]] = {
     'numerical': (DISPLACEMENT_DEMAND, NUMERICAL_STATE),
     'transfer': (ACTUATOR_COMMAND,),
@@ -34,7 +35,10 @@ PRODUCED: dict[str, tuple[str, ...]] = {
     'passivity': (PASSIVITY_DAMPING, ENERGY),
 }
 PRODUCED['composed'] = tuple(topic for topics in PRODUCED.values() for topic in topics)
-PRODUCED['link'] = (LINK_EVENTS,)
+PRODUCED['link'] = (LINK_EVENTS, *(topic for topic, direction in CHANNELS.items() if direction == 'in'))
+#: What a process publishes in the far site's namespace (with a link): the demand the link relays there.
+FAR_PRODUCED: dict[str, tuple[str, ...]] = {'link': tuple(topic for topic, direction in CHANNELS.items()
+                                                          if direction == 'out')}
 
 
 def plan_parts(bag: Path, nodes: Mapping[str, str], *, composed: bool,
@@ -56,9 +60,6 @@ def plan_parts(bag: Path, nodes: Mapping[str, str], *, composed: bool,
             continue
         parts[node] = directory / kind
         held += [f'{namespace.rstrip("/")}/{topic}' for topic in PRODUCED[kind]]
-        if kind == 'link':
-            from rtht_link.config import CHANNELS
-
-            held += [f'{(namespace if direction == "in" else far or "").rstrip("/")}/{topic}'
-                     for topic, direction in CHANNELS.items()]
+        if far is not None:
+            held += [f'{far.rstrip("/")}/{topic}' for topic in FAR_PRODUCED.get(kind, ())]
     return parts, held
