@@ -273,12 +273,12 @@ def lockstep_composed(*, rounds: int, duration: float, steps: int) -> tuple[floa
 
 
 def graph_run(*, timing: str, composed: bool, duration: float, rate: float = 1000.0, priority: int = 0,
-              link_delay: float | None = None, react_priority: int = 0, link_loss: float = 0.0) -> dict:
+              link_delay: float | None = None, react_priority: int | None = None, link_loss: float = 0.0) -> dict:
     """The timing block of one run of the bench's test (``link_delay``: through the link node, that
     one-way delay in s), with ``recorded``, the fewest samples the bag holds of the loop's topics.
     ``priority`` is the clock thread's; ``react_priority`` the executor thread's of each reacting node
-    in a process of its own (and the link's sender thread): 0 by default, since raising them did not
-    help on this 2-core host (docs/real-time.md)."""
+    in a process of its own (and the link's sender thread); None: the launcher's default (0, or one below
+    the clock for two sites composed: :func:`rtht_bringup.launcher.react_below_the_clock`)."""
     from rtht_bringup.launcher import run_test
 
     nodes = ('numerical', 'transfer', 'rig_sim', 'passivity') + (() if link_delay is None else ('link',))
@@ -288,7 +288,7 @@ def graph_run(*, timing: str, composed: bool, duration: float, rate: float = 100
     config['passivity']['b'] = 25.0
     config['rig_sim']['internal_rate'] = max(20000.0, rate)
     config['numerical']['timing.priority'] = priority
-    for node in nodes[1:]:
+    for node in nodes[1:] if react_priority is not None else ():
         config[node]['timing.priority'] = react_priority
     if link_delay is not None:
         config['link'].update(delay=link_delay, loss=link_loss, seed=1)

@@ -78,6 +78,26 @@ SITES: tuple[tuple[str, str, str], ...] = (
 )
 #: The loop nodes each process of a run holds (a process not named here is the node of its name).
 PROCESS_NODES = {'graph': ('numerical',), 'site_a': ('numerical', 'passivity'), 'site_b': ('transfer', 'rig_sim')}
+#: The nodes that react to their inputs, each spun by an executor thread of its process's (and the link's sender).
+REACTING = ('passivity', 'transfer', 'rig_sim', 'link')
+
+
+def react_below_the_clock(config: GraphConfig) -> GraphConfig:
+    """``config`` for two sites composed in real time (``rtht run --link --composed``): each reacting node's
+    ``timing.priority`` one below the clock thread's (``numerical.timing.priority``), unless set.
+
+    Around the link, a sample crosses four processes a period: site A's clock thread publishes the demand,
+    the link's threads relay it, site B's executor thread answers, the link relays the feedback, site A's
+    executor thread takes it. At the normal priority each of those wakes can wait for a core behind any
+    other thread; just below the clock, none waits but for the clock and the other threads of the loop.
+    On this project's 2-core host the loop latency p99 went from 3.18-3.75 ms (0 each, or the link alone
+    at 49) to 3.00-3.10 ms, with site A's overruns unchanged (docs/real-time.md).
+    """
+    numerical = config.get('numerical', {})
+    clock = int(numerical.get('timing.priority', 0))
+    if numerical.get('timing.mode') != 'realtime' or clock < 2:
+        return config
+    return {**config, **{node: {'timing.priority': clock - 1, **config.get(node, {})} for node in REACTING}}
 
 
 def executable(package: str, name: str) -> Path:
@@ -167,6 +187,8 @@ def _plan(config: GraphConfig, out: Path, *, namespace: str, composed: bool, lin
     recorder_bag = parts_directory(bag) / RECORDER_PART  # the recorder's part; the others are the loop processes'
     out.mkdir(parents=True, exist_ok=True)
     spaces = site_namespaces(namespace, link)
+    if composed and link:
+        config = react_below_the_clock(config)
     full: GraphConfig = {node: dict(values) for node, values in with_link_defaults(config).items()}
     full.setdefault('recorder', {}).update({'output': str(recorder_bag.resolve()), 'storage': 'sqlite3'})
     required = ['transfer', 'rig_sim', 'passivity', 'recorder']
