@@ -262,7 +262,8 @@ def reaction_specs() -> tuple[ParamSpec, ...]:
     return (
         ParamSpec('timing.priority', 0, 'Realtime, in a process of its own: SCHED_FIFO priority of the thread that '
                   'runs this node\'s executor (its input callbacks; 1-99, 0: the normal scheduler). Needs '
-                  'CAP_SYS_NICE or an rtprio limit; refused, the test runs on with a warning',
+                  'CAP_SYS_NICE or an rtprio limit; refused, the test runs on with a warning. rtht run --link '
+                  '--composed sets it one below numerical.timing.priority unless it is set',
                   minimum=0, maximum=99, integer=True),
     )
 

@@ -92,13 +92,20 @@ def apply_privileges(privileges: Privileges, warn: Callable[[str], None], *,
                  f'{thread} runs on any core')
     if privileges.priority > 0:
         try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(privileges.priority))
+            with _POLICIES:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(privileges.priority))
+                make_normal()  # no idle thread may hold the GIL this thread waits for (make_idle)
             granted.append(f'SCHED_FIFO {privileges.priority}')
         except (OSError, AttributeError) as error:
             warn(f'timing.priority={privileges.priority} (SCHED_FIFO) refused by the OS '
                  f'({getattr(error, "strerror", None) or error}; it needs CAP_SYS_NICE or an rtprio limit): '
                  f'{thread} runs at normal priority')
     return granted
+
+
+#: Taken to change a policy that depends on the others of this process (:func:`make_idle`, SCHED_FIFO).
+_POLICIES = threading.Lock()
+_RAISED = tuple(getattr(os, name) for name in ('SCHED_FIFO', 'SCHED_RR') if hasattr(os, name))
 
 
 def _threads_of(process: int | str = 'self') -> list[int]:
@@ -136,18 +143,37 @@ def make_idle(*, process: bool = False) -> bool:
     the clock thread whenever they woke (the part's batch every 50 ms showed as an overrun every 52
     steps at 1 kHz, priority 0). Any user may lower their own threads' policy; False when the OS has
     no ``SCHED_IDLE`` (not Linux) or refused it, and the work runs at the normal policy.
+
+    Not in a process one of whose threads runs under ``SCHED_FIFO`` (False, and granting a thread
+    ``SCHED_FIFO`` makes the process's idle threads normal again): an idle thread that holds the GIL
+    keeps it while any normal thread of the host wants its core, and the raised thread waits for it.
+    Beside two busy processes on two cores, the two-site loop of ``rtht run --link --composed`` (the
+    clock at 50, the reacting threads at 49) overran 48 % of its periods with a loop latency of
+    hundreds of ms; with its parts' threads normal, 1.4 % and 8 ms (docs/real-time.md). A normal
+    thread cannot take a core from a ``SCHED_FIFO`` one, so beside one it costs nothing.
     """
     idle = getattr(os, 'SCHED_IDLE', None)
     if idle is None:
         return False
-    for tid in _threads_of() if process else [0]:
-        try:
-            os.sched_setscheduler(tid, idle, os.sched_param(0))
-        except ProcessLookupError:
-            continue  # a thread that ended since the listing
-        except OSError:
+    with _POLICIES:
+        if any(_policy(tid) in _RAISED for tid in _threads_of()):
             return False
+        for tid in _threads_of() if process else [0]:
+            try:
+                os.sched_setscheduler(tid, idle, os.sched_param(0))
+            except ProcessLookupError:
+                continue  # a thread that ended since the listing
+            except OSError:
+                return False
     return True
+
+
+def _policy(tid: int) -> int | None:
+    """The scheduling policy of thread ``tid`` of this process, None once it has ended."""
+    try:
+        return os.sched_getscheduler(tid)
+    except OSError:
+        return None
 
 
 class ClockThread:

@@ -175,3 +175,42 @@ def test_make_normal_of_another_process_gives_each_of_its_idle_threads_the_norma
     finally:
         child.communicate('', timeout=60)
     make_normal(process=child.pid)  # it has ended: nothing to do, no error
+
+
+@pytest.mark.skipif(not hasattr(os, 'SCHED_IDLE'), reason='SCHED_IDLE is Linux only')
+def test_no_thread_is_idle_in_a_process_with_a_sched_fifo_thread() -> None:
+    """An idle thread holding the GIL would hold off the raised one while any normal thread of the host wants
+    its core: granting SCHED_FIFO makes the idle threads normal, and none goes idle afterwards (a child
+    process, so that pytest itself stays as it is)."""
+    import subprocess
+    import sys
+
+    script = ('import os, threading\n'
+              'from rtht_common.scheduler import Privileges, apply_privileges, make_idle\n'
+              'idle, raised, release = threading.Event(), threading.Event(), threading.Event()\n'
+              'def writer():\n'
+              '    assert make_idle()\n'
+              '    idle.set()\n'
+              '    release.wait(30)\n'
+              'granted = []\n'
+              'def clock():\n'
+              '    granted.extend(apply_privileges(Privileges(priority=1), lambda line: None))\n'
+              '    raised.set()\n'
+              '    release.wait(30)\n'
+              'threads = [threading.Thread(target=writer)]; threads[0].start(); assert idle.wait(30)\n'
+              'assert os.sched_getscheduler(threads[0].native_id) == os.SCHED_IDLE\n'
+              'threads.append(threading.Thread(target=clock)); threads[1].start(); assert raised.wait(30)\n'
+              'if not granted:\n'
+              '    print("refused")\n'
+              'else:\n'
+              '    later = []\n'
+              '    def another():\n'
+              '        later.extend([make_idle(), os.sched_getscheduler(0)])\n'
+              '    extra = threading.Thread(target=another); extra.start(); extra.join()\n'
+              '    print(os.sched_getscheduler(threads[0].native_id) == os.SCHED_OTHER, later == [False, os.SCHED_OTHER])\n'
+              'release.set()\n'
+              'for thread in threads: thread.join()\n')
+    out = subprocess.run([sys.executable, '-c', script], check=True, timeout=60, capture_output=True, text=True).stdout
+    if 'refused' in out:
+        pytest.skip('SCHED_FIFO refused here (no CAP_SYS_NICE or rtprio limit)')
+    assert out.split() == ['True', 'True']
