@@ -207,7 +207,8 @@ def test_no_thread_is_idle_in_a_process_with_a_sched_fifo_thread() -> None:
               '    def another():\n'
               '        later.extend([make_idle(), os.sched_getscheduler(0)])\n'
               '    extra = threading.Thread(target=another); extra.start(); extra.join()\n'
-              '    print(os.sched_getscheduler(threads[0].native_id) == os.SCHED_OTHER, later == [False, os.SCHED_OTHER])\n'
+              '    writer = os.sched_getscheduler(threads[0].native_id)\n'
+              '    print(writer == os.SCHED_OTHER, later == [False, os.SCHED_OTHER])\n'
               'release.set()\n'
               'for thread in threads: thread.join()\n')
     out = subprocess.run([sys.executable, '-c', script], check=True, timeout=60, capture_output=True, text=True).stdout
