@@ -60,23 +60,32 @@ def _raise_executor_thread(nodes: Sequence[Node]) -> None:
     Called once the nodes exist, so the middleware's threads, made with the context and the
     participant, keep the normal scheduler: raised with them (``chrt -a``), a 1 kHz test aborted
     within half a second, twice (docs/real-time.md); a thread started later inherits the priority.
+    Of those, only the threads that receive samples are raised with it
+    (:func:`rtht_common.scheduler.raise_receive_threads`): each sample wakes one of them before the executor.
     """
+    from rtht_common.scheduler import raise_receive_threads
+
     asked = [(request, node) for node in nodes
              if (request := getattr(node, 'executor_privileges', lambda: None)()) is not None]
     if asked:
         request, node = max(asked, key=lambda pair: pair[0].priority)
-        raise_calling_thread(node, request, thread='the executor thread')
+        if raise_calling_thread(node, request, thread='the executor thread'):
+            receivers = raise_receive_threads(request.priority)
+            if receivers:
+                node.get_logger().info(f'the middleware\'s receive threads ({", ".join(receivers)}): '
+                                       f'SCHED_FIFO {request.priority}')
 
 
-def raise_calling_thread(node: Node, privileges: Any, *, thread: str) -> None:
+def raise_calling_thread(node: Node, privileges: Any, *, thread: str) -> bool:
     """Ask the OS for ``privileges`` (:class:`rtht_common.scheduler.Privileges`) for the calling
     thread, named ``thread`` in ``node``'s log: one info line for what was granted, one warning
-    line for each refusal."""
+    line for each refusal. Whether the priority was granted."""
     from rtht_common.scheduler import apply_privileges
 
     granted = apply_privileges(privileges, warn=node.get_logger().warning, thread=thread)
     if granted:
         node.get_logger().info(f'{thread}: {", ".join(granted)}')
+    return any(each.startswith('SCHED_FIFO') for each in granted)
 
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:

@@ -37,6 +37,7 @@ import ctypes
 import ctypes.util
 import gc
 import os
+import re
 import sys
 import threading
 import time
@@ -166,6 +167,43 @@ def make_idle(*, process: bool = False) -> bool:
             except OSError:
                 return False
     return True
+
+
+#: The middleware's threads that receive samples: Fast DDS names them by transport and port (``dds.shm.7415``,
+#: ``dds.udp.7411``); its other threads (``dds.ev.0``, the ``dds.shm.wdog`` watchdog, the async writer) keep
+#: the normal scheduler.
+RECEIVE_THREADS = re.compile(r'dds\.(shm|udp)\.[0-9]+')
+
+
+def raise_receive_threads(priority: int, *, names: re.Pattern[str] = RECEIVE_THREADS) -> list[str]:
+    """Put this process's threads whose name matches ``names`` (the middleware's receive threads) under
+    ``SCHED_FIFO`` ``priority``; return the names of those raised (none if the OS refuses).
+
+    A sample for a node's callback first wakes one of them (it hands the sample to the executor), then
+    the executor thread: raising the executor thread alone left the first wake at the normal priority,
+    queued behind any other thread of the host. In the two-site loop (``rtht run --link --composed``) on
+    a slow hour of this project's 2-core host, raising them too cut the loop latency p50/p99 from
+    3.04-3.05/5.18-5.42 ms to 2.52-2.53/3.52-3.96 ms, site A's overruns the same (docs/real-time.md).
+    The threads exist once the node's participant does; those made later (none, in our nodes) are not
+    raised.
+    """
+    raised = []
+    for tid in _threads_of():
+        try:
+            with open(f'/proc/self/task/{tid}/comm') as comm:
+                name = comm.read().strip()
+        except OSError:
+            continue  # a thread that ended since the listing
+        if not names.fullmatch(name):
+            continue
+        try:
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+        except ProcessLookupError:
+            continue
+        except OSError:
+            break  # refused: the rest keep the normal scheduler too
+        raised.append(name)
+    return sorted(raised)
 
 
 def _policy(tid: int) -> int | None:
