@@ -183,7 +183,8 @@ def raise_receive_threads(priority: int, *, names: re.Pattern[str] = RECEIVE_THR
     the executor thread: raising the executor thread alone left the first wake at the normal priority,
     queued behind any other thread of the host. In the two-site loop (``rtht run --link --composed``) on
     a slow hour of this project's 2-core host, raising them too cut the loop latency p50/p99 from
-    3.04-3.05/5.18-5.42 ms to 2.52-2.53/3.52-3.96 ms, site A's overruns the same (docs/real-time.md).
+    3.04-3.05/5.18-5.42 ms to 2.52-2.53/3.52-3.96 ms, site A's overruns the same (on a slower hour still,
+    latency p99 4.4-4.5 against 5.6-7.0 ms, but 1.25-1.38 % overruns against 0.52-0.97 %: docs/real-time.md).
     The threads exist once the node's participant does; those made later (none, in our nodes) are not
     raised.
     """

@@ -184,7 +184,6 @@ def test_no_thread_is_idle_in_a_process_with_a_sched_fifo_thread() -> None:
     its core: granting SCHED_FIFO makes the idle threads normal, and none goes idle afterwards (a child
     process, so that pytest itself stays as it is)."""
     import subprocess
-    import sys
 
     script = ('import os, threading\n'
               'from rtht_common.scheduler import Privileges, apply_privileges, make_idle\n'
