@@ -4,6 +4,7 @@ in real time its executor thread asks for its priority."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 import rclpy
@@ -57,11 +58,11 @@ def test_a_realtime_node_of_its_own_asks_for_its_executor_threads_priority(monke
     import os
 
     from rtht_common import process
-    from rtht_common.scheduler import Privileges
+    from rtht_common.scheduler import RECEIVE_THREADS, Privileges
 
-    asked: list[tuple[int, int]] = []
+    asked: list[tuple[int, int, int]] = []
     monkeypatch.setattr(os, 'sched_setscheduler',
-                        lambda pid, policy, param: asked.append((policy, param.sched_priority)))
+                        lambda pid, policy, param: asked.append((pid, policy, param.sched_priority)))
     with isolated_context() as context:
         realtime = TransferNode(context=context, parameter_overrides=[
             Parameter('timing.mode', value='realtime'),
@@ -75,7 +76,11 @@ def test_a_realtime_node_of_its_own_asks_for_its_executor_threads_priority(monke
             assert realtime.executor_privileges() == Privileges(priority=30)
             assert lockstep.executor_privileges() is None and composed.executor_privileges() is None
             process._raise_executor_thread([lockstep, realtime, composed])  # noqa: SLF001 - the helper itself
-            assert asked == [(os.SCHED_FIFO, 30)]
+            # the executor thread (the calling one), then the middleware's receive threads of this process
+            assert asked[0] == (0, os.SCHED_FIFO, 30)
+            names = {tid: Path(f'/proc/self/task/{tid}/comm').read_text().strip() for tid, _, _ in asked[1:]}
+            assert asked[1:] and all(RECEIVE_THREADS.fullmatch(name) for name in names.values()), names
+            assert {(policy, priority) for _, policy, priority in asked[1:]} == {(os.SCHED_FIFO, 30)}
 
             def refuse(*_: object) -> None:
                 raise PermissionError(1, 'Operation not permitted')

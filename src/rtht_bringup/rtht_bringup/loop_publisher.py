@@ -45,8 +45,13 @@ from rtht_common.messages import NO_STEP, TICK, unpack_dofs
 from rtht_common.stamps import stamp_ns
 from rtht_common.topics import TEST_STATUS, TIMING
 
-#: Seconds to wait at the end for the readers to acknowledge every sample.
-ACK_TIMEOUT = 30.0
+#: Seconds to wait at the end for the readers to acknowledge every sample: for all the publishers together, and
+#: below the launcher's grace once every part is closed (:func:`rtht_bringup.processes.stop_writing`, 10 s), so
+#: that a reader that never acknowledges cannot keep this process alive past the launcher. A matched reader
+#: that is gone without a word (killed: it stays matched until its lease ends) held each publisher for this long
+#: in turn, 30 s each: in a full-suite CI run a lockstep ``rtht report`` test's publisher outlived the launcher,
+#: which had killed the composed process waiting for it.
+ACK_TIMEOUT = 5.0
 #: Seconds between two looks for a second publisher of the numerical node's input topics while the test runs.
 CHECK_INTERVAL = 0.5
 START = struct.Struct('<qd')
@@ -192,10 +197,15 @@ class LoopPublisher:
         self.relayed[index].publish(data)
 
     def wait_for_readers(self, timeout: float) -> None:
+        """Until every reader acknowledged every sample of every publisher, or ``timeout`` s for all of them."""
         from rclpy.duration import Duration
 
+        deadline = time.monotonic() + timeout
         for publisher in [*self.publishers.values(), *self.relayed]:
-            publisher.wait_for_all_acked(Duration(seconds=timeout))
+            remaining = deadline - time.monotonic()
+            if remaining <= 0.0:
+                return
+            publisher.wait_for_all_acked(Duration(nanoseconds=int(remaining * 1e9)))
 
 
 def serve(fd: int, publisher: LoopPublisher) -> None:
