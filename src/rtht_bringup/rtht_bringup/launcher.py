@@ -269,6 +269,7 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
                               namespaces=[plan.spaces[site or 'a']] if site is not None else list(plan.spaces.values()),
                               names=(*GRAPH_NODE_NAMES, *((rig[0],) if rig is not None else ())))
             fault = _supervise(watch, processes, started=started, timeout=timeout)
+            watch.stop_hearing()
             if fault is not None:
                 _end_on_fault(fault, out, bag, processes, logs, storage=storage, has_recorder=has_recorder,
                               started=started)
@@ -285,6 +286,8 @@ def _run(config: GraphConfig, out: Path, *, namespace: str, progress: IO[str] | 
         write_summary(out, bag, time.monotonic() - started)
         raise LaunchError(f'interrupted; the bag recorded so far is {bag}') from interrupt
     finally:
+        if watch is not None:
+            watch.stop_hearing()
         stop_writing(processes, parts_directory(bag))
         if watch is not None:
             watch.close()  # this run's node leaves the graph however the run ended

@@ -90,8 +90,16 @@ class TestWatch:
         self.final: Any = None
         self.last_step = 0
         self.running_seen = False
-        self.node.create_subscription(TestStatus, 'test_status', self._on_status, status_qos())
+        self._hearing: Any = self.node.create_subscription(TestStatus, 'test_status', self._on_status, status_qos())
         self._publisher = self.node.create_publisher(TestStatus, 'test_status', status_qos())
+
+    def stop_hearing(self) -> None:
+        """The test has ended: leave ``test_status`` as a reader, so that no writer of the graph waits for this
+        node's acknowledgement on its way out (the composed loop's publisher waits for every reader's, and a
+        reliable reader acknowledges at the writer's next heartbeat: 2.5 s at the end of every composed run)."""
+        if self._hearing is not None:
+            self.node.destroy_subscription(self._hearing)
+            self._hearing = None
 
     def _on_status(self, msg: Any) -> None:
         states = self._status_type
