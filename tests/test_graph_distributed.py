@@ -15,9 +15,6 @@ from typing import Any
 import numpy as np
 import pytest
 from loops import LENIENT, REALTIME_RATE, tolerant_loop
-from rtht_link.channel import DROPPED
-from rtht_link.config import PARAMETERS as LINK_PARAMETERS
-from rtht_link.config import build_channels
 
 from rtht_analysis.bag import read_test_bag
 from rtht_analysis.reference import run_reference
@@ -25,6 +22,9 @@ from rtht_bringup.launcher import run_test
 from rtht_bringup.netns import unavailable
 from rtht_common.params import resolve
 from rtht_common.topics import DISPLACEMENT_DEMAND, FIELDS, PHYSICAL_FEEDBACK
+from rtht_link.channel import DROPPED
+from rtht_link.config import PARAMETERS as LINK_PARAMETERS
+from rtht_link.config import build_channels
 
 pytestmark = pytest.mark.graph
 

@@ -16,12 +16,12 @@ from typing import Any
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from rtht_link.channel import LinkChannel, LockstepRelay
 
 from rtht_common.errors import RthtError
 from rtht_common.guard import InputGuard
 from rtht_common.lockstep import LockstepJoin
 from rtht_common.params import resolve
+from rtht_link.channel import LinkChannel, LockstepRelay
 from rtht_numerical import config as numerical_config
 from rtht_passivity import config as passivity_config
 from rtht_rig_sim import config as rig_config

@@ -13,8 +13,6 @@ from __future__ import annotations
 from collections.abc import Mapping
 from pathlib import Path
 
-from rtht_link.config import CHANNELS
-
 from rtht_common.bagfile import parts_directory
 from rtht_common.topics import (
     ACTUATOR_COMMAND,
@@ -25,6 +23,7 @@ from rtht_common.topics import (
     PASSIVITY_DAMPING,
     PHYSICAL_FEEDBACK,
 )
+from rtht_link.config import CHANNELS
 
 #: The topics each process publishes in its own namespace, and so writes into its part: the loop topics
 #: (``composed``: the loop publisher's), and the link's ``link_events`` and the feedback it relays to its site.

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import pytest
-from rtht_link.channel import DELIVERED, DROPPED, RETRANSMITTED, LinkChannel, LockstepRelay
-from rtht_link.config import PARAMETERS, build_channels, check, far_namespace
 
 from rtht_common.errors import ConfigError
 from rtht_common.params import resolve
+from rtht_link.channel import DELIVERED, DROPPED, RETRANSMITTED, LinkChannel, LockstepRelay
+from rtht_link.config import PARAMETERS, build_channels, check, far_namespace
 
 
 def _relay(**settings: float | str) -> LockstepRelay:
