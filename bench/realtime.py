@@ -278,7 +278,7 @@ def graph_run(*, timing: str, composed: bool, duration: float, rate: float = 100
     one-way delay in s), with ``recorded``, the fewest samples the bag holds of the loop's topics.
     ``priority`` is the clock thread's; ``react_priority`` the executor thread's of each reacting node
     in a process of its own (and the link's sender thread); None: the launcher's default (0, or one below
-    the clock for two sites composed: :func:`rtht_bringup.launcher.react_below_the_clock`)."""
+    the clock for two sites composed: :func:`rtht_bringup.launcher.two_sites_in_real_time`)."""
     from rtht_bringup.launcher import run_test
 
     nodes = ('numerical', 'transfer', 'rig_sim', 'passivity') + (() if link_delay is None else ('link',))

@@ -58,7 +58,7 @@ def test_a_realtime_node_of_its_own_asks_for_its_executor_threads_priority(monke
     import os
 
     from rtht_common import process
-    from rtht_common.scheduler import RECEIVE_THREADS, Privileges
+    from rtht_common.scheduler import LOOP_PATH_THREADS, Privileges
 
     asked: list[tuple[int, int, int]] = []
     monkeypatch.setattr(os, 'sched_setscheduler',
@@ -76,10 +76,10 @@ def test_a_realtime_node_of_its_own_asks_for_its_executor_threads_priority(monke
             assert realtime.executor_privileges() == Privileges(priority=30)
             assert lockstep.executor_privileges() is None and composed.executor_privileges() is None
             process._raise_executor_thread([lockstep, realtime, composed])  # noqa: SLF001 - the helper itself
-            # the executor thread (the calling one), then the middleware's receive threads of this process
+            # the executor thread (the calling one), then the middleware's threads on the loop's path
             assert asked[0] == (0, os.SCHED_FIFO, 30)
             names = {tid: Path(f'/proc/self/task/{tid}/comm').read_text().strip() for tid, _, _ in asked[1:]}
-            assert asked[1:] and all(RECEIVE_THREADS.fullmatch(name) for name in names.values()), names
+            assert asked[1:] and all(LOOP_PATH_THREADS.fullmatch(name) for name in names.values()), names
             assert {(policy, priority) for _, policy, priority in asked[1:]} == {(os.SCHED_FIFO, 30)}
 
             def refuse(*_: object) -> None:

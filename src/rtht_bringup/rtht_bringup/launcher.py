@@ -82,22 +82,34 @@ PROCESS_NODES = {'graph': ('numerical',), 'site_a': ('numerical', 'passivity'), 
 REACTING = ('passivity', 'transfer', 'rig_sim', 'link')
 
 
-def react_below_the_clock(config: GraphConfig) -> GraphConfig:
-    """``config`` for two sites composed in real time (``rtht run --link --composed``): each reacting node's
-    ``timing.priority`` one below the clock thread's (``numerical.timing.priority``), unless set.
+#: Two sites composed in real time: the clock thread's spin before each deadline (``numerical.timing.spin``).
+TWO_SITE_SPIN = 0.0
 
-    Around the link, a sample crosses four processes a period: site A's clock thread publishes the demand,
-    the link's threads relay it, site B's executor thread answers, the link relays the feedback, site A's
-    executor thread takes it. At the normal priority each of those wakes can wait for a core behind any
-    other thread; just below the clock, none waits but for the clock and the other threads of the loop.
-    On this project's 2-core host the loop latency p99 went from 3.18-3.75 ms (0 each, or the link alone
-    at 49) to 3.00-3.10 ms, with site A's overruns unchanged (docs/real-time.md).
+
+def two_sites_in_real_time(config: GraphConfig) -> GraphConfig:
+    """``config`` for two sites composed in real time (``rtht run --link --composed``) with the clock thread
+    under SCHED_FIFO (``numerical.timing.priority`` >= 2), each default below unless the user set it:
+
+    * **each reacting node's** ``timing.priority`` **one below the clock thread's**. Around the link, a
+      sample crosses four processes a period: site A's clock thread publishes the demand, the link's
+      threads relay it, site B's executor thread answers, the link relays the feedback, site A's executor
+      thread takes it. At the normal priority each of those wakes can wait for a core behind any other
+      thread; just below the clock, none waits but for the clock and the other threads of the loop. On
+      this project's 2-core host the loop latency p99 went from 3.18-3.75 ms (0 each, or the link alone
+      at 49) to 3.00-3.10 ms, with site A's overruns unchanged;
+    * **the clock thread does not spin** (``numerical.timing.spin`` = ``TWO_SITE_SPIN``): it sleeps to each
+      deadline. Its 0.2 ms spin holds a fifth of a core for a period jitter that two sites have no bound
+      on (a sleep overshoots 0.05-0.2 ms, less than the link's own jitter), and the link and site B need
+      that core: on a slow hour site A went from 62-67 % of a core to 42-48 %.
+
+    Measured in docs/real-time.md.
     """
     numerical = config.get('numerical', {})
     clock = int(numerical.get('timing.priority', 0))
     if numerical.get('timing.mode') != 'realtime' or clock < 2:
         return config
-    return {**config, **{node: {'timing.priority': clock - 1, **config.get(node, {})} for node in REACTING}}
+    return {**config, 'numerical': {'timing.spin': TWO_SITE_SPIN, **numerical},
+            **{node: {'timing.priority': clock - 1, **config.get(node, {})} for node in REACTING}}
 
 
 def executable(package: str, name: str) -> Path:
@@ -188,7 +200,7 @@ def _plan(config: GraphConfig, out: Path, *, namespace: str, composed: bool, lin
     out.mkdir(parents=True, exist_ok=True)
     spaces = site_namespaces(namespace, link)
     if composed and link:
-        config = react_below_the_clock(config)
+        config = two_sites_in_real_time(config)
     full: GraphConfig = {node: dict(values) for node, values in with_link_defaults(config).items()}
     full.setdefault('recorder', {}).update({'output': str(recorder_bag.resolve()), 'storage': 'sqlite3'})
     required = ['transfer', 'rig_sim', 'passivity', 'recorder']

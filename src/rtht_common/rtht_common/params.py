@@ -248,7 +248,8 @@ def clock_specs() -> tuple[ParamSpec, ...]:
                   minimum=-1, maximum=1023, integer=True),
         ParamSpec('timing.spin', 0.0002, 'Realtime: the clock thread sleeps until this long before each deadline, '
                   'then spins to it (a sleep overshoots by 50-100 us; a spin costs that much of a core each period; '
-                  'at most a fifth of the period is spun)',
+                  'at most a fifth of the period is spun). rtht run --link --composed at a timing.priority of 2 or '
+                  'more sets it to 0 unless it is set',
                   's', minimum=0.0, maximum=0.01),
         ParamSpec('timing.lock_memory', False, 'Realtime: lock the process memory (mlockall) so that no page '
                   'fault delays a period; refused, the test runs on with a warning'),
@@ -262,8 +263,9 @@ def reaction_specs() -> tuple[ParamSpec, ...]:
     return (
         ParamSpec('timing.priority', 0, 'Realtime, in a process of its own: SCHED_FIFO priority of the thread that '
                   'runs this node\'s executor (its input callbacks; 1-99, 0: the normal scheduler). Needs '
-                  'CAP_SYS_NICE or an rtprio limit; refused, the test runs on with a warning. rtht run --link '
-                  '--composed sets it one below numerical.timing.priority unless it is set',
+                  'CAP_SYS_NICE or an rtprio limit; refused, the test runs on with a warning. Granted, the '
+                  'middleware\'s receive and event threads of the process get it too. rtht run --link --composed '
+                  'sets it one below numerical.timing.priority unless it is set',
                   minimum=0, maximum=99, integer=True),
     )
 

@@ -60,19 +60,20 @@ def _raise_executor_thread(nodes: Sequence[Node]) -> None:
     Called once the nodes exist, so the middleware's threads, made with the context and the
     participant, keep the normal scheduler: raised with them (``chrt -a``), a 1 kHz test aborted
     within half a second, twice (docs/real-time.md); a thread started later inherits the priority.
-    Of those, only the threads that receive samples are raised with it
-    (:func:`rtht_common.scheduler.raise_receive_threads`): each sample wakes one of them before the executor.
+    Of those, only the threads on the loop's path are raised with it, the receive threads and the event
+    thread (:func:`rtht_common.scheduler.raise_middleware_threads`): each sample wakes a receive thread
+    before the executor, and the event thread takes the writers' locks that a publication waits for.
     """
-    from rtht_common.scheduler import raise_receive_threads
+    from rtht_common.scheduler import raise_middleware_threads
 
     asked = [(request, node) for node in nodes
              if (request := getattr(node, 'executor_privileges', lambda: None)()) is not None]
     if asked:
         request, node = max(asked, key=lambda pair: pair[0].priority)
         if raise_calling_thread(node, request, thread='the executor thread'):
-            receivers = raise_receive_threads(request.priority)
-            if receivers:
-                node.get_logger().info(f'the middleware\'s receive threads ({", ".join(receivers)}): '
+            raised = raise_middleware_threads(request.priority)
+            if raised:
+                node.get_logger().info(f'the middleware\'s receive and event threads ({", ".join(raised)}): '
                                        f'SCHED_FIFO {request.priority}')
 
 

@@ -169,22 +169,29 @@ def make_idle(*, process: bool = False) -> bool:
     return True
 
 
-#: The middleware's threads that receive samples: Fast DDS names them by transport and port (``dds.shm.7415``,
-#: ``dds.udp.7411``); its other threads (``dds.ev.0``, the ``dds.shm.wdog`` watchdog, the async writer) keep
-#: the normal scheduler.
-RECEIVE_THREADS = re.compile(r'dds\.(shm|udp)\.[0-9]+')
+#: The middleware's threads on the loop's path: Fast DDS names its receive threads by transport and port
+#: (``dds.shm.7415``, ``dds.udp.7411``) and its event thread ``dds.ev.0``; its others (the ``dds.shm.wdog``
+#: watchdog, the async writer) keep the normal scheduler.
+LOOP_PATH_THREADS = re.compile(r'dds\.(shm\.[0-9]+|udp\.[0-9]+|ev\.[0-9]+)')
 
 
-def raise_receive_threads(priority: int, *, names: re.Pattern[str] = RECEIVE_THREADS) -> list[str]:
-    """Put this process's threads whose name matches ``names`` (the middleware's receive threads) under
-    ``SCHED_FIFO`` ``priority``; return the names of those raised (none if the OS refuses).
+def raise_middleware_threads(priority: int, *, names: re.Pattern[str] = LOOP_PATH_THREADS) -> list[str]:
+    """Put this process's threads whose name matches ``names`` (the middleware's threads on the loop's
+    path) under ``SCHED_FIFO`` ``priority``; return the names of those raised (none if the OS refuses).
 
-    A sample for a node's callback first wakes one of them (it hands the sample to the executor), then
-    the executor thread: raising the executor thread alone left the first wake at the normal priority,
-    queued behind any other thread of the host. In the two-site loop (``rtht run --link --composed``) on
-    a slow hour of this project's 2-core host, raising them too cut the loop latency p50/p99 from
-    3.04-3.05/5.18-5.42 ms to 2.52-2.53/3.52-3.96 ms, site A's overruns the same (on a slower hour still,
-    latency p99 4.4-4.5 against 5.6-7.0 ms, but 1.25-1.38 % overruns against 0.52-0.97 %: docs/real-time.md).
+    * **The receive threads**: a sample for a node's callback first wakes one of them (it hands the sample
+      to the executor), then the executor thread: raising the executor thread alone left the first wake at
+      the normal priority, queued behind any other thread of the host. In the two-site loop (``rtht run
+      --link --composed``) on a slow hour of this project's 2-core host, raising them too cut the loop
+      latency p50/p99 from 3.04-3.05/5.18-5.42 ms to 2.52-2.53/3.52-3.96 ms.
+    * **The event thread** (heartbeats, acknowledgements, the writer's timed events): it takes the same
+      writer's lock as a publication. On a slow hour a publication of the demand from site A's clock thread
+      took 55-69 us on average but over 0.2 ms in 4-5 % of the periods (at most 1.8-4.2 ms), on CPU; site A
+      overran in about half as many periods. With the event thread raised too (and the clock's spin off for
+      two sites, :func:`rtht_bringup.launcher.two_sites_in_real_time`), three 20 s runs taken alternately on
+      one hour overran 1.95, 0.88 and 0.52 % of the periods against 2.49, 1.37 and 2.18 %
+      (docs/real-time.md).
+
     The threads exist once the node's participant does; those made later (none, in our nodes) are not
     raised.
     """

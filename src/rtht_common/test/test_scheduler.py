@@ -218,13 +218,13 @@ def test_no_thread_is_idle_in_a_process_with_a_sched_fifo_thread() -> None:
 
 
 @pytest.mark.skipif(not sys.platform.startswith('linux'), reason='thread names in /proc are Linux only')
-def test_the_middlewares_receive_threads_are_raised_and_its_others_are_not() -> None:
-    """Threads named as Fast DDS names its receive threads get SCHED_FIFO, its event thread keeps the normal
-    policy (a child process, so that pytest itself stays as it is)."""
+def test_the_middlewares_receive_and_event_threads_are_raised_and_its_others_are_not() -> None:
+    """Threads named as Fast DDS names its receive threads and its event thread get SCHED_FIFO, its
+    shared-memory watchdog keeps the normal policy (a child process, so that pytest itself stays as it is)."""
     import subprocess
 
     script = ('import os, threading\n'
-              'from rtht_common.scheduler import raise_receive_threads\n'
+              'from rtht_common.scheduler import raise_middleware_threads\n'
               'release, named = threading.Event(), []\n'
               'def thread(name):\n'
               '    with open(f"/proc/self/task/{threading.get_native_id()}/comm", "w") as comm:\n'
@@ -235,7 +235,7 @@ def test_the_middlewares_receive_threads_are_raised_and_its_others_are_not() -> 
               '("dds.shm.7415", "dds.udp.7411", "dds.ev.0", "dds.shm.wdog")]\n'
               'for each in threads: each.start()\n'
               'while len(named) < 4: pass\n'
-              'raised = raise_receive_threads(1)\n'
+              'raised = raise_middleware_threads(1)\n'
               'policies = sorted((open(f"/proc/self/task/{tid}/comm").read().strip(), os.sched_getscheduler(tid)) '
               'for tid in named)\n'
               'release.set()\n'
@@ -244,4 +244,5 @@ def test_the_middlewares_receive_threads_are_raised_and_its_others_are_not() -> 
     out = subprocess.run([sys.executable, '-c', script], check=True, timeout=60, capture_output=True, text=True).stdout
     if out.startswith('[] []'):
         pytest.skip('SCHED_FIFO refused here (no CAP_SYS_NICE or rtprio limit)')
-    assert out.split('] ') == ["['dds.shm.7415', 'dds.udp.7411'", "['dds.shm.7415', 'dds.udp.7411']\n"]
+    raised = "['dds.ev.0', 'dds.shm.7415', 'dds.udp.7411'"
+    assert out.split('] ') == [raised, raised + ']\n']
