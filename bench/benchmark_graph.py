@@ -9,7 +9,7 @@ Usage: scripts/env.sh python bench/benchmark_graph.py [SECONDS]   (default 2 s o
 
 from __future__ import annotations
 
-import sys
+import argparse
 import tempfile
 import time
 from pathlib import Path
@@ -21,7 +21,9 @@ from rtht_rig_sim.plant import BenchmarkPlantParameters
 
 
 def main() -> None:
-    seconds = float(sys.argv[1]) if len(sys.argv) > 1 else 2.0
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('seconds', type=float, nargs='?', default=2.0, help='test time of each run (s)')
+    seconds = parser.parse_args().seconds
     steps = round(seconds * RATE)
     plant = BenchmarkPlantParameters()
     with tempfile.TemporaryDirectory() as directory:

@@ -6,6 +6,7 @@ Usage: scripts/env.sh python bench/core_step.py
 
 from __future__ import annotations
 
+import argparse
 import timeit
 
 import numpy as np
@@ -39,4 +40,5 @@ def main() -> None:
 
 
 if __name__ == '__main__':
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args()
     main()

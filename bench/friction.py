@@ -6,6 +6,7 @@ Usage: scripts/env.sh python bench/friction.py
 
 from __future__ import annotations
 
+import argparse
 import math
 import timeit
 
@@ -43,4 +44,5 @@ def main() -> None:
 
 
 if __name__ == '__main__':
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args()
     main()

@@ -12,6 +12,7 @@ Usage: scripts/env.sh python bench/mdof_step.py
 
 from __future__ import annotations
 
+import argparse
 import time
 import timeit
 
@@ -84,4 +85,5 @@ def main() -> None:
 
 
 if __name__ == '__main__':
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args()
     main()

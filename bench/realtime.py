@@ -411,7 +411,7 @@ def link_row(linked: dict, alone: dict) -> str:
 
 
 def highest_rate(composed: bool, duration: float, ladder: tuple[float, ...]) -> float:
-    """The highest rate of ``ladder`` held in real time with under 0.1 % overruns (0 if none)."""
+    """The highest rate of ``ladder`` held in real time with under 0.1 %% overruns (0 if none)."""
     best = 0.0
     for rate in ladder:
         timing = graph_run(timing='realtime', composed=composed, duration=duration, rate=rate)
@@ -434,7 +434,7 @@ def main() -> None:
 
     parser = argparse.ArgumentParser()
     parser.add_argument('--quick', action='store_true', help='shorter runs (a smoke test of the bench)')
-    parser.add_argument('--ladder', action='store_true', help='also the highest rate under 0.1 % overruns')
+    parser.add_argument('--ladder', action='store_true', help='also the highest rate under 0.1 %% overruns')
     parser.add_argument('--benchmark-only', action='store_true',
                         help='only the RTHS benchmark in real time beside its bare step (the moonshot rows)')
     parser.add_argument('--seconds', type=float, default=60.0, help='length of each timed run (s)')

@@ -19,6 +19,7 @@ tunings alone, items 1-2, about 20)
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 import time
@@ -88,20 +89,30 @@ def step_target(out: dict) -> None:
                                         'runs': tuning.runs}
 
 
+def arguments() -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--step-only', action='store_true', help='only the Fig. 13 step target (4)')
+    parser.add_argument('--tunes-only', action='store_true', help='only the tunings and their wall time (1, 2)')
+    parser.add_argument('--weights', type=float, nargs=2, metavar=('W_S', 'W_D'),
+                        help='tune for these weights only, instead of (1, 1), (10, 1), (1, 10)')
+    parser.add_argument('--json', metavar='PATH', help='also write the figures to PATH')
+    return parser.parse_args()
+
+
 def main() -> None:
+    args = arguments()
     out: dict = {}
-    if '--step-only' in sys.argv:
+    if args.step_only:
         step_target(out)
-        _write(out)
+        _write(out, args.json)
         return
     sweep = sweep_test()
     reference_time = baseline(sweep)
     print(f'one reference run of the 50 s sweep: {reference_time:.2f} s; 60 of them: {60 * reference_time:.1f} s')
     tuned = {}
     chosen_weights = WEIGHTS
-    if '--weights' in sys.argv:
-        at = sys.argv.index('--weights')
-        chosen_weights = ((float(sys.argv[at + 1]), float(sys.argv[at + 2])),)
+    if args.weights is not None:
+        chosen_weights = (tuple(args.weights),)
     for w_s, w_d in chosen_weights:
         weights = tune.Weights(w_s, w_d)
         tuning = tune.tune(sweep, weights=weights, workers=2, progress=progress)
@@ -124,8 +135,8 @@ def main() -> None:
         print(f'weights {w_s:g} {w_d:g}: {tuning.wall / reference_time:.1f} reference runs')
         out[f'tune_{w_s:g}_{w_d:g}']['reference_runs'] = tuning.wall / reference_time
     out['reference_run_s'] = reference_time
-    if '--tunes-only' in sys.argv:
-        _write(out)
+    if args.tunes_only:
+        _write(out, args.json)
         return
     started = time.perf_counter()
     grid = tune.grid_costs(sweep, GRID, workers=2, progress=progress)
@@ -139,12 +150,12 @@ def main() -> None:
               f'{best.gain:.4g} cost {best.cost(weights):.4f}; tuned is {100 * excess:+.2f} % (target <= 2 %)')
         out[f'grid_{w_s:g}_{w_d:g}'] = {'b': best.gain, 'cost': best.cost(weights), 'excess': excess}
     step_target(out)
-    _write(out)
+    _write(out, args.json)
 
 
-def _write(out: dict) -> None:
-    if '--json' in sys.argv:
-        with open(sys.argv[sys.argv.index('--json') + 1], 'w') as handle:
+def _write(out: dict, path: str | None) -> None:
+    if path is not None:
+        with open(path, 'w') as handle:
             json.dump(out, handle, indent=2)
 
 
