@@ -339,6 +339,39 @@ def test_the_launcher_sees_each_node_process_exit_as_that_process_exited() -> No
     assert elsewhere.wait(timeout=10.0) == 0  # as Popen reports a child it cannot wait for any more
 
 
+def test_the_launcher_sees_a_process_exit_once_its_main_thread_is_gone_before_its_last_thread() -> None:
+    """A process whose main thread has ended (a node spins there) while another of its threads is yet to end
+    is seen as exited, with the code ``/proc`` gives (``exit_code``), and reaped once that thread has gone:
+    after a kill -9 on a busy host, a thread at the lowest scheduling weight waited seconds for a core to end,
+    and the run blamed the node that noticed the silence instead of the killed one."""
+    import subprocess
+    import sys
+
+    from rtht_bringup.processes import NodeProcess
+
+    # The main thread leaves by pthread_exit (ctypes lets the GIL go first); the other thread lives on.
+    script = ('import ctypes, sys, threading, time\n'
+              'threading.Thread(target=time.sleep, args=(30,)).start()\n'
+              'print("up", flush=True)\n'
+              'ctypes.CDLL(None).pthread_exit(None)\n')
+    process = NodeProcess([sys.executable, '-c', script], stdout=subprocess.PIPE, text=True)
+    try:
+        assert process.stdout is not None and process.stdout.readline().strip() == 'up'
+        deadline = time.monotonic() + 30.0
+        while process.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert process.poll() == 0 and process.returncode is None  # seen as exited, not reaped yet
+        assert os.path.exists(f'/proc/{process.pid}/task')  # its other thread still runs
+        os.kill(process.pid, signal.SIGKILL)  # that thread too now: the process is whole gone and reaped
+        assert process.wait(timeout=10.0) == -9
+    finally:
+        if process.returncode is None:
+            process.kill()
+            process.wait()
+        if process.stdout is not None:
+            process.stdout.close()
+
+
 def test_the_launcher_believes_an_exit_only_if_the_process_is_gone() -> None:
     """A watch that reports an exit while ``/proc`` shows the same process (its start time) running
     is noted and ignored, and the process watched on; so is a pidfd closed behind the watch's back

@@ -1,9 +1,10 @@
 """Process supervision for ``rtht run``: the nodes' processes, how their exit is believed, how they stop.
 
-Each node runs in a process of its own (:class:`NodeProcess`: its exit seen through a pidfd and
-believed only if ``/proc`` agrees), started behind :func:`orphan_guard` so that none outlives
-``rtht run``; :func:`stop_writing` ends them once the test has ended, for as long as their parts
-of the bag still grow; :func:`wait_while_recording` waits for a recorder that writes its backlog.
+Each node runs in a process of its own (:class:`NodeProcess`: its exit seen through a pidfd, or as
+soon as ``/proc`` shows its main thread gone, and believed only if ``/proc`` agrees), started behind
+:func:`orphan_guard` so that none outlives ``rtht run``; :func:`stop_writing` ends them once the test
+has ended, for as long as their parts of the bag still grow; :func:`wait_while_recording` waits for a
+recorder that writes its backlog.
 """
 
 from __future__ import annotations
@@ -62,15 +63,24 @@ def tail(path: Path, lines: int = 15) -> str:
     return '\n'.join('    ' + line for line in text[-lines:])
 
 
-def _proc_stat(pid: int) -> tuple[str, str] | None:
-    """(state, start time in clock ticks) of process ``pid`` from ``/proc`` (None: no such process).
-    The start time tells one process from a later one that carries the same pid."""
+#: ``exit_code`` among :func:`_proc_fields` (field 52 of ``/proc/<pid>/stat``, the first two dropped).
+EXIT_CODE_FIELD = 49
+
+
+def _proc_fields(pid: int) -> list[str] | None:
+    """The fields of ``/proc/<pid>/stat`` after the command's name (the state first), None: no such process."""
     try:
         stat = Path(f'/proc/{pid}/stat').read_text()
     except OSError:
         return None
-    fields = stat[stat.rindex(')') + 2:].split()
-    return fields[0], fields[19]
+    return stat[stat.rindex(')') + 2:].split()
+
+
+def _proc_stat(pid: int) -> tuple[str, str] | None:
+    """(state, start time in clock ticks) of process ``pid`` from ``/proc`` (None: no such process).
+    The start time tells one process from a later one that carries the same pid."""
+    fields = _proc_fields(pid)
+    return None if fields is None else (fields[0], fields[19])
 
 
 class NodeProcess(subprocess.Popen[bytes]):
@@ -119,7 +129,25 @@ class NodeProcess(subprocess.Popen[bytes]):
         if self.returncode is not None:
             return self.returncode
         code = super().poll() if self._pidfd is None else self._reap(0.0)
-        return self._believed(code)
+        code = self._believed(code)
+        return code if code is not None else self._exiting()
+
+    def _exiting(self) -> int | None:
+        """The exit code of this process while it is being torn down, from ``/proc``: its main thread is a
+        zombie (a node spins there, so the node is over) and ``exit_code`` says how it ended; None while the
+        main thread runs. The process is reaped later, by :meth:`wait`, once its last thread has gone.
+
+        A process is whole gone, and its pidfd readable, only once every thread has ended, and a thread at the
+        lowest scheduling weight needs a core for that like any other: beside two busy processes on two cores,
+        a rig_sim killed mid-test kept its bag part's thread for 2-3 s, the numerical node aborted first on its
+        silence (``timing.max_input_age``), and the run ended naming that abort instead of the kill."""
+        fields = _proc_fields(self.pid)
+        if fields is None or fields[0] != 'Z' or self._started is None or fields[19] != self._started[1]:
+            return None
+        try:  # field 52, exit_code (Linux 3.5+), as waitpid() gives it
+            return os.waitstatus_to_exitcode(int(fields[EXIT_CODE_FIELD]))
+        except (IndexError, ValueError):  # an older kernel: wait for the whole exit
+            return None
 
     def wait(self, timeout: float | None = None) -> int:
         deadline = None if timeout is None else time.monotonic() + timeout
