@@ -89,7 +89,8 @@ class NodeProcess(subprocess.Popen[bytes]):
     ``poll()`` and ``wait()`` then answer for this process only: they reap it with
     ``waitid(P_PIDFD)`` once the pidfd says it has exited, never by its pid, which another process
     can carry by then (on this project's hosts ``pid_max`` is 32768, and one full test run goes
-    through it: every thread of every node takes a pid).
+    through it: every thread of every node takes a pid). ``poll()`` also gives the code of a process
+    whose main thread has ended while its last thread has yet to (:meth:`_exiting`), unreaped.
 
     An exit is believed only if ``/proc`` agrees: in full-suite CI, ``poll()`` reported the recorder
     of a running test "killed by SIGKILL" while that very process (the same start time) went on,
