@@ -145,9 +145,9 @@ class LoopPublisher:
             # start: idle while it made its writers, it got no core at all on a busy host, and the test never
             # started ("graph incomplete after 30 s: missing a publisher of displacement_demand (loop_publisher)",
             # with two CPU-bound processes beside the test).
-            from rtht_common.scheduler import make_idle
+            from rtht_common.scheduler import make_background
 
-            make_idle(process=True)
+            make_background(process=True)
 
     def watch(self, now: float) -> None:
         """Every :data:`CHECK_INTERVAL` s of the test, look for a second publisher of the numerical node's

@@ -90,9 +90,10 @@ class BagPart:
     ``rtht_msgs/msg/DisplacementDemand``). :meth:`writer` gives the loop a function that records
     one serialized message of a topic (stamped with its header's time); :meth:`close` writes what is
     left and the part's ``metadata.yaml``. ``produced`` counts what was handed in, by topic.
-    ``idle``: the inserting thread runs under ``SCHED_IDLE`` (:func:`rtht_common.scheduler.make_idle`;
-    beside a real-time loop, which leaves idle time every period). Not in lockstep, where the loop
-    keeps every core busy and an idle thread could wait for the whole test, unsaved.
+    ``idle``: the inserting thread runs as background work (:func:`rtht_common.scheduler.make_background`:
+    under ``SCHED_IDLE``, or ``SCHED_FIFO`` 1 in a process with a raised thread; beside a real-time loop,
+    which leaves idle time every period). Not in lockstep, where the loop keeps every core busy and an
+    idle thread could wait for the whole test, unsaved.
     """
 
     def __init__(self, path: Path, topics: Mapping[str, str], *, name: str, flush_interval: float = 1.0,
@@ -146,9 +147,9 @@ class BagPart:
 
     def _run(self) -> None:
         if self._idle:
-            from rtht_common.scheduler import make_idle
+            from rtht_common.scheduler import make_background
 
-            make_idle()  # beside a real-time loop: the inserts never take the clock's core
+            make_background()  # beside a real-time loop: the inserts never take the clock's core
         try:
             connection = sqlite3.connect(database_of(self.path))
             committed = time.monotonic()

@@ -451,7 +451,8 @@ def open_part(node: Any, part: str, topics: Sequence[str], *, realtime: bool,
     """This node's part of the test's bag (``record.part``; :class:`rtht_common.bagfile.BagPart`) for the
     ``topics`` it publishes (of ``RECORDED_TOPICS``, or named otherwise with their topic of it in ``kinds``: the
     link's far-side names), by their fully qualified names; None when ``part`` is empty. In
-    ``realtime`` its inserts run under ``SCHED_IDLE`` (never on the clock's core when it wants it)."""
+    ``realtime`` its inserts are background work (:func:`rtht_common.scheduler.make_background`: never on the clock's
+    core when it wants it)."""
     if not part:
         return None
     from pathlib import Path

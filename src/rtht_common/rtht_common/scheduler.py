@@ -95,7 +95,7 @@ def apply_privileges(privileges: Privileges, warn: Callable[[str], None], *,
         try:
             with _POLICIES:
                 os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(privileges.priority))
-                make_normal()  # no idle thread may hold the GIL this thread waits for (make_idle)
+                _background_beside_fifo()  # no idle thread may hold the GIL this thread waits for
             granted.append(f'SCHED_FIFO {privileges.priority}')
         except (OSError, AttributeError) as error:
             warn(f'timing.priority={privileges.priority} (SCHED_FIFO) refused by the OS '
@@ -104,7 +104,7 @@ def apply_privileges(privileges: Privileges, warn: Callable[[str], None], *,
     return granted
 
 
-#: Taken to change a policy that depends on the others of this process (:func:`make_idle`, SCHED_FIFO).
+#: Taken to change a policy that depends on the others of this process (:func:`make_background`, SCHED_FIFO).
 _POLICIES = threading.Lock()
 _RAISED = tuple(getattr(os, name) for name in ('SCHED_FIFO', 'SCHED_RR') if hasattr(os, name))
 
@@ -134,39 +134,66 @@ def make_normal(*, threads: list[int] | None = None, process: int | None = None)
             pass  # the thread has ended, or the OS refuses: nothing to restore
 
 
-def make_idle(*, process: bool = False) -> bool:
+#: The ``SCHED_FIFO`` priority of background work in a process with a raised thread: the lowest, above every
+#: normal thread of the host and below every thread of the loop (:func:`make_background`).
+BACKGROUND_PRIORITY = 1
+
+
+def make_background(*, process: bool = False) -> bool:
     """Put the calling thread (``process``: every thread of this process, and so every thread it makes
-    from now on, which inherit the policy) under ``SCHED_IDLE``: it runs only on a core no normal
-    thread wants, and a normal thread that wakes takes the core from it at once.
+    from now on, which inherit the policy) where work with slack and no deadline of its own runs beside a
+    real-time loop -- a bag part's inserts, the composed loop's DDS publisher process:
 
-    For the work beside a real-time loop that has slack and no deadline of its own -- a bag part's
-    inserts, the composed loop's DDS publisher process: at the normal policy they shared a core with
-    the clock thread whenever they woke (the part's batch every 50 ms showed as an overrun every 52
-    steps at 1 kHz, priority 0). Any user may lower their own threads' policy; False when the OS has
-    no ``SCHED_IDLE`` (not Linux) or refused it, and the work runs at the normal policy.
+    * **in a process with no raised thread, under** ``SCHED_IDLE``: it runs only on a core no normal thread
+      wants, and a normal thread that wakes takes the core from it at once. At the normal policy such work
+      shared a core with the clock thread whenever it woke (the part's batch every 50 ms showed as an overrun
+      every 52 steps at 1 kHz, priority 0);
+    * **in a process one of whose threads runs under** ``SCHED_FIFO`` **(or** ``SCHED_RR``), **under**
+      ``SCHED_FIFO`` **at** :data:`BACKGROUND_PRIORITY`; granting a thread ``SCHED_FIFO`` moves the process's
+      idle threads there too (:func:`apply_privileges`). The raised thread waits for the GIL whenever this one
+      holds it, so this one must get a core as soon as it wants one: above every normal thread of the host,
+      and below every thread of the loop, which take the core from it. Idle, it kept the GIL while any normal
+      thread of the host wanted its core: beside two busy processes on two cores the two-site loop of ``rtht
+      run --link --composed`` (the clock at 50, the reacting threads at 49) overran 48 % of its periods with
+      a loop latency of hundreds of ms. Normal, a normal thread of another process could still take its core
+      while it held the GIL: on a middling hour site A overran 0.58-0.69 % of its periods against 0.155-0.315
+      % at ``SCHED_FIFO`` 1 (three 20 s rounds, alternately; docs/real-time.md).
 
-    Not in a process one of whose threads runs under ``SCHED_FIFO`` (False, and granting a thread
-    ``SCHED_FIFO`` makes the process's idle threads normal again): an idle thread that holds the GIL
-    keeps it while any normal thread of the host wants its core, and the raised thread waits for it.
-    Beside two busy processes on two cores, the two-site loop of ``rtht run --link --composed`` (the
-    clock at 50, the reacting threads at 49) overran 48 % of its periods with a loop latency of
-    hundreds of ms; with its parts' threads normal, 1.4 % and 8 ms (docs/real-time.md). A normal
-    thread cannot take a core from a ``SCHED_FIFO`` one, so beside one it costs nothing.
+    False when the OS has no ``SCHED_IDLE`` (not Linux) or refused the policy, and the work runs at the
+    normal policy.
     """
     idle = getattr(os, 'SCHED_IDLE', None)
     if idle is None:
         return False
     with _POLICIES:
-        if any(_policy(tid) in _RAISED for tid in _threads_of()):
-            return False
+        beside_fifo = any(_policy(tid) in _RAISED for tid in _threads_of())
+        policy, priority = (os.SCHED_FIFO, BACKGROUND_PRIORITY) if beside_fifo else (idle, 0)
         for tid in _threads_of() if process else [0]:
             try:
-                os.sched_setscheduler(tid, idle, os.sched_param(0))
+                os.sched_setscheduler(tid, policy, os.sched_param(priority))
             except ProcessLookupError:
                 continue  # a thread that ended since the listing
             except OSError:
                 return False
     return True
+
+
+def _background_beside_fifo() -> None:
+    """Every idle thread of this process under ``SCHED_FIFO`` at :data:`BACKGROUND_PRIORITY`, for a thread of it
+    just raised (:func:`make_background`); the normal policy where that is refused."""
+    idle = getattr(os, 'SCHED_IDLE', None)
+    if idle is None:
+        return
+    for tid in _threads_of():
+        try:
+            if os.sched_getscheduler(tid) != idle:
+                continue
+            try:
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(BACKGROUND_PRIORITY))
+            except PermissionError:
+                os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
+        except OSError:
+            pass  # the thread has ended: nothing to move
 
 
 #: The middleware's threads on the loop's path: Fast DDS names its receive threads by transport and port

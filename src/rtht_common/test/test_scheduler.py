@@ -94,19 +94,19 @@ def test_the_clock_thread_runs_its_periods_and_reports_a_refusal(monkeypatch: py
 
 
 @pytest.mark.skipif(not hasattr(os, 'SCHED_IDLE'), reason='SCHED_IDLE is Linux only')
-def test_make_idle_puts_the_calling_thread_alone_or_every_thread_of_the_process_under_sched_idle() -> None:
+def test_make_background_puts_the_calling_thread_alone_or_every_thread_of_the_process_under_sched_idle() -> None:
     """The calling thread only (its neighbours keep their policy); with ``process``, every thread, and the
     threads made afterwards inherit it (a child process, so that pytest itself stays as it is)."""
     import subprocess
     import sys
     import threading
 
-    from rtht_common.scheduler import make_idle
+    from rtht_common.scheduler import make_background
 
     seen: dict[str, int] = {}
 
     def worker() -> None:
-        seen['granted'] = make_idle()
+        seen['granted'] = make_background()
         seen['policy'] = os.sched_getscheduler(0)
 
     thread = threading.Thread(target=worker)
@@ -115,9 +115,9 @@ def test_make_idle_puts_the_calling_thread_alone_or_every_thread_of_the_process_
     assert seen == {'granted': True, 'policy': os.SCHED_IDLE}
     assert os.sched_getscheduler(0) != os.SCHED_IDLE  # this thread is untouched
     script = ('import os, threading\n'
-              'from rtht_common.scheduler import make_idle\n'
+              'from rtht_common.scheduler import make_background\n'
               'before = threading.Thread(target=threading.Event().wait, daemon=True); before.start()\n'
-              'assert make_idle(process=True)\n'
+              'assert make_background(process=True)\n'
               'policies = []\n'
               'after = threading.Thread(target=lambda: policies.append(os.sched_getscheduler(0))); after.start(); '
               'after.join()\n'
@@ -132,12 +132,12 @@ def test_make_normal_gives_an_idle_thread_its_normal_policy_back() -> None:
     """What an idle thread still has to write once the loop ended gets a core like any other thread."""
     import threading
 
-    from rtht_common.scheduler import make_idle, make_normal
+    from rtht_common.scheduler import make_background, make_normal
 
     made_idle, release, seen = threading.Event(), threading.Event(), {}
 
     def worker() -> None:
-        make_idle()
+        make_background()
         made_idle.set()
         release.wait(10.0)
         seen['policy'] = os.sched_getscheduler(0)
@@ -161,9 +161,9 @@ def test_make_normal_of_another_process_gives_each_of_its_idle_threads_the_norma
     from rtht_common.scheduler import make_normal
 
     script = ('import sys, threading\n'
-              'from rtht_common.scheduler import make_idle\n'
+              'from rtht_common.scheduler import make_background\n'
               'threading.Thread(target=threading.Event().wait, daemon=True).start()\n'
-              'assert make_idle(process=True)\n'
+              'assert make_background(process=True)\n'
               'print("idle", flush=True)\n'
               'sys.stdin.read()\n')
     child = subprocess.Popen([sys.executable, '-c', script], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
@@ -179,22 +179,23 @@ def test_make_normal_of_another_process_gives_each_of_its_idle_threads_the_norma
 
 
 @pytest.mark.skipif(not hasattr(os, 'SCHED_IDLE'), reason='SCHED_IDLE is Linux only')
-def test_no_thread_is_idle_in_a_process_with_a_sched_fifo_thread() -> None:
-    """An idle thread holding the GIL would hold off the raised one while any normal thread of the host wants
-    its core: granting SCHED_FIFO makes the idle threads normal, and none goes idle afterwards (a child
-    process, so that pytest itself stays as it is)."""
+def test_background_work_beside_a_sched_fifo_thread_runs_at_the_lowest_sched_fifo_priority() -> None:
+    """A background thread holding the GIL holds off the raised one until it gets a core: idle, while any
+    normal thread of the host wants one; normal, whenever one takes its core. Granting SCHED_FIFO moves the
+    idle threads to SCHED_FIFO 1, and background work made afterwards goes there too (a child process, so
+    that pytest itself stays as it is)."""
     import subprocess
 
     script = ('import os, threading\n'
-              'from rtht_common.scheduler import Privileges, apply_privileges, make_idle\n'
+              'from rtht_common.scheduler import BACKGROUND_PRIORITY, Privileges, apply_privileges, make_background\n'
               'idle, raised, release = threading.Event(), threading.Event(), threading.Event()\n'
               'def writer():\n'
-              '    assert make_idle()\n'
+              '    assert make_background()\n'
               '    idle.set()\n'
               '    release.wait(30)\n'
               'granted = []\n'
               'def clock():\n'
-              '    granted.extend(apply_privileges(Privileges(priority=1), lambda line: None))\n'
+              '    granted.extend(apply_privileges(Privileges(priority=2), lambda line: None))\n'
               '    raised.set()\n'
               '    release.wait(30)\n'
               'threads = [threading.Thread(target=writer)]; threads[0].start(); assert idle.wait(30)\n'
@@ -204,11 +205,12 @@ def test_no_thread_is_idle_in_a_process_with_a_sched_fifo_thread() -> None:
               '    print("refused")\n'
               'else:\n'
               '    later = []\n'
+              '    def fifo(tid): return os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority\n'
               '    def another():\n'
-              '        later.extend([make_idle(), os.sched_getscheduler(0)])\n'
+              '        later.extend([make_background(), *fifo(0)])\n'
               '    extra = threading.Thread(target=another); extra.start(); extra.join()\n'
-              '    writer = os.sched_getscheduler(threads[0].native_id)\n'
-              '    print(writer == os.SCHED_OTHER, later == [False, os.SCHED_OTHER])\n'
+              '    background = (os.SCHED_FIFO, BACKGROUND_PRIORITY)\n'
+              '    print(fifo(threads[0].native_id) == background, later == [True, *background])\n'
               'release.set()\n'
               'for thread in threads: thread.join()\n')
     out = subprocess.run([sys.executable, '-c', script], check=True, timeout=60, capture_output=True, text=True).stdout
