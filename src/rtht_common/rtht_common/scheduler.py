@@ -156,8 +156,8 @@ def make_background(*, process: bool = False) -> bool:
       thread of the host wanted its core: beside two busy processes on two cores the two-site loop of ``rtht
       run --link --composed`` (the clock at 50, the reacting threads at 49) overran 48 % of its periods with
       a loop latency of hundreds of ms. Normal, a normal thread of another process could still take its core
-      while it held the GIL: on a middling hour site A overran 0.58-0.69 % of its periods against 0.155-0.315
-      % at ``SCHED_FIFO`` 1 (three 20 s rounds, alternately; docs/real-time.md).
+      while it held the GIL: on a middling hour site A overran a median 0.63 % of its periods against 0.16 %
+      at ``SCHED_FIFO`` 1 (five 20 s rounds, alternately; docs/real-time.md).
 
     False when the OS has no ``SCHED_IDLE`` (not Linux) or refused the policy, and the work runs at the
     normal policy.
