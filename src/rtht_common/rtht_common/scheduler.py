@@ -135,7 +135,8 @@ def make_normal(*, threads: list[int] | None = None, process: int | None = None)
 
 
 #: The ``SCHED_FIFO`` priority of background work in a process with a raised thread: the lowest, above every
-#: normal thread of the host and below every thread of the loop (:func:`make_background`).
+#: normal thread of the host and below every thread of the loop (:func:`make_background`). A loop thread at
+#: ``timing.priority`` 1 shares it, and waits for a batch insert that holds the core it wakes on (give it 2+).
 BACKGROUND_PRIORITY = 1
 
 
