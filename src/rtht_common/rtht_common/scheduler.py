@@ -123,15 +123,28 @@ def make_normal(*, threads: list[int] | None = None, process: int | None = None)
     now ended: on a busy machine an idle thread may get no core at all, and what it still has to write must
     not wait for one (or be killed unwritten) -- nor for a core to run this call itself: another process
     (the composed one, for its publisher process) can make it normal."""
+    _move_idle(threads if threads is not None else _threads_of('self' if process is None else process),
+               [(os.SCHED_OTHER, 0)])
+
+
+def _move_idle(threads: list[int], policies: list[tuple[int, int]]) -> None:
+    """Each of ``threads`` (native ids) that is under ``SCHED_IDLE`` to the first of ``policies`` ((policy,
+    priority)) the OS grants; a thread that has ended, or that the OS refuses every one, stays as it is."""
     idle = getattr(os, 'SCHED_IDLE', None)
     if idle is None:
         return
-    for tid in threads if threads is not None else _threads_of('self' if process is None else process):
+    for tid in threads:
         try:
-            if os.sched_getscheduler(tid) == idle:
-                os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
+            if os.sched_getscheduler(tid) != idle:
+                continue
         except OSError:
-            pass  # the thread has ended, or the OS refuses: nothing to restore
+            continue  # the thread has ended
+        for policy, priority in policies:
+            try:
+                os.sched_setscheduler(tid, policy, os.sched_param(priority))
+                break
+            except OSError:
+                continue
 
 
 #: The ``SCHED_FIFO`` priority of background work in a process with a raised thread: the lowest, above every
@@ -182,19 +195,7 @@ def make_background(*, process: bool = False) -> bool:
 def _background_beside_fifo() -> None:
     """Every idle thread of this process under ``SCHED_FIFO`` at :data:`BACKGROUND_PRIORITY`, for a thread of it
     just raised (:func:`make_background`); the normal policy where that is refused."""
-    idle = getattr(os, 'SCHED_IDLE', None)
-    if idle is None:
-        return
-    for tid in _threads_of():
-        try:
-            if os.sched_getscheduler(tid) != idle:
-                continue
-            try:
-                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(BACKGROUND_PRIORITY))
-            except PermissionError:
-                os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
-        except OSError:
-            pass  # the thread has ended: nothing to move
+    _move_idle(_threads_of(), [(os.SCHED_FIFO, BACKGROUND_PRIORITY), (os.SCHED_OTHER, 0)])
 
 
 #: The middleware's threads on the loop's path: Fast DDS names its receive threads by transport and port
